@@ -30,6 +30,6 @@ if ! ls "$WHEELS"/llama_cpp_python-"$LLAMA_VERSION"-*.whl >/dev/null 2>&1; then
 fi
 
 echo "== installing the project and its dependencies into .venv"
-# torch 2.13.0 is the CPU build found in the machine's local wheel folder; torchaudio runs with it.
-.venv/bin/pip install -q --find-links "$WHEELS" "torch==2.13.0" "llama-cpp-python==$LLAMA_VERSION" -e ".[dev]"
+# torch 2.14.1 lies on this machine's disk (pip's local index); PyPI's torchaudio 2.11 runs with it.
+.venv/bin/pip install -q --find-links "$WHEELS" "torch==2.14.1" "llama-cpp-python==$LLAMA_VERSION" -e ".[dev]"
 echo "== set-up done"
