@@ -35,21 +35,107 @@ stages:
       - datasets/ycb_impact/augmented.parquet
       - datasets/ycb_impact/augmented
       - training
+      - pipeline/audio
+      - pipeline/perception/vocabulary.py
     params:
       - seed
       - audio.sample_rate
+      - audio.materials
       - train
     outs:
       - models/sound.pt
+      - plots/sound_curves.csv   # drawn by the top-level plot "Sound classifier training curves"
     metrics:
       - metrics/sound.json
     plots:
-      - plots/sound_curves.csv:
-          x: epoch
-          y: [train_loss, val_loss, val_accuracy]
-          title: Sound classifier training curves
       - plots/sound_confusion.csv:
           template: confusion
           x: predicted
           y: actual
           title: Sound classifier confusion (test split)
+      - plots/sound_curves.png
+      - plots/sound_confusion.png
+
+  calibrate:
+    cmd: matcha calibrate
+    deps:
+      - pipeline/world
+      - pipeline/perception
+      - pipeline/audio/manifest.py
+      - training/predict.py
+      - models/sound.pt
+      - datasets/ycb_impact/clips.parquet
+      - datasets/ycb_impact/clips
+    params:
+      - seed
+      - audio.sample_rate
+      - world
+      - calibrate
+    outs:
+      - models/perception.json
+    plots:
+      - plots/perception_readings.png
+
+  # ---- helper E: generate (one stage per agent × sound mode), index, evaluate ----------------
+  generate:
+    matrix:
+      agent: ${generate.agents}
+      sound_mode: ${generate.sound_modes}
+    cmd: matcha generate --agent "${item.agent}" --sound-mode ${item.sound_mode} --out "episodes/${item.agent}-${item.sound_mode}"
+    deps:
+      - models/sound.pt
+      - models/perception.json
+      - datasets/ycb_impact/clips.parquet
+      - datasets/ycb_impact/clips
+      - pipeline
+      - training
+    params:
+      - agent
+      - world
+      - generate.episodes
+      - generate.first_seed
+    outs:
+      - episodes/${item.agent}-${item.sound_mode}:
+          persist: true   # a re-run resumes: complete episodes made from the same inputs are kept
+
+  index:
+    cmd: matcha index episodes --out index/episodes.parquet --turns index/turns.parquet
+    deps:
+      - episodes          # every setting's folder (the generate outs) lies inside it
+      - pipeline/record
+    outs:
+      - index/episodes.parquet
+      - index/turns.parquet
+
+  evaluate:
+    cmd: matcha evaluate index/episodes.parquet
+    deps:
+      - index/episodes.parquet
+      - metrics/sound.json
+      - eval
+    params:
+      - generate.agents
+      - generate.sound_modes
+    outs:
+      - reports/table.md
+    metrics:
+      - metrics/episodes.json
+    plots:
+      - plots/success.csv:
+          template: bar_horizontal
+          x: success_rate
+          y: setting
+          title: Success rate per setting (%)
+      - plots/actions.csv:
+          template: bar_horizontal
+          x: actions
+          y: setting
+          title: Actions per episode (mean)
+      - plots/success.png
+      - plots/actions.png
+
+plots:
+  - Sound classifier training curves:   # several columns of one file: only a top-level plot can say so
+      x: epoch
+      y:
+        plots/sound_curves.csv: [train_loss, val_loss, val_accuracy]

@@ -1,9 +1,71 @@
-"""Subcommands of this part (registered by pipeline.cli)."""
+"""`matcha evaluate`: score episodes from an index (or a folder of recordings) into reports."""
 
 from __future__ import annotations
 
 import argparse
+import sys
+from pathlib import Path
+
+DEFAULT_INDEX = Path("index/episodes.parquet")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    """Add this part's subcommands to the `matcha` parser (filled in by the part's owner)."""
+    """Add `evaluate` to the `matcha` parser."""
+    parser = sub.add_parser(
+        "evaluate",
+        help="score episodes: success with Wilson intervals, baselines, Table 2, metrics and plots",
+        description="Score recorded episodes. SOURCE is an episode index parquet (default "
+        f"{DEFAULT_INDEX}) or any folder of .mcap recordings, which is indexed first.",
+    )
+    parser.add_argument("source", nargs="?", type=Path, default=DEFAULT_INDEX, help="index parquet or folder")
+    parser.add_argument("--index", dest="source", type=Path, help="same as SOURCE")
+    parser.add_argument(
+        "--sound-metrics",
+        type=Path,
+        default=Path("metrics/sound.json"),
+        help="classifier metrics with test_accuracy for the sound-only baseline",
+    )
+    parser.add_argument("--report", type=Path, default=Path("reports/table.md"))
+    parser.add_argument("--metrics", type=Path, default=Path("metrics/episodes.json"))
+    parser.add_argument("--plots-dir", type=Path, default=Path("plots"))
+    parser.set_defaults(handler=run_evaluate)
+
+
+def _setting_order(params_path: str) -> list[str]:
+    """Settings in the order params.yaml lists them (agents × sound modes); [] without params."""
+    from pipeline.params import load_params, section
+
+    if not Path(params_path).is_file():
+        return []
+    generate = section(load_params(params_path), "generate")
+    return [
+        f"{agent}-{mode}" for agent in generate.get("agents", []) for mode in generate.get("sound_modes", [])
+    ]
+
+
+def run_evaluate(args: argparse.Namespace) -> int:
+    """Handler of `matcha evaluate`."""
+    from eval.plots import write_plots
+    from eval.report import Baselines, render_report, write_metrics
+    from eval.scores import failure_confusion, score_settings
+    from eval.source import load_episodes, read_sound_accuracy
+    from pipeline.executors.atomic import write_atomically
+
+    episodes = load_episodes(args.source)
+    baselines = Baselines(sound_accuracy=read_sound_accuracy(args.sound_metrics))
+    if baselines.sound_accuracy is None:
+        print(
+            f"matcha evaluate: note: {args.sound_metrics} not found; sound-only baseline left out",
+            file=sys.stderr,
+        )
+    scores = score_settings(episodes, order=_setting_order(args.params))
+    write_atomically(
+        args.report, render_report(scores, failure_confusion(episodes), baselines, str(args.source))
+    )
+    write_metrics(args.metrics, scores, baselines)
+    written = write_plots(args.plots_dir, scores, baselines)
+    for s in scores:
+        rate = "—" if s.success_rate is None else f"{100 * s.success_rate:.1f}%"
+        print(f"{s.setting:32s} success {rate:>7s} ({s.successes}/{s.complete}, {s.incomplete} incomplete)")
+    print(f"wrote {args.report}, {args.metrics}, " + ", ".join(str(p) for p in written))
+    return 0

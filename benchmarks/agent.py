@@ -1,0 +1,130 @@
+"""Agent benchmarks: SmolLM2 turn latency through llama.cpp on 2 cores, and planner success rates.
+
+Prints its figures (targets: first LLM turn of an episode <= 5 s, later turns <= 0.5 s; on 200 seeds
+`bayes` >= 97 % success with distinct and >= 90 % with indistinct sound descriptions, with fewer
+actions per episode than `sound_rule`).
+
+    .venv/bin/python benchmarks/agent.py [--seeds 200] [--gguf-episodes 3] [--skip-gguf] [--skip-planners]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import yaml
+from tqdm import tqdm
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from pipeline.agent.observers import NullObserver
+from pipeline.episodes import EpisodeRuntime, EpisodeSpec, run_episode
+from pipeline.params import load_params
+from pipeline.types import SKILLS, LLMCall
+
+
+class CallTimes(NullObserver):
+    """Collects the latency of every LLM call of one episode."""
+
+    def __init__(self) -> None:
+        self.latencies: list[float] = []
+
+    def on_llm_call(self, call: LLMCall) -> None:
+        self.latencies.append(call.latency_s)
+
+
+def pin_to_two_cores() -> str:
+    """Run on two CPU cores, like the target machine."""
+    cores = sorted(os.sched_getaffinity(0))[:2]
+    os.sched_setaffinity(0, cores)
+    return ",".join(map(str, cores))
+
+
+def bench_gguf(params_path: str, episodes: int, first_seed: int, root: str) -> None:
+    """Latency of SmolLM2 turns: the first turn of the first episode evaluates the few-shot prefix."""
+    from pipeline.agent.backends.gguf import GGUFBackend
+
+    params = load_params(params_path)
+    params["agent"]["cache"] = False  # measure the model, not the response cache
+    with tempfile.TemporaryDirectory() as tmp:
+        uncached = Path(tmp) / "params.yaml"
+        uncached.write_text(yaml.safe_dump(params))
+        started = time.perf_counter()
+        GGUFBackend(n_threads=params["agent"]["gguf"]["n_threads"])  # loads the model the agent will reuse
+        load_s = time.perf_counter() - started
+        runtime = EpisodeRuntime(render=False, root=root)
+        firsts, laters = [], []
+        for i in range(episodes):
+            times = CallTimes()
+            outcome = run_episode(
+                EpisodeSpec("gguf", "distinct", first_seed + i, str(uncached)), times, runtime
+            )
+            if not outcome.complete:
+                raise RuntimeError(f"gguf episode failed: {outcome.error}")
+            firsts.append(times.latencies[0])
+            laters.extend(times.latencies[1:])
+            print(
+                f"  episode {i}: {len(times.latencies)} LLM calls, first {times.latencies[0]:.2f} s, "
+                f"rounds {outcome.rounds}, invalid {outcome.invalid_commands}, end {outcome.end_reason}"
+            )
+    print(f"gguf SmolLM2 (2 threads): model load {load_s:.2f} s")
+    print(f"  first turn, first episode (prefix evaluated): {firsts[0]:.2f} s   target <= 5 s")
+    if len(firsts) > 1:
+        print(f"  first turn, later episodes (prefix reused):   median {statistics.median(firsts[1:]):.3f} s")
+    if laters:
+        laters.sort()
+        p95 = laters[min(len(laters) - 1, int(0.95 * len(laters)))]
+        print(
+            f"  later turns: median {statistics.median(laters):.3f} s, p95 {p95:.3f} s, "
+            f"n={len(laters)}   target <= 0.5 s"
+        )
+
+
+def bench_planners(params_path: str, seeds: int, first_seed: int, agents: list[str], root: str) -> None:
+    """Success rate and actions per episode of the planners on `seeds` seeds per sound mode."""
+    runtime = EpisodeRuntime(render=False, root=root)
+    rows = []
+    for sound_mode in ("distinct", "indistinct"):
+        for agent in agents:
+            success = actions = errors = 0
+            for seed in tqdm(
+                range(first_seed, first_seed + seeds), desc=f"{agent}-{sound_mode}", leave=False
+            ):
+                outcome = run_episode(EpisodeSpec(agent, sound_mode, seed, params_path), None, runtime)
+                errors += not outcome.complete
+                success += outcome.success
+                actions += sum(outcome.actions[s] for s in SKILLS)
+                if not outcome.complete and errors == 1:
+                    print(f"  {agent}-{sound_mode} seed {seed}: {outcome.error}")
+            rows.append((agent, sound_mode, success / seeds, actions / seeds, errors))
+    print(f"planners on {seeds} seeds (from {first_seed}); actions include the final pick_up")
+    print(f"  {'agent':<11} {'sound mode':<11} {'success':>8} {'actions/episode':>16} {'errors':>7}")
+    for agent, mode, rate, per_episode, errors in rows:
+        print(f"  {agent:<11} {mode:<11} {100 * rate:7.2f}% {per_episode:16.2f} {errors:7d}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--params", default="params.yaml")
+    parser.add_argument("--root", default=".", help="folder holding models/ and datasets/ (default: here)")
+    parser.add_argument("--seeds", type=int, default=200)
+    parser.add_argument("--first-seed", type=int, default=1000)
+    parser.add_argument("--gguf-episodes", type=int, default=3)
+    parser.add_argument("--agents", nargs="+", default=["bayes", "sound_rule", "random"])
+    parser.add_argument("--skip-gguf", action="store_true")
+    parser.add_argument("--skip-planners", action="store_true")
+    args = parser.parse_args()
+    print(f"pinned to CPU cores {pin_to_two_cores()}")
+    if not args.skip_gguf:
+        bench_gguf(args.params, args.gguf_episodes, args.first_seed, args.root)
+    if not args.skip_planners:
+        bench_planners(args.params, args.seeds, args.first_seed, args.agents, args.root)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,156 @@
+"""Recorder speed figures (issue 5 targets), printed:
+
+1. recording share of an episode's wall time (target <= 15%): real MuJoCo episodes (World with
+   params.yaml's `world` section: reset + knock_on, touch, weigh, pick_up with camera frames) are
+   run first, then the same events are recorded; share = record / (episode + record). The
+   episode time here excludes perception and the agent, so the share is an upper bound.
+2. recorder throughput vs a bare `mcap` Writer given the same messages (target >= 80%): the bare
+   writer gets the recorded files' payloads already encoded, with the same chunk size and
+   compression; the recorder starts from the pipeline objects (encoding, URDF, flushes per turn
+   and skill included). Best of interleaved repeats, in CPU seconds of this process so that
+   other work on a shared machine does not skew the ratio.
+3. `matcha index` speed (target >= 200 episodes/s) over copies of the recorded episodes.
+
+Usage: python benchmarks/record.py [--episodes 3] [--copies 70] [--params params.yaml]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+from mcap.reader import make_reader
+from mcap.writer import CompressionType, Writer
+
+from pipeline.params import load_params, section
+from pipeline.record import synthetic
+from pipeline.record.index import build_index
+from pipeline.record.writer import DEFAULT_CHUNK_SIZE, McapRecorder
+from pipeline.types import Feedback, Turn
+from pipeline.world.world import World
+
+SKILL_ORDER = ("knock_on", "touch", "weigh", "pick_up")
+
+
+def run_episode(world: World, seed: int) -> tuple[float, object, list[tuple[str, object]]]:
+    """One scripted episode in the real world; returns wall seconds, the scene and its events."""
+    start = time.perf_counter()
+    scene = world.reset(seed)
+    events: list[tuple[str, object]] = [("on_turn", Turn(0, "human", scene.instruction, 0.0))]
+    for round_, skill in enumerate(SKILL_ORDER, start=1):
+        target = scene.target_id if skill == "pick_up" else scene.objects[round_ % 3].object_id
+        name = scene.by_id(target).name
+        events.append(("on_turn", Turn(round_, "ai", f"> robot.{skill}({name})", world.sim_time)))
+        result = world.execute(skill, target)
+        audio = synthetic.impact_audio(seed) if skill == "knock_on" else None
+        feedback = Feedback("It sounds tinkling.", "sound", {}, audio, 16000 if audio is not None else None)
+        events.append(("on_skill", (result, feedback)))
+        events.append(("on_turn", Turn(round_, "feedback", feedback.text, world.sim_time)))
+    return time.perf_counter() - start, scene, events
+
+
+def record(path: Path, world: World, scene: object, events: list[tuple[str, object]]) -> tuple[float, float]:
+    """Record the events; (wall seconds, CPU seconds of this process)."""
+    start, cpu = time.perf_counter(), time.process_time()
+    with McapRecorder(path, world) as recorder:
+        recorder.on_scene(scene, synthetic.episode_metadata(scene, f"bench-s{scene.seed}"))
+        for name, argument in events:
+            synthetic.dispatch(recorder, name, argument)
+        recorder.on_end(synthetic.outcome(scene, world.sim_time))
+    return time.perf_counter() - start, time.process_time() - cpu
+
+
+def bare_write(source: Path, target: Path) -> tuple[float, int]:
+    """Write `source`'s messages (already encoded) with a bare mcap Writer; CPU seconds, count."""
+    with source.open("rb") as stream:
+        reader = make_reader(stream)
+        summary = reader.get_summary()
+        messages = [(c.id, m.log_time, m.data) for _, c, m in reader.iter_messages(log_time_order=False)]
+    cpu = time.process_time()
+    with target.open("wb") as stream:
+        writer = Writer(stream, chunk_size=DEFAULT_CHUNK_SIZE, compression=CompressionType.ZSTD)
+        writer.start(profile="ros2")
+        schema_ids = {
+            k: writer.register_schema(v.name, v.encoding, v.data) for k, v in summary.schemas.items()
+        }
+        channel_ids = {
+            k: writer.register_channel(c.topic, c.message_encoding, schema_ids[c.schema_id])
+            for k, c in summary.channels.items()
+        }
+        for channel, log_time, data in messages:
+            writer.add_message(channel_ids[channel], log_time, data, log_time)
+        writer.finish()
+    return time.process_time() - cpu, len(messages)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--episodes", type=int, default=3)
+    parser.add_argument("--copies", type=int, default=70, help="copies of each episode for the index figure")
+    parser.add_argument("--repeats", type=int, default=7)
+    parser.add_argument("--params", default="params.yaml")
+    args = parser.parse_args()
+    world = World(section(load_params(args.params), "world"))
+    folder = Path(tempfile.mkdtemp(prefix="bench_record_"))
+    try:
+        shares, record_cpu, bare_cpu, message_counts = [], [], [], []
+        for seed in range(args.episodes):
+            episode_s, scene, events = run_episode(world, seed)
+            path = folder / "episodes" / f"bench-s{seed}.mcap"
+            record_runs, bare_runs = [], []
+            for _ in range(args.repeats):  # interleaved, best of: the machine is shared and noisy
+                record_runs.append(record(path, world, scene, events))
+                bare_runs.append(bare_write(path, folder / "bare.mcap"))
+            record_wall = min(wall for wall, _ in record_runs)
+            record_cpu.append(min(cpu for _, cpu in record_runs))
+            bare_s, count = min(bare_runs)
+            bare_cpu.append(bare_s)
+            shares.append(record_wall / (episode_s + record_wall))
+            message_counts.append(count)
+            size_mb = path.stat().st_size / 1e6
+            print(
+                f"episode seed {seed}: world {episode_s:.3f} s, recording {record_wall:.3f} s wall / "
+                f"{record_cpu[-1]:.3f} s CPU ({count} messages, {size_mb:.1f} MB), "
+                f"bare mcap writer {bare_s:.3f} s CPU"
+            )
+        recorder_rate = sum(message_counts) / sum(record_cpu)
+        bare_rate = sum(message_counts) / sum(bare_cpu)
+        print(
+            f"recording share of episode wall time: median {100 * statistics.median(shares):.1f}%"
+            " (target <= 15%)"
+        )
+        print(
+            f"throughput (CPU time): recorder {recorder_rate:,.0f} msg/s, "
+            f"bare mcap writer {bare_rate:,.0f} msg/s "
+            f"= {100 * recorder_rate / bare_rate:.0f}% (target >= 80%)"
+        )
+        episodes = sorted((folder / "episodes").glob("*.mcap"))
+        for copy in range(1, args.copies):
+            for path in episodes:
+                shutil.copy(path, path.with_name(f"{path.stem}-copy{copy}.mcap"))
+        total = len(episodes) * args.copies
+        out = folder / "episodes" / "index.parquet"
+        start = time.perf_counter()
+        build_index(folder / "episodes", out, progress=False)
+        cold = time.perf_counter() - start
+        start = time.perf_counter()
+        build_index(folder / "episodes", out, progress=False)
+        warm = time.perf_counter() - start
+        print(
+            f"index: {total} episodes in {cold:.2f} s = {total / cold:,.0f} episodes/s (target >= 200); "
+            f"re-index unchanged: {total / warm:,.0f} episodes/s"
+        )
+    finally:
+        world.close()
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    main()

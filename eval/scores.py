@@ -1,0 +1,122 @@
+"""Per-setting scores computed from the episode index (one row per recorded episode)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import pandas as pd
+
+from eval.stats import wilson_interval
+from pipeline.types import SKILLS
+
+ACTION_COLUMNS = tuple(f"actions_{skill}" for skill in SKILLS)
+REQUIRED_COLUMNS = (
+    "episode_id",
+    "setting",
+    "agent",
+    "sound_mode",
+    "seed",
+    "success",
+    "complete",
+    "rounds",
+    "invalid_commands",
+    "target_material",
+    "picked_material",
+    "end_reason",
+    "error",
+    *ACTION_COLUMNS,
+)
+NOTHING_PICKED = "nothing"
+
+
+@dataclass(frozen=True)
+class SettingScore:
+    """Scores of one setting (agent × sound mode); rates count complete episodes only."""
+
+    setting: str
+    agent: str
+    sound_mode: str
+    episodes: int  # recorded, complete or not
+    complete: int
+    successes: int
+    success_rate: float | None  # None when no episode completed
+    ci_low: float | None
+    ci_high: float | None
+    mean_rounds: float | None
+    mean_actions: dict[str, float]  # skill → mean uses per complete episode
+    invalid_commands: int
+    commands: int  # valid skill calls + invalid commands
+    end_reasons: dict[str, int]
+
+    @property
+    def incomplete(self) -> int:
+        return self.episodes - self.complete
+
+    @property
+    def invalid_command_rate(self) -> float | None:
+        """Share of the agent's commands that were not executable."""
+        return self.invalid_commands / self.commands if self.commands else None
+
+
+def check_index(episodes: pd.DataFrame, source: str) -> None:
+    """Refuse an index that lacks a column the scores need, naming the source and the columns."""
+    missing = [column for column in REQUIRED_COLUMNS if column not in episodes.columns]
+    if missing:
+        raise ValueError(f"episode index {source} lacks column(s) {', '.join(missing)}")
+
+
+def score_setting(rows: pd.DataFrame) -> SettingScore:
+    """Scores of the rows of one setting."""
+    complete = rows[rows["complete"].astype(bool)]
+    successes = int(complete["success"].astype(bool).sum())
+    trials = len(complete)
+    low, high = wilson_interval(successes, trials) if trials else (None, None)
+    invalid = int(complete["invalid_commands"].sum())
+    valid = int(sum(complete[column].sum() for column in ACTION_COLUMNS))
+    first = rows.iloc[0]
+    return SettingScore(
+        setting=str(first["setting"]),
+        agent=str(first["agent"]),
+        sound_mode=str(first["sound_mode"]),
+        episodes=len(rows),
+        complete=trials,
+        successes=successes,
+        success_rate=successes / trials if trials else None,
+        ci_low=low,
+        ci_high=high,
+        mean_rounds=float(complete["rounds"].mean()) if trials else None,
+        mean_actions={
+            skill: float(complete[f"actions_{skill}"].mean()) if trials else 0.0 for skill in SKILLS
+        },
+        invalid_commands=invalid,
+        commands=valid + invalid,
+        end_reasons={str(k): int(v) for k, v in rows["end_reason"].value_counts().sort_index().items()},
+    )
+
+
+def score_settings(episodes: pd.DataFrame, order: list[str] | None = None) -> list[SettingScore]:
+    """One score per setting, in `order` where given (others after it, sorted by name)."""
+    names = list(dict.fromkeys(str(s) for s in episodes["setting"]))
+    rank = {name: i for i, name in enumerate(order or [])}
+    names.sort(key=lambda name: (rank.get(name, len(rank)), name))
+    return [score_setting(episodes[episodes["setting"] == name]) for name in names]
+
+
+def failure_confusion(episodes: pd.DataFrame) -> pd.DataFrame:
+    """What was picked instead of the target on failed complete episodes.
+
+    Columns: setting, target_material, picked_material ('nothing' when no object was picked),
+    episodes (count), sorted by setting then count.
+    """
+    failed = episodes[episodes["complete"].astype(bool) & ~episodes["success"].astype(bool)]
+    picked = failed["picked_material"].where(failed["picked_material"].notna(), NOTHING_PICKED)
+    table = (
+        failed.assign(picked_material=picked)
+        .groupby(["setting", "target_material", "picked_material"], sort=True)
+        .size()
+        .rename("episodes")
+        .reset_index()
+    )
+    return table.sort_values(["setting", "episodes"], ascending=[True, False], kind="stable").reset_index(
+        drop=True
+    )

@@ -1,0 +1,55 @@
+"""What every language-model backend offers the chat loop."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from typing import Any, Protocol
+
+
+class LLMBackendError(RuntimeError):
+    """A backend could not produce an answer (server down, bad reply, model missing...)."""
+
+
+@dataclass(frozen=True)
+class CompletionRequest:
+    """One request: completion text or chat messages, and the decoding parameters."""
+
+    prompt: str | list[dict[str, str]]
+    max_tokens: int
+    temperature: float = 0.0
+    stop: tuple[str, ...] = ("\n",)
+    seed: int | None = None
+    grammar: str | None = None  # GBNF admitting only the scene's commands; None = unconstrained
+
+    def parameters(self) -> dict[str, Any]:
+        """The decoding parameters (everything but the prompt), as recorded and cached."""
+        params = asdict(self)
+        params.pop("prompt")
+        params["stop"] = list(self.stop)
+        return params
+
+
+@dataclass(frozen=True)
+class Completion:
+    """A backend's answer with its cost."""
+
+    text: str
+    latency_s: float
+    prompt_tokens: int | None = None
+    completion_tokens: int | None = None
+    cached: bool = False
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+class Backend(Protocol):
+    """A text generator: `name` is the backend kind (openai, gguf, replay), `model` its model."""
+
+    name: str
+    model: str
+    mode: str  # "completion" (prompt text) or "chat" (messages)
+
+    def complete(self, request: CompletionRequest) -> Completion: ...
+
+    def reset(self) -> None:
+        """Called at the start of every episode (replay rewinds; others keep their state)."""
+        ...

@@ -1,0 +1,94 @@
+"""The one command grammar of the chat loop: `> robot.<skill>(<object name>)` (DESIGN.md §3 Agent).
+
+Harmless variations are normalised (letter case, spacing, a missing '>', `knock on` for `knock_on`,
+text after the command). Nothing is guessed: an object that is not named exactly as in the scene,
+several objects, an unknown skill or a line without a command is invalid, and the message says what
+was wrong and what is valid.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from pipeline.types import SKILLS
+
+_COMMAND = re.compile(r"^>?\s*robot\s*\.\s*(?P<skill>[a-z_\- ]+?)\s*\((?P<args>[^()]*)\)")
+_QUOTES = "\"'`"
+
+
+@dataclass(frozen=True)
+class Command:
+    """An executable command: a skill and the display name of one scene object."""
+
+    skill: str
+    object_name: str
+
+    @property
+    def text(self) -> str:
+        """The canonical command line, as the prompt's examples write it."""
+        return f"> robot.{self.skill}({self.object_name})"
+
+
+@dataclass(frozen=True)
+class ParseResult:
+    """The outcome of reading one agent line: a command, or the reason it is not one."""
+
+    command: Command | None
+    error: str | None = None
+
+    @property
+    def valid(self) -> bool:
+        return self.command is not None
+
+
+def _normalise(text: str) -> str:
+    return " ".join(text.strip().lower().split())
+
+
+def valid_commands_hint(names: Sequence[str]) -> str:
+    """One sentence saying what a valid command looks like in a scene with `names`."""
+    return (
+        f"A valid command is '> robot.<skill>(<object>)' with <skill> one of {', '.join(SKILLS)} "
+        f"and <object> exactly one of [{', '.join(names)}]."
+    )
+
+
+def parse_command(line: str, names: Sequence[str]) -> ParseResult:
+    """Read one agent line against the scene's object `names` (display names)."""
+    by_key = {_normalise(name): name for name in names}
+    text = _normalise(line)
+
+    def invalid(reason: str) -> ParseResult:
+        return ParseResult(None, f"Invalid command: {reason}. {valid_commands_hint(names)}")
+
+    if not text:
+        return invalid("the answer is empty, no command was given")
+    match = _COMMAND.match(text)
+    if match is None:
+        return invalid(f"no command of the form '> robot.<skill>(<object>)' in {line.strip()!r}")
+    skill = re.sub(r"[\s\-]+", "_", match["skill"].strip())
+    if skill not in SKILLS:
+        return invalid(f"unknown skill {skill!r}")
+    arguments = [part.strip().strip(_QUOTES).strip() for part in match["args"].split(",")]
+    arguments = [part for part in arguments if part]
+    if not arguments:
+        return invalid(f"robot.{skill}() names no object")
+    if len(arguments) > 1:
+        return invalid(f"robot.{skill}() names {len(arguments)} objects ({', '.join(arguments)}); use one")
+    name = by_key.get(_normalise(arguments[0]))
+    if name is None:
+        return invalid(f"{arguments[0]!r} is not an object in the scene")
+    return ParseResult(Command(skill, name))
+
+
+def _gbnf_literal(text: str) -> str:
+    return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def command_gbnf(names: Sequence[str]) -> str:
+    """A GBNF grammar (llama.cpp) that admits exactly the executable commands of this scene."""
+    skills = " | ".join(_gbnf_literal(skill) for skill in SKILLS)
+    objects = " | ".join(_gbnf_literal(name) for name in names)
+    return f'root ::= " "? "> robot." skill "(" object ")"\nskill ::= {skills}\nobject ::= {objects}\n'

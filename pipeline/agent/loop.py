@@ -1,0 +1,116 @@
+"""The Matcha chat loop: the agent answers a line, the world executes it, feedback goes back."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+from pipeline.agent.base import Agent
+from pipeline.agent.grammar import parse_command
+from pipeline.agent.transcript import Observation, Transcript, scene_line
+from pipeline.types import SKILLS, Turn
+
+
+@dataclass(frozen=True)
+class ChatLimits:
+    """When an episode gives up: after `max_rounds` agent turns or `max_invalid` invalid commands."""
+
+    max_rounds: int = 15
+    max_invalid: int = 5
+
+    @classmethod
+    def from_params(cls, agent_params: dict[str, Any]) -> ChatLimits:
+        limits = cls(int(agent_params.get("max_rounds", 15)), int(agent_params.get("max_invalid", 5)))
+        if limits.max_rounds < 1 or limits.max_invalid < 1:
+            raise ValueError("agent.max_rounds and agent.max_invalid must be at least 1")
+        return limits
+
+
+@dataclass(frozen=True)
+class ActionReport:
+    """What the environment tells the loop after executing one command."""
+
+    feedback: str
+    in_container: bool | None = None  # pick_up: the object ended in the container
+
+
+class Environment(Protocol):
+    """Executes commands on the scene's objects by display name (the world + perception)."""
+
+    @property
+    def sim_time(self) -> float: ...
+
+    def act(self, skill: str, object_name: str) -> ActionReport: ...
+
+
+@dataclass(frozen=True)
+class ChatResult:
+    """How the conversation ended."""
+
+    success: bool
+    rounds: int
+    invalid_commands: int
+    actions: dict[str, int]
+    picked: str | None
+    end_reason: str  # 'picked', 'max_rounds', 'max_invalid'
+    explanation: str
+    transcript: Transcript
+
+
+def explanation_question(picked: str | None) -> str:
+    """What the human asks once the episode is over."""
+    if picked is None:
+        return "You did not pick up any object. Explain in one sentence what you found out."
+    return f"Explain in one sentence why you picked up the {picked}."
+
+
+def run_chat(
+    agent: Agent,
+    environment: Environment,
+    *,
+    instruction: str,
+    names: tuple[str, ...],
+    target: str,
+    limits: ChatLimits,
+    emit: Callable[[Turn], None],
+) -> ChatResult:
+    """Run one conversation to its end; every turn goes to `emit` as it happens."""
+    transcript = Transcript(instruction=instruction, names=names)
+
+    def say(round_: int, speaker: str, text: str) -> None:
+        emit(transcript.add(round_, speaker, text, environment.sim_time))  # type: ignore[arg-type]
+
+    say(0, "human", scene_line(instruction, names))
+    rounds = invalid = 0
+    actions = dict.fromkeys(SKILLS, 0)
+    picked: str | None = None
+    success = False
+    end_reason = ""
+    while not end_reason:
+        if rounds >= limits.max_rounds:
+            end_reason = "max_rounds"
+            break
+        rounds += 1
+        line = agent.next(transcript)
+        say(rounds, "ai", line.strip())
+        parsed = parse_command(line, names)
+        if parsed.command is None:
+            invalid += 1
+            say(rounds, "system", str(parsed.error))
+            if invalid >= limits.max_invalid:
+                end_reason = "max_invalid"
+            continue
+        command = parsed.command
+        report = environment.act(command.skill, command.object_name)
+        actions[command.skill] += 1
+        transcript.observations.append(Observation(command, report.feedback))
+        say(rounds, "feedback", report.feedback)
+        if command.skill == "pick_up":
+            picked = command.object_name
+            success = picked == target and report.in_container is not False
+            end_reason = "picked"
+    say(rounds, "human", explanation_question(picked))
+    explanation = agent.explain(transcript).strip()
+    say(rounds, "explanation", explanation)
+    return ChatResult(success, rounds, invalid, actions, picked, end_reason, explanation, transcript)

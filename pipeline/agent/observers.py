@@ -1,0 +1,60 @@
+"""Small episode observers: one that does nothing, one that prints the chat, one that fans out."""
+
+from __future__ import annotations
+
+import sys
+from typing import Any, TextIO
+
+from pipeline.agent.transcript import LINE_PREFIX
+from pipeline.types import EpisodeObserver, EpisodeOutcome, Feedback, LLMCall, Scene, SkillResult, Turn
+
+
+class NullObserver:
+    """Ignores every event."""
+
+    def on_scene(self, scene: Scene, metadata: dict[str, Any]) -> None: ...
+
+    def on_turn(self, turn: Turn) -> None: ...
+
+    def on_llm_call(self, call: LLMCall) -> None: ...
+
+    def on_skill(self, result: SkillResult, feedback: Feedback) -> None: ...
+
+    def on_end(self, outcome: EpisodeOutcome) -> None: ...
+
+
+class TranscriptPrinter(NullObserver):
+    """Prints each chat turn as it happens, in the prompt's `Human:` / `AI:` / `Feedback:` form."""
+
+    def __init__(self, stream: TextIO | None = None) -> None:
+        self.stream = stream or sys.stdout
+
+    def on_turn(self, turn: Turn) -> None:
+        print(f"{LINE_PREFIX[turn.speaker]} {turn.text}", file=self.stream, flush=True)
+
+
+class FanOut:
+    """Forwards every event to several observers, in order."""
+
+    def __init__(self, *observers: EpisodeObserver) -> None:
+        self.observers = observers
+
+    def on_scene(self, scene: Scene, metadata: dict[str, Any]) -> None:
+        for observer in self.observers:
+            observer.on_scene(scene, metadata)
+
+    def on_turn(self, turn: Turn) -> None:
+        for observer in self.observers:
+            observer.on_turn(turn)
+
+    def on_llm_call(self, call: LLMCall) -> None:
+        for observer in self.observers:
+            observer.on_llm_call(call)
+
+    def on_skill(self, result: SkillResult, feedback: Feedback) -> None:
+        for observer in self.observers:
+            observer.on_skill(result, feedback)
+
+    def on_end(self, outcome: EpisodeOutcome) -> None:
+        for observer in self.observers:
+            observer.on_end(outcome)

@@ -1,0 +1,49 @@
+"""Seeded, per-material, group-aware train/val/test split."""
+
+from __future__ import annotations
+
+import zlib
+
+import numpy as np
+import pandas as pd
+
+SPLITS = ("train", "val", "test")
+
+
+def split_targets(n_clips: int, val_fraction: float, test_fraction: float) -> tuple[int, int]:
+    """Clip counts wanted in (val, test) for one material: the fractions rounded, at least one each."""
+    return max(1, round(n_clips * val_fraction)), max(1, round(n_clips * test_fraction))
+
+
+def assign_splits(clips: pd.DataFrame, val_fraction: float, test_fraction: float, seed: int) -> pd.Series:
+    """The split of each row of `clips` (columns material, group).
+
+    Within each material the groups are shuffled with a generator seeded by (seed, material) and
+    dealt to test, then val, until each holds its share of clips; the rest is train. A group is
+    never divided. Every material needs clips in at least three groups.
+    """
+    if not 0 < val_fraction < 1 or not 0 < test_fraction < 1 or val_fraction + test_fraction >= 1:
+        raise ValueError(
+            f"split fractions must be in (0, 1) with val + test < 1; got val_fraction={val_fraction}, "
+            f"test_fraction={test_fraction}"
+        )
+    split = pd.Series("train", index=clips.index, dtype=object)
+    for material, rows in clips.groupby("material", sort=True):
+        sizes = rows.groupby("group", sort=True).size()
+        if len(sizes) < len(SPLITS):
+            raise ValueError(
+                f"material {material!r} has clips from {len(sizes)} group(s); "
+                f"at least {len(SPLITS)} are needed "
+                "to put one in each of train, val and test"
+            )
+        rng = np.random.default_rng([seed, zlib.crc32(str(material).encode())])
+        order = list(sizes.index[rng.permutation(len(sizes))])
+        val_target, test_target = split_targets(len(rows), val_fraction, test_fraction)
+        chosen: dict[str, list[str]] = {"test": [], "val": []}
+        # test keeps two groups back (for val and train), val keeps one back (for train)
+        for name, target, reserve in (("test", test_target, 2), ("val", val_target, 1)):
+            while len(order) > reserve and sizes[chosen[name]].sum() < target:
+                chosen[name].append(order.pop(0))
+        for name, groups in chosen.items():
+            split[rows.index[rows["group"].isin(groups)]] = name
+    return split

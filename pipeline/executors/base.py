@@ -1,0 +1,43 @@
+"""What every executor does: run one job function over many items, in worker processes.
+
+A *job factory* is a picklable callable run once per worker; it returns the function that runs
+one item in that worker (so a worker builds its expensive state — a MuJoCo world, a model —
+once and reuses it). Executors yield `(index, result)` pairs as items finish, in any order.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator, Sequence
+from typing import Any, Protocol
+
+JobFunction = Callable[[Any], Any]
+JobFactory = Callable[[], JobFunction]
+EXECUTORS = ("local", "ray")
+
+
+class Executor(Protocol):
+    """Runs a job over items; a context manager that releases its workers on exit."""
+
+    workers: int
+
+    def run(self, factory: JobFactory, items: Sequence[Any]) -> Iterator[tuple[int, Any]]: ...
+
+    def __enter__(self) -> Executor: ...
+
+    def __exit__(self, *exc_info: object) -> None: ...
+
+
+def make_executor(kind: str, workers: int, ray_params: dict[str, Any] | None = None) -> Executor:
+    """The executor named `kind` ('local' or 'ray') with `workers` parallel workers."""
+    if workers < 1:
+        raise ValueError(f"generate.workers must be at least 1, got {workers}")
+    if kind == "local":
+        from pipeline.executors.local import LocalExecutor
+
+        return LocalExecutor(workers)
+    if kind == "ray":
+        from pipeline.executors.ray_cluster import RayExecutor
+
+        ray_params = ray_params or {}
+        return RayExecutor(workers, address=ray_params.get("address"), num_cpus=ray_params.get("num_cpus"))
+    raise ValueError(f"generate.executor must be one of {', '.join(EXECUTORS)}, got {kind!r}")

@@ -1,0 +1,174 @@
+"""Stage `calibrate`: sample many objects per material, run each skill on them in the MuJoCo world,
+fit the perception thresholds and count each sentence per material → models/perception.json."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from tqdm import tqdm
+
+from pipeline.perception.calibration import (
+    Calibration,
+    fit_haptic_thresholds,
+    fit_weight_bands,
+    reading_stats,
+    weight_density,
+)
+from pipeline.perception.likelihood import canonical_sentence
+from pipeline.perception.perceiver import Perceiver
+from pipeline.perception.sound import ImpactSounds
+from pipeline.types import SceneObject, SkillResult, Trajectory
+from pipeline.world.materials import MATERIALS
+
+MEASURED_SKILLS = ("knock_on", "touch", "weigh")
+
+
+@dataclass
+class Measured:
+    """One object's skill results (trajectories dropped) and its ground truth."""
+
+    obj: SceneObject
+    results: dict[str, SkillResult]
+
+
+def _without_trajectory(result: SkillResult) -> SkillResult:
+    empty = Trajectory(
+        time=np.zeros(0),
+        joint_names=[],
+        qpos=np.zeros((0, 0)),
+        qvel=np.zeros((0, 0)),
+        effort=np.zeros((0, 0)),
+        ee_pose=np.zeros((0, 7)),
+        body_names=[],
+        body_poses=np.zeros((0, 0, 7)),
+        wrist_wrench=np.zeros((0, 6)),
+        fingertip_touch=np.zeros((0, 0)),
+    )
+    return replace(result, trajectory=empty, frames=[])
+
+
+def measure_objects(
+    world_params: dict, per_material: int, first_scene_seed: int
+) -> tuple[list[Measured], int]:
+    """Run knock_on, touch and weigh on sampled scenes until every material has `per_material` objects.
+
+    Returns the measured objects and the number of motions that failed (those objects are skipped).
+    """
+    from pipeline.world.world import World
+
+    world = World(world_params, render=False)
+    counts: dict[str, int] = dict.fromkeys(MATERIALS, 0)
+    measured: list[Measured] = []
+    failures = 0
+    progress = tqdm(total=per_material * len(counts), desc="calibrate: objects", unit="object")
+    scene_seed = first_scene_seed
+    try:
+        while min(counts.values()) < per_material:
+            scene = world.reset(scene_seed)
+            scene_seed += 1
+            for obj in scene.objects:
+                if counts[obj.truth.material] >= per_material:
+                    continue
+                results = {skill: world.execute(skill, obj.object_id) for skill in MEASURED_SKILLS}
+                if not all(r.motion_ok for r in results.values()):
+                    failures += 1
+                    continue
+                measured.append(Measured(obj, {k: _without_trajectory(r) for k, r in results.items()}))
+                counts[obj.truth.material] += 1
+                progress.update(1)
+    finally:
+        world.close()
+        progress.close()
+    return measured, failures
+
+
+def readings_table(measured: list[Measured]) -> pd.DataFrame:
+    """One row per object: material, soft, true mass and every skill reading."""
+    rows = []
+    for item in measured:
+        row: dict[str, Any] = {
+            "material": item.obj.truth.material,
+            "soft": item.obj.truth.soft,
+            "true_mass_g": item.obj.truth.mass_kg * 1000.0,
+        }
+        for result in item.results.values():
+            row.update(result.readings)
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+# (skill, table name, sound mode, weight mode) of every sentence table the calibration counts.
+SENTENCE_TABLES = (
+    ("knock_on", "distinct", "distinct", "adjective"),
+    ("knock_on", "indistinct", "indistinct", "adjective"),
+    ("touch", "touch", "distinct", "adjective"),
+    ("weigh", "adjective", "distinct", "adjective"),
+)
+
+
+def count_sentences(
+    measured: list[Measured],
+    calibration: Calibration,
+    classifier,
+    sounds: ImpactSounds,
+    draws: int,
+    seed: int,
+) -> dict[str, dict[str, dict[str, dict[str, int]]]]:
+    """skill -> table -> canonical sentence -> material -> how often it was said, over `draws` per object."""
+    counts: dict[str, dict[str, dict[str, dict[str, int]]]] = {}
+    for draw in tqdm(range(draws), desc="calibrate: sentences", unit="draw"):
+        for skill, table_name, sound_mode, weight_mode in SENTENCE_TABLES:
+            perceiver = Perceiver.from_parts(
+                calibration, classifier, sounds, sound_mode, weight_mode, seed + draw
+            )
+            table = counts.setdefault(skill, {}).setdefault(table_name, {})
+            for item in measured:
+                text = canonical_sentence(perceiver.describe(item.obj, item.results[skill]).text)
+                by_material = table.setdefault(text, {})
+                by_material[item.obj.truth.material] = by_material.get(item.obj.truth.material, 0) + 1
+    return counts
+
+
+def run_calibration(
+    params: dict, sound_model_path: Path, dataset_dir: Path, out_path: Path, plot_path: Path | None
+) -> Calibration:
+    """The whole stage: measure, fit, count sentences, write the calibration (and its plot)."""
+    from training.predict import SoundClassifier
+
+    settings = params["calibrate"]
+    seed = int(params["seed"])
+    classifier = SoundClassifier.load(
+        sound_model_path, expect={"sample_rate": int(params["audio"]["sample_rate"])}
+    )
+    sounds = ImpactSounds(dataset_dir, classifier.sample_rate, float(settings["thud_level_db"]))
+    measured, failures = measure_objects(
+        params["world"], int(settings["objects_per_material"]), int(settings["first_scene_seed"])
+    )
+    table = readings_table(measured)
+    calibration = Calibration(
+        materials=list(MATERIALS),
+        haptic_thresholds=fit_haptic_thresholds(table),
+        weight_bands=fit_weight_bands(table),
+        reference_impulse={m: float(g["impulse"].median()) for m, g in table.groupby("material")},
+        thud_level_db=float(settings["thud_level_db"]),
+        sample_rate=classifier.sample_rate,
+        weight_density=weight_density(table),
+        readings=reading_stats(table),
+        objects=len(table),
+        seed=seed,
+    )
+    calibration.sentences = count_sentences(
+        measured, calibration, classifier, sounds, int(settings["sentence_draws"]), seed
+    )
+    calibration.save(out_path)
+    if plot_path is not None:
+        from pipeline.perception.plots import plot_readings
+
+        plot_readings(table, calibration, plot_path)
+    if failures:
+        print(f"calibrate: {failures} object(s) skipped because a motion failed")
+    return calibration

@@ -1,0 +1,130 @@
+"""The perceiver: one skill's raw readings → the sentence the agent is told (pipeline.types.Feedback)."""
+
+from __future__ import annotations
+
+import zlib
+from pathlib import Path
+
+import numpy as np
+
+from pipeline.perception.calibration import Calibration
+from pipeline.perception.haptics import ADJECTIVES, adjective_holds, haptic_sentence
+from pipeline.perception.sound import SOUND_MODES, ImpactClip, ImpactSounds, impact_gain, sound_sentence
+from pipeline.perception.weight import WEIGHT_MODES, weight_band, weight_sentence
+from pipeline.types import Feedback, SceneObject, SkillResult
+
+MODALITY = {"knock_on": "sound", "touch": "haptics", "weigh": "weight", "pick_up": "action"}
+
+
+def failure_sentence(result: SkillResult) -> str:
+    """What the agent hears when a motion failed, or when a pick did not end in the container."""
+    if result.motion_ok:
+        return "It is not in the container."
+    reason = result.failure or ""
+    if "out of reach" in reason:
+        return "The robot cannot reach it."
+    if result.skill == "pick_up":
+        return "The grasp failed."
+    if "slipped" in reason:
+        return "It slipped out of the grasp."
+    return f"The robot failed to {result.skill.replace('_', ' ')} it."
+
+
+class Perceiver:
+    """Turns SkillResults into Feedback with the calibrated thresholds and the trained sound model."""
+
+    def __init__(
+        self,
+        calibration_path: Path,
+        sound_model_path: Path,
+        dataset_dir: Path,
+        sound_mode: str,
+        weight_mode: str,
+        seed: int,
+    ):
+        from training.predict import SoundClassifier
+
+        calibration = Calibration.load(calibration_path)
+        classifier = SoundClassifier.load(sound_model_path, expect={"sample_rate": calibration.sample_rate})
+        sounds = ImpactSounds(dataset_dir, classifier.sample_rate, calibration.thud_level_db)
+        self._setup(calibration, classifier, sounds, sound_mode, weight_mode, seed)
+
+    @classmethod
+    def from_parts(
+        cls,
+        calibration: Calibration,
+        classifier,
+        sounds: ImpactSounds,
+        sound_mode: str,
+        weight_mode: str,
+        seed: int,
+    ) -> Perceiver:
+        """A perceiver from objects already in memory (used by `matcha calibrate` and tests)."""
+        perceiver = cls.__new__(cls)
+        perceiver._setup(calibration, classifier, sounds, sound_mode, weight_mode, seed)
+        return perceiver
+
+    def _setup(self, calibration, classifier, sounds, sound_mode, weight_mode, seed) -> None:
+        if sound_mode not in SOUND_MODES:
+            raise ValueError(f"unknown sound mode {sound_mode!r}; modes: {', '.join(SOUND_MODES)}")
+        if weight_mode not in WEIGHT_MODES:
+            raise ValueError(f"unknown weight mode {weight_mode!r}; modes: {', '.join(WEIGHT_MODES)}")
+        self.calibration, self.classifier, self.sounds = calibration, classifier, sounds
+        self.sound_mode, self.weight_mode, self.seed = sound_mode, weight_mode, int(seed)
+
+    def rng_for(self, obj: SceneObject, result: SkillResult) -> np.random.Generator:
+        """Random stream of one description: fixed by the perceiver seed, the object and the skill's time."""
+        key = f"{obj.object_id}|{result.skill}|{result.t_start:.6f}|{obj.truth.mass_kg:.9f}".encode()
+        return np.random.default_rng([self.seed, zlib.crc32(key)])
+
+    def hear(self, material: str, readings: dict[str, float], rng: np.random.Generator):
+        """The clip a knock plays and the classifier's prediction for it."""
+        gain = impact_gain(
+            readings.get("impulse", np.nan), self.calibration.reference_impulse.get(material, 0.0)
+        )
+        clip: ImpactClip = self.sounds.play(material, gain, rng)
+        return clip, self.classifier.predict(clip.audio)
+
+    def describe(self, obj: SceneObject, result: SkillResult) -> Feedback:
+        """The sentence for `result` of a skill on `obj`, with the evidence it was based on."""
+        rng = self.rng_for(obj, result)
+        evidence: dict = {
+            "readings": dict(result.readings),
+            "motion_ok": result.motion_ok,
+            "failure": result.failure,
+        }
+        if result.skill == "pick_up":
+            text = "It is in the container." if result.in_container else failure_sentence(result)
+            return Feedback(
+                text=text, modality="action", evidence={**evidence, "in_container": result.in_container}
+            )
+        if not result.motion_ok:
+            return Feedback(text=failure_sentence(result), modality="action", evidence=evidence)
+        readings = result.readings
+        if result.skill == "knock_on":
+            clip, prediction = self.hear(obj.truth.material, readings, rng)
+            text = sound_sentence(prediction.probabilities, prediction.material, self.sound_mode, rng)
+            evidence.update(
+                sound_mode=self.sound_mode,
+                clip_id=clip.clip_id,
+                gain=clip.gain,
+                predicted=prediction.material,
+                probabilities=dict(prediction.probabilities),
+            )
+            return Feedback(
+                text=text, modality="sound", evidence=evidence, audio=clip.audio, audio_rate=clip.sample_rate
+            )
+        if result.skill == "touch":
+            thresholds = self.calibration.haptic_thresholds
+            evidence["adjectives"] = [w for w in ADJECTIVES if adjective_holds(w, readings, thresholds)]
+            return Feedback(
+                text=haptic_sentence(readings, thresholds, rng), modality="haptics", evidence=evidence
+            )
+        if result.skill == "weigh":
+            mass = readings["mass_g"]
+            evidence.update(
+                weight_mode=self.weight_mode, band=weight_band(mass, self.calibration.weight_bands)
+            )
+            text = weight_sentence(mass, self.weight_mode, self.calibration.weight_bands, rng)
+            return Feedback(text=text, modality="weight", evidence=evidence)
+        raise ValueError(f"unknown skill {result.skill!r}")

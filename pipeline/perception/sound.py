@@ -1,0 +1,92 @@
+"""Sound: what a knock sounds like, and what the trained classifier makes of it.
+
+A knock plays a recorded impact of the object's material from the *test* split of the clip manifest,
+scaled by how hard the arm actually hit (impulse relative to the calibrated typical impulse of that
+material). A material without recordings (fibre) gives a near-silent, low thud synthesised from
+the impact. The classifier (training.predict.SoundClassifier) turns the clip into the distinct or
+indistinct sentence of vocabulary.py.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from pipeline.audio.manifest import MANIFEST_FILE, load_decoded, read_manifest
+from pipeline.audio.reader import impact_level_db
+from pipeline.perception.vocabulary import distinct_sound_sentence, indistinct_sound_sentence
+
+SOUND_MODES = ("distinct", "indistinct")
+GAIN_RANGE = (0.25, 4.0)  # a knock is at most 12 dB quieter or louder than a typical one
+THUD_SECONDS = 0.4
+
+
+@dataclass(frozen=True)
+class ImpactClip:
+    """The audio one knock produced."""
+
+    audio: np.ndarray  # mono float32
+    sample_rate: int
+    clip_id: str | None  # the recording it came from (None for a synthesised thud)
+    gain: float
+
+
+def impact_gain(impulse: float, reference: float) -> float:
+    """Amplitude factor of a knock with `impulse` (N·s) against a material's typical impulse."""
+    if reference <= 0 or not np.isfinite(impulse):
+        return 1.0
+    return float(np.clip(impulse / reference, *GAIN_RANGE))
+
+
+def thud(sample_rate: int, level_db: float, gain: float, rng: np.random.Generator) -> np.ndarray:
+    """A muffled, heavily damped low thud whose loudest 10 ms are at `level_db` dBFS (times `gain`)."""
+    t = np.arange(round(THUD_SECONDS * sample_rate)) / sample_rate
+    onset = 0.05
+    envelope = np.where(t >= onset, np.exp(-(t - onset) / 0.012), 0.0)
+    wave = envelope * np.sin(2 * np.pi * 90.0 * (t - onset)) + 0.05 * rng.standard_normal(t.size) * envelope
+    scale = 10 ** ((level_db - impact_level_db(wave, sample_rate)) / 20.0) * gain
+    return (wave * scale).astype(np.float32)
+
+
+class ImpactSounds:
+    """Test-split recordings per material, ready to be played when an object is knocked."""
+
+    def __init__(self, dataset_dir: Path, sample_rate: int, thud_level_db: float):
+        self.dataset_dir = Path(dataset_dir)
+        manifest = read_manifest(self.dataset_dir / MANIFEST_FILE)
+        test = manifest[manifest["split"] == "test"]
+        self.clip_ids: dict[str, list[str]] = {
+            material: sorted(group["clip_id"]) for material, group in test.groupby("material")
+        }
+        self.sample_rate = int(sample_rate)
+        self.thud_level_db = float(thud_level_db)
+        self._cache: dict[str, np.ndarray] = {}
+
+    def _decoded(self, clip_id: str) -> np.ndarray:
+        if clip_id not in self._cache:
+            self._cache[clip_id] = load_decoded(self.dataset_dir, clip_id)
+        return self._cache[clip_id]
+
+    def play(self, material: str, gain: float, rng: np.random.Generator) -> ImpactClip:
+        """The sound of knocking an object of `material` (a random test clip, or a thud)."""
+        clip_ids = self.clip_ids.get(material)
+        if not clip_ids:
+            return ImpactClip(
+                thud(self.sample_rate, self.thud_level_db, gain, rng), self.sample_rate, None, gain
+            )
+        clip_id = clip_ids[int(rng.integers(len(clip_ids)))]
+        audio = np.clip(self._decoded(clip_id) * gain, -1.0, 1.0).astype(np.float32)
+        return ImpactClip(audio, self.sample_rate, clip_id, gain)
+
+
+def sound_sentence(
+    probabilities: dict[str, float], material: str | None, mode: str, rng: np.random.Generator
+) -> str:
+    """The knock sentence of the classifier's output in `mode` (distinct | indistinct)."""
+    if mode == "distinct":
+        return distinct_sound_sentence(probabilities)
+    if mode == "indistinct":
+        return indistinct_sound_sentence(material, rng)
+    raise ValueError(f"unknown sound mode {mode!r}; modes: {', '.join(SOUND_MODES)}")

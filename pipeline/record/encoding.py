@@ -1,0 +1,291 @@
+"""Message payloads of the episode record: ROS 2 CDR and foxglove protobuf.
+
+ROS 2 messages are serialised with a small CDR (XCDR1, little-endian) builder. The per-sample
+streams of a skill (joint states, transforms, wrench, touch) have one layout for all samples, so
+one message is built as a template and the samples' numbers are written into copies of it with
+numpy; mcap-ros2-support's generic encoder works field by field in Python and would cost more
+than the writing itself. Tests decode every payload with mcap-ros2-support's decoder.
+"""
+
+from __future__ import annotations
+
+import struct
+from collections.abc import Sequence
+
+import numpy as np
+from foxglove_schemas_protobuf.Log_pb2 import Log
+from foxglove_schemas_protobuf.RawAudio_pb2 import RawAudio
+from foxglove_schemas_protobuf.RawImage_pb2 import RawImage
+from google.protobuf.timestamp_pb2 import Timestamp
+from scipy.signal import spectrogram
+
+from pipeline.types import CameraFrame, SkillResult, Turn
+
+_ENCAPSULATION = b"\x00\x01\x00\x00"  # CDR, little-endian
+_LOG_LEVELS = {"system": Log.WARNING}
+SPECTROGRAM_DYNAMIC_RANGE_DB = 80.0
+
+
+class CdrBuffer:
+    """Appends CDR-encoded fields with the alignment rules of XCDR1.
+
+    Methods that write a value return its byte offset in the message, so that a message built
+    once can serve as a template for many samples (see `fill_template`).
+    """
+
+    def __init__(self) -> None:
+        self._parts: list[bytes] = [_ENCAPSULATION]
+        self._size = 0  # bytes after the encapsulation header (alignment origin)
+
+    def _append(self, data: bytes) -> int:
+        offset = self._size + len(_ENCAPSULATION)
+        self._parts.append(data)
+        self._size += len(data)
+        return offset
+
+    def _align(self, width: int) -> None:
+        padding = -self._size % width
+        if padding:
+            self._append(b"\x00" * padding)
+
+    def stamp(self, seconds: float) -> int:
+        """builtin_interfaces/Time: int32 sec, uint32 nanosec."""
+        nanoseconds = round(seconds * 1e9)
+        self._align(4)
+        return self._append(struct.pack("<iI", nanoseconds // 1_000_000_000, nanoseconds % 1_000_000_000))
+
+    def header(self, seconds: float, frame_id: str) -> int:
+        offset = self.stamp(seconds)
+        self.string(frame_id)
+        return offset
+
+    def uint32(self, value: int) -> None:
+        self._align(4)
+        self._append(struct.pack("<I", value))
+
+    def int8(self, value: int) -> None:
+        self._append(struct.pack("<b", value))
+
+    def float64(self, value: float) -> int:
+        self._align(8)
+        return self._append(struct.pack("<d", value))
+
+    def string(self, text: str) -> None:
+        data = text.encode() + b"\x00"
+        self.uint32(len(data))
+        self._append(data)
+
+    def strings(self, texts: Sequence[str]) -> None:
+        self.uint32(len(texts))
+        for text in texts:
+            self.string(text)
+
+    def float64s(self, values: np.ndarray | Sequence[float]) -> int:
+        """A float64[] sequence; returns the offset of its first element."""
+        array = np.ascontiguousarray(values, dtype="<f8").ravel()
+        self.uint32(array.size)
+        if array.size:
+            self._align(8)
+        return self._append(array.tobytes())
+
+    def doubles(self, values: np.ndarray | Sequence[float]) -> int:
+        """Consecutive float64 fields (e.g. a Vector3); returns the offset of the first."""
+        self._align(8)
+        return self._append(np.ascontiguousarray(values, dtype="<f8").tobytes())
+
+    def data(self) -> bytes:
+        return b"".join(self._parts)
+
+
+def _stamps(times: np.ndarray) -> np.ndarray:
+    """(T,) simulation seconds → (T, 8) bytes of builtin_interfaces/Time."""
+    nanoseconds = np.round(np.asarray(times, dtype=np.float64) * 1e9).astype(np.int64)
+    stamps = np.empty(nanoseconds.size, dtype=[("sec", "<i4"), ("nanosec", "<u4")])
+    stamps["sec"] = nanoseconds // 1_000_000_000
+    stamps["nanosec"] = nanoseconds % 1_000_000_000
+    return stamps.view(np.uint8).reshape(nanoseconds.size, 8)
+
+
+def fill_template(template: bytes, count: int, fields: Sequence[tuple[int, np.ndarray]]) -> list[memoryview]:
+    """`count` messages sharing the layout of `template`, with per-message bytes at the offsets.
+
+    Valid for messages whose variable parts have a fixed size (numbers, not strings or
+    variable-length sequences), which holds for one skill's samples: names stay fixed. The
+    messages are views into one buffer (the mcap writer accepts any bytes-like payload).
+    """
+    rows = np.tile(np.frombuffer(template, dtype=np.uint8), (count, 1))
+    for offset, values in fields:
+        raw = np.ascontiguousarray(values).view(np.uint8).reshape(count, -1)
+        rows[:, offset : offset + raw.shape[1]] = raw
+    size = len(template)
+    buffer = memoryview(rows.tobytes())
+    return [buffer[k * size : (k + 1) * size] for k in range(count)]
+
+
+def _float64_rows(values: np.ndarray, count: int) -> np.ndarray:
+    return np.ascontiguousarray(np.asarray(values, dtype="<f8").reshape(count, -1))
+
+
+def joint_states(
+    times: np.ndarray, names: Sequence[str], position: np.ndarray, velocity: np.ndarray, effort: np.ndarray
+) -> list[memoryview]:
+    """sensor_msgs/msg/JointState per sample."""
+    count = len(times)
+    buffer = CdrBuffer()
+    stamp = buffer.header(0.0, "")
+    buffer.strings(names)
+    offsets = [buffer.float64s(np.zeros(len(names))) for _ in range(3)]
+    arrays = [position, velocity, effort]
+    fields = [(stamp, _stamps(times))] + [
+        (o, _float64_rows(a, count)) for o, a in zip(offsets, arrays, strict=True)
+    ]
+    return fill_template(buffer.data(), count, fields)
+
+
+def tf_messages(times: np.ndarray, edges: Sequence[tuple[str, str]], poses: np.ndarray) -> list[memoryview]:
+    """tf2_msgs/msg/TFMessage per sample; poses (T, E, 7) xyz + wxyz of each child in its parent."""
+    count = len(times)
+    poses = np.asarray(poses, dtype="<f8").reshape(count, len(edges), 7)
+    buffer = CdrBuffer()
+    buffer.uint32(len(edges))
+    stamps, translations, rotations = [], [], []
+    for parent, child in edges:
+        stamps.append(buffer.header(0.0, parent))
+        buffer.string(child)
+        translations.append(buffer.doubles(np.zeros(3)))
+        rotations.append(buffer.doubles(np.zeros(4)))
+    stamp_bytes = _stamps(times)
+    xyzw = np.ascontiguousarray(poses[:, :, [4, 5, 6, 3]])  # ROS order x, y, z, w
+    fields = [(offset, stamp_bytes) for offset in stamps]
+    fields += [(offset, np.ascontiguousarray(poses[:, k, :3])) for k, offset in enumerate(translations)]
+    fields += [(offset, np.ascontiguousarray(xyzw[:, k])) for k, offset in enumerate(rotations)]
+    return fill_template(buffer.data(), count, fields)
+
+
+def wrenches(times: np.ndarray, wrench: np.ndarray) -> list[memoryview]:
+    """geometry_msgs/msg/WrenchStamped per sample; wrench (T, 6) force xyz, torque xyz (world frame)."""
+    count = len(times)
+    buffer = CdrBuffer()
+    stamp = buffer.header(0.0, "world")
+    force = buffer.doubles(np.zeros(3))
+    torque = buffer.doubles(np.zeros(3))
+    rows = _float64_rows(wrench, count)
+    fields = [(stamp, _stamps(times)), (force, rows[:, :3].copy()), (torque, rows[:, 3:6].copy())]
+    return fill_template(buffer.data(), count, fields)
+
+
+def touches(times: np.ndarray, values: np.ndarray) -> list[memoryview]:
+    """matcha_msgs/msg/Touch per sample; values (T, K) fingertip touch sensor readings."""
+    count = len(times)
+    rows = _float64_rows(values, count)
+    buffer = CdrBuffer()
+    stamp = buffer.header(0.0, "")
+    buffer.strings([f"touch{k}" for k in range(rows.shape[1])])
+    offset = buffer.float64s(np.zeros(rows.shape[1]))
+    return fill_template(buffer.data(), count, [(stamp, _stamps(times)), (offset, rows)])
+
+
+def string_message(text: str) -> bytes:
+    """std_msgs/msg/String."""
+    buffer = CdrBuffer()
+    buffer.string(text)
+    return buffer.data()
+
+
+def weight_message(t: float, object_id: str, mass_g: float) -> bytes:
+    """matcha_msgs/msg/Weight."""
+    buffer = CdrBuffer()
+    buffer.header(t, "world")
+    buffer.string(object_id)
+    buffer.float64(mass_g)
+    return buffer.data()
+
+
+def skill_readings_message(result: SkillResult) -> bytes:
+    """matcha_msgs/msg/SkillReadings: one skill's raw readings, sorted by name."""
+    buffer = CdrBuffer()
+    buffer.header(result.t_end, "")
+    buffer.string(result.skill)
+    buffer.string(result.object_id)
+    buffer.int8(int(result.motion_ok))
+    buffer.string(result.failure or "")
+    buffer.int8(-1 if result.in_container is None else int(result.in_container))
+    buffer.float64(result.t_start)
+    buffer.float64(result.t_end)
+    names = sorted(result.readings)
+    buffer.strings(names)
+    buffer.float64s([float(result.readings[name]) for name in names])
+    return buffer.data()
+
+
+def _timestamp(seconds: float) -> Timestamp:
+    stamp = Timestamp()
+    stamp.FromNanoseconds(round(seconds * 1e9))
+    return stamp
+
+
+def log_message(turn: Turn) -> Log:
+    """A chat turn as foxglove.Log: '<speaker>: <text>' (Rerun shows it), speaker in name, round in line."""
+    return Log(
+        timestamp=_timestamp(turn.sim_time),
+        level=_LOG_LEVELS.get(turn.speaker, Log.INFO),
+        message=f"{turn.speaker}: {turn.text}",
+        name=turn.speaker,
+        file="chat",
+        line=turn.round,
+    )
+
+
+def raw_image(frame: CameraFrame) -> RawImage:
+    rgb = np.ascontiguousarray(frame.rgb, dtype=np.uint8)
+    height, width = rgb.shape[:2]
+    return RawImage(
+        timestamp=_timestamp(frame.time),
+        frame_id=frame.camera,
+        width=width,
+        height=height,
+        encoding="rgb8",
+        step=width * 3,
+        data=rgb.tobytes(),
+    )
+
+
+def raw_audio(audio: np.ndarray, sample_rate: int, t: float) -> RawAudio:
+    """Mono float audio in [-1, 1] as 16-bit PCM foxglove.RawAudio."""
+    samples = np.clip(np.asarray(audio, dtype=np.float64).ravel(), -1.0, 1.0)
+    pcm = np.round(samples * 32767).astype("<i2")
+    return RawAudio(
+        timestamp=_timestamp(t),
+        data=pcm.tobytes(),
+        format="pcm-s16",
+        sample_rate=sample_rate,
+        number_of_channels=1,
+    )
+
+
+def spectrogram_db(audio: np.ndarray, sample_rate: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Power spectrogram in dB: (frequencies Hz, times s, power (F, T)), 256-sample frames."""
+    samples = np.asarray(audio, dtype=np.float64).ravel()
+    window = min(256, max(16, samples.size))
+    frequencies, times, power = spectrogram(samples, fs=sample_rate, nperseg=window, noverlap=window * 3 // 4)
+    return frequencies, times, 10.0 * np.log10(power + 1e-12)
+
+
+def spectrogram_image(audio: np.ndarray, sample_rate: int, t: float) -> RawImage:
+    """The spectrogram as a mono8 image, low frequencies at the bottom, 80 dB of range."""
+    _, _, power_db = spectrogram_db(audio, sample_rate)
+    top = float(power_db.max())
+    scaled = np.clip(
+        (power_db - (top - SPECTROGRAM_DYNAMIC_RANGE_DB)) / SPECTROGRAM_DYNAMIC_RANGE_DB, 0.0, 1.0
+    )
+    image = np.ascontiguousarray(np.flipud(scaled * 255).astype(np.uint8))
+    height, width = image.shape
+    return RawImage(
+        timestamp=_timestamp(t),
+        frame_id="spectrogram",
+        width=width,
+        height=height,
+        encoding="mono8",
+        step=width,
+        data=image.tobytes(),
+    )

@@ -1,0 +1,208 @@
+"""The episodes and turns tables, built from the MCAP files alone (`matcha index`).
+
+Re-indexing reuses the rows of files whose size and modification time are unchanged since the
+previous index at the same output path; only new or changed files are read.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+from tqdm import tqdm
+
+from pipeline.record import schemas as s
+from pipeline.record.reader import EpisodeRecord, read_episode
+from pipeline.types import SKILLS
+
+EPISODE_COLUMNS = [
+    "episode_id",
+    "setting",
+    "agent",
+    "model",
+    "sound_mode",
+    "weight_mode",
+    "seed",
+    "instruction",
+    "target",
+    "target_material",
+    "materials",
+    "success",
+    "picked",
+    "picked_material",
+    "rounds",
+    "invalid_commands",
+    *(f"actions_{skill}" for skill in SKILLS),
+    "end_reason",
+    "sim_duration_s",
+    "wall_duration_s",
+    "prompt_tokens",
+    "completion_tokens",
+    "llm_latency_s",
+    "complete",
+    "error",
+    "path",
+]
+CACHE_COLUMNS = ["file_size", "file_mtime_ns"]  # appended: how re-indexing recognises unchanged files
+OPTIONAL_TEXT_COLUMNS = ["picked", "picked_material", "error"]
+TURN_COLUMNS = ["episode_id", "round", "speaker", "text", "sim_time", "path"]
+TRUNCATED_ERROR = "the file ends before the outcome record (the writer was killed or crashed)"
+
+
+def turns_path_for(out: Path) -> Path:
+    """Where the turns table goes beside the episodes table: index.parquet → turns.parquet."""
+    return out.with_name("turns.parquet" if out.stem == "index" else f"{out.stem}_turns.parquet")
+
+
+def _json(record: dict[str, str], key: str, default: Any) -> Any:
+    text = record.get(key)
+    if text is None:
+        return default
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as error:
+        raise ValueError(f"metadata field {key!r} is not valid JSON: {text[:80]!r}") from error
+
+
+def episode_row(record: EpisodeRecord) -> tuple[dict[str, Any], list[dict[str, Any]]]:
+    """One episodes-table row and the turns rows of one read episode file."""
+    episode = record.metadata.get(s.META_EPISODE)
+    if episode is None:
+        raise ValueError(f"{record.path}: no '{s.META_EPISODE}' metadata record (not an episode file?)")
+    scene = record.metadata.get(s.META_SCENE, {})
+    truth = record.metadata.get(s.META_GROUND_TRUTH, {})
+    outcome = record.outcome
+    turns = record.turns
+    episode_id = episode.get("episode_id", record.path.stem)
+    names = _json(scene, "names", [])
+    materials = _json(truth, "materials", [])
+    material_of = dict(zip(names, materials, strict=False))
+    calls = record.llm_calls
+    if outcome is not None:
+        actions = _json(outcome, "actions", {})
+        picked = outcome.get("picked")
+        result = {
+            "success": _json(outcome, "success", False),
+            "rounds": _json(outcome, "rounds", 0),
+            "invalid_commands": _json(outcome, "invalid_commands", 0),
+            "end_reason": outcome.get("end_reason", ""),
+            "sim_duration_s": float(_json(outcome, "sim_duration_s", 0.0)),
+            "wall_duration_s": float(_json(outcome, "wall_duration_s", float("nan"))),
+            "complete": _json(outcome, "complete", False),
+            "error": outcome.get("error"),
+        }
+    else:  # cut short: reconstruct what the messages tell
+        actions = {skill: record.message_counts.get(s.TOPIC_READINGS_PREFIX + skill, 0) for skill in SKILLS}
+        picked = None
+        result = {
+            "success": False,
+            "rounds": max((turn.round for turn in turns), default=0),
+            "invalid_commands": sum(turn.speaker == "system" for turn in turns),
+            "end_reason": "truncated",
+            "sim_duration_s": record.end_time_ns / 1e9,
+            "wall_duration_s": float("nan"),
+            "complete": False,
+            "error": TRUNCATED_ERROR,
+        }
+    row = {
+        "episode_id": episode_id,
+        "setting": episode.get("setting", ""),
+        "agent": episode.get("agent", ""),
+        "model": episode.get("model", ""),
+        "sound_mode": episode.get("sound_mode", ""),
+        "weight_mode": episode.get("weight_mode", ""),
+        "seed": int(episode.get("seed", scene.get("seed", -1))),
+        "instruction": episode.get("instruction", scene.get("instruction", "")),
+        "target": scene.get("target", outcome.get("target", "") if outcome else ""),
+        "target_material": scene.get("target_material", ""),
+        "materials": list(materials),
+        "picked": picked,
+        "picked_material": material_of.get(picked) if picked else None,
+        **{f"actions_{skill}": int(actions.get(skill, 0)) for skill in SKILLS},
+        "prompt_tokens": sum(call.get("prompt_tokens") or 0 for call in calls),
+        "completion_tokens": sum(call.get("completion_tokens") or 0 for call in calls),
+        "llm_latency_s": float(sum(call.get("latency_s") or 0.0 for call in calls)),
+        "path": str(record.path),
+        **result,
+    }
+    turn_rows = [
+        {
+            "episode_id": episode_id,
+            "round": t.round,
+            "speaker": t.speaker,
+            "text": t.text,
+            "sim_time": t.sim_time,
+            "path": str(record.path),
+        }
+        for t in turns
+    ]
+    return {column: row[column] for column in EPISODE_COLUMNS}, turn_rows
+
+
+def _previous(
+    out: Path, turns_out: Path
+) -> tuple[dict[str, dict[str, Any]], dict[str, list[dict[str, Any]]]]:
+    """Rows and turns of the previous index, both by file path (empty when absent or unreadable)."""
+    if not out.is_file():
+        return {}, {}
+    try:
+        episodes = pd.read_parquet(out)
+        turns = pd.read_parquet(turns_out) if turns_out.is_file() else pd.DataFrame(columns=TURN_COLUMNS)
+    except (OSError, ValueError):  # unreadable previous index: rebuild everything
+        return {}, {}
+    if not set(EPISODE_COLUMNS + CACHE_COLUMNS) <= set(episodes.columns) or "path" not in turns.columns:
+        return {}, {}
+    rows = {row["path"]: row for row in episodes.to_dict("records")}
+    by_path: dict[str, list[dict[str, Any]]] = {}
+    for turn in turns.to_dict("records"):
+        by_path.setdefault(turn["path"], []).append(turn)
+    return rows, by_path
+
+
+def build_index(
+    episode_dir: Path, out: Path, turns_out: Path | None = None, progress: bool = True
+) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Index every `*.mcap` under `episode_dir` into `out` (episodes) and the turns table beside it."""
+    episode_dir, out = Path(episode_dir), Path(out)
+    turns_out = Path(turns_out) if turns_out else turns_path_for(out)
+    if not episode_dir.is_dir():
+        raise FileNotFoundError(f"episode folder {episode_dir} not found")
+    cached_rows, cached_turns = _previous(out, turns_out)
+    rows: list[dict[str, Any]] = []
+    turn_rows: list[dict[str, Any]] = []
+    files = sorted(episode_dir.rglob("*.mcap"))
+    for path in tqdm(files, desc="index", unit="episode", disable=not progress or None):
+        stat = path.stat()
+        cached = cached_rows.get(str(path))
+        if cached and cached["file_size"] == stat.st_size and cached["file_mtime_ns"] == stat.st_mtime_ns:
+            row, turns = cached, cached_turns.get(str(path), [])
+        else:
+            try:
+                row, turns = episode_row(read_episode(path))
+            except ValueError as error:
+                raise ValueError(f"cannot index {path}: {error}") from error
+        rows.append({**row, "file_size": stat.st_size, "file_mtime_ns": stat.st_mtime_ns})
+        turn_rows.extend(turns)
+    episodes = _episodes_frame(rows)
+    turns_frame = pd.DataFrame(turn_rows, columns=TURN_COLUMNS).astype(
+        {"round": "int64", "sim_time": "float64"}
+    )
+    out.parent.mkdir(parents=True, exist_ok=True)
+    episodes.to_parquet(out, index=False)
+    turns_frame.to_parquet(turns_out, index=False)
+    return episodes, turns_frame
+
+
+def _episodes_frame(rows: list[dict[str, Any]]) -> pd.DataFrame:
+    frame = pd.DataFrame(rows, columns=EPISODE_COLUMNS + CACHE_COLUMNS)
+    integer = ["seed", "rounds", "invalid_commands", *(f"actions_{k}" for k in SKILLS), "prompt_tokens"]
+    types = {column: "int64" for column in [*integer, "completion_tokens", "file_size", "file_mtime_ns"]}
+    types.update({column: "float64" for column in ["sim_duration_s", "wall_duration_s", "llm_latency_s"]})
+    types.update({"success": "bool", "complete": "bool"})
+    frame = frame.astype(types)
+    frame["materials"] = frame["materials"].map(list)
+    for column in OPTIONAL_TEXT_COLUMNS:
+        frame[column] = frame[column].astype(object).where(frame[column].notna(), None)
+    return frame

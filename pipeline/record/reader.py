@@ -1,0 +1,186 @@
+"""Reading episode MCAP files back: metadata, attachments, chat, LLM calls, decoded messages.
+
+A finished file is read through its summary and indexes (only the chunks of the wanted topics
+are decompressed). A file cut short (a killed writer) has no summary: it is read front to back
+with mcap's stream reader up to the last complete record, and `EpisodeRecord.truncated` says so.
+"""
+
+from __future__ import annotations
+
+import json
+import struct
+from collections import Counter
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+from mcap.exceptions import McapError
+from mcap.reader import SeekingReader
+from mcap.records import Attachment, Channel, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader
+from mcap_ros2.decoder import DecoderFactory as Ros2DecoderFactory
+
+from pipeline.record import schemas as s
+from pipeline.types import Turn
+
+# errors mcap raises at a cut: EndOfFile mid-record, struct.error in a partial footer
+_TRUNCATION_ERRORS = (McapError, struct.error, EOFError)
+SUMMARY_TOPICS = (s.TOPIC_CHAT, s.TOPIC_LLM)
+
+
+@dataclass
+class EpisodeRecord:
+    """What an episode file holds, decoded for the topics that were asked for."""
+
+    path: Path
+    metadata: dict[str, dict[str, str]] = field(default_factory=dict)
+    attachments: dict[str, bytes] = field(default_factory=dict)
+    messages: dict[str, list[tuple[int, Any]]] = field(default_factory=dict)  # topic → (log ns, decoded)
+    message_counts: Counter[str] = field(default_factory=Counter)
+    end_time_ns: int = 0  # log time of the last message in the file
+    truncated: bool = False
+
+    @property
+    def turns(self) -> list[Turn]:
+        """The chat transcript from /chat."""
+        return [turn_from_log(log, log_time) for log_time, log in self.messages.get(s.TOPIC_CHAT, [])]
+
+    @property
+    def llm_calls(self) -> list[dict[str, Any]]:
+        return [call for _, call in self.messages.get(s.TOPIC_LLM, [])]
+
+    @property
+    def outcome(self) -> dict[str, str] | None:
+        return self.metadata.get(s.META_OUTCOME)
+
+
+def turn_from_log(log: Any, log_time: int) -> Turn:
+    """Invert the recorder's foxglove.Log encoding of a chat turn."""
+    prefix = f"{log.name}: "
+    text = log.message[len(prefix) :] if log.message.startswith(prefix) else log.message
+    return Turn(round=int(log.line), speaker=log.name, text=text, sim_time=log_time / 1e9)
+
+
+class MessageDecoders:
+    """Decodes ROS 2 (cdr), protobuf and JSON messages from the schemas stored in the file."""
+
+    def __init__(self) -> None:
+        self._ros2 = Ros2DecoderFactory()
+        self._cache: dict[tuple[int, int], Callable[[bytes], Any]] = {}
+
+    def decode(self, schema: Schema | None, channel: Channel, data: bytes) -> Any:
+        key = (channel.id, schema.id if schema else 0)
+        decoder = self._cache.get(key)
+        if decoder is None:
+            decoder = self._decoder(schema, channel)
+            self._cache[key] = decoder
+        return decoder(data)
+
+    def _decoder(self, schema: Schema | None, channel: Channel) -> Callable[[bytes], Any]:
+        if channel.message_encoding == "json":
+            return json.loads
+        if channel.message_encoding == "protobuf" and schema is not None:
+            return _protobuf_class(schema).FromString
+        if channel.message_encoding == "cdr" and schema is not None:
+            decoder = self._ros2.decoder_for("cdr", schema)
+            if decoder is not None:
+                return decoder
+        raise ValueError(
+            f"channel {channel.topic}: no decoder for encoding {channel.message_encoding!r}"
+            f" with schema {schema.name if schema else None!r}"
+        )
+
+
+def _protobuf_class(schema: Schema) -> type:
+    files = descriptor_pb2.FileDescriptorSet.FromString(schema.data)
+    pool = descriptor_pool.DescriptorPool()
+    for file in files.file:
+        pool.Add(file)
+    return message_factory.GetMessageClass(pool.FindMessageTypeByName(schema.name))
+
+
+def read_episode(path: Path | str, topics: Iterable[str] | None = SUMMARY_TOPICS) -> EpisodeRecord:
+    """Metadata, attachments and decoded messages of `topics` (None: every topic)."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"episode file {path} not found")
+    wanted = None if topics is None else set(topics)
+    with path.open("rb") as stream:
+        try:
+            return _read_indexed(path, stream, wanted)
+        except _TRUNCATION_ERRORS:
+            stream.seek(0)
+            return _read_stream(path, stream, wanted)
+
+
+def _read_indexed(path: Path, stream: Any, wanted: set[str] | None) -> EpisodeRecord:
+    reader = SeekingReader(stream, decoder_factories=())
+    summary = reader.get_summary()
+    if summary is None:
+        raise McapError(f"{path} has no summary section")
+    record = EpisodeRecord(path)
+    record.metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+    record.attachments = {a.name: bytes(a.data) for a in reader.iter_attachments()}
+    if summary.statistics is not None:
+        record.end_time_ns = summary.statistics.message_end_time
+        for channel_id, count in summary.statistics.channel_message_counts.items():
+            record.message_counts[summary.channels[channel_id].topic] += count
+    topics = [c.topic for c in summary.channels.values() if wanted is None or c.topic in wanted]
+    decoders = MessageDecoders()
+    if topics:
+        for schema, channel, message in reader.iter_messages(topics=topics, log_time_order=True):
+            _add_message(record, decoders, schema, channel, message)
+    return record
+
+
+def _add_message(
+    record: EpisodeRecord,
+    decoders: MessageDecoders,
+    schema: Schema | None,
+    channel: Channel,
+    message: Message,
+) -> None:
+    decoded = decoders.decode(schema, channel, message.data)
+    record.messages.setdefault(channel.topic, []).append((message.log_time, decoded))
+
+
+def _read_stream(path: Path, stream: Any, wanted: set[str] | None) -> EpisodeRecord:
+    record = EpisodeRecord(path, truncated=True)
+    schemas: dict[int, Schema] = {}
+    channels: dict[int, Channel] = {}
+    decoders = MessageDecoders()
+    try:
+        for item in StreamReader(stream).records:
+            if isinstance(item, Schema):
+                schemas[item.id] = item
+            elif isinstance(item, Channel):
+                channels[item.id] = item
+            elif isinstance(item, Message):
+                channel = channels[item.channel_id]
+                record.message_counts[channel.topic] += 1
+                record.end_time_ns = max(record.end_time_ns, item.log_time)
+                if wanted is None or channel.topic in wanted:
+                    _add_message(record, decoders, schemas.get(channel.schema_id), channel, item)
+            elif isinstance(item, Metadata):
+                record.metadata[item.name] = dict(item.metadata)
+            elif isinstance(item, Attachment):
+                record.attachments[item.name] = bytes(item.data)
+    except _TRUNCATION_ERRORS:
+        pass  # the file ends here; everything before the cut has been read
+    else:
+        record.truncated = False
+    for messages in record.messages.values():
+        messages.sort(key=lambda entry: entry[0])
+    return record
+
+
+def iter_messages(path: Path | str, topics: Iterable[str] | None = None) -> Iterator[tuple[str, int, Any]]:
+    """(topic, log time ns, decoded message) of `topics` in log-time order."""
+    record = read_episode(path, topics)
+    entries = [
+        (log_time, topic, message) for topic, items in record.messages.items() for log_time, message in items
+    ]
+    for log_time, topic, message in sorted(entries, key=lambda entry: (entry[0], entry[1])):
+        yield topic, log_time, message

@@ -1,0 +1,134 @@
+"""Topic names and message schemas of the episode record (DESIGN.md §3 Episode record).
+
+Three encodings share one file, each chosen for what Rerun 0.41 shows natively
+(see ../shared/prototypes/README.md):
+- ROS 2 (`cdr` messages, `ros2msg` schemas): joint states, transforms, the URDF, wrench, touch,
+  weight and per-skill readings;
+- foxglove protobuf schemas: the chat as `foxglove.Log` (Rerun: TextLog), camera frames as
+  `foxglove.RawImage` (Rerun: Image), the impact audio as `foxglove.RawAudio`;
+- JSON with a JSON schema: the full LLM request/response on `/llm`.
+"""
+
+from __future__ import annotations
+
+import json
+
+from google.protobuf import descriptor_pb2
+from google.protobuf.descriptor import Descriptor, FileDescriptor
+
+# ---- topics -------------------------------------------------------------------------------
+TOPIC_CHAT = "/chat"
+TOPIC_LLM = "/llm"
+TOPIC_JOINT_STATES = "/joint_states"
+TOPIC_TF = "/tf"
+TOPIC_TF_STATIC = "/tf_static"
+TOPIC_ROBOT_DESCRIPTION = "/robot_description"
+TOPIC_CAMERA_PREFIX = "/camera/"  # + camera name, e.g. /camera/scene_cam
+TOPIC_AUDIO = "/audio/impact"
+TOPIC_SPECTROGRAM = "/audio/spectrogram"
+TOPIC_WRENCH = "/wrist/wrench"
+TOPIC_TOUCH = "/fingertip/touch"
+TOPIC_WEIGHT = "/weight"
+TOPIC_READINGS_PREFIX = "/skills/"  # + skill name: one SkillReadings message per skill executed
+
+# ---- metadata record names and attachment names --------------------------------------------
+META_EPISODE = "episode"
+META_PARAMETERS = "parameters"
+META_SCENE = "scene"
+META_GROUND_TRUTH = "ground_truth"
+META_OUTCOME = "outcome"
+ATTACHMENT_MJCF = "scene.xml"
+ATTACHMENT_PROMPT = "prompt.txt"
+
+WORLD_FRAME = "world"
+
+# ---- ROS 2 message definitions (concatenated .msg text, as rosbag2 stores them) ----------
+_SEP = "\n" + "=" * 80 + "\n"
+_TIME = "MSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec"
+_HEADER = "MSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id"
+_VECTOR3 = "MSG: geometry_msgs/Vector3\nfloat64 x\nfloat64 y\nfloat64 z"
+_QUATERNION = "MSG: geometry_msgs/Quaternion\nfloat64 x 0\nfloat64 y 0\nfloat64 z 0\nfloat64 w 1"
+_TRANSFORM = "MSG: geometry_msgs/Transform\nVector3 translation\nQuaternion rotation"
+_TRANSFORM_STAMPED = (
+    "MSG: geometry_msgs/TransformStamped\nstd_msgs/Header header\nstring child_frame_id\nTransform transform"
+)
+_WRENCH = "MSG: geometry_msgs/Wrench\nVector3 force\nVector3 torque"
+
+
+def _join(main: str, *dependencies: str) -> str:
+    return main + "".join(_SEP + dependency for dependency in dependencies)
+
+
+ROS2_SCHEMAS: dict[str, str] = {
+    "sensor_msgs/msg/JointState": _join(
+        "std_msgs/Header header\nstring[] name\nfloat64[] position\nfloat64[] velocity\nfloat64[] effort",
+        _HEADER,
+        _TIME,
+    ),
+    "tf2_msgs/msg/TFMessage": _join(
+        "geometry_msgs/TransformStamped[] transforms",
+        _TRANSFORM_STAMPED,
+        _HEADER,
+        _TIME,
+        _TRANSFORM,
+        _VECTOR3,
+        _QUATERNION,
+    ),
+    "std_msgs/msg/String": "string data",
+    "geometry_msgs/msg/WrenchStamped": _join(
+        "std_msgs/Header header\nWrench wrench", _HEADER, _TIME, _WRENCH, _VECTOR3
+    ),
+    # project messages (Rerun keeps them as queryable structs; `matcha browse` plots them)
+    "matcha_msgs/msg/Touch": _join("std_msgs/Header header\nstring[] name\nfloat64[] value", _HEADER, _TIME),
+    "matcha_msgs/msg/Weight": _join(
+        "std_msgs/Header header\nstring object_id\nfloat64 mass_g", _HEADER, _TIME
+    ),
+    "matcha_msgs/msg/SkillReadings": _join(
+        "std_msgs/Header header\nstring skill\nstring object_id\nbool motion_ok\nstring failure\n"
+        "int8 in_container\nfloat64 t_start\nfloat64 t_end\nstring[] name\nfloat64[] value",
+        _HEADER,
+        _TIME,
+    ),
+}
+
+# ---- JSON schema of /llm --------------------------------------------------------------------
+LLM_SCHEMA_NAME = "matcha.LLMCall"
+LLM_JSON_SCHEMA = json.dumps(
+    {
+        "type": "object",
+        "title": LLM_SCHEMA_NAME,
+        "properties": {
+            "backend": {"type": "string"},
+            "model": {"type": "string"},
+            "prompt": {"type": ["string", "array"]},
+            "parameters": {"type": "object"},
+            "response": {"type": "string"},
+            "latency_s": {"type": "number"},
+            "prompt_tokens": {"type": ["integer", "null"]},
+            "completion_tokens": {"type": ["integer", "null"]},
+            "cached": {"type": "boolean"},
+            "sim_time": {"type": "number"},
+        },
+    }
+)
+
+
+def protobuf_schema_data(descriptor: Descriptor) -> bytes:
+    """The serialized FileDescriptorSet of a protobuf message type and everything it imports.
+
+    This is the `protobuf` schema encoding of the MCAP spec: readers (Rerun, Foxglove, mcap
+    tooling) rebuild the message type from it without the generated code.
+    """
+    files = descriptor_pb2.FileDescriptorSet()
+    seen: set[str] = set()
+
+    def add(file: FileDescriptor) -> None:
+        if file.name in seen:
+            return
+        seen.add(file.name)
+        for dependency in file.dependencies:
+            add(dependency)
+        file.CopyToProto(files.file.add())
+
+    add(descriptor.file)
+    return files.SerializeToString()

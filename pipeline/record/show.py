@@ -1,0 +1,106 @@
+"""`matcha show`: an episode file's metadata, scene, transcript and outcome in the terminal."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from rich.console import Console
+from rich.panel import Panel
+from rich.table import Table
+
+from pipeline.record import schemas as s
+from pipeline.record.reader import EpisodeRecord, read_episode
+
+SPEAKER_STYLES = {
+    "human": "bold cyan",
+    "ai": "bold green",
+    "feedback": "yellow",
+    "system": "red",
+    "explanation": "magenta",
+}
+
+
+def _key_values(title: str, record: dict[str, str]) -> Table:
+    table = Table(title=title, show_header=False, title_justify="left")
+    table.add_column("key", style="bold")
+    table.add_column("value", overflow="fold")
+    for key in sorted(record):
+        table.add_row(key, record[key])
+    return table
+
+
+def _scene_table(record: EpisodeRecord) -> Table:
+    scene = record.metadata.get(s.META_SCENE, {})
+    truth = record.metadata.get(s.META_GROUND_TRUTH, {})
+    table = Table(
+        title=f"scene: {scene.get('instruction', '?')} (target: {scene.get('target', '?')})",
+        title_justify="left",
+    )
+    for column in ("id", "name", "colour", "shape", "position", "material", "mass (g)"):
+        table.add_column(column)
+    for obj in json.loads(scene.get("objects", "[]")):
+        hidden = json.loads(truth.get(obj["object_id"], "{}"))
+        position = ", ".join(f"{v:.3f}" for v in obj["position"])
+        mass = f"{1000 * hidden['mass_kg']:.0f}" if "mass_kg" in hidden else "?"
+        table.add_row(
+            obj["object_id"],
+            obj["name"],
+            obj["colour"],
+            obj["shape"],
+            position,
+            hidden.get("material", "?"),
+            mass,
+        )
+    return table
+
+
+def _transcript(record: EpisodeRecord) -> Table:
+    table = Table(title="transcript", title_justify="left")
+    table.add_column("t (s)", justify="right")
+    table.add_column("round", justify="right")
+    table.add_column("speaker")
+    table.add_column("text", overflow="fold")
+    for turn in record.turns:
+        style = SPEAKER_STYLES.get(turn.speaker, "")
+        table.add_row(f"{turn.sim_time:.2f}", str(turn.round), f"[{style}]{turn.speaker}[/]", turn.text)
+    return table
+
+
+def _outcome_panel(record: EpisodeRecord) -> Panel:
+    outcome = record.outcome
+    if outcome is None:
+        body = "[red]no outcome record: the file was cut short (writer killed or crashed)[/]"
+        return Panel(body, title="outcome: INCOMPLETE", border_style="red")
+    success = outcome.get("success") == "true"
+    complete = outcome.get("complete") == "true"
+    colour = "green" if success else "red"
+    state = ("SUCCESS" if success else "FAILURE") + ("" if complete else ", INCOMPLETE")
+    lines = [f"[bold]{key}[/]: {value}" for key, value in sorted(outcome.items())]
+    return Panel("\n".join(lines), title=f"outcome: {state}", border_style=colour)
+
+
+def show_episode(path: Path, console: Console | None = None) -> EpisodeRecord:
+    """Print one episode; returns what was read."""
+    console = console or Console()
+    record = read_episode(path)
+    console.rule(f"[bold]{path}")
+    if record.truncated:
+        console.print("[red]this file is truncated: showing everything up to the cut[/]")
+    console.print(_key_values("episode", record.metadata.get(s.META_EPISODE, {})))
+    console.print(_scene_table(record))
+    console.print(_transcript(record))
+    calls = record.llm_calls
+    if calls:
+        tokens = sum(call.get("prompt_tokens") or 0 for call in calls)
+        completion = sum(call.get("completion_tokens") or 0 for call in calls)
+        latency = sum(call.get("latency_s") or 0.0 for call in calls)
+        console.print(
+            f"LLM: {len(calls)} calls, {tokens} prompt + {completion} completion tokens,"
+            f" {latency:.2f} s latency"
+        )
+    console.print(_outcome_panel(record))
+    counts = ", ".join(f"{topic} {count}" for topic, count in sorted(record.message_counts.items()))
+    console.print(f"[dim]messages: {counts}[/]")
+    console.print(f"[dim]attachments: {', '.join(sorted(record.attachments)) or 'none'}[/]")
+    return record

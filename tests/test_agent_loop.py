@@ -1,0 +1,183 @@
+"""The chat loop, prompt rendering and replay agent, with a fake environment (unit tests of the loop)."""
+
+from __future__ import annotations
+
+import itertools
+from pathlib import Path
+
+import pytest
+
+from pipeline.agent.backends.replay import ReplayBackend
+from pipeline.agent.base import EpisodeContext
+from pipeline.agent.llm_agent import LLMAgent
+from pipeline.agent.loop import ActionReport, ChatLimits, run_chat
+from pipeline.agent.prompt import PromptTemplate
+from pipeline.agent.transcript import Transcript, instructed_material
+from pipeline.types import LLMCall, Turn
+
+NAMES = ("yellow block", "blue block", "green block")
+FEEDBACK = {"weigh": "It weighs light.", "knock_on": "It sounds tinkling.", "touch": "It feels hard."}
+
+
+class FakeEnvironment:
+    """Answers every command with a fixed sentence and advances a clock."""
+
+    def __init__(self) -> None:
+        self.sim_time = 0.0
+        self.executed: list[tuple[str, str]] = []
+
+    def act(self, skill: str, object_name: str) -> ActionReport:
+        self.executed.append((skill, object_name))
+        self.sim_time += 1.5
+        if skill == "pick_up":
+            return ActionReport("It is in the container.", in_container=True)
+        return ActionReport(FEEDBACK[skill])
+
+
+def replay_agent(tmp_path: Path, lines: list[str]) -> tuple[LLMAgent, list[LLMCall]]:
+    path = tmp_path / "agent.txt"
+    path.write_text("\n".join(lines) + "\n")
+    agent = LLMAgent("replay", ReplayBackend(path), PromptTemplate.load())
+    calls: list[LLMCall] = []
+    agent.start(EpisodeContext(seed=7, sound_mode="distinct", on_llm_call=calls.append))
+    return agent, calls
+
+
+def play(agent: LLMAgent, env: FakeEnvironment, limits: ChatLimits | None = None) -> tuple:
+    turns: list[Turn] = []
+    result = run_chat(
+        agent,
+        env,
+        instruction="pick up the glass block",
+        names=NAMES,
+        target="blue block",
+        limits=limits or ChatLimits(),
+        emit=turns.append,
+    )
+    return result, turns
+
+
+def test_paper_example_episode_succeeds_and_asks_for_an_explanation(tmp_path: Path) -> None:
+    agent, calls = replay_agent(
+        tmp_path,
+        [
+            "> robot.weigh(yellow block)",
+            " > robot.knock_on(blue block)",
+            "> robot.pick_up(blue block)",
+            "Because it sounded tinkling like glass.",
+        ],
+    )
+    env = FakeEnvironment()
+    result, turns = play(agent, env)
+    assert result.success and result.end_reason == "picked" and result.picked == "blue block"
+    assert result.rounds == 3 and result.invalid_commands == 0
+    assert result.actions == {"knock_on": 1, "touch": 0, "weigh": 1, "pick_up": 1}
+    assert env.executed == [("weigh", "yellow block"), ("knock_on", "blue block"), ("pick_up", "blue block")]
+    assert [t.speaker for t in turns] == [
+        "human",
+        "ai",
+        "feedback",
+        "ai",
+        "feedback",
+        "ai",
+        "feedback",
+        "human",
+        "explanation",
+    ]
+    assert (
+        turns[0].text
+        == '"pick up the glass block" in the scene contains [yellow block, blue block, green block]'
+    )
+    assert result.explanation == "Because it sounded tinkling like glass."
+    assert [t.sim_time for t in turns] == sorted(t.sim_time for t in turns)
+    assert len(calls) == 4  # three commands and the explanation
+    assert calls[1].prompt.endswith(
+        'Human: "pick up the glass block" in the scene contains [yellow block, blue block, green block]\n'
+        "AI: > robot.weigh(yellow block)\nFeedback: It weighs light.\nAI:"
+    )
+
+
+def test_wrong_pick_is_a_failure(tmp_path: Path) -> None:
+    agent, _ = replay_agent(tmp_path, ["> robot.pick_up(green block)", "guess"])
+    result, _ = play(agent, FakeEnvironment())
+    assert not result.success and result.picked == "green block" and result.end_reason == "picked"
+
+
+def test_invalid_commands_are_explained_counted_and_end_the_episode(tmp_path: Path) -> None:
+    lines = [
+        "> robot.knock_on(metal block)",
+        "> robot.weigh(yellow block, blue block)",
+        "",
+        "hello",
+        "> robot.lift(blue block)",
+        "never read",
+        "explanation",
+    ]
+    agent, _ = replay_agent(tmp_path, lines)
+    env = FakeEnvironment()
+    result, turns = play(agent, env, ChatLimits(max_rounds=15, max_invalid=5))
+    assert result.end_reason == "max_invalid" and not result.success
+    assert result.invalid_commands == 5 and result.rounds == 5 and env.executed == []
+    messages = [t.text for t in turns if t.speaker == "system"]
+    assert "'metal block' is not an object in the scene" in messages[0]
+    assert "names 2 objects" in messages[1]
+    assert result.explanation == "never read"  # the 6th line answers the explanation question
+    assert "did not pick up" in [t.text for t in turns if t.speaker == "human"][-1]
+
+
+def test_round_limit_ends_the_episode(tmp_path: Path) -> None:
+    agent, _ = replay_agent(tmp_path, ["> robot.touch(yellow block)"] * 3 + ["I ran out of time."])
+    result, _ = play(agent, FakeEnvironment(), ChatLimits(max_rounds=3, max_invalid=5))
+    assert result.end_reason == "max_rounds" and result.rounds == 3 and result.actions["touch"] == 3
+    assert result.explanation == "I ran out of time."
+
+
+def test_replay_running_out_of_lines_is_an_error_naming_the_file(tmp_path: Path) -> None:
+    agent, _ = replay_agent(tmp_path, ["> robot.touch(yellow block)"])
+    with pytest.raises(RuntimeError, match=r"agent\.txt has 1 line"):
+        play(agent, FakeEnvironment())
+
+
+def test_replay_rewinds_each_episode(tmp_path: Path) -> None:
+    agent, _ = replay_agent(tmp_path, ["> robot.pick_up(blue block)", "it is glass"])
+    first, _ = play(agent, FakeEnvironment())
+    agent.start(EpisodeContext(seed=8, sound_mode="distinct"))
+    second, _ = play(agent, FakeEnvironment())
+    assert first.success and second.success and second.explanation == "it is glass"
+
+
+def test_prompt_template_has_five_examples_and_chat_rendering_matches(tmp_path: Path) -> None:
+    template = PromptTemplate.load()
+    assert template.text.count('Human: "pick up the') == 5
+    assert "the selected skill should start with a '>' symbol" in template.text.lower()
+    transcript = Transcript("pick up the glass block", NAMES)
+    transcript.add(
+        0,
+        "human",
+        '"pick up the glass block" in the scene contains [yellow block, blue block, green block]',
+        0,
+    )
+    transcript.add(1, "ai", "> robot.weigh(yellow block)", 0)
+    transcript.add(1, "feedback", "It weighs light.", 1)
+    completion = template.completion(transcript)
+    assert completion.startswith(template.text.rstrip()) and completion.endswith(
+        "Feedback: It weighs light.\nAI:"
+    )
+    messages = template.chat(transcript)
+    assert messages[0]["role"] == "system" and "robot.knock_on()" in messages[0]["content"]
+    assert messages[-1] == {"role": "user", "content": "Feedback: It weighs light."}
+    assert messages[-2] == {"role": "assistant", "content": "> robot.weigh(yellow block)"}
+    assert {"role": "assistant", "content": "> robot.pick_up(blue block)\ndone()"} in messages
+    roles = [m["role"] for m in messages[1:]]
+    assert all(a != b for a, b in itertools.pairwise(roles))  # user and assistant alternate
+    swapped = tmp_path / "mine.txt"
+    swapped.write_text("Preamble only.\n")
+    assert PromptTemplate.load(swapped).completion(transcript).startswith("Preamble only.\n\nHuman:")
+    with pytest.raises(FileNotFoundError, match=r"missing\.txt"):
+        PromptTemplate.load(tmp_path / "missing.txt")
+
+
+def test_instruction_material_is_read_or_refused() -> None:
+    assert instructed_material("pick up the fibre block") == "fibre"
+    with pytest.raises(ValueError, match="not of the form"):
+        instructed_material("bring me a coffee")

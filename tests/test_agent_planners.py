@@ -1,0 +1,160 @@
+"""The planners on a small simulated environment (unit tests of the planners' logic)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pipeline.agent.base import EpisodeContext
+from pipeline.agent.loop import ActionReport, ChatLimits, ChatResult, run_chat
+from pipeline.agent.planners.bayes import BayesPlanner
+from pipeline.agent.planners.outcomes import outcome_table, vocabulary_sentences
+from pipeline.agent.planners.random_planner import RandomPlanner
+from pipeline.agent.planners.sound_rule import SoundRulePlanner, heard_materials
+
+MATERIALS = ["metal", "glass", "ceramic", "plastic", "fibre"]
+WEIGHT = {
+    "metal": "heavy",
+    "glass": "a little bit heavy",
+    "ceramic": "average weight",
+    "plastic": "light",
+    "fibre": "lightweight",
+}
+KNOCK_ACCURACY = 0.8
+
+
+class TableLikelihood:
+    """P(sentence | material): knocks right with KNOCK_ACCURACY, weighing tells plastic from fibre poorly."""
+
+    materials = MATERIALS
+
+    def likelihood(self, skill: str, sentence: str) -> dict[str, float]:
+        for heard in MATERIALS:
+            if skill == "knock_on" and sentence == f"It is probably made of {heard}.":
+                return {m: KNOCK_ACCURACY if m == heard else (1 - KNOCK_ACCURACY) / 4 for m in MATERIALS}
+            if skill == "weigh" and sentence == f"It weighs {WEIGHT[heard]}.":
+                light = {"plastic", "fibre"}
+                return {
+                    m: 0.5 if heard in light and m in light else 0.98 if m == heard else 0.005
+                    for m in MATERIALS
+                }
+        return dict.fromkeys(MATERIALS, 0.2)
+
+
+class SimulatedTable:
+    """Three objects with hidden materials; knocks and weighs are drawn from the table above."""
+
+    def __init__(self, materials: list[str], rng: np.random.Generator) -> None:
+        self.materials = dict(zip(("red block", "blue block", "green block"), materials, strict=True))
+        self.rng = rng
+        self.sim_time = 0.0
+        self.likelihood = TableLikelihood()
+
+    def act(self, skill: str, object_name: str) -> ActionReport:
+        self.sim_time += 1.0
+        truth = self.materials[object_name]
+        if skill == "pick_up":
+            return ActionReport("It is in the container.", in_container=True)
+        if skill == "knock_on":
+            p = [self.likelihood.likelihood(skill, f"It is probably made of {m}.")[truth] for m in MATERIALS]
+            return ActionReport(f"It is probably made of {MATERIALS[self.rng.choice(5, p=p)]}.")
+        if skill == "weigh":
+            heard = truth if truth not in ("plastic", "fibre") else self.rng.choice(["plastic", "fibre"])
+            return ActionReport(f"It weighs {WEIGHT[heard]}.")
+        return ActionReport("It feels hard.")
+
+
+def play(planner: object, seed: int) -> ChatResult:
+    rng = np.random.default_rng(seed)
+    target = MATERIALS[seed % 5]
+    others = [m for m in MATERIALS if m != target]
+    materials = [str(m) for m in rng.choice(others, size=2)]
+    position = int(rng.integers(3))
+    materials.insert(position, target)
+    env = SimulatedTable(materials, rng)
+    names = tuple(env.materials)
+    planner.start(EpisodeContext(seed=seed, sound_mode="distinct"))
+    result = run_chat(
+        planner,
+        env,
+        instruction=f"pick up the {target} block",
+        names=names,
+        target=names[position],
+        limits=ChatLimits(),
+        emit=lambda turn: None,
+    )
+    return result
+
+
+def test_sound_sentences_point_to_materials() -> None:
+    assert heard_materials("It is probably made of glass.") == {"glass"}
+    assert heard_materials("It could be plastic with a 47% chance, or ceramic with a 35% chance.") == {
+        "plastic"
+    }
+    assert heard_materials("It sounds tinkling and brittle.") == {"glass", "ceramic"}
+    assert heard_materials("It sounds muted.") == {"fibre"}
+    assert heard_materials("There is no obvious impact sound.") == set()
+
+
+def test_outcome_table_drops_uninformative_sentences_and_normalises() -> None:
+    table = outcome_table(TableLikelihood(), "weigh", MATERIALS, vocabulary_sentences("weigh", "adjective"))
+    assert set(table.sentences) == {f"It weighs {w}." for w in WEIGHT.values()}
+    assert np.allclose(table.probability.sum(axis=0), 1.0)
+    assert (
+        outcome_table(TableLikelihood(), "touch", MATERIALS, vocabulary_sentences("touch", None)).sentences
+        == ()
+    )
+
+
+def test_bayes_weighs_first_and_picks_when_confident() -> None:
+    planner = BayesPlanner(TableLikelihood(), confidence=0.95)
+    result = play(planner, seed=1)  # target glass: weighing identifies it
+    commands = [t.text for t in result.transcript.turns if t.speaker == "ai"]
+    assert commands[0].startswith("> robot.weigh(")
+    assert result.success and result.end_reason == "picked"
+    assert planner.target_probability.max() >= 0.95
+    assert "probability" in result.explanation
+
+
+def test_bayes_refuses_likelihoods_that_tell_nothing() -> None:
+    class Uniform(TableLikelihood):
+        def likelihood(self, skill: str, sentence: str) -> dict[str, float]:
+            return dict.fromkeys(MATERIALS, 0.2)
+
+    with pytest.raises(ValueError, match="re-run calibrate"):
+        BayesPlanner(Uniform()).start(EpisodeContext(seed=1, sound_mode="distinct"))
+
+
+def test_bayes_is_seeded() -> None:
+    first = [play(BayesPlanner(TableLikelihood()), seed).transcript.lines() for seed in (3, 3)]
+    assert first[0] == first[1]
+
+
+def test_bayes_beats_sound_rule_and_spends_fewer_actions_per_success() -> None:
+    bayes, rule = BayesPlanner(TableLikelihood()), SoundRulePlanner()
+    seeds = range(60)
+    bayes_results = [play(bayes, s) for s in seeds]
+    rule_results = [play(rule, s) for s in seeds]
+    bayes_success = sum(r.success for r in bayes_results)
+    rule_success = sum(r.success for r in rule_results)
+    assert bayes_success > rule_success
+    bayes_actions = sum(sum(r.actions.values()) for r in bayes_results)
+    rule_actions = sum(sum(r.actions.values()) for r in rule_results)
+    assert bayes_actions / bayes_success < rule_actions / rule_success
+    assert all(r.invalid_commands == 0 for r in bayes_results + rule_results)
+
+
+def test_sound_rule_knocks_until_the_target_sounds_right() -> None:
+    result = play(SoundRulePlanner(), seed=11)
+    skills = [t.text.split(".")[1].split("(")[0] for t in result.transcript.turns if t.speaker == "ai"]
+    assert skills[-1] == "pick_up" and set(skills[:-1]) == {"knock_on"} and len(skills) <= 4
+    knocked = [t.text for t in result.transcript.turns if t.speaker == "ai"][:-1]
+    assert len(set(knocked)) == len(knocked)  # never the same object twice
+
+
+def test_random_planner_explores_at_most_its_budget_and_varies_with_seed() -> None:
+    planner = RandomPlanner(max_actions=2)
+    results = [play(planner, seed) for seed in range(30)]
+    assert all(r.end_reason == "picked" and sum(r.actions.values()) <= 3 for r in results)
+    assert len({r.picked for r in results}) > 1
+    assert 0 < sum(r.success for r in results) < 30

@@ -1,0 +1,116 @@
+"""Stage augment: train split only, N copies, the same bytes on re-run, parameters recorded faithfully."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+from helpers_audio import project_params, write_source
+
+from pipeline.audio.augment import augment_clip, augment_dataset, load_augmented
+from pipeline.audio.prepare import prepare_dataset
+
+RATE = 16000
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory):
+    params = project_params()
+    out = tmp_path_factory.mktemp("augment") / "dataset"
+    source = write_source(out.parent / "src")
+    manifest = prepare_dataset(source, out, params["audio"], params["split"], 3, skip_bad=False).manifest
+    return out, manifest
+
+
+def only(name: str, **cfg) -> dict:
+    return {"copies": 1, name: {"p": 1.0, **cfg}}
+
+
+def test_copies_of_train_clips_only_recorded_with_their_source(dataset):
+    out, manifest = dataset
+    config = {**project_params()["augment"], "copies": 3}
+    augmented = augment_dataset(manifest, out, config, RATE, seed=11)
+    train_ids = set(manifest.loc[manifest["split"] == "train", "clip_id"])
+    assert set(augmented["source_clip_id"]) == train_ids
+    assert len(augmented) == 3 * len(train_ids)
+    assert augmented.groupby("source_clip_id")["copy"].apply(lambda copies: sorted(copies) == [0, 1, 2]).all()
+    stored = pd.read_parquet(out / "augmented.parquet")
+    pd.testing.assert_frame_equal(stored, augmented)
+    sources = manifest.set_index("clip_id")
+    for row in augmented.itertuples():
+        assert row.material == sources.loc[row.source_clip_id, "material"]
+        assert load_augmented(out, row.aug_id).size == row.n_frames
+        for step in json.loads(row.augmentations):
+            assert step["transform"] in config
+
+
+def test_rerun_gives_the_same_bytes_and_another_seed_does_not(dataset):
+    out, manifest = dataset
+    config = project_params()["augment"]
+    augment_dataset(manifest, out, config, RATE, seed=5)
+    files = sorted((out / "augmented").iterdir())
+    first = {path.name: path.read_bytes() for path in files}
+    table = (out / "augmented.parquet").read_bytes()
+    augment_dataset(manifest, out, config, RATE, seed=5)
+    assert {path.name: path.read_bytes() for path in sorted((out / "augmented").iterdir())} == first
+    assert (out / "augmented.parquet").read_bytes() == table
+    augment_dataset(manifest, out, config, RATE, seed=6)
+    assert (out / "augmented.parquet").read_bytes() != table
+
+
+def impulse_clip() -> np.ndarray:
+    t = np.arange(8000) / RATE
+    return (0.3 * np.sin(2 * np.pi * 1000 * t) * np.exp(-8 * t)).astype(np.float32)
+
+
+def test_gain_and_polarity_apply_exactly_what_is_recorded():
+    audio = impulse_clip()
+    out, steps = augment_clip(audio, RATE, only("gain", db=[-6, 6]), np.random.default_rng(0))
+    np.testing.assert_allclose(out, audio * 10 ** (steps[0]["db"] / 20), rtol=1e-5)
+    out, steps = augment_clip(audio, RATE, only("polarity"), np.random.default_rng(0))
+    assert steps == [{"transform": "polarity"}]
+    np.testing.assert_array_equal(out, -audio)
+
+
+def test_time_shift_crop_and_speed_change_the_clip_as_recorded():
+    audio = impulse_clip()
+    out, (step,) = augment_clip(audio, RATE, only("time_shift", max_s=0.05), np.random.default_rng(1))
+    shift = round(step["shift_s"] * RATE)
+    assert out.size == audio.size and shift != 0
+    np.testing.assert_array_equal(
+        out[max(shift, 0) : audio.size + min(shift, 0)],
+        np.roll(audio, shift)[max(shift, 0) : audio.size + min(shift, 0)],
+    )
+
+    out, (step,) = augment_clip(audio, RATE, only("random_crop", min_fraction=0.7), np.random.default_rng(2))
+    start = round(step["start_s"] * RATE)
+    assert out.size == round(step["length_s"] * RATE) >= 0.7 * audio.size
+    np.testing.assert_array_equal(out, audio[start : start + out.size])
+
+    out, (step,) = augment_clip(audio, RATE, only("speed", factor=[0.9, 1.1]), np.random.default_rng(3))
+    assert out.size == pytest.approx(audio.size / step["factor"], abs=2)
+
+
+def test_noise_is_added_at_the_recorded_snr_and_band_filter_keeps_the_band():
+    audio = impulse_clip()
+    out, (step,) = augment_clip(audio, RATE, only("noise", snr_db=[10, 20]), np.random.default_rng(4))
+    measured = 10 * np.log10(
+        np.mean(audio.astype(np.float64) ** 2) / np.mean((out - audio).astype(np.float64) ** 2)
+    )
+    assert measured == pytest.approx(step["snr_db"], abs=0.5)
+
+    noise = np.random.default_rng(5).normal(0, 0.1, RATE).astype(np.float32)
+    out, (step,) = augment_clip(
+        noise, RATE, only("band_filter", low_hz=[300, 300], high_hz=[3000, 3000]), np.random.default_rng(6)
+    )
+    spectrum, freqs = np.abs(np.fft.rfft(out)), np.fft.rfftfreq(out.size, 1 / RATE)
+    assert (step["low_hz"], step["high_hz"]) == (300, 3000)
+    assert spectrum[(freqs > 500) & (freqs < 2500)].mean() > 5 * spectrum[freqs > 6000].mean()
+
+
+def test_unknown_transform_is_an_error_naming_it(dataset):
+    out, manifest = dataset
+    with pytest.raises(KeyError, match=r"augment\.reverb is not a known transform"):
+        augment_dataset(manifest, out, {"copies": 1, "reverb": {"p": 0.5}}, RATE, seed=0)

@@ -1,0 +1,155 @@
+"""Stage prepare: layouts, manifest, decoded clips, and bad input (errors or recorded skips)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+import soundfile as sf
+from helpers_audio import REPO_PARAMS, TONE_HZ, knock, project_params, write_source
+
+from pipeline.audio.manifest import MANIFEST_COLUMNS, load_decoded, manifest_hash, read_manifest
+from pipeline.audio.prepare import prepare_dataset
+from pipeline.cli import main
+
+
+def prepare(source, out, skip_bad=False, seed=7):
+    params = project_params()
+    return prepare_dataset(source, out, params["audio"], params["split"], seed, skip_bad)
+
+
+def test_flat_layout_gives_manifest_and_decoded_clips(tmp_path):
+    source = write_source(tmp_path / "src")
+    result = prepare(source, tmp_path / "out")
+    manifest = read_manifest(tmp_path / "out" / "clips.parquet")
+    assert list(manifest.columns) == list(MANIFEST_COLUMNS)
+    assert len(manifest) == 4 * len(TONE_HZ)
+    row = manifest[manifest["clip_id"] == "glass-clip_2"].iloc[0]
+    assert (row.material, row.source_path, row.sample_rate, row.channels, row.n_frames) == (
+        "glass",
+        "glass/Clip_2.wav",
+        48000,
+        2,
+        24000,
+    )
+    assert row.duration_s == pytest.approx(0.5)
+    audio = load_decoded(tmp_path / "out", "glass-clip_2")
+    assert audio.dtype == np.float32 and audio.ndim == 1 and audio.size == 8000
+    assert len(pd.read_parquet(tmp_path / "out" / "rejects.parquet")) == 0
+    assert result.rejects.empty
+
+
+def test_release_layout_with_train_test_folders_is_read(tmp_path):
+    source = write_source(tmp_path / "src", per_material=6, split_folders=True)
+    manifest = prepare(source, tmp_path / "out").manifest
+    assert len(manifest) == 6 * len(TONE_HZ)
+    assert {"glass-train-clip_1", "glass-test-clip_2"} <= set(manifest["clip_id"])
+    assert (
+        manifest.loc[manifest["clip_id"] == "glass-test-clip_2", "source_path"].item()
+        == "glass/test/Clip_2.wav"
+    )
+
+
+def test_recording_subfolder_is_one_group_and_duplicates_share_a_group(tmp_path):
+    source = write_source(tmp_path / "src")
+    recording = source / "glass" / "session_a"
+    recording.mkdir()
+    for index in (7, 8):
+        sf.write(recording / f"Clip_{index}.wav", knock("glass", index), 48000)
+    (source / "glass" / "Copy_of_1.wav").write_bytes((source / "glass" / "Clip_1.wav").read_bytes())
+    manifest = prepare(source, tmp_path / "out").manifest.set_index("clip_id")
+    assert manifest.loc["glass-session_a-clip_7", "group"] == manifest.loc["glass-session_a-clip_8", "group"]
+    assert manifest.loc["glass-copy_of_1", "group"] == manifest.loc["glass-clip_1", "group"]
+    for _, rows in manifest.groupby("group"):
+        assert rows["split"].nunique() == 1
+
+
+def test_prepare_is_deterministic(tmp_path):
+    source = write_source(tmp_path / "src")
+    first = prepare(source, tmp_path / "a").manifest
+    second = prepare(source, tmp_path / "b").manifest
+    pd.testing.assert_frame_equal(first, second)
+    assert manifest_hash(first) == manifest_hash(second)
+    assert (tmp_path / "a" / "clips" / "metal-clip_1.wav").read_bytes() == (
+        tmp_path / "b" / "clips" / "metal-clip_1.wav"
+    ).read_bytes()
+
+
+def test_corrupt_clip_stops_prepare_naming_the_file(tmp_path):
+    source = write_source(tmp_path / "src")
+    (source / "plastic" / "Clip_9.wav").write_bytes(b"not audio at all")
+    with pytest.raises(ValueError, match=r"plastic/Clip_9\.wav: corrupt or unsupported audio"):
+        prepare(source, tmp_path / "out")
+
+
+def test_skip_bad_records_every_bad_clip_in_rejects(tmp_path):
+    source = write_source(tmp_path / "src")
+    (source / "plastic" / "Clip_9.wav").write_bytes(b"not audio at all")
+    (source / "glass" / "Clip_10.wav").write_bytes(b"")
+    sf.write(source / "ceramic" / "Clip_11.wav", np.zeros((4800, 2), np.float32), 48000)
+    (source / "wood").mkdir()
+    sf.write(source / "wood" / "Clip_1.wav", knock("glass", 1), 48000)
+    result = prepare(source, tmp_path / "out", skip_bad=True)
+    rejects = pd.read_parquet(tmp_path / "out" / "rejects.parquet").set_index("source_path")
+    assert set(rejects.index) == {"plastic/Clip_9.wav", "glass/Clip_10.wav", "ceramic/Clip_11.wav", "wood"}
+    assert "corrupt" in rejects.loc["plastic/Clip_9.wav", "reason"]
+    assert "zero-length" in rejects.loc["glass/Clip_10.wav", "reason"]
+    assert "all-silent" in rejects.loc["ceramic/Clip_11.wav", "reason"]
+    assert "unknown material folder 'wood'" in rejects.loc["wood", "reason"]
+    assert len(result.manifest) == 4 * len(TONE_HZ)
+
+
+@pytest.mark.parametrize(
+    ("damage", "message"),
+    [
+        ("silent", r"ceramic/Clip_11\.wav: all-silent clip"),
+        ("unknown", r"unknown material folder 'wood'"),
+        ("empty_material", r"material folder .*metal holds no audio files"),
+    ],
+)
+def test_bad_source_content_is_an_error_without_skip_bad(tmp_path, damage, message):
+    source = write_source(tmp_path / "src")
+    if damage == "silent":
+        sf.write(source / "ceramic" / "Clip_11.wav", np.zeros((4800, 2), np.float32), 48000)
+    elif damage == "unknown":
+        (source / "wood").mkdir()
+        sf.write(source / "wood" / "Clip_1.wav", knock("glass", 1), 48000)
+    else:
+        for path in (source / "metal").iterdir():
+            path.unlink()
+    with pytest.raises(ValueError, match=message):
+        prepare(source, tmp_path / "out")
+
+
+def test_missing_or_empty_source_folder_is_an_error(tmp_path):
+    with pytest.raises(FileNotFoundError, match=r"audio source folder .*nowhere does not exist"):
+        prepare(tmp_path / "nowhere", tmp_path / "out")
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(ValueError, match=r"audio source folder .*empty is empty"):
+        prepare(tmp_path / "empty", tmp_path / "out", skip_bad=True)
+
+
+def test_cli_fails_naming_the_file_and_skip_bad_records_it(tmp_path, capsys):
+    source = write_source(tmp_path / "src")
+    (source / "metal" / "Clip_9.wav").write_bytes(b"RIFF....WAVEjunk")
+    out = tmp_path / "out"
+    assert main(["--params", str(REPO_PARAMS), "prepare", "--source", str(source), "--out", str(out)]) == 2
+    assert "metal/Clip_9.wav: corrupt or unsupported audio" in capsys.readouterr().err
+    assert not (out / "clips.parquet").exists()
+    assert (
+        main(
+            [
+                "--params",
+                str(REPO_PARAMS),
+                "prepare",
+                "--source",
+                str(source),
+                "--out",
+                str(out),
+                "--skip-bad",
+            ]
+        )
+        == 0
+    )
+    assert "16 clips written" in capsys.readouterr().out
+    assert pd.read_parquet(out / "rejects.parquet")["source_path"].tolist() == ["metal/Clip_9.wav"]

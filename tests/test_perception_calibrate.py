@@ -1,0 +1,195 @@
+"""`matcha calibrate` end to end on real clips with a small trained sound model, then the Perceiver
+and SentenceLikelihood reading the file it wrote."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from pipeline.audio.prepare import prepare_dataset
+from pipeline.cli import main
+from pipeline.params import load_params
+from pipeline.perception.likelihood import SentenceLikelihood
+from pipeline.perception.perceiver import Perceiver
+from pipeline.world.materials import MATERIALS
+from pipeline.world.world import World
+from training.checkpoint import save_checkpoint
+from training.train import build_checkpoint, train_classifier
+
+SMALL_MODEL = {"epochs": 4, "patience": 4, "channels": [8, 16], "batch_size": 16}
+
+
+@pytest.fixture(scope="module")
+def calibrated(tmp_path_factory, shared_clips, repo_root):
+    """Real clips prepared, a small classifier trained on them, and a short calibration run by the CLI."""
+    root = tmp_path_factory.mktemp("calibrate")
+    params = load_params(repo_root / "params.yaml")
+    params["train"] = {**params["train"], **SMALL_MODEL}
+    params["calibrate"] = {**params["calibrate"], "objects_per_material": 3, "sentence_draws": 2}
+    dataset = root / "dataset"
+    manifest = prepare_dataset(
+        shared_clips, dataset, params["audio"], params["split"], params["seed"], False
+    ).manifest
+    result = train_classifier(
+        manifest,
+        dataset,
+        params["audio"]["materials"],
+        params["audio"]["sample_rate"],
+        params["train"],
+        params["seed"],
+        use_augmented=False,
+    )
+    save_checkpoint(root / "sound.pt", build_checkpoint(result, params["train"], manifest))
+    params_path = root / "params.yaml"
+    import yaml
+
+    params_path.write_text(yaml.safe_dump(params))
+    code = main(
+        [
+            "--params",
+            str(params_path),
+            "calibrate",
+            "--sound-model",
+            str(root / "sound.pt"),
+            "--dataset",
+            str(dataset),
+            "--out",
+            str(root / "perception.json"),
+            "--plot",
+            str(root / "cal.png"),
+        ]
+    )
+    assert code == 0
+    return {"root": root, "dataset": dataset, "params": params}
+
+
+def test_calibration_file_holds_thresholds_and_sentence_counts(calibrated):
+    content = json.loads((calibrated["root"] / "perception.json").read_text())
+    assert content["objects"] == 3 * len(MATERIALS)
+    thresholds = content["haptic_thresholds"]
+    fibre, metal = content["readings"]["fibre"], content["readings"]["metal"]
+    assert fibre["stiffness"]["max"] < thresholds["soft"] < metal["stiffness"]["min"]
+    assert fibre["temperature_drop_c"]["max"] < thresholds["cold"] <= metal["temperature_drop_c"]["min"]
+    assert [b["material"] for b in content["weight_bands"]] == [
+        "fibre",
+        "plastic",
+        "ceramic",
+        "glass",
+        "metal",
+    ]
+    for skill, tables in (
+        ("knock_on", ("distinct", "indistinct")),
+        ("touch", ("touch",)),
+        ("weigh", ("adjective",)),
+    ):
+        for table in tables:
+            counts = content["sentences"][skill][table]
+            per_material = {m: sum(c.get(m, 0) for c in counts.values()) for m in MATERIALS}
+            assert per_material == dict.fromkeys(MATERIALS, 3 * 2)
+    # fibre has no recordings: its knock is a near-silent thud, heard as no clear impact
+    assert content["sentences"]["knock_on"]["distinct"]["There is no obvious impact sound."]["fibre"] == 6
+    assert (calibrated["root"] / "cal.png").stat().st_size > 10_000
+
+
+@pytest.fixture(scope="module")
+def scene_results(calibrated):
+    world = World(calibrated["params"]["world"], render=False)
+    scene = world.reset(21)
+    results = {
+        (obj.object_id, skill): world.execute(skill, obj.object_id)
+        for obj in scene.objects
+        for skill in ("knock_on", "touch", "weigh")
+    }
+    results[(scene.target_id, "pick_up")] = world.execute("pick_up", scene.target_id)
+    world.close()
+    return scene, results
+
+
+def _perceiver(calibrated, sound_mode="distinct", weight_mode="adjective", seed=0):
+    root = calibrated["root"]
+    return Perceiver(
+        root / "perception.json", root / "sound.pt", calibrated["dataset"], sound_mode, weight_mode, seed
+    )
+
+
+def test_perceiver_describes_every_skill(calibrated, scene_results):
+    scene, results = scene_results
+    perceiver = _perceiver(calibrated)
+    numeric = _perceiver(calibrated, weight_mode="numeric")
+    for (object_id, skill), result in results.items():
+        obj = scene.by_id(object_id)
+        feedback = perceiver.describe(obj, result)
+        if skill == "knock_on":
+            assert (
+                feedback.modality == "sound" and feedback.audio is not None and feedback.audio_rate == 16000
+            )
+            assert feedback.audio.dtype == np.float32 and feedback.evidence["probabilities"]
+            if obj.truth.material == "fibre":
+                assert feedback.evidence["clip_id"] is None
+                assert feedback.text == "There is no obvious impact sound."
+            else:
+                assert feedback.evidence["clip_id"].startswith(obj.truth.material)
+            assert feedback.text.startswith(("It is probably made of", "It could be", "There is no"))
+        elif skill == "touch":
+            assert feedback.modality == "haptics" and feedback.text.startswith("It feels ")
+            assert ("soft" in feedback.text or "flexible" in feedback.text) == obj.truth.soft
+        elif skill == "weigh":
+            assert feedback.modality == "weight" and feedback.text.startswith("It weighs ")
+            grams = round(result.readings["mass_g"])
+            assert numeric.describe(obj, result).text == f"It weighs {grams}g."
+        else:
+            assert feedback.modality == "action" and feedback.text == "It is in the container."
+
+
+def test_perceiver_is_deterministic_and_indistinct_uses_table_1_words(calibrated, scene_results):
+    scene, results = scene_results
+    first = [
+        _perceiver(calibrated, "indistinct", seed=3).describe(scene.by_id(o), r).text
+        for (o, _), r in results.items()
+    ]
+    again = [
+        _perceiver(calibrated, "indistinct", seed=3).describe(scene.by_id(o), r).text
+        for (o, _), r in results.items()
+    ]
+    assert first == again
+    knocks = [t for t, ((_, skill), _) in zip(first, results.items(), strict=True) if skill == "knock_on"]
+    assert all(t.startswith("It sounds ") for t in knocks)
+
+
+def test_likelihood_of_the_written_file_points_to_the_right_material(calibrated):
+    likelihood = SentenceLikelihood.load(calibrated["root"] / "perception.json")
+    heavy = likelihood.likelihood("weigh", "It weighs heavy.")
+    assert max(heavy, key=heavy.get) == "metal"
+    silent = likelihood.likelihood("knock_on", "There is no obvious impact sound.")
+    assert max(silent, key=silent.get) == "fibre"
+    grams = likelihood.likelihood("weigh", "It weighs 10g.")
+    assert max(grams, key=grams.get) == "fibre"
+
+
+def test_perceiver_refuses_bad_modes_and_missing_files(calibrated, tmp_path):
+    with pytest.raises(ValueError, match="unknown sound mode 'loud'"):
+        _perceiver(calibrated, sound_mode="loud")
+    root = calibrated["root"]
+    with pytest.raises(FileNotFoundError, match=r"perception\.json"):
+        Perceiver(
+            tmp_path / "perception.json", root / "sound.pt", calibrated["dataset"], "distinct", "numeric", 0
+        )
+
+
+def test_calibrate_command_names_a_missing_sound_model(tmp_path, capsys, repo_root):
+    code = main(
+        [
+            "--params",
+            str(repo_root / "params.yaml"),
+            "calibrate",
+            "--sound-model",
+            str(tmp_path / "x.pt"),
+            "--out",
+            str(tmp_path / "p.json"),
+        ]
+    )
+    assert code == 2
+    assert "x.pt" in capsys.readouterr().err
+    assert not (tmp_path / "p.json").exists()
