@@ -4,11 +4,12 @@
    params.yaml's `world` section: reset + knock_on, touch, weigh, pick_up with camera frames) are
    run first, then the same events are recorded; share = record / (episode + record). The
    episode time here excludes perception and the agent, so the share is an upper bound.
-2. recorder throughput vs a bare `mcap` Writer given the same messages (target >= 80%): the bare
-   writer gets the recorded files' payloads already encoded, with the same chunk size and
-   compression; the recorder starts from the pipeline objects (encoding, URDF, flushes per turn
-   and skill included). Best of interleaved repeats, in CPU seconds of this process so that
-   other work on a shared machine does not skew the ratio.
+2. recorder throughput vs a bare `mcap` Writer given the same messages (target >= 80%), two
+   baselines: the bare writer gets the recorded files' payloads already encoded (pure container
+   writing), or gets them decoded and serialises them with the libraries' own encoders
+   (mcap-ros2-support, protobuf, json); same chunk size and compression. The recorder starts
+   from the pipeline objects (encoding, URDF, flushes included). Best of interleaved repeats,
+   in CPU seconds of this process so that other work on a shared machine does not skew it.
 3. `matcha index` speed (target >= 200 episodes/s) over copies of the recorded episodes.
 
 Usage: python benchmarks/record.py [--episodes 3] [--copies 70] [--params params.yaml]
@@ -17,21 +18,26 @@ Usage: python benchmarks/record.py [--episodes 3] [--copies 70] [--params params
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import shutil
 import statistics
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 from mcap.reader import make_reader
+from mcap.records import Schema
 from mcap.writer import CompressionType, Writer
+from mcap_ros2._dynamic import serialize_dynamic
 
 from pipeline.params import load_params, section
 from pipeline.record import synthetic
 from pipeline.record.index import build_index
+from pipeline.record.reader import MessageDecoders
 from pipeline.record.writer import DEFAULT_CHUNK_SIZE, McapRecorder
 from pipeline.types import Feedback, Turn
 from pipeline.world.world import World
@@ -67,12 +73,30 @@ def record(path: Path, world: World, scene: object, events: list[tuple[str, obje
     return time.perf_counter() - start, time.process_time() - cpu
 
 
-def bare_write(source: Path, target: Path) -> tuple[float, int]:
-    """Write `source`'s messages (already encoded) with a bare mcap Writer; CPU seconds, count."""
+def _library_encoder(schema: Schema, encoding: str) -> Callable[[object], bytes]:
+    """How the libraries themselves serialise a message of this channel."""
+    if encoding == "cdr":
+        return serialize_dynamic(schema.name, schema.data.decode())[schema.name]  # mcap-ros2-support
+    if encoding == "protobuf":
+        return lambda message: message.SerializeToString()
+    return lambda message: json.dumps(message).encode()
+
+
+def bare_write(source: Path, target: Path, encode: bool = False) -> tuple[float, int]:
+    """Write `source`'s messages with a bare mcap Writer; CPU seconds and message count.
+
+    encode=False: the payloads are given already encoded (pure container writing);
+    encode=True: the messages are given decoded, and the libraries' own encoders serialise them
+    (mcap-ros2-support for ROS 2, protobuf, json), as a writer without this project would.
+    """
+    decoders = MessageDecoders()
     with source.open("rb") as stream:
         reader = make_reader(stream)
         summary = reader.get_summary()
-        messages = [(c.id, m.log_time, m.data) for _, c, m in reader.iter_messages(log_time_order=False)]
+        messages = [
+            (c.id, m.log_time, decoders.decode(schema, c, m.data) if encode else m.data)
+            for schema, c, m in reader.iter_messages(log_time_order=False)
+        ]
     cpu = time.process_time()
     with target.open("wb") as stream:
         writer = Writer(stream, chunk_size=DEFAULT_CHUNK_SIZE, compression=CompressionType.ZSTD)
@@ -84,8 +108,12 @@ def bare_write(source: Path, target: Path) -> tuple[float, int]:
             k: writer.register_channel(c.topic, c.message_encoding, schema_ids[c.schema_id])
             for k, c in summary.channels.items()
         }
-        for channel, log_time, data in messages:
-            writer.add_message(channel_ids[channel], log_time, data, log_time)
+        encoders = {
+            k: _library_encoder(summary.schemas[c.schema_id], c.message_encoding) if encode else bytes
+            for k, c in summary.channels.items()
+        }
+        for channel, log_time, message in messages:
+            writer.add_message(channel_ids[channel], log_time, encoders[channel](message), log_time)
         writer.finish()
     return time.process_time() - cpu, len(messages)
 
@@ -100,25 +128,27 @@ def main() -> None:
     world = World(section(load_params(args.params), "world"))
     folder = Path(tempfile.mkdtemp(prefix="bench_record_"))
     try:
-        shares, record_cpu, bare_cpu, message_counts = [], [], [], []
+        shares, record_cpu, bare_cpu, encoding_cpu, message_counts = [], [], [], [], []
         for seed in range(args.episodes):
             episode_s, scene, events = run_episode(world, seed)
             path = folder / "episodes" / f"bench-s{seed}.mcap"
-            record_runs, bare_runs = [], []
+            record_runs, bare_runs, encoding_runs = [], [], []
             for _ in range(args.repeats):  # interleaved, best of: the machine is shared and noisy
                 record_runs.append(record(path, world, scene, events))
                 bare_runs.append(bare_write(path, folder / "bare.mcap"))
+                encoding_runs.append(bare_write(path, folder / "bare.mcap", encode=True)[0])
             record_wall = min(wall for wall, _ in record_runs)
             record_cpu.append(min(cpu for _, cpu in record_runs))
             bare_s, count = min(bare_runs)
             bare_cpu.append(bare_s)
+            encoding_cpu.append(min(encoding_runs))
             shares.append(record_wall / (episode_s + record_wall))
             message_counts.append(count)
             size_mb = path.stat().st_size / 1e6
             print(
                 f"episode seed {seed}: world {episode_s:.3f} s, recording {record_wall:.3f} s wall / "
                 f"{record_cpu[-1]:.3f} s CPU ({count} messages, {size_mb:.1f} MB), "
-                f"bare mcap writer {bare_s:.3f} s CPU"
+                f"bare mcap writer {bare_s:.3f} s CPU (encoding too: {encoding_cpu[-1]:.3f} s)"
             )
         recorder_rate = sum(message_counts) / sum(record_cpu)
         bare_rate = sum(message_counts) / sum(bare_cpu)
@@ -130,6 +160,11 @@ def main() -> None:
             f"throughput (CPU time): recorder {recorder_rate:,.0f} msg/s, "
             f"bare mcap writer {bare_rate:,.0f} msg/s "
             f"= {100 * recorder_rate / bare_rate:.0f}% (target >= 80%)"
+        )
+        encoding_rate = sum(message_counts) / sum(encoding_cpu)
+        print(
+            f"throughput vs a bare writer that also encodes the messages with the libraries' encoders: "
+            f"{encoding_rate:,.0f} msg/s, recorder = {100 * recorder_rate / encoding_rate:.0f}%"
         )
         episodes = sorted((folder / "episodes").glob("*.mcap"))
         for copy in range(1, args.copies):

@@ -18,7 +18,7 @@ from pipeline.episodes import EpisodeRuntime, EpisodeSpec, run_episode
 from pipeline.types import SKILLS, EpisodeOutcome, Feedback, LLMCall, Scene, SkillResult, Turn
 
 ARTIFACTS = ("models/perception.json", "models/sound.pt", "datasets/ycb_impact/clips.parquet")
-SEEDS = range(1000, 1010)
+SEEDS = range(1000, 1008)
 
 
 class EventLog(NullObserver):

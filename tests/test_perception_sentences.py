@@ -15,7 +15,7 @@ from pipeline.perception.thresholds import best_split
 from pipeline.perception.vocabulary import DESCRIPTIONS, NO_CLEAR_IMPACT
 from pipeline.perception.weight import weight_band, weight_sentence
 
-THRESHOLDS = {"soft": 4000.0, "flexible": 240.0, "rigid": 1.8e5, "cold": 6.2, "smooth": 0.35, "tough": 0.44}
+THRESHOLDS = {"soft": 4000.0, "flexible": 240.0, "rigid": 1.8e5, "cold": 6.2, "smooth": 0.35, "tough": 9.0e4}
 BANDS = [
     {"material": "fibre", "upper_g": 18.0},
     {"material": "plastic", "upper_g": 55.0},
@@ -39,9 +39,9 @@ def test_phrases_split_into_table_1_adjectives():
     ("reading", "allowed"),
     [
         (readings(2.0e5, 10.5, 0.25), {"It feels rigid, cold, and smooth."}),
-        (readings(1.2e5, 10.5, 0.40), {"It feels hard and cold."}),
+        (readings(1.2e5, 10.5, 0.40), {"It feels hard and cold.", "It feels tough."}),
         (readings(1.5e5, 6.8, 0.22), {"It feels cold and smooth."}),
-        (readings(1.5e5, 5.0, 0.22), {"It feels hard and smooth."}),
+        (readings(1.5e5, 5.0, 0.22), {"It feels hard and smooth.", "It feels tough."}),
         (readings(1.3e5, 5.5, 0.47), {"It feels tough."}),
         (readings(6.0e4, 4.5, 0.40), {"It feels hard."}),
         (readings(290.0, 4.5, 0.50), {"It feels soft."}),

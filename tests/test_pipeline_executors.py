@@ -64,7 +64,10 @@ def test_process_pool_gives_the_serial_results_and_reuses_worker_state():
 
 
 def test_a_worker_that_dies_is_an_error_naming_the_item():
-    with make_executor("local", 2) as executor, pytest.raises(RuntimeError, match="worker process died") as raised:
+    with (
+        make_executor("local", 2) as executor,
+        pytest.raises(RuntimeError, match="worker process died") as raised,
+    ):
         dict(executor.run(DyingJob(), list(range(6))))
     assert "3" in str(raised.value).split("unfinished items:")[1]
 
@@ -82,7 +85,9 @@ def test_ray_executor_gives_the_local_results():
     assert os.getpid() not in {v[1] for v in on_ray.values()}
 
 
-@pytest.mark.parametrize(("kind", "workers", "message"), [("spark", 2, "generate.executor"), ("local", 0, "at least 1")])
+@pytest.mark.parametrize(
+    ("kind", "workers", "message"), [("spark", 2, "generate.executor"), ("local", 0, "at least 1")]
+)
 def test_bad_executor_settings_name_the_field(kind, workers, message):
     with pytest.raises(ValueError, match=message):
         make_executor(kind, workers)

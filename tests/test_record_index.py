@@ -55,7 +55,7 @@ def _record(path: Path, seed: int, episode_id: str, changes: dict | None = None)
 
 @pytest.fixture()
 def episode_dir(tmp_path: Path) -> Path:
-    """Four known episodes: success, wrong pick, crashed (exception), killed (file cut short)."""
+    """Known episodes: success, wrong pick, crashed (exception), failed before its scene, cut short."""
     folder = tmp_path / "episodes"
     (folder / "bayes-distinct").mkdir(parents=True)
     (folder / "random-indistinct").mkdir()
@@ -73,6 +73,8 @@ def episode_dir(tmp_path: Path) -> Path:
     ):
         rec.on_scene(scene, syn.episode_metadata(scene, "bayes-distinct-s2"))
         raise RuntimeError("the backend went away")
+    with pytest.raises(OSError), McapRecorder(folder / "bayes-distinct" / "bayes-distinct-s4.mcap") as rec:
+        raise OSError("the world could not be built")  # before on_scene: no episode metadata
     whole = folder / "bayes-distinct" / "bayes-distinct-s0.mcap"
     data = whole.read_bytes()
     (folder / "bayes-distinct" / "bayes-distinct-s3.mcap").write_bytes(data[: int(len(data) * 0.6)])
@@ -116,6 +118,9 @@ def test_index_columns_and_values(episode_dir: Path) -> None:
         and crashed["end_reason"] == "error"
         and "backend went away" in crashed["error"]
     )
+    early = rows["bayes-distinct-s4"]
+    assert early["episode_id"] == "bayes-distinct-s4" and early["setting"] == "bayes-distinct"
+    assert early["seed"] == 4 and not early["complete"] and "world could not be built" in early["error"]
     cut = rows["bayes-distinct-s3"]
     assert not cut["complete"] and not cut["success"] and cut["end_reason"] == "truncated"
     assert cut["error"] == TRUNCATED_ERROR and cut["actions_knock_on"] >= 1 and cut["sim_duration_s"] > 0
@@ -156,8 +161,8 @@ def test_reindexing_reads_only_changed_files(episode_dir: Path, monkeypatch: pyt
 def test_index_command_writes_both_tables(episode_dir: Path, capsys: pytest.CaptureFixture) -> None:
     out = episode_dir / "index.parquet"
     assert main(["index", str(episode_dir), "--out", str(out)]) == 0
-    assert "indexed 4 episodes" in capsys.readouterr().out
-    assert len(pd.read_parquet(out)) == 4 and len(pd.read_parquet(episode_dir / "turns.parquet")) > 0
+    assert "indexed 5 episodes" in capsys.readouterr().out
+    assert len(pd.read_parquet(out)) == 5 and len(pd.read_parquet(episode_dir / "turns.parquet")) > 0
     assert main(["index", str(episode_dir / "nowhere")]) == 2
     assert "nowhere" in capsys.readouterr().err
 

@@ -66,7 +66,7 @@ class SoundClassifier:
                 raise ValueError(f"expected non-empty mono audio (1-D array), got shape {np.shape(clip)}")
         audible = [index for index, clip in enumerate(clips) if not self.is_silent(np.asarray(clip))]
         probabilities = self.class_probabilities([clips[i] for i in audible]) if audible else np.empty((0, 0))
-        predictions = [self.silent_prediction()] * len(clips)
+        predictions = [self.silent_prediction() for _ in clips]
         for row, index in enumerate(audible):
             by_class = {name: float(p) for name, p in zip(self.classes, probabilities[row], strict=True)}
             by_class[NO_CLEAR_IMPACT] = 0.0

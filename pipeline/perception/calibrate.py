@@ -3,6 +3,7 @@ fit the perception thresholds and count each sentence per material → models/pe
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -110,6 +111,24 @@ SENTENCE_TABLES = (
 )
 
 
+class CachedClassifier:
+    """A sound classifier that remembers its prediction for audio it has heard before.
+
+    Calibration plays the same test clips at the same gains many times (both sound modes, every draw).
+    """
+
+    def __init__(self, classifier):
+        self.classifier = classifier
+        self.classes, self.sample_rate = classifier.classes, classifier.sample_rate
+        self._seen: dict[bytes, object] = {}
+
+    def predict(self, audio: np.ndarray):
+        key = hashlib.blake2b(np.ascontiguousarray(audio).tobytes(), digest_size=16).digest()
+        if key not in self._seen:
+            self._seen[key] = self.classifier.predict(audio)
+        return self._seen[key]
+
+
 def count_sentences(
     measured: list[Measured],
     calibration: Calibration,
@@ -137,8 +156,11 @@ def run_calibration(
     params: dict, sound_model_path: Path, dataset_dir: Path, out_path: Path, plot_path: Path | None
 ) -> Calibration:
     """The whole stage: measure, fit, count sentences, write the calibration (and its plot)."""
+    import torch
+
     from training.predict import SoundClassifier
 
+    torch.set_num_threads(1)  # many small predictions: threads only contend on 2 cores
     settings = params["calibrate"]
     seed = int(params["seed"])
     classifier = SoundClassifier.load(
@@ -162,7 +184,7 @@ def run_calibration(
         seed=seed,
     )
     calibration.sentences = count_sentences(
-        measured, calibration, classifier, sounds, int(settings["sentence_draws"]), seed
+        measured, calibration, CachedClassifier(classifier), sounds, int(settings["sentence_draws"]), seed
     )
     calibration.save(out_path)
     if plot_path is not None:

@@ -32,7 +32,7 @@ ADJECTIVES: dict[str, Adjective] = {
     "rigid": Adjective("stiffness", below=False, log=True),
     "cold": Adjective("temperature_drop_c", below=False),
     "smooth": Adjective("friction", below=True),
-    "tough": Adjective("friction", below=False),
+    "tough": Adjective("stiffness", below=False, log=True),
 }
 # Opposites share one threshold: "hard" holds exactly when "soft" does not.
 OPPOSITES: dict[str, str] = {"hard": "soft"}

@@ -9,9 +9,9 @@ import pandas as pd
 from pipeline.perception.calibration import Calibration
 
 PANELS = (
-    ("stiffness", "stiffness (N/m, log)", True, ("soft", "rigid", "flexible")),
+    ("stiffness", "stiffness (N/m, log)", True, ("soft", "rigid", "flexible", "tough")),
     ("temperature_drop_c", "fingertip temperature drop (°C)", False, ("cold",)),
-    ("friction", "friction coefficient", False, ("smooth", "tough")),
+    ("friction", "friction coefficient", False, ("smooth",)),
     ("mass_g", "weighed mass (g, log)", True, ()),
 )
 

@@ -148,17 +148,15 @@ def tf_messages(times: np.ndarray, edges: Sequence[tuple[str, str]], poses: np.n
     poses = np.asarray(poses, dtype="<f8").reshape(count, len(edges), 7)
     buffer = CdrBuffer()
     buffer.uint32(len(edges))
-    stamps, translations, rotations = [], [], []
+    stamps, transforms = [], []
     for parent, child in edges:
         stamps.append(buffer.header(0.0, parent))
         buffer.string(child)
-        translations.append(buffer.doubles(np.zeros(3)))
-        rotations.append(buffer.doubles(np.zeros(4)))
+        transforms.append(buffer.doubles(np.zeros(7)))  # translation xyz, rotation xyzw: adjacent float64s
     stamp_bytes = _stamps(times)
-    xyzw = np.ascontiguousarray(poses[:, :, [4, 5, 6, 3]])  # ROS order x, y, z, w
+    ros_order = np.ascontiguousarray(poses[:, :, [0, 1, 2, 4, 5, 6, 3]])  # ROS quaternion order x, y, z, w
     fields = [(offset, stamp_bytes) for offset in stamps]
-    fields += [(offset, np.ascontiguousarray(poses[:, k, :3])) for k, offset in enumerate(translations)]
-    fields += [(offset, np.ascontiguousarray(xyzw[:, k])) for k, offset in enumerate(rotations)]
+    fields += [(offset, np.ascontiguousarray(ros_order[:, k])) for k, offset in enumerate(transforms)]
     return fill_template(buffer.data(), count, fields)
 
 

@@ -66,11 +66,21 @@ def _json(record: dict[str, str], key: str, default: Any) -> Any:
         raise ValueError(f"metadata field {key!r} is not valid JSON: {text[:80]!r}") from error
 
 
+def _identity_from_name(stem: str) -> dict[str, str]:
+    """episode_id, setting and seed from a file named `<setting>-s<seed>.mcap` (DESIGN naming)."""
+    setting, _, seed = stem.rpartition("-s")
+    if not setting or not seed.isdigit():
+        return {"episode_id": stem}
+    return {"episode_id": stem, "setting": setting, "seed": seed}
+
+
 def episode_row(record: EpisodeRecord) -> tuple[dict[str, Any], list[dict[str, Any]]]:
     """One episodes-table row and the turns rows of one read episode file."""
     episode = record.metadata.get(s.META_EPISODE)
-    if episode is None:
+    if episode is None and record.outcome is None:
         raise ValueError(f"{record.path}: no '{s.META_EPISODE}' metadata record (not an episode file?)")
+    if episode is None:  # the episode failed before its scene was set up: identity from the file name
+        episode = _identity_from_name(record.path.stem)
     scene = record.metadata.get(s.META_SCENE, {})
     truth = record.metadata.get(s.META_GROUND_TRUTH, {})
     outcome = record.outcome

@@ -31,10 +31,10 @@ class RobotDescription:
     parents: dict[str, str]  # link name → parent link name (the root is WORLD_FRAME)
     rest_poses: dict[str, np.ndarray]  # link name → world pose (xyz + wxyz) at the time of generation
 
-    def relative_rest_pose(self, link: str) -> np.ndarray:
-        """Pose of `link` in its parent's frame, from the rest poses."""
-        parent = self.parents[link]
-        return relative_pose(self.rest_poses[parent], self.rest_poses[link])
+    def relative_rest_poses(self, links: list[str]) -> np.ndarray:
+        """Poses (L, 7) of `links` in their parents' frames, from the rest poses."""
+        parents = np.array([self.rest_poses[self.parents[link]] for link in links])
+        return relative_pose(parents, np.array([self.rest_poses[link] for link in links]))
 
 
 def body_name(model: mujoco.MjModel, body_id: int) -> str:

@@ -1,9 +1,11 @@
 """McapRecorder: one MCAP file per episode, written as the episode runs (DESIGN.md §3).
 
 Log time is simulation time in nanoseconds from the scene's reset. The writer flushes a chunk
-after every chat turn and every skill, so a process killed mid-episode leaves a file that reads
-up to its last flush; an exception inside `with McapRecorder(...)` closes the file with an
-incomplete outcome that carries the error.
+after the scene, before and after every skill, at the end, and after a chat turn or LLM call when
+0.2 s of wall time passed since the last flush, so a process killed mid-episode leaves a file that
+reads up to its last flush (mcap's stream reader reads such a file; so does Rerun), and chat/LLM
+messages never share a chunk with the bulk sensor data. An exception
+inside `with McapRecorder(...)` closes the file with an incomplete outcome carrying the error.
 """
 
 from __future__ import annotations
@@ -30,6 +32,9 @@ from pipeline.types import EpisodeOutcome, Feedback, LLMCall, Scene, SkillResult
 
 RECORDER_VERSION = "1"
 DEFAULT_CHUNK_SIZE = 512 * 1024
+# chat turns and LLM calls are flushed when this much wall time passed since the last flush (a
+# slow LLM call always is); skills, the scene and the outcome are flushed at once
+DEFAULT_FLUSH_INTERVAL_S = 0.2
 _SECRET_KEY = re.compile(r"api[_-]?key|authorization|secret|password|bearer|access[_-]?token", re.IGNORECASE)
 
 
@@ -91,6 +96,7 @@ class McapRecorder:
         *,
         chunk_size: int = DEFAULT_CHUNK_SIZE,
         compression: CompressionType = CompressionType.ZSTD,
+        flush_interval_s: float = DEFAULT_FLUSH_INTERVAL_S,
     ) -> None:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -106,6 +112,9 @@ class McapRecorder:
         self._outcome_written = False
         self._closed = False
         self._wall_start = time.perf_counter()
+        self._flush_interval_s = flush_interval_s
+        self._last_flush = self._wall_start
+        self._chat_pending = False
 
     # ---- channels -------------------------------------------------------------------------
     def _channel(
@@ -150,6 +159,23 @@ class McapRecorder:
         data = json.dumps(payload, default=_json_default).encode()
         self._writer.add_message(channel, stamp, data, stamp)
 
+    def _flush(self) -> None:
+        self._writer.flush()
+        self._last_flush = time.perf_counter()
+        self._chat_pending = False
+
+    def _flush_if_due(self) -> None:
+        """After a chat turn or LLM call: flush when due, else leave it pending (see on_skill)."""
+        self._chat_pending = True
+        if time.perf_counter() - self._last_flush >= self._flush_interval_s:
+            self._flush()
+
+    def _flush_pending_chat(self) -> None:
+        """Close the chunk of pending chat/LLM messages, so they never share one with bulk data
+        (the index then decompresses only the small chat chunks)."""
+        if self._chat_pending:
+            self._flush()
+
     # ---- EpisodeObserver ---------------------------------------------------------------------
     def on_scene(self, scene: Scene, metadata: dict[str, Any]) -> None:
         """Metadata, attachments, the URDF and the initial transforms of the scene."""
@@ -179,7 +205,7 @@ class McapRecorder:
             edges = [(s.WORLD_FRAME, obj.object_id) for obj in scene.objects]
             poses = np.array([[*obj.position, 1.0, 0.0, 0.0, 0.0] for obj in scene.objects])
             self._write_transforms(s.TOPIC_TF, edges, np.zeros(1), poses[None])
-        self._writer.flush()
+        self._flush()
 
     def _write_transforms(
         self, topic: str, edges: list[tuple[str, str]], times: np.ndarray, poses: np.ndarray
@@ -195,7 +221,7 @@ class McapRecorder:
         for topic, links in groups.items():
             if links:
                 edges = [(description.parents[link], link) for link in links]
-                poses = np.array([description.relative_rest_pose(link) for link in links])
+                poses = description.relative_rest_poses(links)
                 self._write_transforms(topic, edges, np.zeros(1), poses[None])
 
     def _moves(self, link: str) -> bool:
@@ -211,7 +237,7 @@ class McapRecorder:
     def on_turn(self, turn: Turn) -> None:
         """One chat line on /chat (speaker in `name`, round in `line`)."""
         self._write_protobuf(s.TOPIC_CHAT, log_message(turn), turn.sim_time)
-        self._writer.flush()
+        self._flush_if_due()
 
     def on_llm_call(self, call: LLMCall) -> None:
         """The full request and response on /llm (credentials never recorded)."""
@@ -232,10 +258,11 @@ class McapRecorder:
         self._llm_totals["prompt_tokens"] += call.prompt_tokens or 0
         self._llm_totals["completion_tokens"] += call.completion_tokens or 0
         self._llm_totals["llm_latency_s"] += call.latency_s
-        self._writer.flush()
+        self._flush_if_due()
 
     def on_skill(self, result: SkillResult, feedback: Feedback) -> None:
         """Joint states, transforms, sensors, camera frames, audio and readings of one skill."""
+        self._flush_pending_chat()
         trajectory = result.trajectory
         times = np.asarray(trajectory.time, dtype=np.float64)
         if times.size:
@@ -266,7 +293,7 @@ class McapRecorder:
             audio, rate = feedback.audio, feedback.audio_rate
             self._write_protobuf(s.TOPIC_AUDIO, raw_audio(audio, rate, t_audio), t_audio)
             self._write_protobuf(s.TOPIC_SPECTROGRAM, spectrogram_image(audio, rate, t_audio), t_audio)
-        self._writer.flush()
+        self._flush()
 
     def _body_transforms(self, trajectory: Trajectory) -> tuple[list[tuple[str, str]], np.ndarray]:
         """(parent, child) edges of the sampled bodies and the child-in-parent poses (T, B, 7).
@@ -287,6 +314,7 @@ class McapRecorder:
 
     def on_end(self, outcome: EpisodeOutcome) -> None:
         """The outcome metadata record (with LLM totals); the file stays open until close()."""
+        self._flush_pending_chat()
         record = {
             "success": outcome.success,
             "complete": outcome.complete,
@@ -305,7 +333,7 @@ class McapRecorder:
         fields = {key: to_text(value) for key, value in record.items() if value is not None}
         self._writer.add_metadata(s.META_OUTCOME, fields)
         self._outcome_written = True
-        self._writer.flush()
+        self._flush()
 
     # ---- lifetime --------------------------------------------------------------------------
     def close(self) -> None:

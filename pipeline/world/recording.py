@@ -25,7 +25,13 @@ class StateRecorder:
         self._force = _sensor_slice(model, "wrist_force")
         self._torque = _sensor_slice(model, "wrist_torque")
         self._touch = np.array([model.sensor(name).adr[0] for name in TOUCH_SENSORS])
-        self._rows: list[np.ndarray] = []
+        widths = [1, len(joints), len(joints), len(joints), 7, 7 * len(self._bodies), 6, len(self._touch)]
+        edges = np.cumsum([0, *widths])
+        self._slices = [slice(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:], strict=True)]
+        self._slices[0] = int(edges[0])  # time is a single column
+        self._rows = np.empty((512, int(edges[-1])))
+        self._count = 0
+        self._quat = np.empty(4)
 
     def wrist_wrench_world(self) -> np.ndarray:
         """Wrist force/torque (6,) rotated from the sensor site into the world frame."""
@@ -35,43 +41,39 @@ class StateRecorder:
 
     def sample(self) -> None:
         """Record the current state as one row (time, joints, tcp, bodies, wrench, touch)."""
-        d = self.data
-        tcp_quat = np.empty(4)
-        mujoco.mju_mat2Quat(tcp_quat, d.site_xmat[self._tcp])
-        self._rows.append(
-            np.concatenate(
-                [
-                    [d.time],
-                    d.qpos[self._qadr],
-                    d.qvel[self._dadr],
-                    d.qfrc_actuator[self._dadr],
-                    d.site_xpos[self._tcp],
-                    tcp_quat,
-                    np.hstack([d.xpos[self._bodies], d.xquat[self._bodies]]).ravel(),
-                    self.wrist_wrench_world(),
-                    d.sensordata[self._touch],
-                ]
-            )
-        )
+        if self._count == len(self._rows):
+            self._rows = np.concatenate([self._rows, np.empty_like(self._rows)])
+        d, row, (t, q, v, e, ee, bodies, wrench, touch) = self.data, self._rows[self._count], self._slices
+        row[t] = d.time
+        row[q] = d.qpos[self._qadr]
+        row[v] = d.qvel[self._dadr]
+        row[e] = d.qfrc_actuator[self._dadr]
+        row[ee][:3] = d.site_xpos[self._tcp]
+        mujoco.mju_mat2Quat(self._quat, d.site_xmat[self._tcp])
+        row[ee][3:] = self._quat
+        poses = row[bodies].reshape(-1, 7)
+        poses[:, :3] = d.xpos[self._bodies]
+        poses[:, 3:] = d.xquat[self._bodies]
+        row[wrench] = self.wrist_wrench_world()
+        row[touch] = d.sensordata[self._touch]
+        self._count += 1
 
     def take(self) -> Trajectory:
         """The samples since the last `take()` as a Trajectory (arrays share the first axis)."""
-        j, b, k = len(self.joint_names), len(self.body_names), len(self._touch)
-        rows = np.array(self._rows) if self._rows else np.zeros((0, 1 + 3 * j + 7 + 7 * b + 6 + k))
-        self._rows = []
-        cols = np.cumsum([1, j, j, j, 7, 7 * b, 6, k])
-        time, qpos, qvel, effort, ee, bodies, wrench, touch, _ = np.split(rows, cols, axis=1)
+        rows = self._rows[: self._count].copy()
+        self._count = 0
+        t, q, v, e, ee, bodies, wrench, touch = self._slices
         return Trajectory(
-            time=time[:, 0].copy(),
+            time=rows[:, t].copy(),
             joint_names=list(self.joint_names),
-            qpos=qpos,
-            qvel=qvel,
-            effort=effort,
-            ee_pose=ee,
+            qpos=rows[:, q],
+            qvel=rows[:, v],
+            effort=rows[:, e],
+            ee_pose=rows[:, ee],
             body_names=list(self.body_names),
-            body_poses=bodies.reshape(len(rows), b, 7),
-            wrist_wrench=wrench,
-            fingertip_touch=touch,
+            body_poses=rows[:, bodies].reshape(len(rows), len(self.body_names), 7),
+            wrist_wrench=rows[:, wrench],
+            fingertip_touch=rows[:, touch],
         )
 
 

@@ -15,6 +15,7 @@ from pipeline.world.recording import StateRecorder
 HOME = np.array([0.0, 0.5, 1.2, np.pi - 1.7, 0.0, 0.0])
 TOOL_DOWN = np.array([0.0, 0.0, 1.0, 0.0])  # rotation by pi about world y: tool z -> world -z
 MAX_IK_STEP = 0.25  # radians: largest joint change of one IK iteration (keeps DLS on its branch)
+TRACKING_ITERATIONS = 2  # IK iterations per control step along a move (warm-started, small steps)
 REACH_TOLERANCE = 0.004  # metres of IK position error beyond which a pose counts as unreachable
 
 
@@ -43,8 +44,8 @@ class Arm:
         self._lo, self._hi = model.jnt_range[[j.id for j in joints]].T
         self._finger_qadr = [model.joint(n).qposadr[0] for n in ("finger_left", "finger_right")]
         self._scratch = mujoco.MjData(model)
-        self._jacp = np.zeros((3, model.nv))
-        self._jacr = np.zeros((3, model.nv))
+        self._jac = np.zeros((6, model.nv))  # position rows, then rotation rows
+        self._err, self._solved, self._normal = np.zeros(6), np.zeros(6), np.zeros((6, 6))
         self.sites = {name: model.site(name).id for name in ("tcp", "tip", "ft_site")}
         self._touch_adr = np.array([model.sensor(n).adr[0] for n in TOUCH_SENSORS[:2]])
         self.q_cmd = HOME.copy()
@@ -78,9 +79,9 @@ class Arm:
         """Joint angles putting `site` at `target` with the tool down; returns (q, position error)."""
         m, scratch, sid = self.model, self._scratch, self.sites[site]
         q = q0.copy()
-        err = np.zeros(6)
+        err, solved, normal = self._err, self._solved, self._normal
         current, inverse, delta = np.zeros(4), np.zeros(4), np.zeros(4)
-        for _ in range(iterations + 1):
+        for remaining in range(iterations, -1, -1):
             scratch.qpos[self._qadr] = q
             mujoco.mj_kinematics(m, scratch)
             err[:3] = target - scratch.site_xpos[sid]
@@ -88,18 +89,21 @@ class Arm:
             mujoco.mju_negQuat(inverse, current)
             mujoco.mju_mulQuat(delta, TOOL_DOWN, inverse)
             mujoco.mju_quat2Vel(err[3:], delta, 1.0)
-            if iterations == 0 or err @ err < 1e-12:
+            if remaining == 0 or err @ err < 1e-12:
                 break
-            iterations -= 1
             mujoco.mj_comPos(m, scratch)
-            mujoco.mj_jacSite(m, scratch, self._jacp, self._jacr, sid)
-            jac = np.vstack([self._jacp[:, self._dadr], self._jacr[:, self._dadr]])
-            step = jac.T @ np.linalg.solve(jac @ jac.T + 1e-6 * np.eye(6), err)
+            mujoco.mj_jacSite(m, scratch, self._jac[:3], self._jac[3:], sid)
+            jac = self._jac[:, self._dadr]
+            np.matmul(jac, jac.T, out=normal)
+            normal.flat[::7] += 1e-6  # damping on the diagonal
+            mujoco.mju_cholFactor(normal, 0.0)
+            mujoco.mju_cholSolve(solved, normal, err)
+            step = jac.T @ solved
             largest = np.abs(step).max()
             if largest > MAX_IK_STEP:
                 step *= MAX_IK_STEP / largest
-            q = np.clip(q + step, self._lo, self._hi)
-        return q, float(np.linalg.norm(err[:3]))
+            q = np.minimum(np.maximum(q + step, self._lo), self._hi)
+        return q, float(np.sqrt(err[:3] @ err[:3]))
 
     def check_reachable(self, targets: list[np.ndarray], site: str) -> None:
         """Raise Unreachable when the straight path through `targets` leaves the workspace.
@@ -153,7 +157,7 @@ class Arm:
         steps = max(1, round(seconds / self.control_dt))
         for k in range(1, steps + 1):
             waypoint = start + (target - start) * minimum_jerk(k / steps)
-            self.q_cmd, _ = self.ik(waypoint, site, self.q_cmd, iterations=3)
+            self.q_cmd, _ = self.ik(waypoint, site, self.q_cmd, iterations=TRACKING_ITERATIONS)
             self.control_step()
 
     def move_linear(
@@ -169,7 +173,8 @@ class Arm:
         target = np.asarray(target, float)
         steps = max(1, round(np.linalg.norm(target - start) / speed / self.control_dt))
         for k in range(1, steps + 1):
-            self.q_cmd, _ = self.ik(start + (target - start) * (k / steps), site, self.q_cmd, iterations=3)
+            waypoint = start + (target - start) * (k / steps)
+            self.q_cmd, _ = self.ik(waypoint, site, self.q_cmd, iterations=TRACKING_ITERATIONS)
             self.control_step(probe)
             if stop():
                 return True
