@@ -85,11 +85,16 @@ def bench_gguf(params_path: str, episodes: int, first_seed: int, root: str) -> N
         )
 
 
-def bench_planners(params_path: str, seeds: int, first_seed: int, agents: list[str], root: str) -> None:
+def bench_planners(
+    params_path: str, seeds: int, first_seed: int, agents: list[str], sound_modes: list[str], root: str
+) -> None:
     """Success rate and actions per episode of the planners on `seeds` seeds per sound mode."""
     runtime = EpisodeRuntime(render=False, root=root)
-    rows = []
-    for sound_mode in ("distinct", "indistinct"):
+    print(f"planners on {seeds} seeds (from {first_seed}); actions include the final pick_up")
+    print(
+        f"  {'agent':<11} {'sound mode':<11} {'success':>8} {'actions/episode':>16} {'errors':>7}", flush=True
+    )
+    for sound_mode in sound_modes:
         for agent in agents:
             success = actions = errors = 0
             for seed in tqdm(
@@ -101,11 +106,8 @@ def bench_planners(params_path: str, seeds: int, first_seed: int, agents: list[s
                 actions += sum(outcome.actions[s] for s in SKILLS)
                 if not outcome.complete and errors == 1:
                     print(f"  {agent}-{sound_mode} seed {seed}: {outcome.error}")
-            rows.append((agent, sound_mode, success / seeds, actions / seeds, errors))
-    print(f"planners on {seeds} seeds (from {first_seed}); actions include the final pick_up")
-    print(f"  {'agent':<11} {'sound mode':<11} {'success':>8} {'actions/episode':>16} {'errors':>7}")
-    for agent, mode, rate, per_episode, errors in rows:
-        print(f"  {agent:<11} {mode:<11} {100 * rate:7.2f}% {per_episode:16.2f} {errors:7d}")
+            rate, per_episode = 100 * success / seeds, actions / seeds
+            print(f"  {agent:<11} {sound_mode:<11} {rate:7.2f}% {per_episode:16.2f} {errors:7d}", flush=True)
 
 
 def main() -> None:
@@ -116,6 +118,7 @@ def main() -> None:
     parser.add_argument("--first-seed", type=int, default=1000)
     parser.add_argument("--gguf-episodes", type=int, default=3)
     parser.add_argument("--agents", nargs="+", default=["bayes", "sound_rule", "random"])
+    parser.add_argument("--sound-modes", nargs="+", default=["distinct", "indistinct"])
     parser.add_argument("--skip-gguf", action="store_true")
     parser.add_argument("--skip-planners", action="store_true")
     args = parser.parse_args()
@@ -123,7 +126,7 @@ def main() -> None:
     if not args.skip_gguf:
         bench_gguf(args.params, args.gguf_episodes, args.first_seed, args.root)
     if not args.skip_planners:
-        bench_planners(args.params, args.seeds, args.first_seed, args.agents, args.root)
+        bench_planners(args.params, args.seeds, args.first_seed, args.agents, args.sound_modes, args.root)
 
 
 if __name__ == "__main__":

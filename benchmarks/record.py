@@ -22,12 +22,16 @@ import json
 import os
 import shutil
 import statistics
+import sys
 import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+# run as a script, benchmarks/ comes first on sys.path, where benchmarks/pipeline.py would shadow
+# the `pipeline` package: resolve imports from the repository root first
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from mcap.reader import make_reader
 from mcap.records import Schema

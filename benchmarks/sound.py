@@ -9,19 +9,24 @@ Works in a temporary folder; nothing in the repository is touched. Prints one li
 from __future__ import annotations
 
 import argparse
+import sys
 import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
-import torch
+# Run as `python benchmarks/sound.py`, this folder comes first on sys.path, where
+# benchmarks/pipeline.py would shadow the `pipeline` package.
+sys.path[:] = [entry for entry in sys.path if Path(entry or ".").resolve() != Path(__file__).resolve().parent]
 
-from pipeline.audio.augment import augment_dataset
-from pipeline.audio.manifest import load_decoded
-from pipeline.audio.prepare import prepare_dataset
-from pipeline.params import load_params
-from training.predict import SoundClassifier
-from training.train import run_training
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+
+from pipeline.audio.augment import augment_dataset  # noqa: E402
+from pipeline.audio.manifest import load_decoded  # noqa: E402
+from pipeline.audio.prepare import prepare_dataset  # noqa: E402
+from pipeline.params import load_params  # noqa: E402
+from training.predict import SoundClassifier  # noqa: E402
+from training.train import run_training  # noqa: E402
 
 
 def timed(label: str, action):
@@ -52,7 +57,11 @@ def run_once(params: dict, split_seed: int, root: Path, latency: bool) -> float:
     print(f"== split seed {split_seed}")
     manifest = timed(
         "prepare time",
-        lambda: prepare_dataset(Path(audio["source"]), dataset, audio, params["split"], split_seed, False).manifest,
+        lambda: (
+            prepare_dataset(
+                Path(audio["source"]), dataset, audio, params["split"], split_seed, False
+            ).manifest
+        ),
     )
     timed(
         "augment time",
@@ -60,11 +69,14 @@ def run_once(params: dict, split_seed: int, root: Path, latency: bool) -> float:
     )
     model = root / f"sound-{split_seed}.pt"
     result = timed(
-        "train time (2 threads)",
+        f"train time ({torch.get_num_threads()} threads)",
         lambda: run_training(dataset, model, root / "metrics.json", root / "plots", params),
     )
     metrics = result.metrics
-    print(f"epochs run: {metrics['epochs_run']} (best {metrics['best_epoch']}), examples {metrics['train_examples']}")
+    print(
+        f"epochs run: {metrics['epochs_run']} (best {metrics['best_epoch']}), "
+        f"examples {metrics['train_examples']}"
+    )
     print(f"val accuracy: {metrics['val_accuracy']:.4f}")
     print(f"test accuracy: {metrics['test_accuracy']:.4f} ({metrics['test']['n_clips']} real test clips)")
     print(f"test macro-F1: {metrics['test']['macro_f1']:.4f}")
@@ -78,15 +90,23 @@ def run_once(params: dict, split_seed: int, root: Path, latency: bool) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--params", default="params.yaml")
-    parser.add_argument("--split-seeds", type=int, nargs="*", default=[], help="extra split seeds to retrain on")
+    parser.add_argument(
+        "--split-seeds", type=int, nargs="*", default=[], help="extra split seeds to retrain on"
+    )
+    parser.add_argument(
+        "--threads", type=int, default=2, help="torch threads (the target machine has 2 cores)"
+    )
     args = parser.parse_args()
-    torch.set_num_threads(2)
+    torch.set_num_threads(args.threads)
     params = load_params(args.params)
     with tempfile.TemporaryDirectory(prefix="matcha-sound-bench-") as folder:
         accuracies = [run_once(params, int(params["seed"]), Path(folder), latency=True)]
         accuracies += [run_once(params, seed, Path(folder), latency=False) for seed in args.split_seeds]
     if len(accuracies) > 1:
-        print(f"test accuracy over {len(accuracies)} splits: mean {np.mean(accuracies):.4f}, min {min(accuracies):.4f}")
+        print(
+            f"test accuracy over {len(accuracies)} splits: "
+            f"mean {np.mean(accuracies):.4f}, min {min(accuracies):.4f}"
+        )
 
 
 if __name__ == "__main__":

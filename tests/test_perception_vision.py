@@ -78,12 +78,18 @@ def test_unknown_object_name_lists_the_valid_names(world):
         assert name in str(error.value)
 
 
-def test_cylinders_are_detected_as_cylinders(repo_root):
+def test_cylinders_are_detected_touched_and_weighed(repo_root):
     params = {**section(load_params(repo_root / "params.yaml"), "world"), "cylinder_fraction": 1.0}
+    seed = next(s for s in range(100) if len({o.truth.soft for o in sample_scenario(s, 1.0).objects}) == 2)
     world = World(params, render=False)
-    scene = world.reset(4)
+    scene = world.reset(seed)
     assert all(o.shape == "cylinder" and " cylinder" in o.name for o in scene.objects)
-    result = world.execute("weigh", scene.objects[0].object_id)
-    assert result.motion_ok
-    assert result.readings["mass_g"] == pytest.approx(scene.objects[0].truth.mass_kg * 1000, rel=0.05)
+    stiffness = {True: [], False: []}
+    for obj in scene.objects:
+        touch = world.execute("touch", obj.object_id)
+        weigh = world.execute("weigh", obj.object_id)
+        assert touch.motion_ok and weigh.motion_ok
+        stiffness[obj.truth.soft].append(touch.readings["stiffness"])
+        assert weigh.readings["mass_g"] == pytest.approx(obj.truth.mass_kg * 1000, rel=0.05)
+    assert max(stiffness[True]) < 1000.0 < min(stiffness[False])
     world.close()

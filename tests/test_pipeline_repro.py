@@ -24,7 +24,7 @@ TINY = {
     "augment": {"copies": 1},
     "train": {"epochs": 2, "patience": 2, "channels": [8, 16]},
     "calibrate": {"objects_per_material": 2, "sentence_draws": 1},
-    "agent": {"max_rounds": 4, "max_invalid": 2, "explain_max_tokens": 8},
+    "agent": {"max_rounds": 2, "max_invalid": 2, "explain_max_tokens": 8},
     "generate": {
         "agents": ["bayes", "gguf+grammar"],
         "sound_modes": ["distinct"],

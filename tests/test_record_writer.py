@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import rerun.chunk as rc
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
@@ -89,6 +90,30 @@ def test_joint_states_and_sensors_decode_to_the_trajectory(recorded: tuple[Path,
     np.testing.assert_allclose([wrench.force.x, wrench.force.y, wrench.force.z], first.wrist_wrench[7, :3])
     np.testing.assert_allclose([wrench.torque.x, wrench.torque.y, wrench.torque.z], first.wrist_wrench[7, 3:])
     np.testing.assert_allclose(record.messages[s.TOPIC_TOUCH][3][1].value, first.fingertip_touch[3])
+
+
+def test_readings_weight_and_audio_decode(recorded: tuple[Path, list]) -> None:
+    path, events = recorded
+    knock, weigh, _ = _skills(events)
+    audio_in = next(a[1].audio for n, a in events if n == "on_skill" and a[1].audio is not None)
+    topics = [s.TOPIC_READINGS_PREFIX + "knock_on", s.TOPIC_WEIGHT, s.TOPIC_AUDIO, s.TOPIC_SPECTROGRAM]
+    record = read_episode(path, topics=topics)
+    _, readings = record.messages[s.TOPIC_READINGS_PREFIX + "knock_on"][0]
+    assert readings.skill == "knock_on" and readings.object_id == "obj0" and readings.motion_ok
+    assert dict(zip(readings.name, readings.value, strict=True)) == knock.readings
+    assert readings.in_container == -1 and readings.t_end == knock.t_end
+    log_time, weight = record.messages[s.TOPIC_WEIGHT][0]
+    assert weight.mass_g == weigh.readings["mass_g"] and weight.object_id == "obj1"
+    assert log_time == round(weigh.t_end * 1e9)
+    audio_time, audio = record.messages[s.TOPIC_AUDIO][0]
+    assert audio_time == round(knock.readings["impact_time"] * 1e9) and audio.sample_rate == 16000
+    samples = np.frombuffer(audio.data, dtype="<i2") / 32767
+    np.testing.assert_allclose(samples, audio_in, atol=1 / 32767)
+    _, image = record.messages[s.TOPIC_SPECTROGRAM][0]
+    assert image.encoding == "mono8" and image.height == 129 and len(image.data) == image.width * image.height
+    pixels = np.frombuffer(image.data, dtype=np.uint8).reshape(image.height, image.width)
+    row_2400_hz = image.height - 1 - round(2400 / 8000 * (image.height - 1))  # low frequencies at the bottom
+    assert pixels[row_2400_hz].mean() > pixels[5].mean() + 50  # the tone is brighter than 7.8 kHz
 
 
 def test_tf_chains_back_to_the_recorded_world_poses(recorded: tuple[Path, list]) -> None:
@@ -227,3 +252,8 @@ def test_killed_writer_leaves_a_file_readable_up_to_the_cut(tmp_path: Path) -> N
     assert [t.speaker for t in record.turns] == ["human", "ai", "feedback", "ai"]
     assert record.message_counts[s.TOPIC_JOINT_STATES] == 2 * 300  # two 3 s skills at 100 Hz
     assert record.message_counts[s.TOPIC_READINGS_PREFIX + "weigh"] == 1
+    store = rc.McapReader(path, recover=True).stream().collect()  # Rerun reads it too
+    chat_rows = sum(
+        c.num_rows for c in store.stream().to_chunks() if c.entity_path == s.TOPIC_CHAT and not c.is_static
+    )
+    assert chat_rows == 4

@@ -31,3 +31,7 @@ def test_dvc_repro_of_the_audio_stages_on_tiny_parameters(tmp_path, shared_clips
     assert "up to date" in status.stdout, status.stdout
     shown = run_dvc(repo, "metrics", "show", "--json")
     assert "test_accuracy" in shown.stdout
+    plots = json.loads(run_dvc(repo, "plots", "show", "--json").stdout)
+    mine = {"Sound classifier training curves", "plots/sound_confusion.csv", "plots/sound_confusion.png"}
+    assert mine <= set(plots["data"])
+    assert not mine & {error["name"] for error in plots.get("errors", [])}

@@ -173,3 +173,17 @@ def test_bad_skill_or_object_is_a_clear_error(world_params):
 def test_missing_world_parameter_is_named():
     with pytest.raises(KeyError, match="timestep"):
         World({"control_every": 5})
+
+
+def test_an_object_too_heavy_to_hold_slips_and_is_reported(world_params):
+    world = World(world_params, render=False)
+    scene = world.reset(5)
+    obj = scene.objects[0]
+    body = world.model.body(obj.object_id).id
+    world.model.body_mass[body] = 4.0  # 39 N: more than the fingers' friction can hold
+    world.model.body_inertia[body] *= 4.0 / obj.truth.mass_kg
+    weigh = world.execute("weigh", obj.object_id)
+    assert not weigh.motion_ok and "slipped" in weigh.failure and weigh.readings == {}
+    pick = world.execute("pick_up", obj.object_id)
+    assert not pick.motion_ok and pick.in_container is False
+    world.close()

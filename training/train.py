@@ -55,24 +55,23 @@ def load_split(manifest: pd.DataFrame, dataset_dir: Path, split: str) -> Labelle
     return LabelledClips([load_decoded(dataset_dir, c) for c in rows["clip_id"]], list(rows["material"]))
 
 
-def load_training_clips(manifest: pd.DataFrame, dataset_dir: Path, use_augmented: bool) -> LabelledClips:
-    """The train split plus, when present, its augmented copies."""
-    train = load_split(manifest, dataset_dir, "train")
+def with_augmented(train: LabelledClips, manifest: pd.DataFrame, dataset_dir: Path) -> LabelledClips:
+    """The train split plus its augmented copies."""
     augmented_path = dataset_dir / AUGMENTED_FILE
-    if use_augmented:
-        if not augmented_path.is_file():
-            raise FileNotFoundError(f"augmented manifest {augmented_path} not found (run `matcha augment`)")
-        augmented = pd.read_parquet(augmented_path)
-        stray = sorted(
-            set(augmented["source_clip_id"]) - set(manifest.loc[manifest["split"] == "train", "clip_id"])
+    if not augmented_path.is_file():
+        raise FileNotFoundError(f"augmented manifest {augmented_path} not found (run `matcha augment`)")
+    augmented = pd.read_parquet(augmented_path)
+    stray = sorted(
+        set(augmented["source_clip_id"]) - set(manifest.loc[manifest["split"] == "train", "clip_id"])
+    )
+    if stray:
+        raise ValueError(
+            f"{augmented_path} holds copies of clips outside the train split: {', '.join(stray[:5])}"
         )
-        if stray:
-            raise ValueError(
-                f"{augmented_path} holds copies of clips outside the train split: {', '.join(stray[:5])}"
-            )
-        train.clips += [load_augmented(dataset_dir, aug_id) for aug_id in augmented["aug_id"]]
-        train.materials += list(augmented["material"])
-    return train
+    return LabelledClips(
+        train.clips + [load_augmented(dataset_dir, aug_id) for aug_id in augmented["aug_id"]],
+        train.materials + list(augmented["material"]),
+    )
 
 
 def calibrate_gate(train_clips: list[np.ndarray], sample_rate: int, margin_db: float) -> float:
@@ -107,7 +106,7 @@ def train_classifier(
     classes = class_order(manifest, materials)
     features = FeatureConfig.from_params(sample_rate, train)
     real_train = load_split(manifest, dataset_dir, "train")
-    fit = load_training_clips(manifest, dataset_dir, use_augmented)
+    fit = with_augmented(real_train, manifest, dataset_dir) if use_augmented else real_train
     val = load_split(manifest, dataset_dir, "val")
     test = load_split(manifest, dataset_dir, "test")
     to_index = {name: i for i, name in enumerate(classes)}

@@ -10,6 +10,7 @@ from __future__ import annotations
 import colorsys
 from dataclasses import dataclass
 
+import pipeline.world.gl  # noqa: F401  # isort: skip  (headless GL setup before mujoco)
 import mujoco
 import numpy as np
 

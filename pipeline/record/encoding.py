@@ -261,17 +261,17 @@ def raw_audio(audio: np.ndarray, sample_rate: int, t: float) -> RawAudio:
     )
 
 
-def spectrogram_db(audio: np.ndarray, sample_rate: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Power spectrogram in dB: (frequencies Hz, times s, power (F, T)), 256-sample frames."""
+def _spectrogram_db(audio: np.ndarray, sample_rate: int) -> np.ndarray:
+    """Power spectrogram (frequencies × frames) in dB, 256-sample frames with 75% overlap."""
     samples = np.asarray(audio, dtype=np.float64).ravel()
     window = min(256, max(16, samples.size))
-    frequencies, times, power = spectrogram(samples, fs=sample_rate, nperseg=window, noverlap=window * 3 // 4)
-    return frequencies, times, 10.0 * np.log10(power + 1e-12)
+    _, _, power = spectrogram(samples, fs=sample_rate, nperseg=window, noverlap=window * 3 // 4)
+    return 10.0 * np.log10(power + 1e-12)
 
 
 def spectrogram_image(audio: np.ndarray, sample_rate: int, t: float) -> RawImage:
     """The spectrogram as a mono8 image, low frequencies at the bottom, 80 dB of range."""
-    _, _, power_db = spectrogram_db(audio, sample_rate)
+    power_db = _spectrogram_db(audio, sample_rate)
     top = float(power_db.max())
     scaled = np.clip(
         (power_db - (top - SPECTROGRAM_DYNAMIC_RANGE_DB)) / SPECTROGRAM_DYNAMIC_RANGE_DB, 0.0, 1.0

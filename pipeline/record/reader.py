@@ -10,7 +10,7 @@ from __future__ import annotations
 import json
 import struct
 from collections import Counter
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -174,13 +174,3 @@ def _read_stream(path: Path, stream: Any, wanted: set[str] | None) -> EpisodeRec
     for messages in record.messages.values():
         messages.sort(key=lambda entry: entry[0])
     return record
-
-
-def iter_messages(path: Path | str, topics: Iterable[str] | None = None) -> Iterator[tuple[str, int, Any]]:
-    """(topic, log time ns, decoded message) of `topics` in log-time order."""
-    record = read_episode(path, topics)
-    entries = [
-        (log_time, topic, message) for topic, items in record.messages.items() for log_time, message in items
-    ]
-    for log_time, topic, message in sorted(entries, key=lambda entry: (entry[0], entry[1])):
-        yield topic, log_time, message

@@ -87,7 +87,12 @@ def flatten(mapping: dict[str, Any], prefix: str = "") -> dict[str, str]:
 
 
 class McapRecorder:
-    """Records one episode into an MCAP file; implements pipeline.types.EpisodeObserver."""
+    """Records one episode into an MCAP file; implements pipeline.types.EpisodeObserver.
+
+    `world` (anything with MuJoCo `model` and `data`, e.g. pipeline.world.World) is read at
+    on_scene, i.e. right after its reset: the URDF on /robot_description and the rest poses come
+    from it. Without a world the objects are still placed on /tf, but no robot is drawn.
+    """
 
     def __init__(
         self,
@@ -196,7 +201,7 @@ class McapRecorder:
         self._writer.add_attachment(0, 0, s.ATTACHMENT_MJCF, "application/xml", scene.mjcf.encode())
         if prompt:
             self._writer.add_attachment(0, 0, s.ATTACHMENT_PROMPT, "text/plain", to_text(prompt).encode())
-        if self._world is not None:
+        if self._world is not None and self._world.model is not None:
             self._description = robot_description(self._world.model, self._world.data)
             urdf = cdr.string_message(self._description.urdf)
             self._write_ros2(s.TOPIC_ROBOT_DESCRIPTION, "std_msgs/msg/String", urdf, 0.0)
@@ -305,12 +310,17 @@ class McapRecorder:
         parents = self._description.parents if self._description else {}
         rest = self._description.rest_poses if self._description else {}
         edges = [(parents.get(name, s.WORLD_FRAME), name) for name in trajectory.body_names]
-        parent_poses = np.empty_like(poses)
-        for k, (parent, _) in enumerate(edges):
-            parent_poses[:, k] = (
-                poses[:, index[parent]] if parent in index else rest.get(parent, IDENTITY_POSE)
-            )
-        return edges, relative_pose(parent_poses, poses)
+        relative = poses.copy()  # children of the world frame keep their world poses
+        nested = [k for k, (parent, _) in enumerate(edges) if parent != s.WORLD_FRAME]
+        if nested:
+            parent_poses = np.empty((poses.shape[0], len(nested), 7))
+            for column, k in enumerate(nested):
+                parent = edges[k][0]
+                parent_poses[:, column] = (
+                    poses[:, index[parent]] if parent in index else rest.get(parent, IDENTITY_POSE)
+                )
+            relative[:, nested] = relative_pose(parent_poses, poses[:, nested])
+        return edges, relative
 
     def on_end(self, outcome: EpisodeOutcome) -> None:
         """The outcome metadata record (with LLM totals); the file stays open until close()."""

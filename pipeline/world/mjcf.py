@@ -107,10 +107,10 @@ ARM = """
                 <inertial pos="0 0 0" mass="0.05" diaginertia="1e-5 1e-5 1e-5"/>
                 <body name="link6" pos="0 0 0.04" gravcomp="1">
                   <joint name="joint6" axis="0 0 1" range="-3.1 3.1"/>
-                  <site name="ft_site" pos="0 0 0" size="0.01" rgba="1 0 1 1"/>
+                  <site name="ft_site" pos="0 0 0" size="0.01" rgba="1 0 1 0"/>
                   <geom name="palm" type="box" pos="0 0 0.015" size="0.03 0.055 0.015" mass="0.2"/>
-                  <site name="tcp" pos="0 0 0.075" size="0.005" rgba="0 1 0 1"/>
-                  <site name="tip" pos="0 0 0.092" size="0.005" rgba="0 1 1 1"/>
+                  <site name="tcp" pos="0 0 0.075" size="0.005" rgba="0 1 0 0"/>
+                  <site name="tip" pos="0 0 0.092" size="0.005" rgba="0 1 1 0"/>
                   <body name="finger_left" pos="0 0 0.03" gravcomp="1">
                     <joint name="finger_left" type="slide" axis="0 1 0" range="0 0.045"
                           armature="0.001" damping="2"/>

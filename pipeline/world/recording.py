@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import itertools
+
+import pipeline.world.gl  # noqa: F401  # isort: skip  (headless GL setup before mujoco)
 import mujoco
 import numpy as np
 
@@ -27,7 +30,7 @@ class StateRecorder:
         self._touch = np.array([model.sensor(name).adr[0] for name in TOUCH_SENSORS])
         widths = [1, len(joints), len(joints), len(joints), 7, 7 * len(self._bodies), 6, len(self._touch)]
         edges = np.cumsum([0, *widths])
-        self._slices = [slice(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:], strict=True)]
+        self._slices = [slice(int(a), int(b)) for a, b in itertools.pairwise(edges)]
         self._slices[0] = int(edges[0])  # time is a single column
         self._rows = np.empty((512, int(edges[-1])))
         self._count = 0

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
+import pipeline.world.gl  # noqa: F401  # isort: skip  (headless GL setup before mujoco)
 import mujoco
 import numpy as np
 
@@ -150,7 +151,9 @@ class Arm:
         self.grip_cmd = float(opening)
         self.wait(seconds)
 
-    def move(self, target: np.ndarray, seconds: float, site: str = "tcp") -> None:
+    def move(
+        self, target: np.ndarray, seconds: float, site: str = "tcp", probe: Callable[[], None] | None = None
+    ) -> None:
         """Minimum-jerk straight-line move of `site` to `target` (tool down) in `seconds`."""
         start = self._commanded_site_pos(self.sites[site])
         target = np.asarray(target, float)
@@ -158,7 +161,7 @@ class Arm:
         for k in range(1, steps + 1):
             waypoint = start + (target - start) * minimum_jerk(k / steps)
             self.q_cmd, _ = self.ik(waypoint, site, self.q_cmd, iterations=TRACKING_ITERATIONS)
-            self.control_step()
+            self.control_step(probe)
 
     def move_linear(
         self,

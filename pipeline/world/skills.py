@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import pipeline.world.gl  # noqa: F401  # isort: skip  (headless GL setup before mujoco)
 import mujoco
 import numpy as np
 
@@ -54,8 +55,10 @@ class Skills:
     def _object(self, object_id: str) -> tuple[np.ndarray, float]:
         """Current centre and half height of an object."""
         body = self.data.body(object_id)
-        half = float(self.model.geom_size[self.model.geom(f"{object_id}_geom").id][-1])
-        return body.xpos.copy(), half
+        geom = self.model.geom(f"{object_id}_geom")
+        # geom size: box (hx, hy, hz); cylinder (radius, half height, unused)
+        axis = 2 if int(geom.type[0]) == int(mujoco.mjtGeom.mjGEOM_BOX) else 1
+        return body.xpos.copy(), float(geom.size[axis])
 
     def object_pos(self, object_id: str) -> np.ndarray:
         return self.data.body(object_id).xpos.copy()
@@ -99,7 +102,8 @@ class Skills:
             stop=lambda: forces[-1] > CONTACT_N,
             probe=probe,
         )
-        arm.move(self._over(centre, top + 0.03), 0.15, "tip")
+        arm.hold_here()  # stop pushing: the finger rebounds instead of resting on the object
+        arm.move(self._over(centre, top + 0.03), 0.15, "tip", probe)
         arm.wait(0.05, probe)
         force = np.array(forces)
         touching = force > CONTACT_N

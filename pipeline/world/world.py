@@ -2,10 +2,7 @@
 
 from __future__ import annotations
 
-import os
-
-os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering; must precede the mujoco import
-
+import pipeline.world.gl  # noqa: F401  # isort: skip  (headless GL setup; must precede the mujoco import)
 import mujoco
 import numpy as np
 

@@ -141,15 +141,13 @@ class BayesPlanner(Planner):
             for i in range(len(names))
             if skill in REPEATABLE_SKILLS or (skill, names[i]) not in done
         ]
-        order = self.rng.permutation(len(options))  # random tie-breaking
-        gains = [
-            (self.expected_gain(post, configs, targets, *options[k]), -rank) for rank, k in enumerate(order)
-        ]
-        top = max(range(len(options)), key=lambda j: gains[j])
-        if gains[top][0] < self.min_gain:
+        shuffled = [options[k] for k in self.rng.permutation(len(options))]  # random tie-breaking
+        gains = [self.expected_gain(post, configs, targets, skill, obj) for skill, obj in shuffled]
+        top = int(np.argmax(gains))
+        if gains[top] < self.min_gain:
             self._picked_reason = "nothing more to learn"
             return self.say("pick_up", names[best])
-        skill, obj = options[order[top]]
+        skill, obj = shuffled[top]
         return self.say(skill, names[obj])
 
     def explain(self, transcript: Transcript) -> str:

@@ -1,0 +1,19 @@
+"""Headless OpenGL for MuJoCo's offscreen renderer; import before `mujoco`.
+
+- `MUJOCO_GL` defaults to `egl` (set it to `osmesa` to use OSMesa instead); mujoco reads it once,
+  at import.
+- Triton (installed with torch) links its own copy of LLVM. Loading it *after* Mesa's llvmpipe
+  has started rendering crashes the process (segmentation fault), which happens as soon as torch
+  imports its compiler stack (e.g. when an optimiser is built). Loading triton first avoids the
+  clash, so this module does it when triton is installed.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+if importlib.util.find_spec("triton") is not None:
+    import triton  # noqa: F401
