@@ -45,17 +45,18 @@ def pin_to_two_cores() -> str:
     return ",".join(map(str, cores))
 
 
-def bench_gguf(params_path: str, episodes: int, first_seed: int, root: str) -> None:
+def bench_gguf(params_path: str, episodes: int, first_seed: int, threads: int, root: str) -> None:
     """Latency of SmolLM2 turns: the first turn of the first episode evaluates the few-shot prefix."""
     from pipeline.agent.backends.gguf import GGUFBackend
 
     params = load_params(params_path)
     params["agent"]["cache"] = False  # measure the model, not the response cache
+    params["agent"]["gguf"]["n_threads"] = threads
     with tempfile.TemporaryDirectory() as tmp:
         uncached = Path(tmp) / "params.yaml"
         uncached.write_text(yaml.safe_dump(params))
         started = time.perf_counter()
-        GGUFBackend(n_threads=params["agent"]["gguf"]["n_threads"])  # loads the model the agent will reuse
+        GGUFBackend(n_threads=threads)  # loads the model the agent will reuse
         load_s = time.perf_counter() - started
         runtime = EpisodeRuntime(render=False, root=root)
         firsts, laters = [], []
@@ -72,7 +73,7 @@ def bench_gguf(params_path: str, episodes: int, first_seed: int, root: str) -> N
                 f"  episode {i}: {len(times.latencies)} LLM calls, first {times.latencies[0]:.2f} s, "
                 f"rounds {outcome.rounds}, invalid {outcome.invalid_commands}, end {outcome.end_reason}"
             )
-    print(f"gguf SmolLM2 (2 threads): model load {load_s:.2f} s")
+    print(f"gguf SmolLM2 ({threads} thread(s)): model load {load_s:.2f} s")
     print(f"  first turn, first episode (prefix evaluated): {firsts[0]:.2f} s   target <= 5 s")
     if len(firsts) > 1:
         print(f"  first turn, later episodes (prefix reused):   median {statistics.median(firsts[1:]):.3f} s")
@@ -117,6 +118,7 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=200)
     parser.add_argument("--first-seed", type=int, default=1000)
     parser.add_argument("--gguf-episodes", type=int, default=3)
+    parser.add_argument("--gguf-threads", type=int, default=2, help="llama.cpp threads (the target: 2 cores)")
     parser.add_argument("--agents", nargs="+", default=["bayes", "sound_rule", "random"])
     parser.add_argument("--sound-modes", nargs="+", default=["distinct", "indistinct"])
     parser.add_argument("--skip-gguf", action="store_true")
@@ -124,7 +126,7 @@ def main() -> None:
     args = parser.parse_args()
     print(f"pinned to CPU cores {pin_to_two_cores()}")
     if not args.skip_gguf:
-        bench_gguf(args.params, args.gguf_episodes, args.first_seed, args.root)
+        bench_gguf(args.params, args.gguf_episodes, args.first_seed, args.gguf_threads, args.root)
     if not args.skip_planners:
         bench_planners(args.params, args.seeds, args.first_seed, args.agents, args.sound_modes, args.root)
 

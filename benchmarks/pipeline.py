@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -61,33 +62,46 @@ def run_repro(repo: Path) -> None:
     print(f"== dvc repro with nothing changed: {seconds:.2f} s (target <= 10 s)")
 
 
+def steady_rate(out: Path, workers: int) -> float:
+    """Episodes/s once every worker is running: from the `workers`-th finished file to the last."""
+    finished = sorted(p.stat().st_mtime for p in out.glob("*.mcap"))
+    if len(finished) <= workers:
+        return float("nan")
+    return (len(finished) - workers) / (finished[-1] - finished[workers - 1])
+
+
 def run_speed(repo: Path, agents: list[str], episodes: int) -> None:
-    print(f"== matcha generate, {episodes} episodes, 1 vs 2 local workers (wall time incl. worker start-up)")
+    print(f"== matcha generate, {episodes} episodes, 1 vs 2 local workers")
+    print("   wall: whole command incl. worker start-up; steady: after every worker's first episode")
     with tempfile.TemporaryDirectory(prefix="matcha-bench-") as scratch:
         for agent in agents:
-            rates = {}
+            wall, steady = {}, {}
             for workers in (1, 2):
                 out = Path(scratch) / f"{agent}-w{workers}"
-                seconds = timed(
-                    [
-                        "matcha",
-                        "generate",
-                        "--agent",
-                        agent,
-                        "--sound-mode",
-                        "distinct",
-                        "--episodes",
-                        str(episodes),
-                        "--workers",
-                        str(workers),
-                        "--out",
-                        str(out),
-                    ],
-                    repo,
+                command = [
+                    "matcha",
+                    "generate",
+                    "--agent",
+                    agent,
+                    "--sound-mode",
+                    "distinct",
+                    "--episodes",
+                    str(episodes),
+                    "--workers",
+                    str(workers),
+                    "--out",
+                    str(out),
+                ]
+                seconds = timed(command, repo)
+                wall[workers], steady[workers] = episodes / seconds, steady_rate(out, workers)
+                print(
+                    f"  {agent:14s} workers={workers}: {seconds:7.1f} s, wall {wall[workers]:.3f} episodes/s,"
+                    f" steady {steady[workers]:.3f} episodes/s"
                 )
-                rates[workers] = episodes / seconds
-                print(f"  {agent:14s} workers={workers}: {seconds:7.1f} s, {rates[workers]:.3f} episodes/s")
-            print(f"  {agent:14s} speed-up 2 vs 1 worker: {rates[2] / rates[1]:.2f}x (target >= 1.7x)")
+            print(
+                f"  {agent:14s} speed-up 2 vs 1 worker: wall {wall[2] / wall[1]:.2f}x,"
+                f" steady {steady[2] / steady[1]:.2f}x (target >= 1.7x)"
+            )
 
 
 def report_results(repo: Path) -> None:
@@ -126,14 +140,18 @@ def main() -> None:
     parser.add_argument("--agents", nargs="+", help="override generate.agents for the repro")
     parser.add_argument("--speed-episodes", type=int, default=50, help="episodes per speed run")
     parser.add_argument("--speed-agents", nargs="+", default=list(PLANNERS))
+    parser.add_argument(
+        "--workdir", type=Path, help="make the fresh copy here and keep it (default: a temp dir)"
+    )
     args = parser.parse_args()
+    os.environ.setdefault("MUJOCO_GL", "egl")  # as the Makefile does
 
     overrides: dict = {"audio": {"source": str((REPO_ROOT / "../shared/data/ycb_impact_sounds").resolve())}}
     generate = {k: v for k, v in {"episodes": args.episodes, "agents": args.agents}.items() if v is not None}
     if generate:
         overrides["generate"] = generate
     with tempfile.TemporaryDirectory(prefix="matcha-bench-repo-") as scratch:
-        repo = args.repo or copy_repo(Path(scratch), params=overrides)
+        repo = args.repo or copy_repo(args.workdir or Path(scratch), params=overrides)
         print(f"repository: {repo}  (overrides: {json.dumps(overrides)})")
         if not args.skip_repro:
             run_repro(repo)

@@ -1,4 +1,4 @@
-"""Benchmark of the sound part: prepare/augment/train wall time on 2 threads, accuracy, predict latency.
+"""Benchmark of the sound part: prepare/augment/train wall time, accuracy, predict latency.
 
     python benchmarks/sound.py                   # the params.yaml defaults, split seed from params
     python benchmarks/sound.py --split-seeds 1 2 3   # also retrain on other splits (unseen test clips)
@@ -19,7 +19,6 @@ from pathlib import Path
 sys.path[:] = [entry for entry in sys.path if Path(entry or ".").resolve() != Path(__file__).resolve().parent]
 
 import numpy as np  # noqa: E402
-import torch  # noqa: E402
 
 from pipeline.audio.augment import augment_dataset  # noqa: E402
 from pipeline.audio.manifest import load_decoded  # noqa: E402
@@ -69,7 +68,7 @@ def run_once(params: dict, split_seed: int, root: Path, latency: bool) -> float:
     )
     model = root / f"sound-{split_seed}.pt"
     result = timed(
-        f"train time ({torch.get_num_threads()} threads)",
+        f"train time (train.threads={params['train']['threads']})",
         lambda: run_training(dataset, model, root / "metrics.json", root / "plots", params),
     )
     metrics = result.metrics
@@ -93,11 +92,7 @@ def main() -> None:
     parser.add_argument(
         "--split-seeds", type=int, nargs="*", default=[], help="extra split seeds to retrain on"
     )
-    parser.add_argument(
-        "--threads", type=int, default=2, help="torch threads (the target machine has 2 cores)"
-    )
     args = parser.parse_args()
-    torch.set_num_threads(args.threads)
     params = load_params(args.params)
     with tempfile.TemporaryDirectory(prefix="matcha-sound-bench-") as folder:
         accuracies = [run_once(params, int(params["seed"]), Path(folder), latency=True)]

@@ -106,12 +106,15 @@ def statistics_table(scores: list[SettingScore]) -> list[str]:
 
 
 def confusion_table(confusion: pd.DataFrame) -> list[str]:
-    """Failures: the target's material against the material of what was picked instead."""
+    """Failures per setting: the target's material → the material of what was picked instead."""
     if confusion.empty:
         return ["No failed complete episodes."]
-    lines = [_row(["Setting", "Target material", "Picked instead", "Episodes"]), _row(["---"] * 4)]
-    for row in confusion.itertuples(index=False):
-        lines.append(_row([f"`{row.setting}`", row.target_material, row.picked_material, str(row.episodes)]))
+    lines = [_row(["Setting", "Failures", "Target → picked instead (episodes)"]), _row(["---"] * 3)]
+    for setting, rows in confusion.groupby("setting", sort=False):
+        pairs = ", ".join(
+            f"{r.target_material} → {r.picked_material} ({r.episodes})" for r in rows.itertuples()
+        )
+        lines.append(_row([f"`{setting}`", str(rows["episodes"].sum()), pairs]))
     return lines
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 from typing import Any
@@ -79,16 +80,44 @@ def _input_fingerprint(params: dict[str, Any]) -> dict[str, Any]:
     return fingerprint(episode_params, inputs, [root / name for name in FINGERPRINT_PACKAGES])
 
 
-def run_generate(args: argparse.Namespace) -> int:
-    """Handler of `matcha generate`."""
+def _record_episodes(
+    todo: list[Any], options: dict[str, Any], params: dict[str, Any], out_dir: Path, setting: str
+) -> tuple[int, list[tuple[str, str]]]:
+    """Run the episodes on the executor with a progress bar; write each recording as it arrives.
+
+    Returns the number of successful episodes and (episode id, error) of the incomplete ones.
+    """
     from tqdm import tqdm
 
     from pipeline.executors.atomic import write_atomically
     from pipeline.executors.base import make_executor
-    from pipeline.executors.episode_dir import episode_path, prepare_output
+    from pipeline.executors.episode_dir import episode_path
     from pipeline.executors.episode_job import start_episode_worker
+
+    failures: list[tuple[str, str]] = []
+    successes = 0
+    with (
+        make_executor(options["executor"], options["workers"], params.get("ray") or {}) as executor,
+        tqdm(total=len(todo), desc=setting, unit="episode", dynamic_ncols=True, file=sys.stderr) as progress,
+    ):
+        for _index, result in executor.run(start_episode_worker, todo):
+            if result.mcap:
+                write_atomically(episode_path(out_dir, result.episode_id), result.mcap)
+            if result.complete:
+                successes += result.success
+            else:
+                failures.append((result.episode_id, result.error or "unknown error"))
+            progress.update(1)
+            progress.set_postfix(success=successes, incomplete=len(failures), refresh=False)
+    return successes, failures
+
+
+def run_generate(args: argparse.Namespace) -> int:
+    """Handler of `matcha generate`."""
+    from pipeline.executors.episode_dir import prepare_output
     from pipeline.params import load_params
 
+    os.environ.setdefault("MUJOCO_GL", "egl")  # head-less rendering, before any worker imports mujoco
     params = load_params(args.params)
     specs, options = _setting_plan(args, params)
     setting = specs[0].setting if specs else f"{args.agent}-{args.sound_mode}"
@@ -102,22 +131,7 @@ def run_generate(args: argparse.Namespace) -> int:
         f"{len(todo)} with {options['workers']} {options['executor']} worker(s) into {out_dir}",
         file=sys.stderr,
     )
-    failures: list[tuple[str, str]] = []
-    successes = 0
-    ray_params = params.get("ray") or {}
-    with (
-        make_executor(options["executor"], options["workers"], ray_params) as executor,
-        tqdm(total=len(todo), desc=setting, unit="episode", dynamic_ncols=True, file=sys.stderr) as progress,
-    ):
-        for _index, result in executor.run(start_episode_worker, todo):
-            if result.mcap:
-                write_atomically(episode_path(out_dir, result.episode_id), result.mcap)
-            if result.complete:
-                successes += result.success
-            else:
-                failures.append((result.episode_id, result.error or "unknown error"))
-            progress.update(1)
-            progress.set_postfix(success=successes, incomplete=len(failures), refresh=False)
+    successes, failures = _record_episodes(todo, options, params, out_dir, setting) if todo else (0, [])
     ran = len(todo) - len(failures)
     print(
         f"{setting}: {ran} of {len(todo)} episodes complete ({successes} successful), "

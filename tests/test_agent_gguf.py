@@ -17,7 +17,7 @@ NAMES = ("yellow block", "blue block", "green block")
 
 @pytest.fixture(scope="module")
 def smollm() -> GGUFBackend:
-    return GGUFBackend(n_ctx=2048, n_threads=2)
+    return GGUFBackend(n_ctx=2048, n_threads=1)
 
 
 def paper_prompt(feedback: list[tuple[str, str]] = ()) -> str:

@@ -97,7 +97,7 @@ def test_evaluate_scores_a_folder_with_an_incomplete_episode(recordings, tmp_pat
     assert metrics["settings"]["gguf-indistinct"]["success_rate"] == 1.0
     assert metrics["baselines"]["sound_only_theory"] == pytest.approx(sound_only_success(0.9), abs=1e-6)
     report = (out / "table.md").read_text()
-    assert "| `bayes-distinct` | glass | metal | 1 |" in report  # what was picked instead
+    assert "| `bayes-distinct` | 1 | glass → metal (1) |" in report  # what was picked instead
     assert "| `gguf` | text-ada-001 |" in report and "28.57%" in report and "19.05%" in report
     assert "1 incomplete episode(s)" in report
     success = pd.read_csv(out / "plots" / "success.csv")

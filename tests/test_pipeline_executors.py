@@ -69,7 +69,7 @@ def test_a_worker_that_dies_is_an_error_naming_the_item():
         pytest.raises(RuntimeError, match="worker process died") as raised,
     ):
         dict(executor.run(DyingJob(), list(range(6))))
-    assert "3" in str(raised.value).split("unfinished items:")[1]
+    assert "3" in str(raised.value).split("while running")[1].split(";")[0]
 
 
 def test_ray_executor_gives_the_local_results():

@@ -48,18 +48,18 @@ def matcha(repo: Path, *args: str, env: dict[str, str] | None = None) -> subproc
     )
 
 
-def index_of(repo: Path, folder: Path) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """The episodes and turns tables of a folder of recordings, without machine-dependent columns."""
-    out = folder.parent / f"{folder.name}-index" / "episodes.parquet"
+def index_of(repo: Path, folder: Path, scratch: Path) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The episodes and turns tables of a folder of recordings (indexed into `scratch`), without
+    machine-dependent columns."""
+    out = scratch / f"{folder.name}-index" / "episodes.parquet"
     done = matcha(
         repo, "index", str(folder), "--out", str(out), "--turns", str(out.with_name("turns.parquet"))
     )
     assert done.returncode == 0, done.stderr
     episodes = pd.read_parquet(out).drop(columns=MACHINE_COLUMNS).sort_values("episode_id", ignore_index=True)
-    turns = pd.read_parquet(out.with_name("turns.parquet")).sort_values(
-        ["episode_id", "sim_time"], kind="stable"
-    )
-    return episodes, turns.reset_index(drop=True)
+    turns = pd.read_parquet(out.with_name("turns.parquet"))
+    turns = turns.drop(columns=[c for c in MACHINE_COLUMNS if c in turns.columns])
+    return episodes, turns.sort_values(["episode_id", "sim_time"], kind="stable", ignore_index=True)
 
 
 @pytest.fixture(scope="module")
@@ -103,7 +103,7 @@ def test_dvc_repro_makes_every_output_and_then_has_nothing_to_do(repo):
 
 
 def test_two_workers_and_ray_record_the_serial_episodes(repo, tmp_path):
-    serial = index_of(repo, repo / "episodes" / "bayes-distinct")
+    serial = index_of(repo, repo / "episodes" / "bayes-distinct", tmp_path)
     for executor in ("local", "ray"):
         out = tmp_path / executor
         done = matcha(
@@ -122,7 +122,7 @@ def test_two_workers_and_ray_record_the_serial_episodes(repo, tmp_path):
         )
         assert done.returncode == 0, done.stderr
         assert f"2 {executor} worker(s)" in done.stderr
-        episodes, turns = index_of(repo, out)
+        episodes, turns = index_of(repo, out, tmp_path)
         pd.testing.assert_frame_equal(episodes, serial[0])
         pd.testing.assert_frame_equal(turns, serial[1])
 
@@ -193,7 +193,7 @@ def test_failed_episodes_are_recorded_incomplete_and_retried(repo, tmp_path):
     assert "2 incomplete" in done.stderr and "run the same command again" in done.stderr
     recordings = sorted(out.glob("*.mcap"))
     assert len(recordings) == 2 and not any(is_complete(p) for p in recordings)
-    episodes, _ = index_of(repo, out)
+    episodes, _ = index_of(repo, out, tmp_path)
     assert not episodes["complete"].any() and episodes["error"].str.len().gt(0).all()
 
     again = matcha(repo, *command, env=env)  # still down: both are tried again, none is skipped

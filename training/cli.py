@@ -33,6 +33,7 @@ def run_train(args: argparse.Namespace) -> int:
 def run_predict(args: argparse.Namespace) -> int:
     """Classify each file and print the material, the class probabilities and both sentences."""
     import numpy as np
+    import torch
 
     from pipeline.audio.reader import read_clip
     from pipeline.perception.vocabulary import (
@@ -42,6 +43,7 @@ def run_predict(args: argparse.Namespace) -> int:
     )
     from training.predict import SoundClassifier
 
+    torch.set_num_threads(1)  # one small clip at a time: extra threads only contend
     classifier = SoundClassifier.load(args.model)
     rng = np.random.default_rng(args.seed)
     for name in args.files:

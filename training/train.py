@@ -198,6 +198,7 @@ def run_training(
     """The whole stage: train, then write checkpoint, metrics and plots."""
     manifest = read_manifest(dataset_dir / MANIFEST_FILE)
     train = params["train"]
+    torch.set_num_threads(int(train["threads"]))
     result = train_classifier(
         manifest,
         dataset_dir,

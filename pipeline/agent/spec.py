@@ -86,7 +86,7 @@ def _build_llm_agent(spec: AgentSpec, agent_params: dict[str, Any]) -> Agent:
         backend = GGUFBackend(
             spec.argument or gguf.get("model"),
             n_ctx=gguf.get("n_ctx", 2048),
-            n_threads=gguf.get("n_threads", 2),
+            n_threads=gguf.get("n_threads", 1),
         )
     else:
         from pipeline.agent.backends.openai_server import OpenAIBackend

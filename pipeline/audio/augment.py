@@ -28,9 +28,8 @@ AUGMENTED_FOLDER = "augmented"
 AUGMENTED_COLUMNS = ("aug_id", "source_clip_id", "material", "group", "copy", "n_frames", "augmentations")
 SPEED_STEP_HZ = 100  # speed factors are rounded so that resampling works with a short filter
 
-Transform = Callable[
-    [np.ndarray, int, dict[str, Any], np.random.Generator], tuple[np.ndarray, dict[str, Any]]
-]
+Applied = tuple[np.ndarray, dict[str, Any]]  # the new audio and the values drawn
+Transform = Callable[[np.ndarray, int, dict[str, Any], np.random.Generator], Applied]
 
 
 def uniform(rng: np.random.Generator, bounds: list[float]) -> float:
@@ -38,15 +37,16 @@ def uniform(rng: np.random.Generator, bounds: list[float]) -> float:
     return float(rng.uniform(low, high))
 
 
-def speed(audio: np.ndarray, rate: int, cfg: dict[str, Any], rng: np.random.Generator):
+def speed(audio: np.ndarray, rate: int, cfg: dict[str, Any], rng: np.random.Generator) -> Applied:
     """Play faster or slower (speed and pitch change together), like a small change of impact."""
     played_rate = round(rate * uniform(rng, cfg["factor"]) / SPEED_STEP_HZ) * SPEED_STEP_HZ
     return resample(audio, played_rate, rate), {"factor": played_rate / rate}
 
 
-def time_shift(audio: np.ndarray, rate: int, cfg: dict[str, Any], rng: np.random.Generator):
+def time_shift(audio: np.ndarray, rate: int, cfg: dict[str, Any], rng: np.random.Generator) -> Applied:
     """Delay (positive) or advance (negative) the clip, filling with silence; length unchanged."""
     shift = round(uniform(rng, [-cfg["max_s"], cfg["max_s"]]) * rate)
+    shift = max(1 - audio.size, min(audio.size - 1, shift))
     shifted = np.zeros_like(audio)
     if shift >= 0:
         shifted[shift:] = audio[: audio.size - shift]
@@ -55,14 +55,14 @@ def time_shift(audio: np.ndarray, rate: int, cfg: dict[str, Any], rng: np.random
     return shifted, {"shift_s": shift / rate}
 
 
-def random_crop(audio: np.ndarray, rate: int, cfg: dict[str, Any], rng: np.random.Generator):
+def random_crop(audio: np.ndarray, rate: int, cfg: dict[str, Any], rng: np.random.Generator) -> Applied:
     """Keep a random contiguous part holding `min_fraction` to all of the clip."""
     length = max(1, round(audio.size * uniform(rng, [cfg["min_fraction"], 1.0])))
     start = int(rng.integers(0, audio.size - length + 1))
     return audio[start : start + length].copy(), {"start_s": start / rate, "length_s": length / rate}
 
 
-def band_filter(audio: np.ndarray, rate: int, cfg: dict[str, Any], rng: np.random.Generator):
+def band_filter(audio: np.ndarray, rate: int, cfg: dict[str, Any], rng: np.random.Generator) -> Applied:
     """Second-order Butterworth band-pass between `low_hz` and `high_hz`."""
     low_hz, high_hz = uniform(rng, cfg["low_hz"]), uniform(rng, cfg["high_hz"])
     if not 0 < low_hz < high_hz < rate / 2:
@@ -73,18 +73,18 @@ def band_filter(audio: np.ndarray, rate: int, cfg: dict[str, Any], rng: np.rando
     return signal.sosfilt(sections, audio).astype(np.float32), {"low_hz": low_hz, "high_hz": high_hz}
 
 
-def gain(audio: np.ndarray, rate: int, cfg: dict[str, Any], rng: np.random.Generator):
+def gain(audio: np.ndarray, rate: int, cfg: dict[str, Any], rng: np.random.Generator) -> Applied:
     """Scale the level by a number of decibels."""
     db = uniform(rng, cfg["db"])
     return audio * np.float32(10 ** (db / 20)), {"db": db}
 
 
-def polarity(audio: np.ndarray, rate: int, cfg: dict[str, Any], rng: np.random.Generator):
+def polarity(audio: np.ndarray, rate: int, cfg: dict[str, Any], rng: np.random.Generator) -> Applied:
     """Invert the waveform."""
     return -audio, {}
 
 
-def noise(audio: np.ndarray, rate: int, cfg: dict[str, Any], rng: np.random.Generator):
+def noise(audio: np.ndarray, rate: int, cfg: dict[str, Any], rng: np.random.Generator) -> Applied:
     """Add white Gaussian noise at a signal-to-noise ratio drawn in `snr_db`."""
     snr_db = uniform(rng, cfg["snr_db"])
     signal_power = float(np.mean(audio.astype(np.float64) ** 2))

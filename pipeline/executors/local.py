@@ -55,33 +55,35 @@ class LocalExecutor:
         yield from self._run_in_pool(factory, items)
 
     def _run_in_pool(self, factory: JobFactory, items: Sequence[Any]) -> Iterator[tuple[int, Any]]:
-        self._pool = ProcessPoolExecutor(
+        pool = self._pool = ProcessPoolExecutor(
             max_workers=min(self.workers, len(items)),
             mp_context=multiprocessing.get_context("spawn"),
             initializer=_start_worker,
             initargs=(factory,),
         )
-        pending: dict[Future, int] = {}
+        pending: dict[Future, int] = {}  # in flight: future → item index
         queue = iter(enumerate(items))
+        submitted = 0
 
         def submit_next() -> None:
+            nonlocal submitted
             for index, item in queue:
-                pending[self._pool.submit(_run_in_worker, item)] = index
+                pending[pool.submit(_run_in_worker, item)] = index
+                submitted += 1
                 return
 
-        for _ in range(self.workers):
-            submit_next()
-        while pending:
-            done, _ = wait(pending, return_when=FIRST_COMPLETED)
-            for future in done:
-                index = pending.pop(future)
-                try:
-                    result = future.result()
-                except BrokenProcessPool as error:
-                    unfinished = sorted([index, *pending.values()])
-                    names = ", ".join(repr(items[i]) for i in unfinished)
-                    raise RuntimeError(
-                        f"a worker process died; unfinished items: {names} (results already yielded are kept)"
-                    ) from error
+        try:
+            for _ in range(self.workers):
                 submit_next()
-                yield index, result
+            while pending:
+                done, _ = wait(pending, return_when=FIRST_COMPLETED)
+                for future in done:
+                    result = future.result()
+                    yield pending.pop(future), result
+                    submit_next()
+        except BrokenProcessPool as error:
+            in_flight = ", ".join(repr(items[i]) for i in sorted(pending.values()))
+            raise RuntimeError(
+                f"a worker process died while running {in_flight}; {len(items) - submitted} more item(s) "
+                "not started (results already yielded are kept)"
+            ) from error

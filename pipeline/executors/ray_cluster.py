@@ -78,6 +78,8 @@ class RayExecutor:
         try:
             pool = ActorPool(actors)
             yield from pool.map_unordered(lambda actor, job: actor.run.remote(*job), list(enumerate(items)))
+        except ray.exceptions.RayActorError as error:
+            raise RuntimeError(f"a Ray worker died ({error}); results already yielded are kept") from error
         finally:
             for actor in actors:
                 ray.kill(actor)

@@ -58,7 +58,7 @@ class GGUFBackend:
     mode = "completion"
 
     def __init__(
-        self, model_path: str | Path | None = None, *, n_ctx: int = 2048, n_threads: int = 2, seed: int = 0
+        self, model_path: str | Path | None = None, *, n_ctx: int = 2048, n_threads: int = 1, seed: int = 0
     ) -> None:
         path = Path(model_path) if model_path else default_model_path()
         if not path.is_file():
