@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from pathlib import Path
 from typing import Any
@@ -114,10 +113,13 @@ def _record_episodes(
 
 def run_generate(args: argparse.Namespace) -> int:
     """Handler of `matcha generate`."""
+    from pipeline.executors.base import prepare_worker_environment
+
+    prepare_worker_environment()  # before anything imports numpy, mujoco or OpenGL
+
     from pipeline.executors.episode_dir import prepare_output
     from pipeline.params import load_params
 
-    os.environ.setdefault("MUJOCO_GL", "egl")  # head-less rendering, before any worker imports mujoco
     params = load_params(args.params)
     specs, options = _setting_plan(args, params)
     setting = specs[0].setting if specs else f"{args.agent}-{args.sound_mode}"

@@ -14,7 +14,9 @@ def load_params(path: str | Path = DEFAULT_PARAMS) -> dict[str, Any]:
     """Load the parameter file; a missing or malformed file is an error naming it."""
     path = Path(path)
     if not path.is_file():
-        raise FileNotFoundError(f"parameter file {path} not found (run from the repository root or pass --params)")
+        raise FileNotFoundError(
+            f"parameter file {path} not found (run from the repository root or pass --params)"
+        )
     with path.open() as handle:
         params = yaml.safe_load(handle)
     if not isinstance(params, dict):

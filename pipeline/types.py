@@ -66,7 +66,9 @@ class Scene:
         for obj in self.objects:
             if obj.object_id == object_id:
                 return obj
-        raise KeyError(f"no object with id {object_id!r}; ids: {', '.join(o.object_id for o in self.objects)}")
+        raise KeyError(
+            f"no object with id {object_id!r}; ids: {', '.join(o.object_id for o in self.objects)}"
+        )
 
 
 @dataclass

@@ -19,14 +19,13 @@ from PIL import Image
 
 from pipeline.executors.episode_dir import is_complete
 
-SETTINGS = ["bayes-distinct", "gguf+grammar-distinct"]
+SETTINGS = ["bayes-distinct", "sound_rule-distinct"]  # LLM settings: tests/test_agent_* (slow on 2 cores)
 TINY = {
     "augment": {"copies": 1},
     "train": {"epochs": 2, "patience": 2, "channels": [8, 16]},
     "calibrate": {"objects_per_material": 2, "sentence_draws": 1},
-    "agent": {"max_rounds": 2, "max_invalid": 2, "explain_max_tokens": 8},
     "generate": {
-        "agents": ["bayes", "gguf+grammar"],
+        "agents": ["bayes", "sound_rule"],
         "sound_modes": ["distinct"],
         "episodes": 2,
         "workers": 1,
@@ -86,7 +85,7 @@ def test_dvc_repro_makes_every_output_and_then_has_nothing_to_do(repo):
     accuracy = json.loads((repo / "metrics/sound.json").read_text())["test_accuracy"]
     assert metrics["baselines"]["sound_test_accuracy"] == pytest.approx(accuracy, abs=1e-6)
     table = (repo / "reports/table.md").read_text()
-    assert "| `bayes` | text-davinci-003 |" in table and "| `gguf+grammar` | text-ada-001 |" in table
+    assert "| `bayes` | text-davinci-003 |" in table and "| `sound_rule` | sound-only baseline |" in table
     assert set(pd.read_csv(repo / "plots/success.csv")["setting"]) == set(SETTINGS)
     assert len(pd.read_csv(repo / "plots/actions.csv")) == 2
     for name in ("success.png", "actions.png"):

@@ -7,12 +7,34 @@ once and reuses it). Executors yield `(index, result)` pairs as items finish, in
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any, Protocol
 
 JobFunction = Callable[[Any], Any]
 JobFactory = Callable[[], JobFunction]
 EXECUTORS = ("local", "ray")
+# Set in every worker before numpy, MuJoCo or OpenGL load: head-less rendering, and one thread per
+# library (BLAS, OpenMP, Mesa's software rasteriser) so that workers do not compete for cores and
+# thread counts — hence results — are the same whatever the number of workers.
+WORKER_ENVIRONMENT = {
+    "MUJOCO_GL": "egl",
+    "OMP_NUM_THREADS": "1",
+    "OPENBLAS_NUM_THREADS": "1",
+    "MKL_NUM_THREADS": "1",
+    "LP_NUM_THREADS": "1",
+}
+
+
+def prepare_worker_environment() -> dict[str, str]:
+    """Apply WORKER_ENVIRONMENT to this process (values already set win); return what is in effect.
+
+    Call before the heavy libraries are imported: spawned local workers inherit it, Ray actors
+    receive it through their runtime environment.
+    """
+    for name, value in WORKER_ENVIRONMENT.items():
+        os.environ.setdefault(name, value)
+    return {name: os.environ[name] for name in WORKER_ENVIRONMENT}
 
 
 class Executor(Protocol):

@@ -11,9 +11,9 @@ import os
 from collections.abc import Iterator, Sequence
 from typing import Any
 
-from pipeline.executors.base import JobFactory
+from pipeline.executors.base import JobFactory, prepare_worker_environment
 
-_FORWARDED_ENV = ("MUJOCO_GL", "OPENAI_BASE_URL", "OPENAI_API_KEY")
+_FORWARDED_ENV = ("OPENAI_BASE_URL", "OPENAI_API_KEY")  # besides WORKER_ENVIRONMENT
 
 
 class _Worker:
@@ -44,8 +44,8 @@ class RayExecutor:
     def __enter__(self) -> RayExecutor:
         import ray
 
-        env = {name: os.environ[name] for name in _FORWARDED_ENV if name in os.environ}
-        env.setdefault("MUJOCO_GL", "egl")
+        env = prepare_worker_environment()
+        env.update({name: os.environ[name] for name in _FORWARDED_ENV if name in os.environ})
         if not ray.is_initialized():
             ray.init(
                 address=self.address,
