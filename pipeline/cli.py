@@ -10,6 +10,8 @@ import argparse
 import importlib
 import sys
 
+import pipeline.world.gl  # noqa: F401  (headless GL settings, before anything imports mujoco)
+
 COMMAND_MODULES = (
     "pipeline.audio.cli",  # prepare, augment
     "training.cli",  # train, predict

@@ -2,15 +2,23 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import pytest
+from helpers_repo import copy_repo, run_dvc
 
-os.environ.setdefault("MUJOCO_GL", "egl")
+import pipeline.world.gl  # noqa: F401  (MUJOCO_GL=egl, and triton before any GL context: see there)
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 SHARED_CLIPS = (REPO_ROOT / ".." / "shared" / "data" / "ycb_impact_sounds").resolve()
+
+# Small but real: enough training and calibration for planners to behave as they do at full size.
+SMALL_PIPELINE = {
+    "augment": {"copies": 2},
+    "train": {"epochs": 12, "patience": 4},
+    "calibrate": {"objects_per_material": 6, "sentence_draws": 2},
+    "generate": {"agents": ["bayes", "sound_rule"], "sound_modes": ["distinct"], "episodes": 2, "workers": 1},
+}
 
 
 @pytest.fixture(scope="session")
@@ -24,3 +32,14 @@ def shared_clips() -> Path:
     if not SHARED_CLIPS.is_dir():
         pytest.fail(f"real clips not found at {SHARED_CLIPS}")
     return SHARED_CLIPS
+
+
+@pytest.fixture(scope="session")
+def calibrated_repo(tmp_path_factory: pytest.TempPathFactory, shared_clips: Path) -> Path:
+    """A copy of the repository where `dvc repro calibrate` ran on SMALL_PIPELINE parameters:
+    the dataset, a trained sound model and the perception calibration, made from the real clips."""
+    repo = copy_repo(
+        tmp_path_factory.mktemp("pipeline"), params={"audio": {"source": str(shared_clips)}, **SMALL_PIPELINE}
+    )
+    run_dvc(repo, "repro", "calibrate")
+    return repo

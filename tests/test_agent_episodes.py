@@ -1,5 +1,5 @@
-"""Whole episodes: MuJoCo world × perceiver × agent × observer (needs the trained sound model and
-the perception calibration: `dvc repro calibrate`)."""
+"""Whole episodes: MuJoCo world × perceiver × agent × observer, on a repository copy where
+`dvc repro calibrate` made the sound model and the perception calibration."""
 
 from __future__ import annotations
 
@@ -47,11 +47,10 @@ class EventLog(NullObserver):
 
 
 @pytest.fixture(scope="session")
-def artifacts(repo_root: Path) -> Path:
-    missing = [name for name in ARTIFACTS if not (repo_root / name).exists()]
-    if missing:
-        pytest.skip(f"episode tests need {', '.join(missing)}: run `dvc repro calibrate` first")
-    return repo_root
+def artifacts(calibrated_repo: Path) -> Path:
+    missing = [name for name in ARTIFACTS if not (calibrated_repo / name).exists()]
+    assert not missing, f"`dvc repro calibrate` did not make {', '.join(missing)}"
+    return calibrated_repo
 
 
 @pytest.fixture(scope="session")

@@ -14,23 +14,12 @@ from pathlib import Path
 import pandas as pd
 import pytest
 import yaml
-from helpers_repo import copy_repo, run_dvc, tool_environment
+from helpers_repo import run_dvc, tool_environment
 from PIL import Image
 
 from pipeline.executors.episode_dir import is_complete
 
 SETTINGS = ["bayes-distinct", "sound_rule-distinct"]  # LLM settings: tests/test_agent_* (slow on 2 cores)
-TINY = {
-    "augment": {"copies": 1},
-    "train": {"epochs": 2, "patience": 2, "channels": [8, 16]},
-    "calibrate": {"objects_per_material": 2, "sentence_draws": 1},
-    "generate": {
-        "agents": ["bayes", "sound_rule"],
-        "sound_modes": ["distinct"],
-        "episodes": 2,
-        "workers": 1,
-    },
-}
 # columns that measure the machine (time, file names), not the episode
 MACHINE_COLUMNS = ["wall_duration_s", "llm_latency_s", "path", "file_size", "file_mtime_ns"]
 
@@ -62,13 +51,10 @@ def index_of(repo: Path, folder: Path, scratch: Path) -> tuple[pd.DataFrame, pd.
 
 
 @pytest.fixture(scope="module")
-def repo(tmp_path_factory, shared_clips) -> Path:
-    """A repository copy on which `dvc repro` has run with the tiny parameters."""
-    repo = copy_repo(
-        tmp_path_factory.mktemp("pipeline"), params={"audio": {"source": str(shared_clips)}, **TINY}
-    )
-    run_dvc(repo, "repro")
-    return repo
+def repo(calibrated_repo) -> Path:
+    """The calibrated repository copy after a whole `dvc repro` (its generate section: SETTINGS)."""
+    run_dvc(calibrated_repo, "repro")
+    return calibrated_repo
 
 
 def test_dvc_repro_makes_every_output_and_then_has_nothing_to_do(repo):

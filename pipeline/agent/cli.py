@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 from pathlib import Path
 
 
@@ -34,7 +33,6 @@ def outcome_summary(outcome: object) -> dict[str, object]:
 
 def run_episode_command(args: argparse.Namespace) -> int:
     """Handler of `matcha episode`: 0 when the episode completed (successfully or not), 1 on error."""
-    os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering; must precede any mujoco import
     from pipeline.agent.observers import FanOut, TranscriptPrinter
     from pipeline.agent.spec import parse_agent_spec
     from pipeline.episodes import EpisodeRuntime, EpisodeSpec, run_episode
