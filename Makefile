@@ -21,4 +21,4 @@ lint: setup
 	ruff check . && ruff format --check .
 
 bench: setup
-	for script in benchmarks/*.py; do python $$script; done
+	for name in sound world agent record pipeline; do python -m benchmarks.$$name; done

@@ -4,7 +4,7 @@ Prints its figures (targets: first LLM turn of an episode <= 5 s, later turns <=
 `bayes` >= 97 % success with distinct and >= 90 % with indistinct sound descriptions, with fewer
 actions per episode than `sound_rule`).
 
-    .venv/bin/python benchmarks/agent.py [--seeds 200] [--gguf-episodes 3] [--skip-gguf] [--skip-planners]
+    .venv/bin/python -m benchmarks.agent [--seeds 200] [--gguf-episodes 3] [--skip-gguf] [--skip-planners]
 """
 
 from __future__ import annotations
@@ -12,15 +12,12 @@ from __future__ import annotations
 import argparse
 import os
 import statistics
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import yaml
 from tqdm import tqdm
-
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from pipeline.agent.observers import NullObserver
 from pipeline.episodes import EpisodeRuntime, EpisodeSpec, run_episode

@@ -2,9 +2,9 @@
 `dvc repro`, episodes/s of `matcha generate` with 1 and 2 workers, and the success rates against
 the paper. Prints its figures.
 
-    python benchmarks/pipeline.py                      # defaults of params.yaml (long)
-    python benchmarks/pipeline.py --episodes 10 --agents bayes sound_rule random gguf
-    python benchmarks/pipeline.py --repo /path/to/a/repro/copy --skip-repro   # speed only
+    python -m benchmarks.pipeline                      # defaults of params.yaml (long)
+    python -m benchmarks.pipeline --episodes 10 --agents bayes sound_rule random gguf
+    python -m benchmarks.pipeline --repo /path/to/a/repro/copy --skip-repro   # speed only
 """
 
 from __future__ import annotations

@@ -12,7 +12,7 @@
    in CPU seconds of this process so that other work on a shared machine does not skew it.
 3. `matcha index` speed (target >= 200 episodes/s) over copies of the recorded episodes.
 
-Usage: python benchmarks/record.py [--episodes 3] [--copies 70] [--params params.yaml]
+Usage: python -m benchmarks.record [--episodes 3] [--copies 70] [--params params.yaml]
 """
 
 from __future__ import annotations
@@ -22,16 +22,12 @@ import json
 import os
 import shutil
 import statistics
-import sys
 import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
-# run as a script, benchmarks/ comes first on sys.path, where benchmarks/pipeline.py would shadow
-# the `pipeline` package: resolve imports from the repository root first
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from mcap.reader import make_reader
 from mcap.records import Schema

@@ -1,7 +1,7 @@
 """Benchmark of the sound part: prepare/augment/train wall time, accuracy, predict latency.
 
-    python benchmarks/sound.py                   # the params.yaml defaults, split seed from params
-    python benchmarks/sound.py --split-seeds 1 2 3   # also retrain on other splits (unseen test clips)
+    python -m benchmarks.sound                   # the params.yaml defaults, split seed from params
+    python -m benchmarks.sound --split-seeds 1 2 3   # also retrain on other splits (unseen test clips)
 
 Works in a temporary folder; nothing in the repository is touched. Prints one line per figure.
 """
@@ -9,23 +9,18 @@ Works in a temporary folder; nothing in the repository is touched. Prints one li
 from __future__ import annotations
 
 import argparse
-import sys
 import tempfile
 import time
 from pathlib import Path
 
-# Run as `python benchmarks/sound.py`, this folder comes first on sys.path, where
-# benchmarks/pipeline.py would shadow the `pipeline` package.
-sys.path[:] = [entry for entry in sys.path if Path(entry or ".").resolve() != Path(__file__).resolve().parent]
+import numpy as np
 
-import numpy as np  # noqa: E402
-
-from pipeline.audio.augment import augment_dataset  # noqa: E402
-from pipeline.audio.manifest import load_decoded  # noqa: E402
-from pipeline.audio.prepare import prepare_dataset  # noqa: E402
-from pipeline.params import load_params  # noqa: E402
-from training.predict import SoundClassifier  # noqa: E402
-from training.train import run_training  # noqa: E402
+from pipeline.audio.augment import augment_dataset
+from pipeline.audio.manifest import load_decoded
+from pipeline.audio.prepare import prepare_dataset
+from pipeline.params import load_params
+from training.predict import SoundClassifier
+from training.train import run_training
 
 
 def timed(label: str, action):

@@ -5,9 +5,8 @@ Prints (1) the wall time of a knock+touch+weigh+pick episode without frames, the
 with five 320x240 frames; (2) on N sampled scenes: weighing error, soft/hard stiffness ordering and
 pick_up success when the arm is told the right object.
 
-    .venv/bin/python -P benchmarks/world.py [--scenes 100] [--timing-seeds 5]
+    .venv/bin/python -m benchmarks.world [--scenes 100] [--timing-seeds 5]
 
-(-P: benchmarks/pipeline.py would otherwise shadow the `pipeline` package.)
 """
 
 from __future__ import annotations
