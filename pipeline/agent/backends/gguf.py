@@ -7,6 +7,7 @@ few-shot prefix is evaluated once and reused by every later turn and episode.
 
 from __future__ import annotations
 
+import atexit
 import time
 from functools import lru_cache
 from importlib import resources
@@ -39,9 +40,12 @@ def _load_llama(path: str, n_ctx: int, n_threads: int, seed: int) -> Any:
         import llama_cpp
     except ImportError as error:
         raise LLMBackendError(f"the gguf backend needs llama-cpp-python ({error})") from None
-    return llama_cpp.Llama(
+    llama = llama_cpp.Llama(
         model_path=path, n_ctx=n_ctx, n_threads=n_threads, n_threads_batch=n_threads, seed=seed, verbose=False
     )
+    # free the model while llama_cpp is still intact: its destructor fails during interpreter teardown
+    atexit.register(llama.close)
+    return llama
 
 
 @lru_cache(maxsize=64)
