@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import shutil
 import statistics
 import tempfile
@@ -27,8 +26,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-os.environ.setdefault("MUJOCO_GL", "egl")
-
+import pipeline.world.gl  # noqa: F401  # isort: skip  (headless GL setup before mujoco)
 from mcap.reader import make_reader
 from mcap.records import Schema
 from mcap.writer import CompressionType, Writer
