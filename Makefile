@@ -1,7 +1,6 @@
 # `make repro` runs the whole pipeline; `make test` runs the test suite. Both set up .venv first.
 VENV := .venv
 export PATH := $(CURDIR)/$(VENV)/bin:$(PATH)
-export MUJOCO_GL ?= egl
 
 .PHONY: setup repro test lint bench
 

@@ -6,7 +6,8 @@ import argparse
 import sys
 from pathlib import Path
 
-DEFAULT_INDEX = Path("index/episodes.parquet")
+from pipeline.params import Params
+from pipeline.paths import EPISODE_INDEX, EPISODE_METRICS, PLOTS_DIR, REPORT, SOUND_METRICS
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -15,41 +16,38 @@ def register(sub: argparse._SubParsersAction) -> None:
         "evaluate",
         help="score episodes: success with Wilson intervals, baselines, Table 2, metrics and plots",
         description="Score recorded episodes. SOURCE is an episode index parquet (default "
-        f"{DEFAULT_INDEX}) or any folder of .mcap recordings, which is indexed first.",
+        f"{EPISODE_INDEX}) or any folder of .mcap recordings, which is indexed first.",
     )
-    parser.add_argument("source", nargs="?", type=Path, default=DEFAULT_INDEX, help="index parquet or folder")
+    parser.add_argument("source", nargs="?", type=Path, default=EPISODE_INDEX, help="index parquet or folder")
     parser.add_argument("--index", dest="source", type=Path, help="same as SOURCE")
     parser.add_argument(
         "--sound-metrics",
         type=Path,
-        default=Path("metrics/sound.json"),
+        default=SOUND_METRICS,
         help="classifier metrics with test_accuracy for the sound-only baseline",
     )
-    parser.add_argument("--report", type=Path, default=Path("reports/table.md"))
-    parser.add_argument("--metrics", type=Path, default=Path("metrics/episodes.json"))
-    parser.add_argument("--plots-dir", type=Path, default=Path("plots"))
-    parser.set_defaults(handler=run_evaluate)
+    parser.add_argument("--report", type=Path, default=REPORT)
+    parser.add_argument("--metrics", type=Path, default=EPISODE_METRICS)
+    parser.add_argument("--plots-dir", type=Path, default=PLOTS_DIR)
+    parser.set_defaults(handler=run_evaluate, needs_params=False)
 
 
-def _setting_order(params_path: str) -> list[str]:
+def _setting_order(params: Params | None) -> list[str]:
     """Settings in the order params.yaml lists them (agents × sound modes); [] without params."""
-    from pipeline.params import load_params, section
+    from pipeline.episodes.spec import setting_name
 
-    if not Path(params_path).is_file():
+    if params is None:
         return []
-    generate = section(load_params(params_path), "generate")
-    return [
-        f"{agent}-{mode}" for agent in generate.get("agents", []) for mode in generate.get("sound_modes", [])
-    ]
+    return [setting_name(a, m) for a in params.generate.agents for m in params.generate.sound_modes]
 
 
-def run_evaluate(args: argparse.Namespace) -> int:
+def run_evaluate(args: argparse.Namespace, params: Params | None) -> int:
     """Handler of `matcha evaluate`."""
     from eval.plots import write_plots
     from eval.report import Baselines, render_report, write_metrics
     from eval.scores import failure_confusion, score_settings
     from eval.source import load_episodes, read_sound_accuracy
-    from pipeline.executors.atomic import write_atomically
+    from pipeline.atomic import write_atomically
 
     episodes = load_episodes(args.source)
     baselines = Baselines(sound_accuracy=read_sound_accuracy(args.sound_metrics))
@@ -58,7 +56,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
             f"matcha evaluate: note: {args.sound_metrics} not found; sound-only baseline left out",
             file=sys.stderr,
         )
-    scores = score_settings(episodes, order=_setting_order(args.params))
+    scores = score_settings(episodes, order=_setting_order(params))
     write_atomically(
         args.report, render_report(scores, failure_confusion(episodes), baselines, str(args.source))
     )

@@ -10,7 +10,7 @@ import pandas as pd
 from eval.paper import paper_counterpart, paper_success
 from eval.report import Baselines
 from eval.scores import SettingScore
-from pipeline.executors.atomic import write_atomically
+from pipeline.atomic import write_atomically
 from pipeline.types import SKILLS
 
 

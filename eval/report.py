@@ -22,7 +22,7 @@ from eval.paper import (
 )
 from eval.scores import SettingScore
 from eval.stats import CHANCE_SUCCESS, sound_only_success
-from pipeline.executors.atomic import write_atomically
+from pipeline.atomic import write_atomically
 from pipeline.types import SKILLS
 
 PAPER_SOUND_MODES = ("distinct", "indistinct")

@@ -1,7 +1,9 @@
 """The `matcha` command: one subcommand per pipeline stage, plus tools to inspect results.
 
 Each part of the project registers its own subcommands in a small `cli` module; heavy imports
-happen inside the handlers so that `matcha --help` stays fast.
+happen inside the handlers so that `matcha --help` stays fast. The parameter file is read and
+validated here, once, before any work: a handler receives the `Params` value (or None for the
+commands that work without a parameter file, when there is none).
 """
 
 from __future__ import annotations
@@ -9,17 +11,17 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+from pathlib import Path
 
 import pipeline.world.gl  # noqa: F401  (headless GL settings, before anything imports mujoco)
+from pipeline.params import DEFAULT_PARAMS, ParamsError, load_params
 
 COMMAND_MODULES = (
     "pipeline.audio.cli",  # prepare, augment
-    "training.cli",  # train, predict
-    "pipeline.world.cli",  # world demo
-    "pipeline.perception.cli",  # calibrate
-    "pipeline.agent.cli",  # episode
+    "training.cli",  # train
+    "pipeline.perception.cli",  # calibrate, predict, world demo
     "pipeline.record.cli",  # browse, show, index
-    "pipeline.generate_cli",  # generate
+    "pipeline.episodes.cli",  # episode, generate
     "eval.cli",  # evaluate
 )
 
@@ -27,18 +29,37 @@ COMMAND_MODULES = (
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every registered subcommand."""
     parser = argparse.ArgumentParser(prog="matcha", description=__doc__.splitlines()[0])
-    parser.add_argument("--params", default="params.yaml", help="parameter file (default: params.yaml)")
+    parser.add_argument(
+        "--params", type=Path, default=None, help=f"parameter file (default: {DEFAULT_PARAMS})"
+    )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for module_name in COMMAND_MODULES:
         importlib.import_module(module_name).register(sub)
     return parser
 
 
+def command_params(args: argparse.Namespace):
+    """The validated parameters for this command.
+
+    An explicit --params, or a params.yaml in the working directory, is always read and checked
+    (a typo fails every command). Without either, commands that set `needs_params=False`
+    (inspecting recordings, predicting a clip) run with None; the others fail naming the file.
+    """
+    path = args.params or DEFAULT_PARAMS
+    if args.params is None and not path.is_file() and not getattr(args, "needs_params", True):
+        return None
+    return load_params(path)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the `matcha` console script."""
     args = build_parser().parse_args(argv)
     try:
-        return int(args.handler(args) or 0)
+        params = command_params(args)
+        return int(args.handler(args, params) or 0)
+    except ParamsError as error:
+        print(f"matcha {args.command}: error: {error}", file=sys.stderr)
+        return 2
     except (FileNotFoundError, ValueError, KeyError, RuntimeError) as error:
         message = error.args[0] if isinstance(error, KeyError) and error.args else error
         print(f"matcha {args.command}: error: {message}", file=sys.stderr)

@@ -1,4 +1,4 @@
-"""Data passed between the parts of the pipeline (DESIGN.md §3).
+"""Data passed between the parts of the pipeline (docs/architecture.md, "Contracts").
 
 World → Perception → Agent loop → Recorder all speak these types; keep them plain dataclasses
 (numpy arrays allowed) so they pickle across worker processes.
@@ -6,14 +6,46 @@ World → Perception → Agent loop → Recorder all speak these types; keep the
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
-from typing import Any, Literal, Protocol
+from enum import StrEnum
+from typing import Any, Literal, NewType, Protocol
 
 import numpy as np
 
-SKILLS: tuple[str, ...] = ("knock_on", "touch", "weigh", "pick_up")
-Skill = Literal["knock_on", "touch", "weigh", "pick_up"]
+from pipeline.poses import relative_pose
+
+
+class Skill(StrEnum):
+    """The robot's four skills, as the agent names them."""
+
+    KNOCK_ON = "knock_on"
+    TOUCH = "touch"
+    WEIGH = "weigh"
+    PICK_UP = "pick_up"
+
+
+SKILLS: tuple[Skill, ...] = tuple(Skill)
+EXPLORING_SKILLS: tuple[Skill, ...] = (Skill.KNOCK_ON, Skill.TOUCH, Skill.WEIGH)
+
+
+class SoundMode(StrEnum):
+    """How a knock is described: the classifier's verdict, or Table 1 adjectives."""
+
+    DISTINCT = "distinct"
+    INDISTINCT = "indistinct"
+
+
+class WeightMode(StrEnum):
+    """How a weighing is described: Table 1 words, or the measured grams."""
+
+    ADJECTIVE = "adjective"
+    NUMERIC = "numeric"
+
+
+WORLD_FRAME = "world"  # the root frame of every transform tree
 Speaker = Literal["human", "ai", "feedback", "system", "explanation"]
+EpisodeId = NewType("EpisodeId", str)  # '<setting>-s<seed>': one name for writer, folder and index
 
 
 @dataclass(frozen=True)
@@ -50,6 +82,7 @@ class Scene:
     target_id: str
     objects: tuple[SceneObject, ...]
     mjcf: str  # the MJCF XML the world was built from
+    robot: RobotDescription | None = None  # robot and objects as URDF, for recorders and viewers
 
     @property
     def names(self) -> list[str]:
@@ -87,6 +120,24 @@ class Trajectory:
     fingertip_touch: np.ndarray  # (T, K) touch sensor values
 
 
+@dataclass(frozen=True)
+class RobotDescription:
+    """The robot and scene as URDF, with the kinematic tree the transforms follow.
+
+    The world makes it (from its MuJoCo model); recorders and viewers only read it.
+    """
+
+    urdf: str
+    parents: dict[str, str]  # link name → parent link name (the root is WORLD_FRAME)
+    rest_poses: dict[str, np.ndarray]  # link name → world pose (xyz + wxyz) at the time of generation
+    moving: frozenset[str] = frozenset()  # links that have a joint, or an ancestor with one
+
+    def relative_rest_poses(self, links: list[str]) -> np.ndarray:
+        """Poses (L, 7) of `links` in their parents' frames, from the rest poses."""
+        parents = np.array([self.rest_poses[self.parents[link]] for link in links])
+        return relative_pose(parents, np.array([self.rest_poses[link] for link in links]))
+
+
 @dataclass
 class CameraFrame:
     time: float  # simulation seconds
@@ -95,14 +146,72 @@ class CameraFrame:
 
 
 @dataclass
+class ObjectPixels:
+    """Where one object appears in a camera view (the segmentation render plays the detector)."""
+
+    object_id: str
+    shape: Literal["block", "cylinder"]
+    mask: np.ndarray  # (H, W) bool: the object's pixels
+    points: np.ndarray  # (N, 3) world points of those pixels, from the depth render
+
+
+@dataclass
+class CameraView:
+    """One look through the scene camera: the RGB frame and where each object is in it."""
+
+    frame: CameraFrame
+    objects: tuple[ObjectPixels, ...]
+
+
+@dataclass(frozen=True)
+class Readings:
+    """Base of every skill's raw readings: named floats, recorded as name/value pairs."""
+
+    def as_dict(self) -> dict[str, float]:
+        """The readings by name, in field order."""
+        return {f.name: float(getattr(self, f.name)) for f in dataclasses.fields(self)}
+
+
+@dataclass(frozen=True)
+class KnockReadings(Readings):
+    impact_speed: float  # m/s of the fingertip just before contact
+    peak_force: float  # N
+    contact_time: float  # s the fingertip touched the object
+    impulse: float  # N·s over the contact
+    impact_time: float  # simulation seconds of the first contact (when the impact sound starts)
+
+
+@dataclass(frozen=True)
+class TouchReadings(Readings):
+    contact_force: float  # N held while pressed
+    compression_mm: float
+    stiffness: float  # N/m, held force over compression
+    temperature_drop_c: float  # of the heated fingertip
+    friction: float  # tangential over normal force while stroking (nan: no stroke samples)
+
+
+@dataclass(frozen=True)
+class WeighReadings(Readings):
+    mass_g: float
+    lift_height: float  # m
+
+
+@dataclass(frozen=True)
+class PickReadings(Readings):
+    final_x: float
+    final_y: float
+    final_z: float
+
+
+@dataclass
 class SkillResult:
     """What one skill did and measured (raw readings, no language)."""
 
-    skill: str
+    skill: Skill
     object_id: str
     motion_ok: bool  # the motion ran as planned (no slip, drop, unreachable target)
     failure: str | None  # why the motion failed, if it did
-    readings: dict[str, float]  # e.g. impact_speed, peak_force, contact_time, stiffness, mass_g ...
+    readings: Readings | None  # None when the motion failed before anything was measured
     trajectory: Trajectory
     frames: list[CameraFrame] = field(default_factory=list)
     in_container: bool | None = None  # pick_up only: the object rests inside the container
@@ -161,6 +270,33 @@ class EpisodeOutcome:
     error: str | None = None
     sim_duration_s: float = 0.0
     wall_duration_s: float = 0.0
+
+    @classmethod
+    def incomplete(
+        cls,
+        error: str,
+        *,
+        target: str = "",
+        rounds: int = 0,
+        invalid_commands: int = 0,
+        actions: dict[str, int] | None = None,
+        sim_duration_s: float = 0.0,
+        wall_duration_s: float = 0.0,
+    ) -> EpisodeOutcome:
+        """The outcome of an episode that crashed: not complete, not a success, `error` says why."""
+        return cls(
+            success=False,
+            complete=False,
+            rounds=rounds,
+            invalid_commands=invalid_commands,
+            actions=dict(actions) if actions is not None else dict.fromkeys(SKILLS, 0),
+            target=target,
+            picked=None,
+            end_reason="error",
+            error=error,
+            sim_duration_s=sim_duration_s,
+            wall_duration_s=wall_duration_s,
+        )
 
 
 class EpisodeObserver(Protocol):

@@ -17,9 +17,9 @@ from mcap_ros2.decoder import DecoderFactory
 
 from pipeline.record import schemas as s
 from pipeline.record import synthetic as syn
-from pipeline.record.poses import quat_multiply, quat_rotate
+from pipeline.poses import quat_multiply, quat_rotate
 from pipeline.record.reader import read_episode
-from pipeline.record.urdf import robot_description
+from pipeline.world.urdf import robot_description
 from pipeline.record.writer import McapRecorder
 
 REPO = Path(__file__).resolve().parent.parent

@@ -10,6 +10,7 @@ import torch
 import torchaudio
 
 from pipeline.audio.reader import FRAME_SECONDS, impact_level_db
+from pipeline.params import TrainParams
 
 
 @dataclass(frozen=True)
@@ -24,14 +25,14 @@ class FeatureConfig:
     hop_length: int
 
     @classmethod
-    def from_params(cls, sample_rate: int, train: dict[str, Any]) -> FeatureConfig:
+    def from_params(cls, sample_rate: int, train: TrainParams) -> FeatureConfig:
         return cls(
             sample_rate=int(sample_rate),
-            clip_seconds=float(train["clip_seconds"]),
-            pre_onset_s=float(train["pre_onset_s"]),
-            n_mels=int(train["n_mels"]),
-            n_fft=int(train["n_fft"]),
-            hop_length=int(train["hop_length"]),
+            clip_seconds=train.clip_seconds,
+            pre_onset_s=train.pre_onset_s,
+            n_mels=train.n_mels,
+            n_fft=train.n_fft,
+            hop_length=train.hop_length,
         )
 
     def as_dict(self) -> dict[str, Any]:

@@ -10,10 +10,11 @@ import numpy as np
 import torch
 
 from pipeline.audio.reader import impact_level_db
-from pipeline.perception.vocabulary import NO_CLEAR_IMPACT
 from training.checkpoint import check_expectations, load_checkpoint
 from training.features import FeatureConfig, fit_window
 from training.model import SoundCNN
+
+NO_CLEAR_IMPACT = "no clear impact"  # the classifier's answer for a clip below its silence gate
 
 
 @dataclass(frozen=True)

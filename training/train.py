@@ -18,13 +18,13 @@ from tqdm import tqdm
 from pipeline.audio.augment import AUGMENTED_FILE, load_augmented
 from pipeline.audio.manifest import MANIFEST_FILE, load_decoded, manifest_hash, read_manifest
 from pipeline.audio.reader import impact_level_db
-from pipeline.perception.vocabulary import NO_CLEAR_IMPACT
+from pipeline.params import Params, TrainParams, as_plain
 from training.checkpoint import save_checkpoint
 from training.evaluation import score
 from training.features import FeatureConfig, fit_window
 from training.model import SoundCNN
 from training.plots import write_plots
-from training.predict import SoundClassifier
+from training.predict import NO_CLEAR_IMPACT, SoundClassifier
 
 
 @dataclass
@@ -97,7 +97,7 @@ def train_classifier(
     dataset_dir: Path,
     materials: list[str],
     sample_rate: int,
-    train: dict[str, Any],
+    train: TrainParams,
     seed: int,
     use_augmented: bool = True,
 ) -> TrainResult:
@@ -113,12 +113,10 @@ def train_classifier(
     x_fit, y_fit = windows_tensor(fit.clips, features), torch.tensor([to_index[m] for m in fit.materials])
     x_val, y_val = windows_tensor(val.clips, features), torch.tensor([to_index[m] for m in val.materials])
 
-    model = SoundCNN(features, len(classes), list(train["channels"]), float(train["dropout"]))
+    model = SoundCNN(features, len(classes), train.channels, train.dropout)
     loss_fn = nn.CrossEntropyLoss(weight=class_weights(y_fit.numpy(), len(classes)))
-    optimiser = torch.optim.AdamW(
-        model.parameters(), lr=float(train["learning_rate"]), weight_decay=float(train["weight_decay"])
-    )
-    epochs, batch_size, patience = int(train["epochs"]), int(train["batch_size"]), int(train["patience"])
+    optimiser = torch.optim.AdamW(model.parameters(), lr=train.learning_rate, weight_decay=train.weight_decay)
+    epochs, batch_size, patience = train.epochs, train.batch_size, train.patience
     scheduler = torch.optim.lr_scheduler.CosineAnnealingLR(optimiser, T_max=max(1, epochs))
     shuffler = torch.Generator().manual_seed(seed)
     history, best_loss, best_state, best_epoch, waited = [], np.inf, None, 0, 0
@@ -157,7 +155,7 @@ def train_classifier(
                 break
     train_seconds = time.perf_counter() - started
     model.load_state_dict(best_state)
-    gate = calibrate_gate(real_train.clips, sample_rate, float(train["gate_margin_db"]))
+    gate = calibrate_gate(real_train.clips, sample_rate, train.gate_margin_db)
     classifier = SoundClassifier(model, classes, features, gate)
     test_predicted = predicted_names(classifier, test.clips)
     metrics = {
@@ -178,27 +176,27 @@ def predicted_names(classifier: SoundClassifier, clips: list[np.ndarray]) -> lis
     return [p.material or NO_CLEAR_IMPACT for p in classifier.predict_many(clips)]
 
 
-def build_checkpoint(result: TrainResult, train: dict[str, Any], manifest: pd.DataFrame) -> dict[str, Any]:
+def build_checkpoint(result: TrainResult, train: TrainParams, manifest: pd.DataFrame) -> dict[str, Any]:
     classifier = result.classifier
     return {
         "state_dict": classifier.model.state_dict(),
         "classes": classifier.classes,
         "features": classifier.features.as_dict(),
-        "architecture": {"channels": list(train["channels"]), "dropout": float(train["dropout"])},
+        "architecture": {"channels": list(train.channels), "dropout": train.dropout},
         "gate_db": classifier.gate_db,
-        "train_params": json.loads(json.dumps(train)),
+        "train_params": as_plain(train),
         "manifest_hash": manifest_hash(manifest),
         "metrics": json.loads(json.dumps(result.metrics)),
     }
 
 
 def run_training(
-    dataset_dir: Path, model_path: Path, metrics_path: Path, plot_dir: Path, params: dict[str, Any]
+    dataset_dir: Path, model_path: Path, metrics_path: Path, plot_dir: Path, params: Params
 ) -> TrainResult:
     """The whole stage: train, then write checkpoint, metrics and plots."""
     manifest = read_manifest(dataset_dir / MANIFEST_FILE)
     train = params["train"]
-    torch.set_num_threads(int(train["threads"]))
+    torch.set_num_threads(train.threads)
     result = train_classifier(
         manifest,
         dataset_dir,

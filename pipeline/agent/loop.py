@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Protocol
 
 from pipeline.agent.base import Agent
 from pipeline.agent.grammar import parse_command
@@ -16,15 +16,8 @@ from pipeline.types import SKILLS, Turn
 class ChatLimits:
     """When an episode gives up: after `max_rounds` agent turns or `max_invalid` invalid commands."""
 
-    max_rounds: int = 15
-    max_invalid: int = 5
-
-    @classmethod
-    def from_params(cls, agent_params: dict[str, Any]) -> ChatLimits:
-        limits = cls(int(agent_params.get("max_rounds", 15)), int(agent_params.get("max_invalid", 5)))
-        if limits.max_rounds < 1 or limits.max_invalid < 1:
-            raise ValueError("agent.max_rounds and agent.max_invalid must be at least 1")
-        return limits
+    max_rounds: int
+    max_invalid: int
 
 
 @dataclass(frozen=True)

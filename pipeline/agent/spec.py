@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 from pipeline.agent.base import Agent
+from pipeline.params import AgentParams
 
 PLANNERS = ("bayes", "sound_rule", "random")
 LLM_BACKENDS = ("gguf", "openai", "replay")
@@ -21,10 +21,6 @@ class AgentSpec:
     kind: str
     argument: str | None
     grammar: bool
-
-    @property
-    def is_llm(self) -> bool:
-        return self.kind in LLM_BACKENDS
 
 
 def parse_agent_spec(text: str) -> AgentSpec:
@@ -47,13 +43,13 @@ def parse_agent_spec(text: str) -> AgentSpec:
     return AgentSpec(text=text.strip(), kind=kind, argument=argument or None, grammar=grammar)
 
 
-def build_agent(text: str, agent_params: dict[str, Any], *, likelihood_path: Path) -> Agent:
+def build_agent(text: str, agent_params: AgentParams, *, likelihood_path: Path) -> Agent:
     """The agent for spec `text`, configured by the `agent` section of params.yaml."""
     spec = parse_agent_spec(text)
     if spec.kind == "random":
         from pipeline.agent.planners.random_planner import RandomPlanner
 
-        return RandomPlanner(spec.text, **agent_params.get("random", {}))
+        return RandomPlanner(spec.text, max_actions=agent_params.random.max_actions)
     if spec.kind == "sound_rule":
         from pipeline.agent.planners.sound_rule import SoundRulePlanner
 
@@ -63,16 +59,19 @@ def build_agent(text: str, agent_params: dict[str, Any], *, likelihood_path: Pat
         from pipeline.perception.likelihood import SentenceLikelihood
 
         return BayesPlanner(
-            SentenceLikelihood.load(likelihood_path), spec.text, **agent_params.get("bayes", {})
+            SentenceLikelihood.load(likelihood_path),
+            spec.text,
+            confidence=agent_params.bayes.confidence,
+            max_actions=agent_params.bayes.max_actions,
         )
     return _build_llm_agent(spec, agent_params)
 
 
-def _build_llm_agent(spec: AgentSpec, agent_params: dict[str, Any]) -> Agent:
+def _build_llm_agent(spec: AgentSpec, agent_params: AgentParams) -> Agent:
     from pipeline.agent.backends.base import Backend
     from pipeline.agent.backends.cache import CachedBackend
     from pipeline.agent.llm_agent import LLMAgent
-    from pipeline.agent.prompt import DEFAULT_TEMPLATE, PromptTemplate
+    from pipeline.agent.prompt import PromptTemplate
 
     backend: Backend
     if spec.kind == "replay":
@@ -82,24 +81,20 @@ def _build_llm_agent(spec: AgentSpec, agent_params: dict[str, Any]) -> Agent:
     elif spec.kind == "gguf":
         from pipeline.agent.backends.gguf import GGUFBackend
 
-        gguf = agent_params.get("gguf", {})
-        backend = GGUFBackend(
-            spec.argument or gguf.get("model"),
-            n_ctx=gguf.get("n_ctx", 2048),
-            n_threads=gguf.get("n_threads", 1),
-        )
+        gguf = agent_params.gguf
+        backend = GGUFBackend(spec.argument or gguf.model, n_ctx=gguf.n_ctx, n_threads=gguf.n_threads)
     else:
         from pipeline.agent.backends.openai_server import OpenAIBackend
 
-        backend = OpenAIBackend.from_params(str(spec.argument), agent_params.get("openai", {}))
-    if spec.kind != "replay" and agent_params.get("cache", True):
-        backend = CachedBackend(backend, agent_params.get("cache_dir", ".cache/llm"))
+        backend = OpenAIBackend.from_params(str(spec.argument), agent_params.openai)
+    if spec.kind != "replay" and agent_params.cache:
+        backend = CachedBackend(backend, agent_params.cache_dir)
     return LLMAgent(
         spec.text,
         backend,
-        PromptTemplate.load(agent_params.get("prompt", DEFAULT_TEMPLATE)),
-        max_tokens=agent_params.get("max_tokens", 32),
-        explain_max_tokens=agent_params.get("explain_max_tokens", 64),
-        temperature=agent_params.get("temperature", 0.0),
-        grammar=spec.grammar or bool(agent_params.get("grammar", False)),
+        PromptTemplate.load(agent_params.prompt),
+        max_tokens=agent_params.max_tokens,
+        explain_max_tokens=agent_params.explain_max_tokens,
+        temperature=agent_params.temperature,
+        grammar=spec.grammar or agent_params.grammar,
     )

@@ -22,6 +22,7 @@ from tqdm import tqdm
 
 from pipeline.audio.manifest import load_decoded, read_decoded
 from pipeline.audio.reader import resample, write_clip
+from pipeline.params import AugmentParams, BandFilter, Gain, Noise, Polarity, RandomCrop, Speed, TimeShift
 
 AUGMENTED_FILE = "augmented.parquet"
 AUGMENTED_FOLDER = "augmented"
@@ -29,23 +30,23 @@ AUGMENTED_COLUMNS = ("aug_id", "source_clip_id", "material", "group", "copy", "n
 SPEED_STEP_HZ = 100  # speed factors are rounded so that resampling works with a short filter
 
 Applied = tuple[np.ndarray, dict[str, Any]]  # the new audio and the values drawn
-Transform = Callable[[np.ndarray, int, dict[str, Any], np.random.Generator], Applied]
+Transform = Callable[[np.ndarray, int, Any, np.random.Generator], Applied]
 
 
-def uniform(rng: np.random.Generator, bounds: list[float]) -> float:
+def uniform(rng: np.random.Generator, bounds: tuple[float, float] | list[float]) -> float:
     low, high = bounds
     return float(rng.uniform(low, high))
 
 
-def speed(audio: np.ndarray, rate: int, cfg: dict[str, Any], rng: np.random.Generator) -> Applied:
+def speed(audio: np.ndarray, rate: int, cfg: Speed, rng: np.random.Generator) -> Applied:
     """Play faster or slower (speed and pitch change together), like a small change of impact."""
-    played_rate = round(rate * uniform(rng, cfg["factor"]) / SPEED_STEP_HZ) * SPEED_STEP_HZ
+    played_rate = round(rate * uniform(rng, cfg.factor) / SPEED_STEP_HZ) * SPEED_STEP_HZ
     return resample(audio, played_rate, rate), {"factor": played_rate / rate}
 
 
-def time_shift(audio: np.ndarray, rate: int, cfg: dict[str, Any], rng: np.random.Generator) -> Applied:
+def time_shift(audio: np.ndarray, rate: int, cfg: TimeShift, rng: np.random.Generator) -> Applied:
     """Delay (positive) or advance (negative) the clip, filling with silence; length unchanged."""
-    shift = round(uniform(rng, [-cfg["max_s"], cfg["max_s"]]) * rate)
+    shift = round(uniform(rng, [-cfg.max_s, cfg.max_s]) * rate)
     shift = max(1 - audio.size, min(audio.size - 1, shift))
     shifted = np.zeros_like(audio)
     if shift >= 0:
@@ -55,16 +56,16 @@ def time_shift(audio: np.ndarray, rate: int, cfg: dict[str, Any], rng: np.random
     return shifted, {"shift_s": shift / rate}
 
 
-def random_crop(audio: np.ndarray, rate: int, cfg: dict[str, Any], rng: np.random.Generator) -> Applied:
+def random_crop(audio: np.ndarray, rate: int, cfg: RandomCrop, rng: np.random.Generator) -> Applied:
     """Keep a random contiguous part holding `min_fraction` to all of the clip."""
-    length = max(1, round(audio.size * uniform(rng, [cfg["min_fraction"], 1.0])))
+    length = max(1, round(audio.size * uniform(rng, [cfg.min_fraction, 1.0])))
     start = int(rng.integers(0, audio.size - length + 1))
     return audio[start : start + length].copy(), {"start_s": start / rate, "length_s": length / rate}
 
 
-def band_filter(audio: np.ndarray, rate: int, cfg: dict[str, Any], rng: np.random.Generator) -> Applied:
+def band_filter(audio: np.ndarray, rate: int, cfg: BandFilter, rng: np.random.Generator) -> Applied:
     """Second-order Butterworth band-pass between `low_hz` and `high_hz`."""
-    low_hz, high_hz = uniform(rng, cfg["low_hz"]), uniform(rng, cfg["high_hz"])
+    low_hz, high_hz = uniform(rng, cfg.low_hz), uniform(rng, cfg.high_hz)
     if not 0 < low_hz < high_hz < rate / 2:
         raise ValueError(
             f"augment.band_filter needs 0 < low_hz < high_hz < {rate / 2} Hz; drew {low_hz}, {high_hz}"
@@ -73,20 +74,20 @@ def band_filter(audio: np.ndarray, rate: int, cfg: dict[str, Any], rng: np.rando
     return signal.sosfilt(sections, audio).astype(np.float32), {"low_hz": low_hz, "high_hz": high_hz}
 
 
-def gain(audio: np.ndarray, rate: int, cfg: dict[str, Any], rng: np.random.Generator) -> Applied:
+def gain(audio: np.ndarray, rate: int, cfg: Gain, rng: np.random.Generator) -> Applied:
     """Scale the level by a number of decibels."""
-    db = uniform(rng, cfg["db"])
+    db = uniform(rng, cfg.db)
     return audio * np.float32(10 ** (db / 20)), {"db": db}
 
 
-def polarity(audio: np.ndarray, rate: int, cfg: dict[str, Any], rng: np.random.Generator) -> Applied:
+def polarity(audio: np.ndarray, rate: int, cfg: Polarity, rng: np.random.Generator) -> Applied:
     """Invert the waveform."""
     return -audio, {}
 
 
-def noise(audio: np.ndarray, rate: int, cfg: dict[str, Any], rng: np.random.Generator) -> Applied:
+def noise(audio: np.ndarray, rate: int, cfg: Noise, rng: np.random.Generator) -> Applied:
     """Add white Gaussian noise at a signal-to-noise ratio drawn in `snr_db`."""
-    snr_db = uniform(rng, cfg["snr_db"])
+    snr_db = uniform(rng, cfg.snr_db)
     signal_power = float(np.mean(audio.astype(np.float64) ** 2))
     sigma = np.sqrt(signal_power / 10 ** (snr_db / 10))
     return audio + rng.normal(0.0, sigma, audio.size).astype(np.float32), {"snr_db": snr_db}
@@ -109,36 +110,24 @@ def copy_rng(seed: int, clip_id: str, copy: int) -> np.random.Generator:
 
 
 def augment_clip(
-    audio: np.ndarray, rate: int, config: dict[str, Any], rng: np.random.Generator
+    audio: np.ndarray, rate: int, config: AugmentParams, rng: np.random.Generator
 ) -> tuple[np.ndarray, list[dict[str, Any]]]:
     """One augmented copy of `audio` and the transforms applied, in order, with their drawn values."""
     applied: list[dict[str, Any]] = []
     for name, transform in TRANSFORMS.items():
-        cfg = config.get(name)
-        if cfg is None or rng.random() >= float(cfg["p"]):
+        cfg = getattr(config, name)
+        if cfg is None or rng.random() >= cfg.p:
             continue
         audio, values = transform(audio, rate, cfg, rng)
         applied.append({"transform": name, **values})
     return np.clip(audio, -1.0, 1.0).astype(np.float32), applied
 
 
-def check_config(config: dict[str, Any]) -> None:
-    """Unknown transform names or probabilities outside [0, 1] are errors naming the key."""
-    for name, cfg in config.items():
-        if name == "copies":
-            continue
-        if name not in TRANSFORMS:
-            raise KeyError(f"augment.{name} is not a known transform; known: {', '.join(TRANSFORMS)}")
-        if not 0.0 <= float(cfg.get("p", -1)) <= 1.0:
-            raise ValueError(f"augment.{name}.p must be a probability in [0, 1]")
-
-
 def augment_dataset(
-    manifest: pd.DataFrame, dataset_dir: Path, config: dict[str, Any], rate: int, seed: int
+    manifest: pd.DataFrame, dataset_dir: Path, config: AugmentParams, rate: int, seed: int
 ) -> pd.DataFrame:
     """Write `augment.copies` copies of every train clip and return the augmented manifest."""
-    check_config(config)
-    copies = int(config["copies"])
+    copies = config.copies
     out_dir = dataset_dir / AUGMENTED_FOLDER
     shutil.rmtree(out_dir, ignore_errors=True)
     out_dir.mkdir(parents=True)

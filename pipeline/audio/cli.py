@@ -5,38 +5,31 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-DATASET_DIR = Path("datasets/ycb_impact")
+from pipeline.params import Params
+from pipeline.paths import DATASET_DIR
 
 
-def run_prepare(args: argparse.Namespace) -> int:
+def run_prepare(args: argparse.Namespace, params: Params) -> int:
     """Decode, check and split the source clips; write the manifest, decoded clips and rejects."""
     from pipeline.audio.prepare import prepare_dataset
-    from pipeline.params import load_params, section
 
-    params = load_params(args.params)
-    audio = section(params, "audio")
-    source = Path(args.source or audio["source"])
-    skip_bad = bool(args.skip_bad or audio.get("skip_bad", False))
-    result = prepare_dataset(
-        source, Path(args.out), audio, section(params, "split"), int(params["seed"]), skip_bad
-    )
+    source = Path(args.source) if args.source else params.audio.source
+    skip_bad = args.skip_bad or params.audio.skip_bad
+    result = prepare_dataset(source, Path(args.out), params.audio, params.split, params.seed, skip_bad)
     counts = result.manifest.groupby(["material", "split"]).size().unstack(fill_value=0)
     print(counts.to_string())
     print(f"{len(result.manifest)} clips written to {args.out}; {len(result.rejects)} rejected")
     return 0
 
 
-def run_augment(args: argparse.Namespace) -> int:
+def run_augment(args: argparse.Namespace, params: Params) -> int:
     """Write the seeded augmented copies of the train split."""
     from pipeline.audio.augment import augment_dataset
     from pipeline.audio.manifest import MANIFEST_FILE, read_manifest
-    from pipeline.params import load_params, section
 
-    params = load_params(args.params)
     dataset = Path(args.dataset)
     manifest = read_manifest(dataset / MANIFEST_FILE)
-    rate = int(section(params, "audio")["sample_rate"])
-    augmented = augment_dataset(manifest, dataset, section(params, "augment"), rate, int(params["seed"]))
+    augmented = augment_dataset(manifest, dataset, params.augment, params.audio.sample_rate, params.seed)
     print(f"{len(augmented)} augmented copies written to {dataset}")
     return 0
 

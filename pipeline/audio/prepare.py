@@ -23,6 +23,7 @@ from pipeline.audio.manifest import (
 from pipeline.audio.reader import AudioReadError, impact_level_db, read_clip, write_clip
 from pipeline.audio.sources import SourceClip, discover_clips
 from pipeline.audio.split import assign_splits
+from pipeline.params import AudioParams, SplitParams
 
 LOG = logging.getLogger(__name__)
 
@@ -95,19 +96,19 @@ def check_unique_ids(rows: list[dict[str, Any]]) -> None:
 
 
 def prepare_dataset(
-    source: Path, out_dir: Path, audio: dict[str, Any], split: dict[str, Any], seed: int, skip_bad: bool
+    source: Path, out_dir: Path, audio: AudioParams, split: SplitParams, seed: int, skip_bad: bool
 ) -> PrepareResult:
     """Read every clip under `source`, split them; write manifest, decoded clips and rejects to `out_dir`."""
-    sample_rate = int(audio["sample_rate"])
+    sample_rate = audio.sample_rate
     rejects = Rejects(skip_bad)
-    clips, unknown = discover_clips(source, list(audio["materials"]))
+    clips, unknown = discover_clips(source, list(audio.materials))
     for folder in unknown:
         rejects.add(ValueError(f"{folder.path}: {folder.reason}"), folder.path.name, "")
     rows: list[dict[str, Any]] = []
     decoded: dict[str, np.ndarray] = {}
     for clip in tqdm(clips, desc="prepare: decoding clips", unit="clip"):
         try:
-            samples, row = decode_source(clip, sample_rate, float(audio["silent_below_db"]))
+            samples, row = decode_source(clip, sample_rate, audio.silent_below_db)
         except AudioReadError as error:
             rejects.add(error, clip.relative, clip.material)
             continue
@@ -118,9 +119,7 @@ def prepare_dataset(
     check_unique_ids(rows)
     merge_duplicate_groups(rows)
     manifest = pd.DataFrame(rows)
-    manifest["split"] = assign_splits(
-        manifest, float(split["val_fraction"]), float(split["test_fraction"]), seed
-    )
+    manifest["split"] = assign_splits(manifest, split.val_fraction, split.test_fraction, seed)
     manifest = manifest[list(MANIFEST_COLUMNS)]
 
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -11,14 +11,15 @@ import os
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any, Protocol
 
+from pipeline.world.gl import GL_BACKEND
+
 JobFunction = Callable[[Any], Any]
 JobFactory = Callable[[], JobFunction]
-EXECUTORS = ("local", "ray")
 # Set in every worker before numpy, MuJoCo or OpenGL load: head-less rendering, and one thread per
 # library (BLAS, OpenMP, Mesa's software rasteriser) so that workers do not compete for cores and
 # thread counts — hence results — are the same whatever the number of workers.
 WORKER_ENVIRONMENT = {
-    "MUJOCO_GL": "egl",
+    "MUJOCO_GL": GL_BACKEND,
     "OMP_NUM_THREADS": "1",
     "OPENBLAS_NUM_THREADS": "1",
     "MKL_NUM_THREADS": "1",
@@ -47,19 +48,3 @@ class Executor(Protocol):
     def __enter__(self) -> Executor: ...
 
     def __exit__(self, *exc_info: object) -> None: ...
-
-
-def make_executor(kind: str, workers: int, ray_params: dict[str, Any] | None = None) -> Executor:
-    """The executor named `kind` ('local' or 'ray') with `workers` parallel workers."""
-    if workers < 1:
-        raise ValueError(f"generate.workers must be at least 1, got {workers}")
-    if kind == "local":
-        from pipeline.executors.local import LocalExecutor
-
-        return LocalExecutor(workers)
-    if kind == "ray":
-        from pipeline.executors.ray_cluster import RayExecutor
-
-        ray_params = ray_params or {}
-        return RayExecutor(workers, address=ray_params.get("address"), num_cpus=ray_params.get("num_cpus"))
-    raise ValueError(f"generate.executor must be one of {', '.join(EXECUTORS)}, got {kind!r}")

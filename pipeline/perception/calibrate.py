@@ -12,6 +12,7 @@ import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
+from pipeline.params import Params, WorldParams
 from pipeline.perception.calibration import (
     Calibration,
     fit_haptic_thresholds,
@@ -21,11 +22,11 @@ from pipeline.perception.calibration import (
 )
 from pipeline.perception.likelihood import canonical_sentence
 from pipeline.perception.perceiver import Perceiver
+from pipeline.perception.scene import observe_scene
 from pipeline.perception.sound import ImpactSounds
-from pipeline.types import SceneObject, SkillResult, Trajectory
+from pipeline.types import EXPLORING_SKILLS, SceneObject, SkillResult, Trajectory
 from pipeline.world.materials import MATERIALS
-
-MEASURED_SKILLS = ("knock_on", "touch", "weigh")
+from pipeline.world.world import World
 
 
 @dataclass
@@ -53,14 +54,12 @@ def _without_trajectory(result: SkillResult) -> SkillResult:
 
 
 def measure_objects(
-    world_params: dict, per_material: int, first_scene_seed: int
+    world_params: WorldParams, per_material: int, first_scene_seed: int
 ) -> tuple[list[Measured], int]:
     """Run knock_on, touch and weigh on sampled scenes until every material has `per_material` objects.
 
     Returns the measured objects and the number of motions that failed (those objects are skipped).
     """
-    from pipeline.world.world import World
-
     world = World(world_params, render=False)
     counts: dict[str, int] = dict.fromkeys(MATERIALS, 0)
     measured: list[Measured] = []
@@ -69,12 +68,12 @@ def measure_objects(
     scene_seed = first_scene_seed
     try:
         while min(counts.values()) < per_material:
-            scene = world.reset(scene_seed)
+            scene, _frame = observe_scene(world, scene_seed)
             scene_seed += 1
             for obj in scene.objects:
                 if counts[obj.truth.material] >= per_material:
                     continue
-                results = {skill: world.execute(skill, obj.object_id) for skill in MEASURED_SKILLS}
+                results = {skill: world.execute(skill, obj.object_id) for skill in EXPLORING_SKILLS}
                 if not all(r.motion_ok for r in results.values()):
                     failures += 1
                     continue
@@ -97,7 +96,7 @@ def readings_table(measured: list[Measured]) -> pd.DataFrame:
             "true_mass_g": item.obj.truth.mass_kg * 1000.0,
         }
         for result in item.results.values():
-            row.update(result.readings)
+            row.update(result.readings.as_dict())
         rows.append(row)
     return pd.DataFrame(rows)
 
@@ -153,7 +152,7 @@ def count_sentences(
 
 
 def run_calibration(
-    params: dict, sound_model_path: Path, dataset_dir: Path, out_path: Path, plot_path: Path | None
+    params: Params, sound_model_path: Path, dataset_dir: Path, out_path: Path, plot_path: Path | None
 ) -> Calibration:
     """The whole stage: measure, fit, count sentences, write the calibration (and its plot)."""
     import torch
@@ -161,14 +160,12 @@ def run_calibration(
     from training.predict import SoundClassifier
 
     torch.set_num_threads(1)  # many small predictions: threads only contend on 2 cores
-    settings = params["calibrate"]
-    seed = int(params["seed"])
-    classifier = SoundClassifier.load(
-        sound_model_path, expect={"sample_rate": int(params["audio"]["sample_rate"])}
-    )
-    sounds = ImpactSounds(dataset_dir, classifier.sample_rate, float(settings["thud_level_db"]))
+    settings = params.calibrate
+    seed = params.seed
+    classifier = SoundClassifier.load(sound_model_path, expect={"sample_rate": params.audio.sample_rate})
+    sounds = ImpactSounds(dataset_dir, classifier.sample_rate, settings.thud_level_db)
     measured, failures = measure_objects(
-        params["world"], int(settings["objects_per_material"]), int(settings["first_scene_seed"])
+        params.world, settings.objects_per_material, settings.first_scene_seed
     )
     table = readings_table(measured)
     calibration = Calibration(
@@ -176,7 +173,7 @@ def run_calibration(
         haptic_thresholds=fit_haptic_thresholds(table),
         weight_bands=fit_weight_bands(table),
         reference_impulse={m: float(g["impulse"].median()) for m, g in table.groupby("material")},
-        thud_level_db=float(settings["thud_level_db"]),
+        thud_level_db=settings.thud_level_db,
         sample_rate=classifier.sample_rate,
         weight_density=weight_density(table),
         readings=reading_stats(table),
@@ -184,7 +181,7 @@ def run_calibration(
         seed=seed,
     )
     calibration.sentences = count_sentences(
-        measured, calibration, CachedClassifier(classifier), sounds, int(settings["sentence_draws"]), seed
+        measured, calibration, CachedClassifier(classifier), sounds, settings.sentence_draws, seed
     )
     calibration.save(out_path)
     if plot_path is not None:

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipeline.perception.vocabulary import DESCRIPTIONS
+from pipeline.types import TouchReadings
 
 
 @dataclass(frozen=True)
@@ -59,19 +60,19 @@ def material_uses(material: str, word: str) -> bool:
     return any(word in phrase_words(p) for p in DESCRIPTIONS[material].haptics)
 
 
-def adjective_holds(word: str, readings: dict[str, float], thresholds: dict[str, float]) -> bool:
+def adjective_holds(word: str, readings: TouchReadings, thresholds: dict[str, float]) -> bool:
     """Whether `word` describes readings, given the calibrated thresholds."""
     if word in OPPOSITES:
         return not adjective_holds(OPPOSITES[word], readings, thresholds)
     spec = ADJECTIVES[word]
-    value = readings[spec.reading]
+    value = getattr(readings, spec.reading)
     if not np.isfinite(value):
         return False
     return value < thresholds[word] if spec.below else value >= thresholds[word]
 
 
 def haptic_sentence(
-    readings: dict[str, float], thresholds: dict[str, float], rng: np.random.Generator
+    readings: TouchReadings, thresholds: dict[str, float], rng: np.random.Generator
 ) -> str:
     """'It feels <phrase>.' with the most specific Table 1 phrase that holds (ties drawn by `rng`)."""
     holding = [

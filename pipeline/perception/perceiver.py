@@ -11,9 +11,14 @@ from pipeline.perception.calibration import Calibration
 from pipeline.perception.haptics import ADJECTIVES, adjective_holds, haptic_sentence
 from pipeline.perception.sound import SOUND_MODES, ImpactClip, ImpactSounds, impact_gain, sound_sentence
 from pipeline.perception.weight import WEIGHT_MODES, weight_band, weight_sentence
-from pipeline.types import Feedback, SceneObject, SkillResult
-
-MODALITY = {"knock_on": "sound", "touch": "haptics", "weigh": "weight", "pick_up": "action"}
+from pipeline.types import (
+    Feedback,
+    KnockReadings,
+    SceneObject,
+    SkillResult,
+    TouchReadings,
+    WeighReadings,
+)
 
 
 def failure_sentence(result: SkillResult) -> str:
@@ -77,11 +82,9 @@ class Perceiver:
         key = f"{obj.object_id}|{result.skill}|{result.t_start:.6f}|{obj.truth.mass_kg:.9f}".encode()
         return np.random.default_rng([self.seed, zlib.crc32(key)])
 
-    def hear(self, material: str, readings: dict[str, float], rng: np.random.Generator):
+    def hear(self, material: str, readings: KnockReadings, rng: np.random.Generator):
         """The clip a knock plays and the classifier's prediction for it."""
-        gain = impact_gain(
-            readings.get("impulse", np.nan), self.calibration.reference_impulse.get(material, 0.0)
-        )
+        gain = impact_gain(readings.impulse, self.calibration.reference_impulse.get(material, 0.0))
         clip: ImpactClip = self.sounds.play(material, gain, rng)
         return clip, self.classifier.predict(clip.audio)
 
@@ -89,7 +92,7 @@ class Perceiver:
         """The sentence for `result` of a skill on `obj`, with the evidence it was based on."""
         rng = self.rng_for(obj, result)
         evidence: dict = {
-            "readings": dict(result.readings),
+            "readings": result.readings.as_dict() if result.readings is not None else {},
             "motion_ok": result.motion_ok,
             "failure": result.failure,
         }
@@ -101,7 +104,7 @@ class Perceiver:
         if not result.motion_ok:
             return Feedback(text=failure_sentence(result), modality="action", evidence=evidence)
         readings = result.readings
-        if result.skill == "knock_on":
+        if isinstance(readings, KnockReadings):
             clip, prediction = self.hear(obj.truth.material, readings, rng)
             text = sound_sentence(prediction.probabilities, prediction.material, self.sound_mode, rng)
             evidence.update(
@@ -114,17 +117,17 @@ class Perceiver:
             return Feedback(
                 text=text, modality="sound", evidence=evidence, audio=clip.audio, audio_rate=clip.sample_rate
             )
-        if result.skill == "touch":
+        if isinstance(readings, TouchReadings):
             thresholds = self.calibration.haptic_thresholds
             evidence["adjectives"] = [w for w in ADJECTIVES if adjective_holds(w, readings, thresholds)]
             return Feedback(
                 text=haptic_sentence(readings, thresholds, rng), modality="haptics", evidence=evidence
             )
-        if result.skill == "weigh":
-            mass = readings["mass_g"]
+        if isinstance(readings, WeighReadings):
+            mass = readings.mass_g
             evidence.update(
                 weight_mode=self.weight_mode, band=weight_band(mass, self.calibration.weight_bands)
             )
             text = weight_sentence(mass, self.weight_mode, self.calibration.weight_bands, rng)
             return Feedback(text=text, modality="weight", evidence=evidence)
-        raise ValueError(f"unknown skill {result.skill!r}")
+        raise ValueError(f"no sentence for the readings of skill {result.skill!r}: {readings!r}")

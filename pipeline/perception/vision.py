@@ -10,9 +10,9 @@ from __future__ import annotations
 import colorsys
 from dataclasses import dataclass
 
-import pipeline.world.gl  # noqa: F401  # isort: skip  (headless GL setup before mujoco)
-import mujoco
 import numpy as np
+
+from pipeline.types import CameraView
 
 # Hue (degrees) of every colour name the world uses; the nearest hue wins.
 HUES: dict[str, float] = {
@@ -23,7 +23,6 @@ HUES: dict[str, float] = {
     "blue": 228.0,
     "purple": 280.0,
 }
-SHAPES = {int(mujoco.mjtGeom.mjGEOM_BOX): "block", int(mujoco.mjtGeom.mjGEOM_CYLINDER): "cylinder"}
 
 
 @dataclass(frozen=True)
@@ -48,53 +47,25 @@ def colour_name(rgb: np.ndarray) -> str:
     return min(HUES, key=lambda name: min(abs(degrees - HUES[name]), 360.0 - abs(degrees - HUES[name])))
 
 
-def _unproject(model: mujoco.MjModel, data: mujoco.MjData, camera: str, depth: np.ndarray, mask: np.ndarray):
-    """World points of the masked pixels of a depth image rendered from `camera`."""
-    cam = model.camera(camera)
-    height, width = depth.shape
-    focal = 0.5 * height / np.tan(np.deg2rad(cam.fovy[0]) / 2.0)
-    rows, cols = np.nonzero(mask)
-    z = depth[rows, cols]
-    local = np.stack(
-        [(cols + 0.5 - width / 2) / focal * z, -(rows + 0.5 - height / 2) / focal * z, -z], axis=1
-    )
-    rotation = data.cam_xmat[cam.id].reshape(3, 3)
-    return data.cam_xpos[cam.id] + local @ rotation.T
-
-
-def detect(
-    model: mujoco.MjModel, data: mujoco.MjData, renderer: mujoco.Renderer, camera: str, object_ids: list[str]
-) -> tuple[list[Detection], np.ndarray]:
-    """Detect the objects in the camera view; returns detections (in `object_ids` order) and the RGB frame."""
-    renderer.update_scene(data, camera=camera)
-    rgb = renderer.render().copy()
-    renderer.enable_segmentation_rendering()
-    renderer.update_scene(data, camera=camera)
-    segmentation = renderer.render().copy()
-    renderer.disable_segmentation_rendering()
-    renderer.enable_depth_rendering()
-    renderer.update_scene(data, camera=camera)
-    depth = renderer.render().copy()
-    renderer.disable_depth_rendering()
-    is_geom = segmentation[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM)
-    detections = []
-    for object_id in object_ids:
-        geom = model.geom(f"{object_id}_geom")
-        mask = is_geom & (segmentation[..., 0] == geom.id)
-        if not mask.any():
-            raise RuntimeError(f"vision: object {object_id} is not visible from camera {camera!r}")
-        points = _unproject(model, data, camera, depth, mask)
-        detections.append(
-            Detection(
-                object_id=object_id,
-                colour=colour_name(np.median(rgb[mask], axis=0)),
-                shape=SHAPES.get(int(geom.type[0]), "object"),
-                pixels=int(mask.sum()),
-                image_x=float(np.nonzero(mask)[1].mean()),
-                position=(float(points[:, 0].mean()), float(points[:, 1].mean()), float(points[:, 2].max())),
-            )
+def detect(view: CameraView) -> list[Detection]:
+    """The objects of a camera view with unique display names, in the view's object order."""
+    rgb = view.frame.rgb
+    detections = [
+        Detection(
+            object_id=seen.object_id,
+            colour=colour_name(np.median(rgb[seen.mask], axis=0)),
+            shape=seen.shape,
+            pixels=int(seen.mask.sum()),
+            image_x=float(np.nonzero(seen.mask)[1].mean()),
+            position=(
+                float(seen.points[:, 0].mean()),
+                float(seen.points[:, 1].mean()),
+                float(seen.points[:, 2].max()),
+            ),
         )
-    return name_detections(detections), rgb
+        for seen in view.objects
+    ]
+    return name_detections(detections)
 
 
 def name_detections(detections: list[Detection]) -> list[Detection]:

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-NO_CLEAR_IMPACT = "no clear impact"
+from training.predict import NO_CLEAR_IMPACT
 
 
 @dataclass(frozen=True)

@@ -18,17 +18,17 @@ def register(sub: argparse._SubParsersAction) -> None:
     browse.add_argument(
         "--serve", action="store_true", help="serve the recording to a web viewer (Ctrl-C stops)"
     )
-    browse.set_defaults(handler=browse_command)
+    browse.set_defaults(handler=browse_command, needs_params=False)
 
     show = sub.add_parser("show", help="print an episode's transcript, metadata and outcome")
     show.add_argument("episode", type=Path, metavar="EPISODE.mcap")
-    show.set_defaults(handler=show_command)
+    show.set_defaults(handler=show_command, needs_params=False)
 
     index = sub.add_parser("index", help="index episode MCAP files into episodes and turns tables (parquet)")
     index.add_argument("directory", type=Path, metavar="DIR")
     index.add_argument("--out", type=Path, help="episodes table (default: DIR/index.parquet)")
     index.add_argument("--turns", type=Path, help="turns table (default: turns.parquet beside --out)")
-    index.set_defaults(handler=index_command)
+    index.set_defaults(handler=index_command, needs_params=False)
 
 
 def _check_files(paths: list[Path]) -> None:
@@ -37,7 +37,8 @@ def _check_files(paths: list[Path]) -> None:
             raise FileNotFoundError(f"episode file {path} not found")
 
 
-def browse_command(args: argparse.Namespace) -> int:
+def browse_command(args: argparse.Namespace, params: object) -> int:
+    """Handler of `matcha browse` (no parameters needed)."""
     import rerun as rr
 
     from pipeline.record import rerun_view
@@ -76,7 +77,8 @@ def browse_command(args: argparse.Namespace) -> int:
     return 0
 
 
-def show_command(args: argparse.Namespace) -> int:
+def show_command(args: argparse.Namespace, params: object) -> int:
+    """Handler of `matcha show` (no parameters needed)."""
     from pipeline.record.show import show_episode
 
     _check_files([args.episode])
@@ -84,7 +86,8 @@ def show_command(args: argparse.Namespace) -> int:
     return 0
 
 
-def index_command(args: argparse.Namespace) -> int:
+def index_command(args: argparse.Namespace, params: object) -> int:
+    """Handler of `matcha index` (no parameters needed)."""
     from pipeline.record.index import build_index, turns_path_for
 
     out = args.out or args.directory / "index.parquet"

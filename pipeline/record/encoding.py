@@ -210,9 +210,10 @@ def skill_readings_message(result: SkillResult) -> bytes:
     buffer.int8(-1 if result.in_container is None else int(result.in_container))
     buffer.float64(result.t_start)
     buffer.float64(result.t_end)
-    names = sorted(result.readings)
+    readings = result.readings.as_dict() if result.readings is not None else {}
+    names = sorted(readings)
     buffer.strings(names)
-    buffer.float64s([float(result.readings[name]) for name in names])
+    buffer.float64s([readings[name] for name in names])
     return buffer.data()
 
 

@@ -16,6 +16,8 @@ import json
 from google.protobuf import descriptor_pb2
 from google.protobuf.descriptor import Descriptor, FileDescriptor
 
+from pipeline.types import WORLD_FRAME  # noqa: F401  (re-exported: the root frame)
+
 # ---- topics -------------------------------------------------------------------------------
 TOPIC_CHAT = "/chat"
 TOPIC_LLM = "/llm"
@@ -39,8 +41,6 @@ META_GROUND_TRUTH = "ground_truth"
 META_OUTCOME = "outcome"
 ATTACHMENT_MJCF = "scene.xml"
 ATTACHMENT_PROMPT = "prompt.txt"
-
-WORLD_FRAME = "world"
 
 # ---- ROS 2 message definitions (concatenated .msg text, as rosbag2 stores them) ----------
 _SEP = "\n" + "=" * 80 + "\n"

@@ -17,18 +17,27 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 from types import TracebackType
-from typing import IO, Any, Protocol
+from typing import IO, Any
 
-import mujoco
 import numpy as np
 from mcap.writer import CompressionType, Writer
 
+from pipeline.poses import IDENTITY_POSE, relative_pose
 from pipeline.record import encoding as cdr
 from pipeline.record import schemas as s
 from pipeline.record.encoding import log_message, raw_audio, raw_image, spectrogram_image
-from pipeline.record.poses import IDENTITY_POSE, relative_pose
-from pipeline.record.urdf import RobotDescription, robot_description
-from pipeline.types import EpisodeOutcome, Feedback, LLMCall, Scene, SkillResult, Trajectory, Turn
+from pipeline.types import (
+    EpisodeOutcome,
+    Feedback,
+    KnockReadings,
+    LLMCall,
+    RobotDescription,
+    Scene,
+    SkillResult,
+    Trajectory,
+    Turn,
+    WeighReadings,
+)
 
 RECORDER_VERSION = "1"
 DEFAULT_CHUNK_SIZE = 512 * 1024
@@ -36,11 +45,6 @@ DEFAULT_CHUNK_SIZE = 512 * 1024
 # slow LLM call always is); skills, the scene and the outcome are flushed at once
 DEFAULT_FLUSH_INTERVAL_S = 0.2
 _SECRET_KEY = re.compile(r"api[_-]?key|authorization|secret|password|bearer|access[_-]?token", re.IGNORECASE)
-
-
-class _HasModel(Protocol):
-    model: mujoco.MjModel
-    data: mujoco.MjData
 
 
 def sim_ns(seconds: float) -> int:
@@ -89,15 +93,14 @@ def flatten(mapping: dict[str, Any], prefix: str = "") -> dict[str, str]:
 class McapRecorder:
     """Records one episode into an MCAP file; implements pipeline.types.EpisodeObserver.
 
-    `world` (anything with MuJoCo `model` and `data`, e.g. pipeline.world.World) is read at
-    on_scene, i.e. right after its reset: the URDF on /robot_description and the rest poses come
-    from it. Without a world the objects are still placed on /tf, but no robot is drawn.
+    The scene's robot description (`Scene.robot`, made by the world) gives the URDF on
+    /robot_description and the rest poses; without one the objects are still placed on /tf, but
+    no robot is drawn.
     """
 
     def __init__(
         self,
         path: Path | str,
-        world: _HasModel | None = None,
         *,
         chunk_size: int = DEFAULT_CHUNK_SIZE,
         compression: CompressionType = CompressionType.ZSTD,
@@ -105,7 +108,6 @@ class McapRecorder:
     ) -> None:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._world = world
         self._stream: IO[bytes] = self.path.open("wb")
         self._writer = Writer(self._stream, chunk_size=chunk_size, compression=compression)
         self._writer.start(profile="ros2", library=f"matcha-pipeline recorder/{RECORDER_VERSION}")
@@ -201,8 +203,8 @@ class McapRecorder:
         self._writer.add_attachment(0, 0, s.ATTACHMENT_MJCF, "application/xml", scene.mjcf.encode())
         if prompt:
             self._writer.add_attachment(0, 0, s.ATTACHMENT_PROMPT, "text/plain", to_text(prompt).encode())
-        if self._world is not None and self._world.model is not None:
-            self._description = robot_description(self._world.model, self._world.data)
+        if scene.robot is not None:
+            self._description = scene.robot
             urdf = cdr.string_message(self._description.urdf)
             self._write_ros2(s.TOPIC_ROBOT_DESCRIPTION, "std_msgs/msg/String", urdf, 0.0)
             self._write_rest_transforms(self._description)
@@ -222,22 +224,12 @@ class McapRecorder:
         """Static links on /tf_static; every movable link's rest pose on /tf at t = 0."""
         groups: dict[str, list[str]] = {s.TOPIC_TF_STATIC: [], s.TOPIC_TF: []}
         for link in description.parents:
-            groups[s.TOPIC_TF if self._moves(link) else s.TOPIC_TF_STATIC].append(link)
+            groups[s.TOPIC_TF if link in description.moving else s.TOPIC_TF_STATIC].append(link)
         for topic, links in groups.items():
             if links:
                 edges = [(description.parents[link], link) for link in links]
                 poses = description.relative_rest_poses(links)
                 self._write_transforms(topic, edges, np.zeros(1), poses[None])
-
-    def _moves(self, link: str) -> bool:
-        """Whether the link or any of its ancestors has a joint."""
-        model = self._world.model  # type: ignore[union-attr]
-        body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, link)
-        while body > 0:
-            if model.body_jntnum[body] > 0:
-                return True
-            body = model.body_parentid[body]
-        return False
 
     def on_turn(self, turn: Turn) -> None:
         """One chat line on /chat (speaker in `name`, round in `line`)."""
@@ -294,7 +286,9 @@ class McapRecorder:
             weight = cdr.weight_message(result.t_end, result.object_id, mass)
             self._write_ros2(s.TOPIC_WEIGHT, "matcha_msgs/msg/Weight", weight, result.t_end)
         if feedback.audio is not None and feedback.audio_rate:
-            t_audio = float(result.readings.get("impact_time", result.t_start))
+            t_audio = (
+                result.readings.impact_time if isinstance(result.readings, KnockReadings) else result.t_start
+            )
             audio, rate = feedback.audio, feedback.audio_rate
             self._write_protobuf(s.TOPIC_AUDIO, raw_audio(audio, rate, t_audio), t_audio)
             self._write_protobuf(s.TOPIC_SPECTROGRAM, spectrogram_image(audio, rate, t_audio), t_audio)
@@ -371,27 +365,11 @@ class McapRecorder:
     def _incomplete_outcome(self, error: str) -> EpisodeOutcome:
         scene = self._scene
         target = scene.by_id(scene.target_id).name if scene else ""
-        return EpisodeOutcome(
-            success=False,
-            complete=False,
-            rounds=0,
-            invalid_commands=0,
-            actions={},
-            target=target,
-            picked=None,
-            end_reason="error",
-            error=error,
-        )
+        return EpisodeOutcome.incomplete(error, target=target, actions={})
 
 
 def _mass_grams(result: SkillResult) -> float | None:
-    if result.skill != "weigh":
-        return None
-    for key in ("mass_g", "weight_g", "mass"):
-        if key in result.readings:
-            value = float(result.readings[key])
-            return value * 1000.0 if key == "mass" else value
-    return None
+    return result.readings.mass_g if isinstance(result.readings, WeighReadings) else None
 
 
 def scene_metadata(scene: Scene) -> dict[str, str]:

@@ -1,7 +1,7 @@
 """Headless OpenGL for MuJoCo's offscreen renderer; import before `mujoco`.
 
-- `MUJOCO_GL` defaults to `egl` (set it to `osmesa` to use OSMesa instead); mujoco reads it once,
-  at import.
+- `MUJOCO_GL` defaults to `GL_BACKEND` (EGL; set it to `osmesa` to use OSMesa instead); mujoco
+  reads it once, at import.
 - Triton (installed with torch) links its own copy of LLVM. Loading it *after* Mesa's llvmpipe
   has started rendering crashes the process (segmentation fault), which happens as soon as torch
   imports its compiler stack (e.g. when an optimiser is built). Loading triton first avoids the
@@ -13,7 +13,9 @@ from __future__ import annotations
 import importlib.util
 import os
 
-os.environ.setdefault("MUJOCO_GL", "egl")
+GL_BACKEND = "egl"
+
+os.environ.setdefault("MUJOCO_GL", GL_BACKEND)
 
 if importlib.util.find_spec("triton") is not None:
     import triton  # noqa: F401

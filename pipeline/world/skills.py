@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import pipeline.world.gl  # noqa: F401  # isort: skip  (headless GL setup before mujoco)
 import mujoco
 import numpy as np
 
+from pipeline.params import WorldParams
+from pipeline.types import KnockReadings, PickReadings, TouchReadings, WeighReadings
 from pipeline.world.mjcf import CONTAINER_INNER_HALF, CONTAINER_POS, CONTAINER_WALL_HEIGHT, GRIPPER_OPEN
 from pipeline.world.robot import Arm
 
@@ -22,24 +22,6 @@ SENSOR_EFFUSIVITY = 1000.0  # thermal effusivity of the fingertip sensor pad
 SENSOR_TIME_CONSTANT_S = 0.15  # first-order response of the fingertip thermometer
 
 
-@dataclass(frozen=True)
-class SkillParams:
-    """Skill settings (params.yaml world section)."""
-
-    knock_speed: float  # m/s of the fingertip when it strikes
-    touch_force: float  # N pressed when touching
-    press_speed: float  # m/s of the fingertip while pressing
-    stroke: float  # m of lateral stroke that measures friction
-    weigh_lift: float  # m an object is lifted when weighed
-    settle_s: float  # s the arm rests before the weight is read
-    weight_noise_g: float  # standard deviation of the wrist sensor noise, grams
-    thermal_noise_c: float  # standard deviation of the thermometer noise, °C
-
-    @classmethod
-    def from_params(cls, world: dict) -> SkillParams:
-        return cls(**{name: float(world[name]) for name in cls.__dataclass_fields__})
-
-
 class SkillFailure(RuntimeError):
     """The motion could not be completed (slip, drop); the message says how."""
 
@@ -47,7 +29,7 @@ class SkillFailure(RuntimeError):
 class Skills:
     """Runs skills on the objects of one built world; readings are floats keyed by name."""
 
-    def __init__(self, arm: Arm, params: SkillParams):
+    def __init__(self, arm: Arm, params: WorldParams):
         self.arm, self.params = arm, params
         self.model, self.data = arm.model, arm.data
 
@@ -77,8 +59,8 @@ class Skills:
         self.arm.move(self._over(centre, z), 0.4, site)
 
     # --- knock_on -------------------------------------------------------------------------
-    def knock_on(self, object_id: str) -> dict[str, float]:
-        """Strike the object's top with the closed fingertips; impact speed, peak force, contact time."""
+    def knock_on(self, object_id: str) -> KnockReadings:
+        """Strike the object's top with the closed fingertips; impact speed and time, force, contact."""
         arm, p = self.arm, self.params
         centre, half = self._object(object_id)
         top = centre[2] + half
@@ -90,10 +72,12 @@ class Skills:
         tip = arm.sites["tip"]
         forces: list[float] = []
         heights: list[float] = []
+        times: list[float] = []
 
         def probe() -> None:
             forces.append(arm.tip_force())
             heights.append(float(self.data.site_xpos[tip][2]))
+            times.append(float(self.data.time))
 
         arm.move_linear(
             self._over(centre, top - 0.01),
@@ -113,15 +97,16 @@ class Skills:
         last = first + int(np.argmin(touching[first:])) if not touching[first:].all() else len(force)
         z = np.array(heights)
         speed = (z[max(first - 3, 0)] - z[max(first - 1, 0)]) / (2 * dt) if first >= 3 else p.knock_speed
-        return {
-            "impact_speed": float(speed),
-            "peak_force": float(force[first:last].max()),
-            "contact_time": float((last - first) * dt),
-            "impulse": float(force[first:last].sum() * dt),
-        }
+        return KnockReadings(
+            impact_speed=float(speed),
+            peak_force=float(force[first:last].max()),
+            contact_time=float((last - first) * dt),
+            impulse=float(force[first:last].sum() * dt),
+            impact_time=times[first],
+        )
 
     # --- touch ----------------------------------------------------------------------------
-    def touch(self, object_id: str, truth_effusivity: float, rng: np.random.Generator) -> dict[str, float]:
+    def touch(self, object_id: str, truth_effusivity: float, rng: np.random.Generator) -> TouchReadings:
         """Press the top to a set force (stiffness), feel its temperature, stroke it (friction)."""
         arm, p = self.arm, self.params
         centre, half = self._object(object_id)
@@ -169,14 +154,14 @@ class Skills:
         )
         contact_s += len(ratios) * self.model.opt.timestep
         arm.move(self._over(arm.site_pos("tip"), top + 0.05), 0.25, "tip")
-        return {
-            "contact_force": held_force,
-            "compression_mm": compression * 1000.0,
-            "stiffness": held_force / compression,
-            "temperature_drop_c": thermal_drop(truth_effusivity, contact_s)
+        return TouchReadings(
+            contact_force=held_force,
+            compression_mm=compression * 1000.0,
+            stiffness=held_force / compression,
+            temperature_drop_c=thermal_drop(truth_effusivity, contact_s)
             + float(rng.normal(0, p.thermal_noise_c)),
-            "friction": float(np.median(ratios[len(ratios) // 2 :])) if ratios else float("nan"),
-        }
+            friction=float(np.median(ratios[len(ratios) // 2 :])) if ratios else float("nan"),
+        )
 
     # --- grasping (weigh, pick_up) --------------------------------------------------------
     def _grasp(self, object_id: str) -> np.ndarray:
@@ -198,7 +183,7 @@ class Skills:
         self.arm.wait(seconds, probe=lambda: forces.append(recorder.wrist_wrench_world()[:3]))
         return np.mean(forces, axis=0)
 
-    def weigh(self, object_id: str, rng: np.random.Generator) -> dict[str, float]:
+    def weigh(self, object_id: str, rng: np.random.Generator) -> WeighReadings:
         """Lift the object, let it settle, read the vertical wrist force against the empty-hand tare."""
         arm, p = self.arm, self.params
         centre = self._grasp(object_id)
@@ -214,9 +199,9 @@ class Skills:
         arm.move(centre + np.array([0.0, 0.0, 0.002]), 0.6)
         arm.set_gripper(GRIPPER_OPEN, 0.2)
         arm.move(centre + np.array([0.0, 0.0, CLEARANCE]), 0.4)
-        return {"mass_g": float(mass_g), "lift_height": float(p.weigh_lift)}
+        return WeighReadings(mass_g=float(mass_g), lift_height=float(p.weigh_lift))
 
-    def pick_up(self, object_id: str) -> tuple[dict[str, float], bool]:
+    def pick_up(self, object_id: str) -> tuple[PickReadings, bool]:
         """Grasp, carry and release over the container; returns readings and whether it rests inside."""
         arm = self.arm
         centre = self._grasp(object_id)
@@ -235,7 +220,7 @@ class Skills:
         arm.wait(0.2)
         pos = self.object_pos(object_id)
         inside = rests_inside(self.model, self.data, object_id)
-        return {"final_x": float(pos[0]), "final_y": float(pos[1]), "final_z": float(pos[2])}, inside
+        return PickReadings(final_x=float(pos[0]), final_y=float(pos[1]), final_z=float(pos[2])), inside
 
 
 def thermal_drop(effusivity: float, contact_s: float) -> float:

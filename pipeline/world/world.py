@@ -6,13 +6,15 @@ import pipeline.world.gl  # noqa: F401  # isort: skip  (headless GL setup; must 
 import mujoco
 import numpy as np
 
-from pipeline.perception.vision import detect
-from pipeline.types import SKILLS, CameraFrame, Scene, SceneObject, SkillResult
+from pipeline.params import WorldParams
+from pipeline.types import CameraFrame, CameraView, ObjectPixels, Readings, Skill, SkillResult
+from pipeline.world.camera import object_pixels
 from pipeline.world.mjcf import ARM_JOINTS, CAMERA, FINGER_JOINTS, LINKS, build_mjcf
 from pipeline.world.recording import StateRecorder
 from pipeline.world.robot import Arm, Unreachable
-from pipeline.world.scenario import Scenario, sample_scenario
-from pipeline.world.skills import SkillFailure, SkillParams, Skills
+from pipeline.world.scenario import ObjectSpec, Scenario, sample_scenario
+from pipeline.world.skills import SkillFailure, Skills
+from pipeline.world.urdf import RobotDescription, robot_description
 
 SETTLE_S = 0.3  # physics time after reset for the objects to come to rest
 
@@ -20,22 +22,13 @@ SETTLE_S = 0.3  # physics time after reset for the objects to come to rest
 class World:
     """One tabletop scene at a time; `reset(seed)` samples and builds it, `execute` runs a skill."""
 
-    def __init__(self, world_params: dict, *, render: bool = True):
-        try:
-            self.timestep = float(world_params["timestep"])
-            self.control_every = int(world_params["control_every"])
-            self.width = int(world_params["camera_width"])
-            self.height = int(world_params["camera_height"])
-            self.cylinder_fraction = float(world_params["cylinder_fraction"])
-            self.skill_params = SkillParams.from_params(world_params)
-        except KeyError as missing:
-            raise KeyError(f"params.yaml section 'world' lacks key {missing.args[0]!r}") from None
+    def __init__(self, params: WorldParams, *, render: bool = True):
+        self.params = params
         self.render_frames = render
         self.model: mujoco.MjModel | None = None
         self.data: mujoco.MjData | None = None
-        self.scene: Scene | None = None
         self.scenario: Scenario | None = None
-        self.scene_frame: CameraFrame | None = None  # the frame vision described the scene from
+        self.mjcf = ""
         self.joint_names = [*ARM_JOINTS, *FINGER_JOINTS]
         self.link_names = list(LINKS)
         self._renderer: mujoco.Renderer | None = None
@@ -46,73 +39,70 @@ class World:
         """Simulation seconds since the last reset."""
         return float(self.data.time) if self.data is not None else 0.0
 
-    def reset(self, seed: int) -> Scene:
-        """Sample the scenario of `seed`, build and settle it, and describe it through vision."""
+    def reset(self, seed: int) -> Scenario:
+        """Sample the scenario of `seed`, build it and let it settle; the clock restarts at 0."""
         self.close()
-        self.scenario = scenario = sample_scenario(seed, self.cylinder_fraction)
-        mjcf = build_mjcf(scenario, self.timestep, self.width, self.height)
-        self.model = mujoco.MjModel.from_xml_string(mjcf)
+        p = self.params
+        self.scenario = scenario = sample_scenario(seed, p.cylinder_fraction)
+        self.mjcf = build_mjcf(scenario, p.timestep, p.camera_width, p.camera_height)
+        self.model = mujoco.MjModel.from_xml_string(self.mjcf)
         self.data = mujoco.MjData(self.model)
         object_ids = [spec.object_id for spec in scenario.objects]
         self._recorder = StateRecorder(self.model, self.data, object_ids)
-        self._arm = Arm(self.model, self.data, self._recorder, self.control_every)
-        self._skills = Skills(self._arm, self.skill_params)
+        self._arm = Arm(self.model, self.data, self._recorder, p.control_every)
+        self._skills = Skills(self._arm, p)
         self._arm.go_home()
         self._arm.wait(SETTLE_S)
         self.data.time = 0.0
         self._recorder.take()
-        self._arm.ctrl_log.clear()
         self._calls = 0
-        self._renderer = mujoco.Renderer(self.model, self.height, self.width)
-        detections, rgb = detect(self.model, self.data, self._renderer, CAMERA, object_ids)
-        self.scene_frame = CameraFrame(time=self.sim_time, rgb=rgb, camera=CAMERA)
-        truths = {spec.object_id: spec for spec in scenario.objects}
-        objects = tuple(
-            SceneObject(
-                object_id=det.object_id,
-                name=det.name,
-                colour=det.colour,
-                shape=truths[det.object_id].shape,
-                position=det.position,
-                truth=truths[det.object_id].truth,
-            )
-            for det in detections
-        )
-        self.scene = Scene(
-            seed=int(seed),
-            instruction=scenario.instruction,
-            target_material=scenario.target_material,
-            target_id=scenario.target_id,
-            objects=objects,
-            mjcf=mjcf,
-        )
-        return self.scene
+        self._renderer = mujoco.Renderer(self.model, p.camera_height, p.camera_width)
+        return scenario
 
-    def execute(self, skill: str, object_id: str) -> SkillResult:
+    def camera_view(self) -> CameraView:
+        """The scene camera's RGB frame now, with each object's pixels and their world points."""
+        renderer = self._require_renderer()
+        frame = self._frame(renderer)
+        objects = tuple(
+            ObjectPixels(spec.object_id, spec.shape, mask, points)
+            for spec, (mask, points) in zip(
+                self._objects(),
+                object_pixels(self.model, self.data, renderer, CAMERA, self._ids()),
+                strict=True,
+            )
+        )
+        return CameraView(frame=frame, objects=objects)
+
+    def robot_description(self) -> RobotDescription:
+        """The URDF of the current scene and its kinematic tree, for recorders and viewers."""
+        if self.model is None:
+            raise RuntimeError("World.robot_description called before World.reset")
+        return robot_description(self.model, self.data)
+
+    def execute(self, skill: Skill, object_id: str) -> SkillResult:
         """Run `skill` on the object `object_id` under physics; failures are reported, not raised."""
-        if self.scene is None:
+        if self.scenario is None:
             raise RuntimeError("World.execute called before World.reset")
-        if skill not in SKILLS:
-            raise ValueError(f"unknown skill {skill!r}; skills: {', '.join(SKILLS)}")
-        obj = self.scene.by_id(object_id)
-        rng = np.random.default_rng([self.scene.seed, 1, self._calls])  # noise per episode and call order
+        skill = Skill(skill)
+        spec = self._object(object_id)
+        rng = np.random.default_rng([self.scenario.seed, 1, self._calls])  # noise per episode and call order
         self._calls += 1
         t_start = self.sim_time
-        readings: dict[str, float] = {}
+        readings: Readings | None = None
         in_container: bool | None = None
         failure = None
         try:
-            if skill == "knock_on":
+            if skill is Skill.KNOCK_ON:
                 readings = self._skills.knock_on(object_id)
-            elif skill == "touch":
-                readings = self._skills.touch(object_id, obj.truth.thermal_effusivity, rng)
-            elif skill == "weigh":
+            elif skill is Skill.TOUCH:
+                readings = self._skills.touch(object_id, spec.truth.thermal_effusivity, rng)
+            elif skill is Skill.WEIGH:
                 readings = self._skills.weigh(object_id, rng)
             else:
                 readings, in_container = self._skills.pick_up(object_id)
         except (Unreachable, SkillFailure) as error:
             failure = str(error)
-            if skill == "pick_up":
+            if skill is Skill.PICK_UP:
                 in_container = False
         frames = [self.render()] if self.render_frames else []
         return SkillResult(
@@ -130,18 +120,32 @@ class World:
 
     def render(self) -> CameraFrame:
         """The scene camera's RGB frame now."""
-        if self._renderer is None:
-            raise RuntimeError("World.render called before World.reset")
-        self._renderer.update_scene(self.data, camera=CAMERA)
-        return CameraFrame(time=self.sim_time, rgb=self._renderer.render().copy(), camera=CAMERA)
-
-    @property
-    def ctrl_log(self) -> list[np.ndarray]:
-        """Every actuator command since reset, one per control step (for replaying bare physics)."""
-        return self._arm.ctrl_log
+        return self._frame(self._require_renderer())
 
     def close(self) -> None:
         """Free the renderer of the current scene."""
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+
+    def _frame(self, renderer: mujoco.Renderer) -> CameraFrame:
+        renderer.update_scene(self.data, camera=CAMERA)
+        return CameraFrame(time=self.sim_time, rgb=renderer.render().copy(), camera=CAMERA)
+
+    def _require_renderer(self) -> mujoco.Renderer:
+        if self._renderer is None:
+            raise RuntimeError("the world has no scene to render: call World.reset first")
+        return self._renderer
+
+    def _objects(self) -> tuple[ObjectSpec, ...]:
+        assert self.scenario is not None
+        return self.scenario.objects
+
+    def _ids(self) -> list[str]:
+        return [spec.object_id for spec in self._objects()]
+
+    def _object(self, object_id: str) -> ObjectSpec:
+        for spec in self._objects():
+            if spec.object_id == object_id:
+                return spec
+        raise KeyError(f"no object with id {object_id!r}; ids: {', '.join(self._ids())}")

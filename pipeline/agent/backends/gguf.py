@@ -61,9 +61,7 @@ class GGUFBackend:
     name = "gguf"
     mode = "completion"
 
-    def __init__(
-        self, model_path: str | Path | None = None, *, n_ctx: int = 2048, n_threads: int = 1, seed: int = 0
-    ) -> None:
+    def __init__(self, model_path: str | Path | None, *, n_ctx: int, n_threads: int, seed: int = 0) -> None:
         path = Path(model_path) if model_path else default_model_path()
         if not path.is_file():
             raise FileNotFoundError(f"gguf model file {path} not found")

@@ -14,6 +14,7 @@ from typing import Any
 import httpx
 
 from pipeline.agent.backends.base import Completion, CompletionRequest, LLMBackendError
+from pipeline.params import OpenAIParams
 
 MODES = ("completion", "chat")
 
@@ -28,12 +29,12 @@ class OpenAIBackend:
         model: str,
         *,
         base_url: str,
-        api_key: str | None = None,
-        mode: str = "completion",
-        timeout_s: float = 60.0,
-        retries: int = 4,
-        backoff_s: float = 1.0,
-        grammar_field: str = "grammar",
+        api_key: str | None,
+        mode: str,
+        timeout_s: float,
+        retries: int,
+        backoff_s: float,
+        grammar_field: str,
     ) -> None:
         if mode not in MODES:
             raise ValueError(f"agent.openai.mode must be one of {', '.join(MODES)}, not {mode!r}")
@@ -50,20 +51,20 @@ class OpenAIBackend:
         self.timeout_s = float(timeout_s)
 
     @classmethod
-    def from_params(cls, model: str, openai_params: dict[str, Any]) -> OpenAIBackend:
-        """Build from `agent.openai`; OPENAI_BASE_URL and OPENAI_API_KEY override the file."""
-        base_url = os.environ.get("OPENAI_BASE_URL") or openai_params.get("base_url")
+    def from_params(cls, model: str, openai_params: OpenAIParams) -> OpenAIBackend:
+        """Build from `agent.openai`; OPENAI_BASE_URL overrides its base_url, the key is OPENAI_API_KEY."""
+        base_url = os.environ.get("OPENAI_BASE_URL") or openai_params.base_url
         if not base_url:
             raise ValueError("no server for openai agent: set OPENAI_BASE_URL or agent.openai.base_url")
         return cls(
             model,
             base_url=base_url,
-            api_key=os.environ.get("OPENAI_API_KEY") or openai_params.get("api_key"),
-            mode=openai_params.get("mode", "completion"),
-            timeout_s=openai_params.get("timeout_s", 60),
-            retries=openai_params.get("retries", 4),
-            backoff_s=openai_params.get("backoff_s", 1.0),
-            grammar_field=openai_params.get("grammar_field", "grammar"),
+            api_key=os.environ.get("OPENAI_API_KEY"),
+            mode=openai_params.mode,
+            timeout_s=openai_params.timeout_s,
+            retries=openai_params.retries,
+            backoff_s=openai_params.backoff_s,
+            grammar_field=openai_params.grammar_field,
         )
 
     def __repr__(self) -> str:

@@ -13,9 +13,13 @@ import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
-from pipeline.episodes import EpisodeRuntime, EpisodeSpec
+from pipeline.episodes.episode import run_episode
+from pipeline.episodes.runtime import EpisodeRuntime
+from pipeline.episodes.spec import EpisodeSpec
+from pipeline.params import Params
+from pipeline.record.writer import McapRecorder
+from pipeline.types import EpisodeId
 
 TORCH_THREADS = 1  # the same in every worker, so results do not depend on the worker count
 
@@ -24,7 +28,7 @@ TORCH_THREADS = 1  # the same in every worker, so results do not depend on the w
 class EpisodeResult:
     """One recorded episode: its MCAP bytes and the outcome's headline."""
 
-    episode_id: str
+    episode_id: EpisodeId
     complete: bool
     success: bool
     error: str | None
@@ -35,22 +39,19 @@ class EpisodeResult:
 class EpisodeWorker:
     """Runs episodes in one process with one runtime; call it with an EpisodeSpec."""
 
-    def __init__(self) -> None:
+    def __init__(self, params: Params) -> None:
         import torch
 
         torch.set_num_threads(TORCH_THREADS)
-        self.runtime = EpisodeRuntime()
+        self.runtime = EpisodeRuntime(params)
         self._scratch = tempfile.TemporaryDirectory(prefix=f"matcha-worker-{os.getpid()}-")
 
     def __call__(self, spec: EpisodeSpec) -> EpisodeResult:
-        from pipeline.episodes import run_episode
-        from pipeline.record.writer import McapRecorder
-
         started = time.perf_counter()
         path = Path(self._scratch.name) / f"{spec.episode_id}.mcap"
         try:
-            with McapRecorder(path, world=self._world_for(spec)) as recorder:
-                outcome = run_episode(spec, recorder, self.runtime)
+            with McapRecorder(path) as recorder:
+                outcome = run_episode(spec, self.runtime, recorder)
             data = path.read_bytes()
         except Exception as error:  # the recorder itself failed: report it, keep the batch going
             return EpisodeResult(spec.episode_id, False, False, f"recording failed: {error}", b"", 0.0)
@@ -65,18 +66,12 @@ class EpisodeWorker:
             time.perf_counter() - started,
         )
 
-    def _world_for(self, spec: EpisodeSpec) -> Any:
-        """The runtime's (cached) world for this episode, which run_episode reuses; the recorder
-        takes the robot description from it. None when it cannot be built: run_episode then
-        meets the same error and records it as the episode's failure."""
-        from pipeline.params import section
 
-        try:
-            return self.runtime.world(section(self.runtime.params(spec.params_path), "world"))
-        except Exception:
-            return None
+class EpisodeWorkerFactory:
+    """Job factory for the executors: builds one EpisodeWorker per worker process (picklable)."""
 
+    def __init__(self, params: Params) -> None:
+        self.params = params
 
-def start_episode_worker() -> EpisodeWorker:
-    """Job factory for the executors (a module-level function pickles by reference)."""
-    return EpisodeWorker()
+    def __call__(self) -> EpisodeWorker:
+        return EpisodeWorker(self.params)

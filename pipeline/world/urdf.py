@@ -9,32 +9,17 @@ bodies it samples and on /tf_static for the rest, using `RobotDescription.parent
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from xml.sax.saxutils import quoteattr
 
 import mujoco
 import numpy as np
 
-from pipeline.record.poses import quat_to_rpy, relative_pose
-from pipeline.record.schemas import WORLD_FRAME
+from pipeline.poses import quat_to_rpy
+from pipeline.types import WORLD_FRAME, RobotDescription
 
 _HIDDEN_GEOM_GROUP = 3  # MuJoCo's viewer hides geom groups >= 3 by default
 _PLANE_HALF_EXTENT = 1.0  # metres, for infinite planes
 _PLANE_THICKNESS = 0.002
-
-
-@dataclass(frozen=True)
-class RobotDescription:
-    """URDF text plus the kinematic tree the transforms must follow."""
-
-    urdf: str
-    parents: dict[str, str]  # link name → parent link name (the root is WORLD_FRAME)
-    rest_poses: dict[str, np.ndarray]  # link name → world pose (xyz + wxyz) at the time of generation
-
-    def relative_rest_poses(self, links: list[str]) -> np.ndarray:
-        """Poses (L, 7) of `links` in their parents' frames, from the rest poses."""
-        parents = np.array([self.rest_poses[self.parents[link]] for link in links])
-        return relative_pose(parents, np.array([self.rest_poses[link] for link in links]))
 
 
 def body_name(model: mujoco.MjModel, body_id: int) -> str:
@@ -152,13 +137,18 @@ def robot_description(model: mujoco.MjModel, data: mujoco.MjData | None = None) 
         _link(WORLD_FRAME, _visuals(model, 0, WORLD_FRAME)),
     ]
     parents: dict[str, str] = {}
+    moving: set[str] = set()
     rest_poses = {WORLD_FRAME: np.array([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0])}
     for body_id in range(1, model.nbody):
         link = names[body_id]
         parent = names[model.body_parentid[body_id]]
         parents[link] = parent
+        if model.body_jntnum[body_id] > 0 or parent in moving:
+            moving.add(link)
         rest_poses[link] = np.concatenate([data.xpos[body_id], data.xquat[body_id]])
         parts.append(_link(link, _visuals(model, body_id, link)))
         parts.append(_joint(model, body_id, link, parent))
     parts.append("</robot>")
-    return RobotDescription(urdf="\n".join(parts) + "\n", parents=parents, rest_poses=rest_poses)
+    return RobotDescription(
+        urdf="\n".join(parts) + "\n", parents=parents, rest_poses=rest_poses, moving=frozenset(moving)
+    )

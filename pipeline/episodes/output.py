@@ -14,7 +14,8 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
-from pipeline.executors.atomic import TEMPORARY_SUFFIX, write_atomically
+from pipeline.atomic import TEMPORARY_SUFFIX, write_atomically
+from pipeline.record.reader import read_episode
 
 FINGERPRINT_FILE = "generation.json"
 EPISODE_SUFFIX = ".mcap"
@@ -55,8 +56,6 @@ def fingerprint(
 
 def is_complete(path: Path) -> bool:
     """Whether an episode file holds a finished, complete outcome (read through the recorder's reader)."""
-    from pipeline.record.reader import read_episode
-
     try:
         record = read_episode(path, topics=())
     except Exception:  # unreadable: treat as not recorded

@@ -1,0 +1,124 @@
+"""Subcommands `matcha episode` (one episode, transcript as it unfolds) and `matcha generate`."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from pipeline.params import Params
+from pipeline.paths import EPISODES_DIR
+from pipeline.types import EpisodeOutcome, SoundMode
+
+AGENT_HELP = (
+    "agent spec: bayes, sound_rule, random, gguf[:PATH], openai:MODEL, replay:FILE (LLMs may add +grammar)"
+)
+
+
+def non_negative(text: str) -> int:
+    """argparse type: an integer >= 0 (the message names the option)."""
+    value = int(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must not be negative, got {value}")
+    return value
+
+
+def positive(text: str) -> int:
+    """argparse type: an integer >= 1."""
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add `episode` and `generate` to the `matcha` parser."""
+    modes = [str(mode) for mode in SoundMode]
+    episode = sub.add_parser(
+        "episode",
+        help="run one episode (world x perception x agent) and print its transcript",
+        description="Run one episode, print the chat as it unfolds, end with one JSON line of results.",
+    )
+    episode.add_argument("--agent", required=True, help=AGENT_HELP)
+    episode.add_argument("--sound-mode", required=True, choices=modes)
+    episode.add_argument("--seed", type=non_negative, required=True)
+    episode.add_argument("--out", type=Path, help="record the episode to this .mcap file")
+    episode.set_defaults(handler=run_episode_command)
+
+    generate = sub.add_parser(
+        "generate",
+        help="record the episodes of one setting into DIR/<episode_id>.mcap (resumes)",
+        description="Run episodes first_seed .. first_seed+N-1 of one setting (agent × sound mode) and "
+        "record each into DIR/<episode_id>.mcap. Complete recordings made from the same inputs are "
+        "kept (a re-run resumes); an episode that fails is recorded as incomplete and the others go on. "
+        "Defaults come from the `generate` and `ray` sections of the parameters.",
+    )
+    generate.add_argument("--agent", required=True, help=AGENT_HELP)
+    generate.add_argument("--sound-mode", required=True, choices=modes)
+    generate.add_argument(
+        "--episodes", type=non_negative, help="episodes to run (default: generate.episodes)"
+    )
+    generate.add_argument(
+        "--first-seed", type=non_negative, help="seed of the first episode (default: generate.first_seed)"
+    )
+    generate.add_argument("--workers", type=positive, help="parallel workers (default: generate.workers)")
+    generate.add_argument("--executor", choices=("local", "ray"), help="default: generate.executor")
+    generate.add_argument(
+        "--out", type=Path, help=f"output folder (default: {EPISODES_DIR}/<agent>-<sound mode>)"
+    )
+    generate.set_defaults(handler=run_generate)
+
+
+def outcome_summary(outcome: EpisodeOutcome) -> dict[str, object]:
+    """The JSON line `matcha episode` ends with."""
+    fields = ("success", "rounds", "invalid_commands", "actions", "target", "picked", "end_reason", "error")
+    return {name: getattr(outcome, name) for name in fields}
+
+
+def run_episode_command(args: argparse.Namespace, params: Params) -> int:
+    """Handler of `matcha episode`: 0 when the episode completed (successfully or not), 1 on error."""
+    from pipeline.agent.observers import FanOut, TranscriptPrinter
+    from pipeline.agent.spec import parse_agent_spec
+    from pipeline.episodes.episode import run_episode
+    from pipeline.episodes.runtime import EpisodeRuntime
+    from pipeline.episodes.spec import EpisodeSpec
+    from pipeline.record.writer import McapRecorder
+
+    parse_agent_spec(args.agent)  # a bad spec is a usage error, before anything is built
+    spec = EpisodeSpec(agent=args.agent, sound_mode=SoundMode(args.sound_mode), seed=args.seed)
+    runtime = EpisodeRuntime(params, render=args.out is not None)
+    printer = TranscriptPrinter()
+    if args.out is None:
+        outcome = run_episode(spec, runtime, printer)
+    else:
+        with McapRecorder(args.out) as recorder:
+            outcome = run_episode(spec, runtime, FanOut(printer, recorder))
+    print(json.dumps(outcome_summary(outcome)), flush=True)
+    return 0 if outcome.complete else 1
+
+
+def run_generate(args: argparse.Namespace, params: Params) -> int:
+    """Handler of `matcha generate`."""
+    from pipeline.executors.base import prepare_worker_environment
+
+    prepare_worker_environment()  # before anything imports numpy, mujoco or OpenGL
+
+    from pipeline.agent.spec import parse_agent_spec
+    from pipeline.episodes.generate import GeneratePlan, generate_setting
+    from pipeline.episodes.spec import EpisodeSpec, setting_name
+
+    parse_agent_spec(args.agent)
+    defaults = params.generate
+    episodes = defaults.episodes if args.episodes is None else args.episodes
+    first_seed = defaults.first_seed if args.first_seed is None else args.first_seed
+    mode = SoundMode(args.sound_mode)
+    plan = GeneratePlan(
+        specs=[EpisodeSpec(args.agent, mode, first_seed + i) for i in range(episodes)],
+        workers=args.workers or defaults.workers,
+        executor=args.executor or defaults.executor,
+    )
+    setting = setting_name(args.agent, mode)
+    status = generate_setting(plan, params, args.out or EPISODES_DIR / setting, setting)
+    sys.stderr.flush()
+    return status

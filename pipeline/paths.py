@@ -1,0 +1,16 @@
+"""Where the pipeline's stages read and write, relative to the repository root (as in dvc.yaml)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+DATASET_DIR = Path("datasets/ycb_impact")  # clips.parquet, clips/, augmented.parquet, augmented/
+SOUND_MODEL = Path("models/sound.pt")
+SOUND_METRICS = Path("metrics/sound.json")
+PERCEPTION_CALIBRATION = Path("models/perception.json")
+PLOTS_DIR = Path("plots")
+EPISODES_DIR = Path("episodes")  # one folder per setting
+EPISODE_INDEX = Path("index/episodes.parquet")
+TURN_INDEX = Path("index/turns.parquet")
+EPISODE_METRICS = Path("metrics/episodes.json")
+REPORT = Path("reports/table.md")
