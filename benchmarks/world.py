@@ -20,13 +20,14 @@ import mujoco
 import numpy as np
 from tqdm import tqdm
 
-from pipeline.params import load_params, section
+from pipeline.params import WorldParams, load_params
 from pipeline.world.robot import HOME
 from pipeline.world.world import SETTLE_S, World
 
 
 def episode(world: World, seed: int, frames: int) -> tuple[float, int]:
-    """Wall time of knock, touch, weigh on three objects' worth of skills and pick of the target."""
+    """Wall time of knock, touch, weigh on three objects' worth of skills and pick of the target,
+    and the number of physics steps it simulated."""
     scene = world.reset(seed)
     ids = [o.object_id for o in scene.objects]
     start = time.perf_counter()
@@ -35,33 +36,31 @@ def episode(world: World, seed: int, frames: int) -> tuple[float, int]:
     world.execute("pick_up", scene.target_id)
     for _ in range(frames - 4 if world.render_frames else 0):
         world.render()
-    return time.perf_counter() - start, len(world.ctrl_log)
+    return time.perf_counter() - start, round(world.sim_time / world.model.opt.timestep)
 
 
-def bare_physics(world: World) -> float:
-    """Wall time of mj_step alone replaying the last episode's commands from the same start state."""
+def bare_physics(world: World, steps: int) -> float:
+    """Wall time of `steps` bare mj_steps of the last episode's scene from the same start state,
+    the arm holding its home pose (no control, sensing or recording)."""
     model = world.model
     data = mujoco.MjData(model)
     arm_qadr = [model.joint(f"joint{i}").qposadr[0] for i in range(1, 7)]
     data.qpos[arm_qadr] = HOME
     mujoco.mj_forward(model, data)
     mujoco.mj_step(model, data, nstep=round(SETTLE_S / model.opt.timestep))
-    commands = list(world.ctrl_log)
+    data.ctrl[:6] = HOME
     start = time.perf_counter()
-    for ctrl in commands:
-        data.ctrl[:] = ctrl
-        mujoco.mj_step(model, data, nstep=world.control_every)
+    mujoco.mj_step(model, data, nstep=steps)
     return time.perf_counter() - start
 
 
-def timing(world_params: dict, seeds: list[int]) -> None:
+def timing(world_params: WorldParams, seeds: list[int]) -> None:
     plain, bare, framed, steps = [], [], [], 0
     world = World(world_params, render=False)
     for seed in seeds:
-        wall, controls = episode(world, seed, frames=0)
+        wall, steps = episode(world, seed, frames=0)
         plain.append(wall)
-        bare.append(bare_physics(world))
-        steps = controls * world.control_every
+        bare.append(bare_physics(world, steps))
     world.close()
     rendering = World(world_params, render=True)
     for seed in seeds:
@@ -69,7 +68,7 @@ def timing(world_params: dict, seeds: list[int]) -> None:
     rendering.close()
     ratio = [p / b for p, b in zip(plain, bare, strict=True)]
     print(
-        f"episode: {steps} physics steps ({steps * world_params['timestep']:.1f} s simulated), median of "
+        f"episode: {steps} physics steps ({steps * world_params.timestep:.1f} s simulated), median of "
         f"{len(seeds)} scenes"
     )
     print(f"  bare mj_step replay      {statistics.median(bare):.3f} s")
@@ -79,12 +78,12 @@ def timing(world_params: dict, seeds: list[int]) -> None:
         f"(target <= 2.0x; range {min(ratio):.2f}-{max(ratio):.2f})"
     )
     print(
-        f"  episode, five {world_params['camera_width']}x{world_params['camera_height']} frames "
+        f"  episode, five {world_params.camera_width}x{world_params.camera_height} frames "
         f"{statistics.median(framed):.3f} s (target <= 0.7 s; range {min(framed):.3f}-{max(framed):.3f})"
     )
 
 
-def ordering(world_params: dict, scenes: int, first_seed: int) -> None:
+def ordering(world_params: WorldParams, scenes: int, first_seed: int) -> None:
     world = World(world_params, render=False)
     errors, soft_k, hard_k, picks, failures = [], [], [], [], []
     for seed in tqdm(range(first_seed, first_seed + scenes), desc="scenes", unit="scene"):
@@ -96,9 +95,9 @@ def ordering(world_params: dict, scenes: int, first_seed: int) -> None:
                 if not result.motion_ok:
                     failures.append(f"seed {seed} {result.skill} {obj.truth.material}: {result.failure}")
             if touch.motion_ok:
-                (soft_k if obj.truth.soft else hard_k).append(touch.readings["stiffness"])
+                (soft_k if obj.truth.soft else hard_k).append(touch.readings.stiffness)
             if weigh.motion_ok:
-                errors.append(weigh.readings["mass_g"] / (obj.truth.mass_kg * 1000.0) - 1.0)
+                errors.append(weigh.readings.mass_g / (obj.truth.mass_kg * 1000.0) - 1.0)
         pick = world.execute("pick_up", scene.target_id)
         picks.append(bool(pick.in_container))
         if not pick.in_container:
@@ -131,7 +130,7 @@ def main() -> None:
     parser.add_argument("--timing-seeds", type=int, default=5)
     parser.add_argument("--first-seed", type=int, default=5000)
     args = parser.parse_args()
-    world_params = section(load_params(args.params), "world")
+    world_params = load_params(args.params).world
     timing(world_params, list(range(args.first_seed, args.first_seed + args.timing_seeds)))
     ordering(world_params, args.scenes, args.first_seed)
 

@@ -22,10 +22,10 @@ from eval.paper import (
 )
 from eval.scores import SettingScore
 from eval.stats import CHANCE_SUCCESS, sound_only_success
+from pipeline.types import SoundMode
 from pipeline.atomic import write_atomically
 from pipeline.types import SKILLS
 
-PAPER_SOUND_MODES = ("distinct", "indistinct")
 
 
 @dataclass(frozen=True)
@@ -60,7 +60,8 @@ def _row(cells: list[str]) -> str:
 
 def _sound_modes(scores: list[SettingScore]) -> list[str]:
     present = list(dict.fromkeys(score.sound_mode for score in scores))
-    return [m for m in PAPER_SOUND_MODES if m in present] + [m for m in present if m not in PAPER_SOUND_MODES]
+    known = [str(mode) for mode in SoundMode]
+    return [m for m in known if m in present] + [m for m in present if m not in known]
 
 
 def success_table(scores: list[SettingScore], baselines: Baselines) -> list[str]:

@@ -9,15 +9,17 @@ import numpy as np
 
 from pipeline.perception.calibration import Calibration
 from pipeline.perception.haptics import ADJECTIVES, adjective_holds, haptic_sentence
-from pipeline.perception.sound import SOUND_MODES, ImpactClip, ImpactSounds, impact_gain, sound_sentence
-from pipeline.perception.weight import WEIGHT_MODES, weight_band, weight_sentence
+from pipeline.perception.sound import ImpactClip, ImpactSounds, impact_gain, sound_sentence
+from pipeline.perception.weight import weight_band, weight_sentence
 from pipeline.types import (
     Feedback,
     KnockReadings,
     SceneObject,
     SkillResult,
+    SoundMode,
     TouchReadings,
     WeighReadings,
+    WeightMode,
 )
 
 
@@ -70,10 +72,7 @@ class Perceiver:
         return perceiver
 
     def _setup(self, calibration, classifier, sounds, sound_mode, weight_mode, seed) -> None:
-        if sound_mode not in SOUND_MODES:
-            raise ValueError(f"unknown sound mode {sound_mode!r}; modes: {', '.join(SOUND_MODES)}")
-        if weight_mode not in WEIGHT_MODES:
-            raise ValueError(f"unknown weight mode {weight_mode!r}; modes: {', '.join(WEIGHT_MODES)}")
+        sound_mode, weight_mode = SoundMode(sound_mode), WeightMode(weight_mode)
         self.calibration, self.classifier, self.sounds = calibration, classifier, sounds
         self.sound_mode, self.weight_mode, self.seed = sound_mode, weight_mode, int(seed)
 

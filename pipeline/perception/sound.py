@@ -17,8 +17,8 @@ import numpy as np
 from pipeline.audio.manifest import MANIFEST_FILE, load_decoded, read_manifest
 from pipeline.audio.reader import impact_level_db
 from pipeline.perception.vocabulary import distinct_sound_sentence, indistinct_sound_sentence
+from pipeline.types import SoundMode
 
-SOUND_MODES = ("distinct", "indistinct")
 GAIN_RANGE = (0.25, 4.0)  # a knock is at most 12 dB quieter or louder than a typical one
 THUD_SECONDS = 0.4
 
@@ -89,4 +89,4 @@ def sound_sentence(
         return distinct_sound_sentence(probabilities)
     if mode == "indistinct":
         return indistinct_sound_sentence(material, rng)
-    raise ValueError(f"unknown sound mode {mode!r}; modes: {', '.join(SOUND_MODES)}")
+    raise ValueError(f"unknown sound mode {mode!r}; modes: {', '.join(SoundMode)}")

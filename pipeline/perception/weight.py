@@ -9,8 +9,8 @@ from __future__ import annotations
 import numpy as np
 
 from pipeline.perception.vocabulary import words_for
+from pipeline.types import WeightMode
 
-WEIGHT_MODES = ("adjective", "numeric")
 
 
 def numeric_weight_sentence(mass_g: float) -> str:
@@ -36,4 +36,4 @@ def weight_sentence(mass_g: float, mode: str, bands: list[dict], rng: np.random.
         return numeric_weight_sentence(mass_g)
     if mode == "adjective":
         return adjective_weight_sentence(mass_g, bands, rng)
-    raise ValueError(f"unknown weight mode {mode!r}; modes: {', '.join(WEIGHT_MODES)}")
+    raise ValueError(f"unknown weight mode {mode!r}; modes: {', '.join(WeightMode)}")

@@ -51,7 +51,6 @@ class Arm:
         self._touch_adr = np.array([model.sensor(n).adr[0] for n in TOUCH_SENSORS[:2]])
         self.q_cmd = HOME.copy()
         self.grip_cmd = GRIPPER_OPEN
-        self.ctrl_log: list[np.ndarray] = []  # every control command, for replaying bare physics
 
     # --- state -----------------------------------------------------------------------------
     def go_home(self) -> None:
@@ -132,7 +131,6 @@ class Arm:
     def control_step(self, probe: Callable[[], None] | None = None) -> None:
         """Send the commands, advance one control period of physics, record the state."""
         self._apply()
-        self.ctrl_log.append(self.data.ctrl.copy())
         if probe is None:
             mujoco.mj_step(self.model, self.data, nstep=self.control_every)
         else:

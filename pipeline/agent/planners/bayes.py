@@ -18,8 +18,8 @@ from pipeline.agent.base import EpisodeContext
 from pipeline.agent.planners.base import Planner
 from pipeline.agent.planners.outcomes import Likelihood, OutcomeTable, candidate_sentences, outcome_table
 from pipeline.agent.transcript import Transcript
+from pipeline.types import EXPLORING_SKILLS
 
-EXPLORING_SKILLS = ("knock_on", "touch", "weigh")
 REPEATABLE_SKILLS = ("knock_on",)  # a new clip each time; touch and weigh read the same again
 
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 from pipeline.agent.base import EpisodeContext
 from pipeline.agent.planners.base import Planner
 from pipeline.agent.transcript import Transcript
+from pipeline.types import EXPLORING_SKILLS
 
-EXPLORING_SKILLS = ("knock_on", "touch", "weigh")
 
 
 class RandomPlanner(Planner):
