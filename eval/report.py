@@ -22,10 +22,8 @@ from eval.paper import (
 )
 from eval.scores import SettingScore
 from eval.stats import CHANCE_SUCCESS, sound_only_success
-from pipeline.types import SoundMode
 from pipeline.atomic import write_atomically
-from pipeline.types import SKILLS
-
+from pipeline.types import SKILLS, SoundMode
 
 
 @dataclass(frozen=True)

@@ -71,9 +71,7 @@ def adjective_holds(word: str, readings: TouchReadings, thresholds: dict[str, fl
     return value < thresholds[word] if spec.below else value >= thresholds[word]
 
 
-def haptic_sentence(
-    readings: TouchReadings, thresholds: dict[str, float], rng: np.random.Generator
-) -> str:
+def haptic_sentence(readings: TouchReadings, thresholds: dict[str, float], rng: np.random.Generator) -> str:
     """'It feels <phrase>.' with the most specific Table 1 phrase that holds (ties drawn by `rng`)."""
     holding = [
         p

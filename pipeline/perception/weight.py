@@ -12,7 +12,6 @@ from pipeline.perception.vocabulary import words_for
 from pipeline.types import WeightMode
 
 
-
 def numeric_weight_sentence(mass_g: float) -> str:
     return f"It weighs {round(mass_g)}g."
 

@@ -8,7 +8,6 @@ from pipeline.agent.transcript import Transcript
 from pipeline.types import EXPLORING_SKILLS
 
 
-
 class RandomPlanner(Planner):
     """Uniformly random commands: 0..`max_actions` explorations, then `pick_up` of a random object."""
 
