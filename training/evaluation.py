@@ -6,7 +6,7 @@ from typing import Any
 
 import numpy as np
 
-from pipeline.perception.vocabulary import NO_CLEAR_IMPACT
+from training.predict import NO_CLEAR_IMPACT
 
 
 def score(actual: list[str], predicted: list[str], classes: list[str]) -> dict[str, Any]:
