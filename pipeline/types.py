@@ -9,14 +9,26 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 from enum import StrEnum
-from typing import Any, Literal, NewType, Protocol
+from typing import Any, Literal, NewType, Protocol, Self
 
 import numpy as np
 
 from pipeline.poses import relative_pose
 
 
-class Skill(StrEnum):
+class Choice(StrEnum):
+    """A closed set of names; `parse` turns text into a member or a clear error listing them."""
+
+    @classmethod
+    def parse(cls, value: str, what: str) -> Self:
+        """The member named `value`; otherwise ValueError naming `what` and the valid names."""
+        try:
+            return cls(value)
+        except ValueError:
+            raise ValueError(f"unknown {what} {value!r}; valid: {', '.join(cls)}") from None
+
+
+class Skill(Choice):
     """The robot's four skills, as the agent names them."""
 
     KNOCK_ON = "knock_on"
@@ -29,14 +41,14 @@ SKILLS: tuple[Skill, ...] = tuple(Skill)
 EXPLORING_SKILLS: tuple[Skill, ...] = (Skill.KNOCK_ON, Skill.TOUCH, Skill.WEIGH)
 
 
-class SoundMode(StrEnum):
+class SoundMode(Choice):
     """How a knock is described: the classifier's verdict, or Table 1 adjectives."""
 
     DISTINCT = "distinct"
     INDISTINCT = "indistinct"
 
 
-class WeightMode(StrEnum):
+class WeightMode(Choice):
     """How a weighing is described: Table 1 words, or the measured grams."""
 
     ADJECTIVE = "adjective"

@@ -4,21 +4,24 @@ and SentenceLikelihood reading the file it wrote."""
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
+import yaml
 
 from pipeline.audio.prepare import prepare_dataset
 from pipeline.cli import main
-from pipeline.params import load_params
+from pipeline.params import as_plain, load_params
 from pipeline.perception.likelihood import SentenceLikelihood
 from pipeline.perception.perceiver import Perceiver
+from pipeline.perception.scene import observe_scene
 from pipeline.world.materials import MATERIALS
 from pipeline.world.world import World
 from training.checkpoint import save_checkpoint
 from training.train import build_checkpoint, train_classifier
 
-SMALL_MODEL = {"epochs": 4, "patience": 4, "channels": [8, 16], "batch_size": 16}
+SMALL_MODEL = {"epochs": 4, "patience": 4, "channels": (8, 16), "batch_size": 16}
 
 
 @pytest.fixture(scope="module")
@@ -26,26 +29,25 @@ def calibrated(tmp_path_factory, shared_clips, repo_root):
     """Real clips prepared, a small classifier trained on them, and a short calibration run by the CLI."""
     root = tmp_path_factory.mktemp("calibrate")
     params = load_params(repo_root / "params.yaml")
-    params["train"] = {**params["train"], **SMALL_MODEL}
-    params["calibrate"] = {**params["calibrate"], "objects_per_material": 3, "sentence_draws": 2}
+    params = replace(
+        params,
+        train=replace(params.train, **SMALL_MODEL),
+        calibrate=replace(params.calibrate, objects_per_material=3, sentence_draws=2),
+    )
     dataset = root / "dataset"
-    manifest = prepare_dataset(
-        shared_clips, dataset, params["audio"], params["split"], params["seed"], False
-    ).manifest
+    manifest = prepare_dataset(shared_clips, dataset, params.audio, params.split, params.seed, False).manifest
     result = train_classifier(
         manifest,
         dataset,
-        params["audio"]["materials"],
-        params["audio"]["sample_rate"],
-        params["train"],
-        params["seed"],
+        list(params.audio.materials),
+        params.audio.sample_rate,
+        params.train,
+        params.seed,
         use_augmented=False,
     )
-    save_checkpoint(root / "sound.pt", build_checkpoint(result, params["train"], manifest))
+    save_checkpoint(root / "sound.pt", build_checkpoint(result, params.train, manifest))
     params_path = root / "params.yaml"
-    import yaml
-
-    params_path.write_text(yaml.safe_dump(params))
+    params_path.write_text(yaml.safe_dump(as_plain(params)))
     code = main(
         [
             "--params",
@@ -95,8 +97,8 @@ def test_calibration_file_holds_thresholds_and_sentence_counts(calibrated):
 
 @pytest.fixture(scope="module")
 def scene_results(calibrated):
-    world = World(calibrated["params"]["world"], render=False)
-    scene = world.reset(21)
+    world = World(calibrated["params"].world, render=False)
+    scene, _ = observe_scene(world, 21)
     results = {
         (obj.object_id, skill): world.execute(skill, obj.object_id)
         for obj in scene.objects
@@ -137,7 +139,7 @@ def test_perceiver_describes_every_skill(calibrated, scene_results):
             assert ("soft" in feedback.text or "flexible" in feedback.text) == obj.truth.soft
         elif skill == "weigh":
             assert feedback.modality == "weight" and feedback.text.startswith("It weighs ")
-            grams = round(result.readings["mass_g"])
+            grams = round(result.readings.mass_g)
             assert numeric.describe(obj, result).text == f"It weighs {grams}g."
         else:
             assert feedback.modality == "action" and feedback.text == "It is in the container."

@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
-from pipeline.params import load_params, section
+from pipeline.params import load_params
+from pipeline.perception.scene import observe_scene
 from pipeline.perception.vision import Detection, colour_name, name_detections
 from pipeline.world.materials import COLOUR_RGBA
 from pipeline.world.scenario import sample_scenario
@@ -41,14 +44,14 @@ def test_duplicate_colours_get_left_and_right():
 
 @pytest.fixture(scope="module")
 def world(repo_root):
-    world = World(section(load_params(repo_root / "params.yaml"), "world"), render=False)
+    world = World(load_params(repo_root / "params.yaml").world, render=False)
     yield world
     world.close()
 
 
 def test_rendered_scenes_are_named_by_their_true_colours(world):
     for seed in range(4):
-        scene = world.reset(seed)
+        scene, _ = observe_scene(world, seed)
         scenario = sample_scenario(seed)
         for obj, spec in zip(scene.objects, scenario.objects, strict=True):
             assert obj.colour == spec.colour
@@ -60,7 +63,7 @@ def test_rendered_scenes_are_named_by_their_true_colours(world):
 
 def test_duplicate_colours_in_a_rendered_scene(world):
     seed = next(s for s in range(500) if len({o.colour for o in sample_scenario(s).objects}) == 2)
-    scene = world.reset(seed)
+    scene, _ = observe_scene(world, seed)
     pair = [o for o in scene.objects if "on the" in o.name]
     assert len(pair) == 2
     left = next(o for o in pair if o.name.endswith("on the left"))
@@ -71,7 +74,7 @@ def test_duplicate_colours_in_a_rendered_scene(world):
 
 
 def test_unknown_object_name_lists_the_valid_names(world):
-    scene = world.reset(2)
+    scene, _ = observe_scene(world, 2)
     with pytest.raises(KeyError) as error:
         scene.by_name("pink block")
     for name in scene.names:
@@ -79,17 +82,17 @@ def test_unknown_object_name_lists_the_valid_names(world):
 
 
 def test_cylinders_are_detected_touched_and_weighed(repo_root):
-    params = {**section(load_params(repo_root / "params.yaml"), "world"), "cylinder_fraction": 1.0}
+    params = replace(load_params(repo_root / "params.yaml").world, cylinder_fraction=1.0)
     seed = next(s for s in range(100) if len({o.truth.soft for o in sample_scenario(s, 1.0).objects}) == 2)
     world = World(params, render=False)
-    scene = world.reset(seed)
+    scene, _ = observe_scene(world, seed)
     assert all(o.shape == "cylinder" and " cylinder" in o.name for o in scene.objects)
     stiffness = {True: [], False: []}
     for obj in scene.objects:
         touch = world.execute("touch", obj.object_id)
         weigh = world.execute("weigh", obj.object_id)
         assert touch.motion_ok and weigh.motion_ok
-        stiffness[obj.truth.soft].append(touch.readings["stiffness"])
-        assert weigh.readings["mass_g"] == pytest.approx(obj.truth.mass_kg * 1000, rel=0.05)
+        stiffness[obj.truth.soft].append(touch.readings.stiffness)
+        assert weigh.readings.mass_g == pytest.approx(obj.truth.mass_kg * 1000, rel=0.05)
     assert max(stiffness[True]) < 1000.0 < min(stiffness[False])
     world.close()

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import rerun.chunk as rc
 
-from pipeline.params import load_params, section
+from pipeline.params import load_params
 from pipeline.record import schemas as s
 from pipeline.record.index import build_index
 from pipeline.record.reader import read_episode
@@ -20,7 +20,7 @@ from pipeline.world.world import World
 @pytest.fixture(scope="module")
 def world_episode(tmp_path_factory: pytest.TempPathFactory, repo_root: Path) -> tuple[Path, World, list]:
     """knock_on a distractor, then pick_up the target, recorded as the episode runner would."""
-    world = World(section(load_params(repo_root / "params.yaml"), "world"))
+    world = World(load_params(repo_root / "params.yaml").world)
     path = tmp_path_factory.mktemp("world") / "sound_rule-distinct-s7.mcap"
     scene = world.reset(7)
     results = []

@@ -7,14 +7,15 @@ import subprocess
 import sys
 
 SCRIPT = """
-from pipeline.params import load_params, section
+from pipeline.params import load_params
+from pipeline.perception.scene import observe_scene
 from pipeline.world.world import World
-world = World(section(load_params("params.yaml"), "world"), render=True)
-scene = world.reset(8)
+world = World(load_params("params.yaml").world, render=True)
+scene, scene_frame = observe_scene(world, 8)
 frame = world.render()
 assert frame.rgb.shape == (240, 320, 3) and frame.rgb.dtype.name == "uint8", frame.rgb.shape
 assert frame.rgb.std() > 10, "blank frame"
-assert (world.scene_frame.rgb == frame.rgb).mean() > 0.99, "same view before any motion"
+assert (scene_frame.rgb == frame.rgb).mean() > 0.99, "same view before any motion"
 result = world.execute("knock_on", scene.objects[0].object_id)
 assert len(result.frames) == 1 and result.frames[0].time == result.t_end
 print("rendered", os.environ.get("MUJOCO_GL"))

@@ -6,7 +6,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from pipeline.params import load_params, section
+from pipeline.params import load_params
 from pipeline.world.materials import MATERIALS
 from pipeline.world.mjcf import CONTAINER_POS
 from pipeline.world.scenario import sample_scenario
@@ -16,7 +16,7 @@ from pipeline.world.world import World
 
 @pytest.fixture(scope="module")
 def world_params(repo_root):
-    return section(load_params(repo_root / "params.yaml"), "world")
+    return load_params(repo_root / "params.yaml").world
 
 
 def covering_seeds() -> list[int]:
@@ -53,7 +53,7 @@ def measured(world_params):
 def by_material(measured, skill, reading):
     out: dict[str, list[float]] = {}
     for obj, results in measured:
-        out.setdefault(obj.truth.material, []).append(results[skill].readings[reading])
+        out.setdefault(obj.truth.material, []).append(results[skill].readings.as_dict()[reading])
     return out
 
 
@@ -64,21 +64,21 @@ def test_every_skill_runs_on_every_material(measured, world_params):
             assert result.motion_ok, (obj.truth.material, skill, result.failure)
             assert result.failure is None and result.t_end > result.t_start
         knock = results["knock_on"].readings
-        assert knock["impact_speed"] == pytest.approx(world_params["knock_speed"], rel=0.2)
-        assert knock["peak_force"] > 0 and knock["contact_time"] > 0
-        assert results["touch"].readings["contact_force"] >= 0.9 * world_params["touch_force"]
-        assert results["weigh"].readings["mass_g"] == pytest.approx(obj.truth.mass_kg * 1000, rel=0.05)
+        assert knock.impact_speed == pytest.approx(world_params.knock_speed, rel=0.2)
+        assert knock.peak_force > 0 and knock.contact_time > 0
+        assert results["touch"].readings.contact_force >= 0.9 * world_params.touch_force
+        assert results["weigh"].readings.mass_g == pytest.approx(obj.truth.mass_kg * 1000, rel=0.05)
 
 
 def test_knock_is_stronger_on_hard_than_on_soft_objects(measured):
-    hard = [r["knock_on"].readings["peak_force"] for o, r in measured if not o.truth.soft]
-    soft = [r["knock_on"].readings["peak_force"] for o, r in measured if o.truth.soft]
+    hard = [r["knock_on"].readings.peak_force for o, r in measured if not o.truth.soft]
+    soft = [r["knock_on"].readings.peak_force for o, r in measured if o.truth.soft]
     assert min(hard) > 5 * max(soft)
 
 
 def test_touch_orders_stiffness_and_temperature(measured):
-    hard = [r["touch"].readings["stiffness"] for o, r in measured if not o.truth.soft]
-    soft = [r["touch"].readings["stiffness"] for o, r in measured if o.truth.soft]
+    hard = [r["touch"].readings.stiffness for o, r in measured if not o.truth.soft]
+    soft = [r["touch"].readings.stiffness for o, r in measured if o.truth.soft]
     assert max(soft) < min(hard)
     cold = by_material(measured, "touch", "temperature_drop_c")
     assert min(cold["metal"]) > max(cold["glass"]) > max(cold["fibre"])
@@ -90,7 +90,7 @@ def test_trajectory_records_every_control_step(measured, world_params):
     result = measured[0][1]["weigh"]
     traj = result.trajectory
     steps = len(traj.time)
-    control_dt = world_params["timestep"] * world_params["control_every"]
+    control_dt = world_params.timestep * world_params.control_every
     assert steps == pytest.approx((result.t_end - result.t_start) / control_dt, abs=1)
     assert np.all(np.diff(traj.time) > 0)
     joints = len(traj.joint_names)
@@ -170,11 +170,6 @@ def test_bad_skill_or_object_is_a_clear_error(world_params):
     world.close()
 
 
-def test_missing_world_parameter_is_named():
-    with pytest.raises(KeyError, match="timestep"):
-        World({"control_every": 5})
-
-
 def test_an_object_too_heavy_to_hold_slips_and_is_reported(world_params):
     world = World(world_params, render=False)
     scene = world.reset(5)
@@ -183,7 +178,7 @@ def test_an_object_too_heavy_to_hold_slips_and_is_reported(world_params):
     world.model.body_mass[body] = 4.0  # 39 N: more than the fingers' friction can hold
     world.model.body_inertia[body] *= 4.0 / obj.truth.mass_kg
     weigh = world.execute("weigh", obj.object_id)
-    assert not weigh.motion_ok and "slipped" in weigh.failure and weigh.readings == {}
+    assert not weigh.motion_ok and "slipped" in weigh.failure and weigh.readings is None
     pick = world.execute("pick_up", obj.object_id)
     assert not pick.motion_ok and pick.in_container is False
     world.close()

@@ -72,7 +72,8 @@ class Perceiver:
         return perceiver
 
     def _setup(self, calibration, classifier, sounds, sound_mode, weight_mode, seed) -> None:
-        sound_mode, weight_mode = SoundMode(sound_mode), WeightMode(weight_mode)
+        sound_mode = SoundMode.parse(sound_mode, "sound mode")
+        weight_mode = WeightMode.parse(weight_mode, "weight mode")
         self.calibration, self.classifier, self.sounds = calibration, classifier, sounds
         self.sound_mode, self.weight_mode, self.seed = sound_mode, weight_mode, int(seed)
 

@@ -7,7 +7,7 @@ import mujoco
 import numpy as np
 
 from pipeline.params import WorldParams
-from pipeline.types import CameraFrame, CameraView, ObjectPixels, Readings, Skill, SkillResult
+from pipeline.types import SKILLS, CameraFrame, CameraView, ObjectPixels, Readings, Skill, SkillResult
 from pipeline.world.camera import object_pixels
 from pipeline.world.mjcf import ARM_JOINTS, CAMERA, FINGER_JOINTS, LINKS, build_mjcf
 from pipeline.world.recording import StateRecorder
@@ -83,6 +83,8 @@ class World:
         """Run `skill` on the object `object_id` under physics; failures are reported, not raised."""
         if self.scenario is None:
             raise RuntimeError("World.execute called before World.reset")
+        if skill not in SKILLS:
+            raise ValueError(f"unknown skill {skill!r}; skills: {', '.join(SKILLS)}")
         skill = Skill(skill)
         spec = self._object(object_id)
         rng = np.random.default_rng([self.scenario.seed, 1, self._calls])  # noise per episode and call order
