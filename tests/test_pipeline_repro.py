@@ -17,7 +17,7 @@ import yaml
 from helpers_repo import run_dvc, tool_environment
 from PIL import Image
 
-from pipeline.executors.episode_dir import is_complete
+from pipeline.episodes.output import is_complete
 
 SETTINGS = ["bayes-distinct", "sound_rule-distinct"]  # LLM settings: tests/test_agent_* (slow on 2 cores)
 # columns that measure the machine (time, file names), not the episode

@@ -58,16 +58,24 @@ class Skills:
         self.arm.move(self._over(centre, travel), float(np.clip(distance / TRAVEL_SPEED, 0.3, 0.9)), site)
         self.arm.move(self._over(centre, z), 0.4, site)
 
+    def _fingertip_above(
+        self, object_id: str, above: float, below: float, settle_s: float
+    ) -> tuple[np.ndarray, float]:
+        """Close the fingers and bring the fingertip `above` m over the object's top, after checking
+        that `below` m under the top is reachable too; returns the object's centre and top height."""
+        centre, half = self._object(object_id)
+        top = centre[2] + half
+        self.arm.check_reachable([self._over(centre, top + above), self._over(centre, top - below)], "tip")
+        self.arm.grip_cmd = 0.0
+        self._approach(centre, top + above, "tip")
+        self.arm.wait(settle_s)
+        return centre, top
+
     # --- knock_on -------------------------------------------------------------------------
     def knock_on(self, object_id: str) -> KnockReadings:
         """Strike the object's top with the closed fingertips; impact speed and time, force, contact."""
         arm, p = self.arm, self.params
-        centre, half = self._object(object_id)
-        top = centre[2] + half
-        arm.check_reachable([self._over(centre, top + 0.03), self._over(centre, top - 0.01)], "tip")
-        arm.grip_cmd = 0.0
-        self._approach(centre, top + 0.03, "tip")
-        arm.wait(0.05)
+        centre, top = self._fingertip_above(object_id, above=0.03, below=0.01, settle_s=0.05)
         dt = self.model.opt.timestep
         tip = arm.sites["tip"]
         forces: list[float] = []
@@ -109,12 +117,7 @@ class Skills:
     def touch(self, object_id: str, truth_effusivity: float, rng: np.random.Generator) -> TouchReadings:
         """Press the top to a set force (stiffness), feel its temperature, stroke it (friction)."""
         arm, p = self.arm, self.params
-        centre, half = self._object(object_id)
-        top = centre[2] + half
-        arm.check_reachable([self._over(centre, top + 0.01), self._over(centre, top - 0.02)], "tip")
-        arm.grip_cmd = 0.0
-        self._approach(centre, top + 0.008, "tip")
-        arm.wait(0.1)
+        centre, top = self._fingertip_above(object_id, above=0.008, below=0.02, settle_s=0.1)
         tare = arm.recorder.wrist_wrench_world()[:3]
         samples: list[tuple[float, float]] = []
         tip = arm.sites["tip"]
