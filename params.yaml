@@ -7,6 +7,14 @@ audio:
   materials: [metal, glass, ceramic, plastic, fibre]   # names accepted as class folders
   skip_bad: false                             # true: log and record unreadable clips instead of failing
   silent_below_db: -60                        # a clip whose loudest 10 ms is quieter (dBFS) is rejected as all-silent
+  max_clip_seconds: 5.0                       # a longer file is a recording of several impacts: cut into one clip per
+                                              # impact (below), or rejected when no impact is found in it
+  onsets:                                     # impact detection in long recordings, on 10 ms frame levels (dBFS)
+    rise_db: 12                               # an impact: a frame this much louder than the quietest of ...
+    rise_frames: 3                            # ... this many frames before it (and not below silent_below_db)
+    min_gap_s: 0.5                            # at least this long after the previous impact (bounces are ignored)
+    pre_onset_s: 0.05                         # each clip starts this long before its impact ...
+    clip_seconds: 0.6                         # ... and lasts this long (shorter only at the end of the file)
 
 split:
   val_fraction: 0.15

@@ -60,6 +60,34 @@ def _ordered_range(bounds: tuple[float, float], key: str) -> None:
 
 # ---- sections -------------------------------------------------------------------------------
 @dataclass(frozen=True)
+class OnsetParams:
+    """How a long recording is cut into one clip per impact (`audio.onsets`).
+
+    The recording's level is measured in 10 ms frames; an impact starts at a frame at least
+    `rise_db` louder than the quietest of the `rise_frames` frames before it (and not below
+    `audio.silent_below_db`), and at least `min_gap_s` after the previous impact. Each clip is a
+    fixed window of `clip_seconds` starting `pre_onset_s` before its impact.
+    """
+
+    rise_db: float = 12.0
+    rise_frames: int = 3
+    min_gap_s: float = 0.5
+    pre_onset_s: float = 0.05
+    clip_seconds: float = 0.6
+
+    def __post_init__(self) -> None:
+        _positive(self.rise_db, "rise_db")
+        _at_least(self.rise_frames, 1, "rise_frames")
+        _at_least(self.min_gap_s, 0.01, "min_gap_s")
+        _at_least(self.pre_onset_s, 0.0, "pre_onset_s")
+        _require(
+            self.clip_seconds > self.pre_onset_s,
+            "clip_seconds",
+            f"must be longer than pre_onset_s ({self.pre_onset_s}), got {self.clip_seconds}",
+        )
+
+
+@dataclass(frozen=True)
 class AudioParams:
     """Where the clips come from and how they are decoded (`audio`)."""
 
@@ -68,11 +96,18 @@ class AudioParams:
     materials: tuple[str, ...] = ("metal", "glass", "ceramic", "plastic", "fibre")
     skip_bad: bool = False
     silent_below_db: float = -60.0
+    max_clip_seconds: float = 5.0
+    onsets: OnsetParams = field(default_factory=OnsetParams)
 
     def __post_init__(self) -> None:
         _positive(self.sample_rate, "sample_rate")
         _require(len(self.materials) > 0, "materials", "must name at least one material")
         _require(len(set(self.materials)) == len(self.materials), "materials", "must not repeat a name")
+        _require(
+            self.max_clip_seconds >= self.onsets.clip_seconds,
+            "max_clip_seconds",
+            f"must be at least onsets.clip_seconds ({self.onsets.clip_seconds}), got {self.max_clip_seconds}",
+        )
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,4 @@
-"""Small synthetic impact clips for the audio and training tests (the real clips stay in ../shared)."""
+"""Small synthetic impact clips for the audio and training tests (the real clips are never copied here)."""
 
 from __future__ import annotations
 
@@ -7,14 +7,14 @@ from pathlib import Path
 import numpy as np
 import soundfile as sf
 
-from pipeline.params import load_params
+from pipeline.params import Params, load_params
 
 REPO_PARAMS = Path(__file__).resolve().parent.parent / "params.yaml"
 TONE_HZ = {"metal": 3000.0, "glass": 5000.0, "ceramic": 2000.0, "plastic": 500.0}
 
 
-def project_params() -> dict:
-    """The repository's params.yaml (tests change copies of its sections)."""
+def project_params() -> Params:
+    """The repository's params.yaml (tests change copies of its sections with dataclasses.replace)."""
     return load_params(REPO_PARAMS)
 
 

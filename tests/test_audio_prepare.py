@@ -15,7 +15,7 @@ from pipeline.cli import main
 
 def prepare(source, out, skip_bad=False, seed=7):
     params = project_params()
-    return prepare_dataset(source, out, params["audio"], params["split"], seed, skip_bad)
+    return prepare_dataset(source, out, params.audio, params.split, seed, skip_bad)
 
 
 def test_flat_layout_gives_manifest_and_decoded_clips(tmp_path):

@@ -1,4 +1,4 @@
-"""The clip manifest (`clips.parquet`, DESIGN.md §3) and the decoded clips stored beside it."""
+"""The clip manifest (`clips.parquet`) and the decoded clips stored beside it."""
 
 from __future__ import annotations
 
@@ -18,6 +18,8 @@ MANIFEST_COLUMNS = (
     "channels",
     "n_frames",
     "duration_s",
+    "source_offset_s",
+    "source_duration_s",
     "split",
     "group",
 )
@@ -66,5 +68,6 @@ def manifest_hash(manifest: pd.DataFrame) -> str:
 
 
 def file_sha256(path: Path) -> str:
-    """SHA-256 of a file's bytes."""
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    """SHA-256 of a file's bytes, read in chunks (a long recording is never held whole)."""
+    with Path(path).open("rb") as handle:
+        return hashlib.file_digest(handle, "sha256").hexdigest()

@@ -1,4 +1,5 @@
-"""Stage `prepare`: source clips -> decoded clips, a seeded split and the clip manifest."""
+"""Stage `prepare`: source files -> decoded clips (one per impact in long recordings), a seeded split
+and the clip manifest."""
 
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
+from pipeline.atomic import temporary_path, write_atomically
 from pipeline.audio.manifest import (
     CLIPS_FOLDER,
     MANIFEST_COLUMNS,
@@ -20,7 +22,16 @@ from pipeline.audio.manifest import (
     REJECTS_FILE,
     file_sha256,
 )
-from pipeline.audio.reader import AudioReadError, impact_level_db, read_clip, write_clip
+from pipeline.audio.reader import (
+    AudioReadError,
+    SourceInfo,
+    impact_level_db,
+    probe,
+    read_mono,
+    resample,
+    write_clip,
+)
+from pipeline.audio.segment import find_impacts
 from pipeline.audio.sources import SourceClip, discover_clips
 from pipeline.audio.split import assign_splits
 from pipeline.params import AudioParams, SplitParams
@@ -52,29 +63,86 @@ class Rejects:
         return pd.DataFrame(self.rows, columns=list(REJECT_COLUMNS), dtype=str)
 
 
-def decode_source(
-    clip: SourceClip, sample_rate: int, silent_below_db: float
-) -> tuple[np.ndarray, dict[str, Any]]:
-    """Decoded audio and the manifest fields of one source clip; unusable clips raise AudioReadError."""
-    decoded = read_clip(clip.path, sample_rate)
-    level = impact_level_db(decoded.audio, sample_rate)
-    if level < silent_below_db:
+@dataclass(frozen=True)
+class ClipWindow:
+    """The part of a source file that becomes one clip, in source frames."""
+
+    clip_id: str
+    start: int
+    frames: int
+
+
+def clip_windows(clip: SourceClip, info: SourceInfo, audio: AudioParams) -> list[ClipWindow]:
+    """The whole file as one clip, or one clip per impact when it is longer than `max_clip_seconds`."""
+    if info.seconds <= audio.max_clip_seconds:
+        return [ClipWindow(clip.clip_id, 0, info.frames)]
+    impacts = find_impacts(clip.path, info, audio.onsets, audio.silent_below_db)
+    if not impacts:
         raise AudioReadError(
             clip.path,
-            f"all-silent clip (loudest 10 ms at {level:.1f} dBFS, "
-            f"below audio.silent_below_db={silent_below_db})",
+            f"{info.seconds:.1f} s long (more than audio.max_clip_seconds={audio.max_clip_seconds}) and "
+            f"no impact found in it (no 10 ms frame {audio.onsets.rise_db} dB above the ones before it "
+            f"and louder than audio.silent_below_db={audio.silent_below_db})",
         )
-    return decoded.audio, {
-        "clip_id": clip.clip_id,
+    return [
+        ClipWindow(
+            f"{clip.clip_id}-onset_{round(1000 * impact.onset / info.rate)}ms", impact.start, impact.frames
+        )
+        for impact in impacts
+    ]
+
+
+def decode_window(
+    clip: SourceClip, info: SourceInfo, window: ClipWindow, audio: AudioParams, sha256: str
+) -> tuple[np.ndarray, dict[str, Any]]:
+    """Decoded audio and the manifest fields of one clip; an all-silent clip raises AudioReadError."""
+    mono = read_mono(clip.path, info, window.start, window.frames)
+    decoded = resample(mono, info.rate, audio.sample_rate)
+    level = impact_level_db(decoded, audio.sample_rate)
+    if level < audio.silent_below_db:
+        where = f" at {window.start / info.rate:.3f} s" if window.frames < info.frames else ""
+        raise AudioReadError(
+            clip.path,
+            f"all-silent clip{where} (loudest 10 ms at {level:.1f} dBFS, "
+            f"below audio.silent_below_db={audio.silent_below_db})",
+        )
+    return decoded, {
+        "clip_id": window.clip_id,
         "material": clip.material,
         "source_path": clip.relative,
-        "sha256": file_sha256(clip.path),
-        "sample_rate": decoded.source_rate,
-        "channels": decoded.source_channels,
-        "n_frames": decoded.source_frames,
-        "duration_s": decoded.source_seconds,
+        "sha256": sha256,
+        "sample_rate": info.rate,
+        "channels": info.channels,
+        "n_frames": window.frames,
+        "duration_s": window.frames / info.rate,
+        "source_offset_s": window.start / info.rate,
+        "source_duration_s": info.seconds,
         "group": clip.recording,
     }
+
+
+def decode_sources(
+    clips: list[SourceClip], audio: AudioParams, rejects: Rejects, clips_dir: Path
+) -> list[dict[str, Any]]:
+    """Decode every clip of every source file into `clips_dir`; the manifest rows of those written."""
+    rows: list[dict[str, Any]] = []
+    for clip in tqdm(clips, desc="prepare: decoding clips", unit="file"):
+        try:
+            info = probe(clip.path)
+            windows = clip_windows(clip, info, audio)
+            sha256 = file_sha256(clip.path)
+        except AudioReadError as error:
+            rejects.add(error, clip.relative, clip.material)
+            continue
+        for window in windows:
+            try:
+                samples, row = decode_window(clip, info, window, audio, sha256)
+            except AudioReadError as error:
+                rejects.add(error, clip.relative, clip.material)
+                continue
+            write_clip(clips_dir / f"{row['clip_id']}.wav", samples, audio.sample_rate)
+            rows.append(row)
+    return rows
 
 
 def merge_duplicate_groups(rows: list[dict[str, Any]]) -> None:
@@ -98,36 +166,33 @@ def check_unique_ids(rows: list[dict[str, Any]]) -> None:
 def prepare_dataset(
     source: Path, out_dir: Path, audio: AudioParams, split: SplitParams, seed: int, skip_bad: bool
 ) -> PrepareResult:
-    """Read every clip under `source`, split them; write manifest, decoded clips and rejects to `out_dir`."""
-    sample_rate = audio.sample_rate
+    """Read every clip under `source`, split them; write manifest, decoded clips and rejects to `out_dir`.
+
+    The decoded clips are written as they are decoded, into a temporary folder that replaces
+    `out_dir/clips` only once everything succeeded; a failure leaves the previous output untouched.
+    """
     rejects = Rejects(skip_bad)
     clips, unknown = discover_clips(source, list(audio.materials))
     for folder in unknown:
         rejects.add(ValueError(f"{folder.path}: {folder.reason}"), folder.path.name, "")
-    rows: list[dict[str, Any]] = []
-    decoded: dict[str, np.ndarray] = {}
-    for clip in tqdm(clips, desc="prepare: decoding clips", unit="clip"):
-        try:
-            samples, row = decode_source(clip, sample_rate, audio.silent_below_db)
-        except AudioReadError as error:
-            rejects.add(error, clip.relative, clip.material)
-            continue
-        rows.append(row)
-        decoded[row["clip_id"]] = samples
-    if not rows:
-        raise ValueError(f"no usable clips under {source}")
-    check_unique_ids(rows)
-    merge_duplicate_groups(rows)
-    manifest = pd.DataFrame(rows)
-    manifest["split"] = assign_splits(manifest, split.val_fraction, split.test_fraction, seed)
-    manifest = manifest[list(MANIFEST_COLUMNS)]
-
-    out_dir.mkdir(parents=True, exist_ok=True)
     clips_dir = out_dir / CLIPS_FOLDER
+    partial = temporary_path(clips_dir)
+    shutil.rmtree(partial, ignore_errors=True)
+    try:
+        rows = decode_sources(clips, audio, rejects, partial)
+        if not rows:
+            raise ValueError(f"no usable clips under {source}")
+        check_unique_ids(rows)
+        merge_duplicate_groups(rows)
+        manifest = pd.DataFrame(rows)
+        manifest["split"] = assign_splits(manifest, split.val_fraction, split.test_fraction, seed)
+        manifest = manifest[list(MANIFEST_COLUMNS)]
+    except BaseException:
+        shutil.rmtree(partial, ignore_errors=True)
+        raise
     shutil.rmtree(clips_dir, ignore_errors=True)
-    for clip_id, samples in decoded.items():
-        write_clip(clips_dir / f"{clip_id}.wav", samples, sample_rate)
+    partial.rename(clips_dir)
     rejected = rejects.frame()
-    rejected.to_parquet(out_dir / REJECTS_FILE, index=False)
-    manifest.to_parquet(out_dir / MANIFEST_FILE, index=False)
+    write_atomically(out_dir / REJECTS_FILE, rejected.to_parquet(index=False))
+    write_atomically(out_dir / MANIFEST_FILE, manifest.to_parquet(index=False))
     return PrepareResult(manifest=manifest, rejects=rejected)
