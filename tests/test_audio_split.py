@@ -53,3 +53,16 @@ def test_material_with_too_few_groups_is_an_error_naming_it():
 def test_bad_fractions_are_an_error():
     with pytest.raises(ValueError, match=r"val_fraction=0\.6, test_fraction=0\.5"):
         assign_splits(clip_table(REAL_COUNTS), 0.6, 0.5, seed=0)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_a_recording_cut_into_many_clips_cannot_fill_test_or_val(seed):
+    clips = clip_table({"glass": 12, "metal": 7})
+    recording = pd.DataFrame(
+        {"clip_id": [f"run-{i}" for i in range(20)], "material": "glass", "group": "glass/run"}
+    )
+    clips = pd.concat([clips, recording], ignore_index=True)
+    clips["split"] = assign_splits(clips, 0.15, 0.25, seed)
+    glass = clips[clips["material"] == "glass"]
+    assert glass.groupby("split").size().to_dict() == {"test": 8, "train": 20, "val": 4}
+    assert set(glass.loc[glass["group"] == "glass/run", "split"]) == {"train"}

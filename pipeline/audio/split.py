@@ -19,8 +19,10 @@ def assign_splits(clips: pd.DataFrame, val_fraction: float, test_fraction: float
     """The split of each row of `clips` (columns material, group).
 
     Within each material the groups are shuffled with a generator seeded by (seed, material) and
-    dealt to test, then val, until each holds its share of clips; the rest is train. A group is
-    never divided. Every material needs clips in at least three groups.
+    dealt to test, then val: in shuffled order, each group that still fits into the split's share
+    of clips is taken (when none fits, the smallest group), so a long recording cut into many clips
+    cannot fill a split on its own. The rest is train. A group is never divided. Every material
+    needs clips in at least three groups.
     """
     if not 0 < val_fraction < 1 or not 0 < test_fraction < 1 or val_fraction + test_fraction >= 1:
         raise ValueError(
@@ -39,11 +41,26 @@ def assign_splits(clips: pd.DataFrame, val_fraction: float, test_fraction: float
         rng = np.random.default_rng([seed, zlib.crc32(str(material).encode())])
         order = list(sizes.index[rng.permutation(len(sizes))])
         val_target, test_target = split_targets(len(rows), val_fraction, test_fraction)
-        chosen: dict[str, list[str]] = {"test": [], "val": []}
         # test keeps two groups back (for val and train), val keeps one back (for train)
         for name, target, reserve in (("test", test_target, 2), ("val", val_target, 1)):
-            while len(order) > reserve and sizes[chosen[name]].sum() < target:
-                chosen[name].append(order.pop(0))
-        for name, groups in chosen.items():
+            groups = deal_groups(order, sizes, target, reserve)
             split[rows.index[rows["group"].isin(groups)]] = name
     return split
+
+
+def deal_groups(order: list[str], sizes: pd.Series, target: int, reserve: int) -> list[str]:
+    """Take groups from `order` (in place) that fit into `target` clips, leaving `reserve` groups."""
+    taken: list[str] = []
+    held = 0
+    for group in list(order):
+        if len(order) <= reserve or held >= target:
+            break
+        if held + sizes[group] <= target:
+            taken.append(group)
+            held += sizes[group]
+            order.remove(group)
+    if not taken and len(order) > reserve:
+        smallest = min(order, key=lambda group: sizes[group])
+        taken.append(smallest)
+        order.remove(smallest)
+    return taken
