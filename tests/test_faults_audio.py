@@ -7,12 +7,13 @@ import dataclasses
 import numpy as np
 import pytest
 import soundfile as sf
-from helpers_audio import project_params, write_source
+from helpers_audio import REPO_PARAMS, project_params, write_source
 
 from pipeline.audio.manifest import MANIFEST_COLUMNS, load_decoded
 from pipeline.audio.prepare import prepare_dataset
 from pipeline.audio.reader import AudioReadError, SourceInfo, probe, read_clip, read_mono, stream_mono
 from pipeline.audio.segment import detect_onsets, frame_levels_db
+from pipeline.cli import main
 from pipeline.params import OnsetParams, ParamsError, params_from_mapping
 
 RATE = 48000
@@ -222,3 +223,13 @@ def test_a_file_cut_inside_its_header_stays_a_corrupt_file_error(tmp_path):
 def test_bad_audio_parameters_name_the_key(audio, message):
     with pytest.raises(ParamsError, match=message):
         params_from_mapping({"seed": 1, "audio": {"source": "clips", **audio}})
+
+
+def test_cli_reports_the_clips_cut_from_long_recordings(tmp_path, capsys):
+    source = write_source(tmp_path / "src")
+    write_recording(source / "plastic" / "run.wav", 8.0, impacts_s=(1.0, 4.5))
+    out = tmp_path / "out"
+    assert main(["--params", str(REPO_PARAMS), "prepare", "--source", str(source), "--out", str(out)]) == 0
+    assert (
+        f"18 clips written to {out} (2 cut from 1 long recording(s)); 0 rejected" in capsys.readouterr().out
+    )

@@ -10,7 +10,8 @@ from pipeline.paths import DATASET_DIR
 
 
 def run_prepare(args: argparse.Namespace, params: Params) -> int:
-    """Decode, check and split the source clips; write the manifest, decoded clips and rejects."""
+    """Decode, check and split the source clips (long recordings cut per impact); write the manifest,
+    decoded clips and rejects."""
     from pipeline.audio.prepare import prepare_dataset
 
     source = Path(args.source) if args.source else params.audio.source
@@ -18,7 +19,12 @@ def run_prepare(args: argparse.Namespace, params: Params) -> int:
     result = prepare_dataset(source, Path(args.out), params.audio, params.split, params.seed, skip_bad)
     counts = result.manifest.groupby(["material", "split"]).size().unstack(fill_value=0)
     print(counts.to_string())
-    print(f"{len(result.manifest)} clips written to {args.out}; {len(result.rejects)} rejected")
+    manifest = result.manifest
+    cut = manifest[manifest["duration_s"] < manifest["source_duration_s"]]
+    print(
+        f"{len(manifest)} clips written to {args.out} ({len(cut)} cut from "
+        f"{cut['source_path'].nunique()} long recording(s)); {len(result.rejects)} rejected"
+    )
     return 0
 
 
