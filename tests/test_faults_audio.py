@@ -82,6 +82,24 @@ def test_three_minute_recording_gives_one_clip_per_impact_at_its_offset(tmp_path
     assert (whole.source_offset_s, whole.source_duration_s) == (0.0, pytest.approx(whole.duration_s))
 
 
+def test_ogg_vorbis_recording_is_cut_like_its_wav(tmp_path):
+    """The full download's long runs of pokes are Ogg/Vorbis files; seeking in them must land right."""
+    impacts = (2.0, 7.31, 15.5)
+    peaks_s = {}
+    for name, kwargs in (("run.wav", {}), ("run.ogx", {"format": "OGG", "subtype": "VORBIS"})):
+        source = write_source(tmp_path / name / "src")
+        write_recording(source / "metal" / name, 20.0, impacts, **kwargs)
+        cut = prepare(source, tmp_path / name / "out").manifest.set_index("source_path").loc[f"metal/{name}"]
+        assert cut["source_offset_s"].tolist() == pytest.approx([i - 0.05 for i in impacts], abs=0.0101)
+        decoded = [load_decoded(tmp_path / name / "out", clip_id) for clip_id in cut["clip_id"]]
+        # where each clip's loudest sample lies in the recording
+        peaks_s[name] = [
+            o + np.argmax(np.abs(a)) / 16000 for o, a in zip(cut["source_offset_s"], decoded, strict=True)
+        ]
+    assert peaks_s["run.ogx"] == pytest.approx(peaks_s["run.wav"], abs=0.001)
+    assert peaks_s["run.wav"] == pytest.approx(impacts, abs=0.001)
+
+
 def test_long_recording_without_impact_is_rejected_naming_the_file(tmp_path):
     source = write_source(tmp_path / "src")
     write_recording(source / "metal" / "hum.wav", 12.0, impacts_s=())
@@ -160,6 +178,27 @@ def test_truncated_file_is_an_error_saying_so(tmp_path, file_format, subtype, fr
     message = r"glass/Clip_9\.wav: truncated: header promises 48000 frames, file holds 12000$"
     with pytest.raises(AudioReadError, match=message):
         read_clip(path, 16000)
+
+
+def test_truncated_compressed_wav_is_measured_in_bytes(tmp_path):
+    path = tmp_path / "adpcm.wav"
+    sf.write(path, np.zeros((RATE, 1), np.float32), RATE, subtype="IMA_ADPCM")
+    data = path.read_bytes()
+    promised = int.from_bytes(data[data_offset(path) - 4 : data_offset(path)], "little")
+    path.write_bytes(data[: data_offset(path) + 1000])
+    with pytest.raises(
+        AudioReadError, match=rf"truncated: header promises {promised} bytes of audio, file holds 1000$"
+    ):
+        read_clip(path, 16000)
+
+
+def test_a_streaming_writer_placeholder_length_is_not_truncation(tmp_path):
+    path = tmp_path / "streamed.wav"
+    sf.write(path, 0.1 * np.ones((4800, 1), np.float32), RATE, subtype="PCM_16")
+    data = bytearray(path.read_bytes())
+    data[data_offset(path) - 4 : data_offset(path)] = (0xFFFFFFFF).to_bytes(4, "little")
+    path.write_bytes(bytes(data))
+    assert read_clip(path, RATE).source_frames == 4800
 
 
 def test_prepare_names_a_truncated_clip_or_recording_instead_of_calling_it_silent(tmp_path):

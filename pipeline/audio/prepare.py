@@ -134,7 +134,9 @@ def decode_sources(
         except AudioReadError as error:
             rejects.add(error, clip.relative, clip.material)
             continue
-        for window in windows:
+        for window in tqdm(
+            windows, desc=f"prepare: cutting {clip.relative}", leave=False, disable=len(windows) == 1
+        ):
             try:
                 samples, row = decode_window(clip, info, window, audio, sha256)
             except AudioReadError as error:
