@@ -119,8 +119,6 @@ def test_duration_limit_decides_between_one_clip_and_segmentation(tmp_path):
     whole = prepare(source, tmp_path / "b", dataclasses.replace(audio, max_clip_seconds=10.0)).manifest
     row = whole[whole["source_path"] == "ceramic/run.wav"]
     assert row["clip_id"].tolist() == ["ceramic-run"] and row["duration_s"].item() == pytest.approx(8.0)
-    with pytest.raises(AudioReadError, match=r"run\.wav: 8\.0 s long, more than one clip's limit of 5\.0 s"):
-        read_clip(source / "ceramic" / "run.wav", 16000, max_seconds=5.0)
 
 
 def test_onsets_keep_the_minimum_gap_and_ignore_quiet_or_slow_rises():

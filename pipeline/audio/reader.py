@@ -163,18 +163,13 @@ def resample(audio: np.ndarray, source_rate: int, target_rate: int) -> np.ndarra
     return resampled.numpy().astype(np.float32, copy=False)
 
 
-def read_clip(path: Path, sample_rate: int, max_seconds: float | None = None) -> DecodedClip:
-    """Decode all of `path` to mono float32 at `sample_rate`.
+def read_clip(path: Path, sample_rate: int) -> DecodedClip:
+    """Decode all of `path` to mono float32 at `sample_rate` (one clip; `prepare` cuts long recordings).
 
-    Unreadable, empty or truncated files, and files longer than `max_seconds` (when given), raise
-    AudioReadError before their audio is read.
+    Unreadable, empty or truncated files raise AudioReadError before their audio is read.
     """
     path = Path(path)
     info = probe(path)
-    if max_seconds is not None and info.seconds > max_seconds:
-        raise AudioReadError(
-            path, f"{info.seconds:.1f} s long, more than one clip's limit of {max_seconds} s"
-        )
     mono = read_mono(path, info, 0, info.frames)
     return DecodedClip(
         audio=resample(mono, info.rate, sample_rate),

@@ -5,6 +5,8 @@ Layouts read:
   <material>/{train,test}/Clip_N.wav          (the original release's split folders)
   <material>/<recording>/Clip_N.wav           (several clips cut from one recording)
 Any file name or extension is accepted (the reader looks at the content); hidden files are ignored.
+A file longer than `audio.max_clip_seconds` is itself a recording: `prepare` cuts it into one clip
+per impact, all in the file's group.
 """
 
 from __future__ import annotations
