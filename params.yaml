@@ -95,6 +95,7 @@ generate:
   first_seed: 1000
   workers: 2
   executor: local          # local | ray
+  stop_after_failures: 3   # stop a setting after this many episodes in a row found its LLM server down
 
 ray:
   address: null            # null starts a local Ray; "auto" or ray://host:port joins a cluster

@@ -343,11 +343,13 @@ class GenerateParams:
     first_seed: int = 1000
     workers: int = 2
     executor: Literal["local", "ray"] = "local"
+    stop_after_failures: int = 3  # episodes in a row whose LLM server never answered stop the setting
 
     def __post_init__(self) -> None:
         _at_least(self.episodes, 0, "episodes")
         _at_least(self.first_seed, 0, "first_seed")
         _at_least(self.workers, 1, "workers")
+        _at_least(self.stop_after_failures, 1, "stop_after_failures")
 
 
 @dataclass(frozen=True)

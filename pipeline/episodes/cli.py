@@ -67,6 +67,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     generate.add_argument(
         "--out", type=Path, help=f"output folder (default: {EPISODES_DIR}/<agent>-<sound mode>)"
     )
+    generate.add_argument(
+        "--replace",
+        action="store_true",
+        help="move recordings in DIR that this setting did not make to DIR/.superseded/<UTC time>/ "
+        "instead of refusing",
+    )
     generate.set_defaults(handler=run_generate)
 
 
@@ -117,6 +123,8 @@ def run_generate(args: argparse.Namespace, params: Params) -> int:
         specs=[EpisodeSpec(args.agent, mode, first_seed + i) for i in range(episodes)],
         workers=args.workers or defaults.workers,
         executor=args.executor or defaults.executor,
+        stop_after_failures=defaults.stop_after_failures,
+        replace=args.replace,
     )
     setting = setting_name(args.agent, mode)
     status = generate_setting(plan, params, args.out or EPISODES_DIR / setting, setting)

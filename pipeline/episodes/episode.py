@@ -71,28 +71,41 @@ def code_version() -> str:
     return f"{version}+g{commit}" if commit else version
 
 
-def episode_metadata(spec: EpisodeSpec, scene: Scene, agent: Agent, params: Params) -> dict[str, Any]:
-    """The 'episode' metadata record of a recording (the prompt and parameters go to their own)."""
+def episode_metadata(
+    spec: EpisodeSpec, scene: Scene, agent: Agent, params: Params, version: str | None = None
+) -> dict[str, Any]:
+    """The 'episode' metadata record of a recording (the prompt and parameters go to their own).
+
+    `llm_server` is where an LLM agent's answers came from (the effective server, after
+    OPENAI_BASE_URL); `version` is the driver's `code_version()` (computed here when not given).
+    """
     return {
         "episode_id": spec.episode_id,
         "seed": spec.seed,
         "setting": spec.setting,
         "agent": spec.agent,
         "model": agent.model,
+        "llm_server": getattr(getattr(agent, "backend", None), "server", None),
         "sound_mode": str(spec.sound_mode),
         "weight_mode": str(params.agent.weight_mode),
         "instruction": scene.instruction,
         "prompt": agent.prompt_text,
         "prompt_hash": hashlib.sha256(agent.prompt_text.encode("utf-8")).hexdigest(),
         "params": as_plain(params),
-        "code_version": code_version(),
+        "code_version": version or code_version(),
     }
 
 
 def run_episode(
-    spec: EpisodeSpec, runtime: EpisodeRuntime, observer: EpisodeObserver | None = None
+    spec: EpisodeSpec,
+    runtime: EpisodeRuntime,
+    observer: EpisodeObserver | None = None,
+    version: str | None = None,
 ) -> EpisodeOutcome:
-    """Run one episode to its outcome; failures inside it become an incomplete outcome."""
+    """Run one episode to its outcome; failures inside it become an incomplete outcome.
+
+    `version` is the code version to record (`matcha generate` hands its driver's to every worker).
+    """
     observer = observer or NullObserver()
     started = time.perf_counter()
     scene: Scene | None = None
@@ -104,7 +117,7 @@ def run_episode(
         scene, _frame = observe_scene(world, spec.seed)
         perceiver = runtime.perceiver(spec.sound_mode, spec.seed)
         agent = runtime.agent(spec.agent)
-        observer.on_scene(scene, episode_metadata(spec, scene, agent, params))
+        observer.on_scene(scene, episode_metadata(spec, scene, agent, params, version))
         environment = WorldEnvironment(world, perceiver, scene, observer)
         agent.start(
             EpisodeContext(

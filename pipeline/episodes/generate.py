@@ -1,16 +1,28 @@
-"""`matcha generate`: record the episodes of one setting (agent × sound mode), in parallel."""
+"""`matcha generate`: record the episodes of one setting (agent × sound mode), in parallel.
+
+Episodes whose LLM server never answered are counted in a row across the setting; after
+`stop_after_failures` of them the setting stops, leaving the seeds not yet run to the next run.
+"""
 
 from __future__ import annotations
 
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from tqdm import tqdm
 
 from pipeline.atomic import write_atomically
+from pipeline.episodes.episode import code_version
 from pipeline.episodes.job import EpisodeWorkerFactory
-from pipeline.episodes.output import episode_path, fingerprint, prepare_output
+from pipeline.episodes.output import (
+    OutputConflict,
+    clean_partials,
+    episode_path,
+    fingerprint,
+    partial_folder,
+    prepare_output,
+)
 from pipeline.episodes.spec import EpisodeSpec
 from pipeline.executors import make_executor
 from pipeline.params import Params, as_plain
@@ -21,6 +33,7 @@ from pipeline.paths import DATASET_DIR, PERCEPTION_CALIBRATION, SOUND_MODEL
 EPISODE_PARAM_SECTIONS = ("agent", "world")
 FINGERPRINT_PACKAGES = ("pipeline", "training")
 SHOWN_ERRORS = 5
+CONFLICT_STATUS = 2  # the output folder is not ours: nothing ran
 
 
 @dataclass(frozen=True)
@@ -30,44 +43,78 @@ class GeneratePlan:
     specs: list[EpisodeSpec]
     workers: int
     executor: str
+    stop_after_failures: int = 3  # LLM-server-down episodes in a row that stop the setting
+    replace: bool = False  # move recordings that are not this setting's aside instead of refusing
 
 
-def input_fingerprint(params: Params) -> dict:
+def input_fingerprint(params: Params, setting: str) -> dict:
     """What a setting's recordings depend on: episode parameters, model files, clip manifest, code."""
     root = Path(__file__).resolve().parents[2]
     inputs = [SOUND_MODEL, PERCEPTION_CALIBRATION, DATASET_DIR / "clips.parquet"]
     episode_params = {name: as_plain(params.section(name)) for name in EPISODE_PARAM_SECTIONS}
-    return fingerprint(episode_params, inputs, [root / name for name in FINGERPRINT_PACKAGES])
+    return fingerprint(setting, episode_params, inputs, [root / name for name in FINGERPRINT_PACKAGES])
+
+
+@dataclass
+class BatchResult:
+    """What a batch of episodes came to: successes, (episode id, error) of the incomplete ones,
+    the episodes that ran, and the error that stopped the setting early (None when it was not)."""
+
+    successes: int = 0
+    failures: list[tuple[str, str]] = field(default_factory=list)
+    ran: int = 0
+    stopped_by: str | None = None
 
 
 def record_episodes(
     plan: GeneratePlan, todo: list[EpisodeSpec], params: Params, out_dir: Path, setting: str
-) -> tuple[int, list[tuple[str, str]]]:
+) -> BatchResult:
     """Run the episodes on the executor with a progress bar; write each recording as it arrives.
 
-    Returns the number of successful episodes and (episode id, error) of the incomplete ones.
+    Stops early (episodes in flight still finish) once `plan.stop_after_failures` episodes in a row
+    found their LLM server down.
     """
-    failures: list[tuple[str, str]] = []
-    successes = 0
+    batch = BatchResult()
+    down_in_a_row = 0
+    factory = EpisodeWorkerFactory(params, partial_folder(out_dir.resolve()), code_version())
     with (
         make_executor(plan.executor, plan.workers, params.ray) as executor,
         tqdm(total=len(todo), desc=setting, unit="episode", dynamic_ncols=True, file=sys.stderr) as progress,
     ):
-        for _index, result in executor.run(EpisodeWorkerFactory(params), todo):
+        for _index, result in executor.run(factory, todo):
             if result.mcap:
                 write_atomically(episode_path(out_dir, result.episode_id), result.mcap)
+            batch.ran += 1
             if result.complete:
-                successes += result.success
+                batch.successes += result.success
             else:
-                failures.append((result.episode_id, result.error or "unknown error"))
+                batch.failures.append((result.episode_id, result.error or "unknown error"))
+            down_in_a_row = down_in_a_row + 1 if result.server_down else 0
             progress.update(1)
-            progress.set_postfix(success=successes, incomplete=len(failures), refresh=False)
-    return successes, failures
+            progress.set_postfix(success=batch.successes, incomplete=len(batch.failures), refresh=False)
+            if down_in_a_row >= plan.stop_after_failures:
+                batch.stopped_by = result.error
+                break
+    return batch
 
 
 def generate_setting(plan: GeneratePlan, params: Params, out_dir: Path, setting: str) -> int:
-    """Record the planned episodes of one setting into `out_dir` (resuming); 1 when some are incomplete."""
-    done, notes = prepare_output(out_dir, [spec.episode_id for spec in plan.specs], input_fingerprint(params))
+    """Record the planned episodes of one setting into `out_dir` (resuming).
+
+    Returns 0 when all are complete, 1 when some are incomplete or the setting stopped early,
+    CONFLICT_STATUS when `out_dir` holds recordings that are not this setting's (nothing ran).
+    """
+    try:
+        done, notes = prepare_output(
+            out_dir,
+            setting,
+            [spec.episode_id for spec in plan.specs],
+            input_fingerprint(params, setting),
+            replace=plan.replace,
+        )
+    except OutputConflict as conflict:
+        print(f"matcha generate: {conflict}", file=sys.stderr)
+        return CONFLICT_STATUS
     for note in notes:
         print(f"matcha generate: {note}", file=sys.stderr)
     todo = [spec for spec in plan.specs if spec.episode_id not in done]
@@ -76,14 +123,24 @@ def generate_setting(plan: GeneratePlan, params: Params, out_dir: Path, setting:
         f"running {len(todo)} with {plan.workers} {plan.executor} worker(s) into {out_dir}",
         file=sys.stderr,
     )
-    successes, failures = record_episodes(plan, todo, params, out_dir, setting) if todo else (0, [])
+    batch = record_episodes(plan, todo, params, out_dir, setting) if todo else BatchResult()
+    clean_partials(out_dir)
+    failures = batch.failures
     print(
-        f"{setting}: {len(todo) - len(failures)} of {len(todo)} episodes complete ({successes} successful), "
-        f"{len(failures)} incomplete",
+        f"{setting}: {batch.ran - len(failures)} of {batch.ran} episodes complete "
+        f"({batch.successes} successful), {len(failures)} incomplete",
         file=sys.stderr,
     )
     for episode_id, error in failures[:SHOWN_ERRORS]:
         print(f"  {episode_id}: {error}", file=sys.stderr)
+    if batch.stopped_by is not None:
+        print(
+            f"matcha generate: {setting}: stopped after {plan.stop_after_failures} episode(s) in a row "
+            f"found the LLM server down ({batch.stopped_by}); {len(todo) - batch.ran} episode(s) not run. "
+            "Start the server and run the same command again to resume",
+            file=sys.stderr,
+        )
+        return 1
     if failures:
         print(
             f"matcha generate: {len(failures)} episode(s) incomplete; run the same command again to "

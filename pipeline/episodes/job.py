@@ -1,32 +1,36 @@
 """The job `matcha generate` runs in every worker: record one episode into MCAP bytes.
 
 Each worker builds one `EpisodeRuntime` (world, perceivers, agents) and reuses it for all its
-episodes. An episode is recorded into the worker's scratch folder and its bytes are returned, so
-the driver alone writes the output folder (atomically) — the same on a local pool and on a
-Ray cluster whose nodes do not share a disk with the driver.
+episodes. An episode is recorded into the output folder's hidden partial folder (so a killed run
+leaves its scratch file where the next run cleans it) and its bytes are returned, so the driver
+alone writes the recordings (atomically) — the same on a local pool and on a Ray cluster whose
+nodes do not share a disk with the driver. The driver's code version is recorded, whatever the
+executor.
 """
 
 from __future__ import annotations
 
-import os
-import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from pipeline.agent.backends.base import LLMServerDown
 from pipeline.episodes.episode import run_episode
 from pipeline.episodes.runtime import EpisodeRuntime
 from pipeline.episodes.spec import EpisodeSpec
 from pipeline.params import Params
 from pipeline.record.writer import McapRecorder
-from pipeline.types import EpisodeId
+from pipeline.types import EpisodeId, EpisodeOutcome
 
 TORCH_THREADS = 1  # the same in every worker, so results do not depend on the worker count
 
 
 @dataclass(frozen=True)
 class EpisodeResult:
-    """One recorded episode: its MCAP bytes and the outcome's headline."""
+    """One recorded episode: its MCAP bytes and the outcome's headline.
+
+    `server_down` says the episode failed because its LLM server never answered.
+    """
 
     episode_id: EpisodeId
     complete: bool
@@ -34,24 +38,33 @@ class EpisodeResult:
     error: str | None
     mcap: bytes
     wall_s: float
+    server_down: bool = False
+
+
+def server_was_down(outcome: EpisodeOutcome) -> bool:
+    """Whether an incomplete outcome comes from an `LLMServerDown` (run_episode names the exception
+    type first in `error`)."""
+    return not outcome.complete and (outcome.error or "").startswith(f"{LLMServerDown.__name__}:")
 
 
 class EpisodeWorker:
     """Runs episodes in one process with one runtime; call it with an EpisodeSpec."""
 
-    def __init__(self, params: Params) -> None:
+    def __init__(self, params: Params, partial_dir: Path, version: str) -> None:
         import torch
 
         torch.set_num_threads(TORCH_THREADS)
         self.runtime = EpisodeRuntime(params)
-        self._scratch = tempfile.TemporaryDirectory(prefix=f"matcha-worker-{os.getpid()}-")
+        self.partial_dir = partial_dir
+        self.version = version
 
     def __call__(self, spec: EpisodeSpec) -> EpisodeResult:
         started = time.perf_counter()
-        path = Path(self._scratch.name) / f"{spec.episode_id}.mcap"
+        path = self.partial_dir / f"{spec.episode_id}.mcap"
         try:
+            path.parent.mkdir(parents=True, exist_ok=True)
             with McapRecorder(path) as recorder:
-                outcome = run_episode(spec, self.runtime, recorder)
+                outcome = run_episode(spec, self.runtime, recorder, self.version)
             data = path.read_bytes()
         except Exception as error:  # the recorder itself failed: report it, keep the batch going
             return EpisodeResult(spec.episode_id, False, False, f"recording failed: {error}", b"", 0.0)
@@ -64,14 +77,21 @@ class EpisodeWorker:
             outcome.error,
             data,
             time.perf_counter() - started,
+            server_was_down(outcome),
         )
 
 
+@dataclass(frozen=True)
 class EpisodeWorkerFactory:
-    """Job factory for the executors: builds one EpisodeWorker per worker process (picklable)."""
+    """Job factory for the executors: builds one EpisodeWorker per worker process (picklable).
 
-    def __init__(self, params: Params) -> None:
-        self.params = params
+    `partial_dir` is where workers record before the driver writes the final file; `version` is the
+    driver's code version, recorded in every episode.
+    """
+
+    params: Params
+    partial_dir: Path
+    version: str
 
     def __call__(self) -> EpisodeWorker:
-        return EpisodeWorker(self.params)
+        return EpisodeWorker(self.params, self.partial_dir, self.version)

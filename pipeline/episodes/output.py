@@ -1,9 +1,15 @@
-"""The output folder of one setting: what is already recorded, and what is stale.
+"""The output folder of one setting: what is already recorded, what is stale, what is not ours.
 
-`generation.json` in the folder holds a fingerprint of everything the recordings were made
-from (the parameters episodes read, model and calibration files, the clip manifest, the code).
-A matching fingerprint lets a re-run keep every complete episode (resume); a different one means
-the recordings are stale and are removed before new ones are made.
+`generation.json` in the folder names the setting and holds a fingerprint of everything its
+recordings were made from (the parameters episodes read, model and calibration files, the clip
+manifest, the code). A recording is *ours* when that file names this setting and the recording's
+own metadata says it is this setting's episode of the seed its name gives.
+
+Nothing is ever deleted. With a matching fingerprint a re-run keeps every recording and resumes
+(recordings outside the planned seeds stay too); with a different one our recordings are stale and
+are moved to `.superseded/<UTC time>/`. Recordings that are not ours make the command refuse, naming
+`--replace`, which moves them aside as well. Workers record into the hidden `.partial/` folder;
+what a killed run left there is cleaned at the start of the next one.
 """
 
 from __future__ import annotations
@@ -11,14 +17,43 @@ from __future__ import annotations
 import hashlib
 import json
 from collections.abc import Iterable
+from dataclasses import dataclass
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
 from pipeline.atomic import TEMPORARY_SUFFIX, write_atomically
+from pipeline.episodes.spec import episode_id
 from pipeline.record.reader import read_episode
+from pipeline.record.schemas import META_EPISODE
 
 FINGERPRINT_FILE = "generation.json"
 EPISODE_SUFFIX = ".mcap"
+SUPERSEDED_DIR = ".superseded"  # hidden: neither DVC (.dvcignore) nor the index read it
+PARTIAL_DIR = ".partial"  # the workers' scratch recordings
+SHOWN_NAMES = 3
+
+
+class OutputConflict(Exception):
+    """The output folder holds recordings that this setting did not make; nothing was changed."""
+
+
+@dataclass(frozen=True)
+class Recording:
+    """An `.mcap` file of the folder, as its own metadata describes it."""
+
+    path: Path
+    setting: str | None  # None when the file cannot be read or has no episode metadata
+    seed: int | None
+    complete: bool
+
+    def made_for(self, setting: str) -> bool:
+        """Whether this is `setting`'s episode of its seed, under that episode's file name."""
+        return (
+            self.setting == setting
+            and self.seed is not None
+            and self.path.name == f"{episode_id(setting, self.seed)}{EPISODE_SUFFIX}"
+        )
 
 
 def _file_digest(path: Path) -> str:
@@ -39,11 +74,12 @@ def _code_digest(packages: Iterable[Path]) -> str:
 
 
 def fingerprint(
-    episode_params: dict[str, Any], input_files: Iterable[Path], code_packages: Iterable[Path]
+    setting: str, episode_params: dict[str, Any], input_files: Iterable[Path], code_packages: Iterable[Path]
 ) -> dict[str, Any]:
     """What a setting's recordings depend on; missing input files are recorded as missing."""
     inputs = {str(p): (_file_digest(p) if p.is_file() else "missing") for p in input_files}
     document = {
+        "setting": setting,
         "params": hashlib.sha256(
             json.dumps(episode_params, sort_keys=True, default=str).encode()
         ).hexdigest(),
@@ -54,56 +90,137 @@ def fingerprint(
     return document
 
 
-def is_complete(path: Path) -> bool:
-    """Whether an episode file holds a finished, complete outcome (read through the recorder's reader)."""
+def read_recording(path: Path) -> Recording:
+    """The setting, seed and completeness an episode file records (read through the recorder's reader)."""
     try:
         record = read_episode(path, topics=())
-    except Exception:  # unreadable: treat as not recorded
-        return False
+    except Exception:  # unreadable: it identifies as nothing
+        return Recording(path, None, None, False)
+    episode = record.metadata.get(META_EPISODE) or {}
+    seed = episode.get("seed", "")
     outcome = record.outcome or {}
-    return not record.truncated and outcome.get("complete") == "true"
+    return Recording(
+        path,
+        episode.get("setting"),
+        int(seed) if seed.isdigit() else None,
+        not record.truncated and outcome.get("complete") == "true",
+    )
+
+
+def is_complete(path: Path) -> bool:
+    """Whether an episode file holds a finished, complete outcome."""
+    return read_recording(path).complete
+
+
+def _names(paths: Iterable[Path]) -> str:
+    names = sorted(path.name for path in paths)
+    more = f" and {len(names) - SHOWN_NAMES} more" if len(names) > SHOWN_NAMES else ""
+    return ", ".join(names[:SHOWN_NAMES]) + more
+
+
+def _superseded_folder(out_dir: Path) -> Path:
+    """A new folder `.superseded/<UTC time>[-n]/` in `out_dir`."""
+    stamp = datetime.now(UTC).strftime("%Y-%m-%dT%H-%M-%SZ")
+    for attempt in range(1000):
+        folder = out_dir / SUPERSEDED_DIR / (stamp if attempt == 0 else f"{stamp}-{attempt}")
+        try:
+            folder.mkdir(parents=True)
+        except FileExistsError:
+            continue
+        return folder
+    raise FileExistsError(f"cannot make a new folder in {out_dir / SUPERSEDED_DIR}")
+
+
+def _move_aside(out_dir: Path, paths: list[Path]) -> Path:
+    """Move `paths` into a new superseded folder (never onto an existing file); return that folder."""
+    folder = _superseded_folder(out_dir)
+    for path in paths:
+        path.rename(folder / path.name)
+    return folder
+
+
+def clean_partials(out_dir: Path) -> None:
+    """Remove what a killed run of ours left: workers' scratch recordings and half-written files."""
+    partial = out_dir / PARTIAL_DIR
+    for leftover in partial.glob(f"*{EPISODE_SUFFIX}"):
+        leftover.unlink()
+    if partial.is_dir() and not any(partial.iterdir()):
+        partial.rmdir()
+    for pattern in (f".*{EPISODE_SUFFIX}{TEMPORARY_SUFFIX}", f".{FINGERPRINT_FILE}{TEMPORARY_SUFFIX}"):
+        for leftover in out_dir.glob(pattern):
+            leftover.unlink()
+
+
+def _conflict(out_dir: Path, setting: str, previous: dict[str, Any] | None, blocking: list[Path]) -> str:
+    if previous is None:
+        why = f"and no {FINGERPRINT_FILE} written by `matcha generate`"
+    elif previous.get("setting", setting) != setting:
+        why = f"and its {FINGERPRINT_FILE} is for the setting {previous['setting']!r}"
+    else:
+        why = f"whose metadata does not say they are {setting}'s episodes of the planned seeds"
+    return (
+        f"{out_dir} holds {len(blocking)} file(s) ({_names(blocking)}) {why}; nothing was changed. "
+        f"Choose another --out, or pass --replace to move them to {out_dir / SUPERSEDED_DIR}/<UTC time>/"
+    )
 
 
 def prepare_output(
-    out_dir: Path, episode_ids: list[str], current: dict[str, Any]
+    out_dir: Path, setting: str, episode_ids: list[str], current: dict[str, Any], *, replace: bool = False
 ) -> tuple[set[str], list[str]]:
     """Make `out_dir` ready for the planned episodes; return (complete ids, notes on what changed).
 
-    Removes half-written temporary files of a killed run, recordings made from other inputs, and
-    recordings of episodes outside the plan; then writes the current fingerprint.
+    Raises OutputConflict, changing nothing, when recordings that are not ours are in the way
+    (all of them when the folder has no fingerprint of this setting; else those under a planned
+    episode's name) unless `replace`, which moves them aside. Our stale recordings are moved aside;
+    everything else stays. Then cleans a killed run's partial files and writes the fingerprint.
     """
-    out_dir.mkdir(parents=True, exist_ok=True)
-    notes: list[str] = []
-    for leftover in out_dir.glob(f".*{TEMPORARY_SUFFIX}"):
-        leftover.unlink()
-    recorded = {p.name[: -len(EPISODE_SUFFIX)]: p for p in out_dir.glob(f"*{EPISODE_SUFFIX}")}
     fingerprint_path = out_dir / FINGERPRINT_FILE
     previous = _read_fingerprint(fingerprint_path)
-    if recorded and (previous is None or previous.get("key") != current["key"]):
-        notes.append(
-            f"inputs changed since the {len(recorded)} recording(s) in {out_dir} were made; regenerating"
-        )
-        for path in recorded.values():
-            path.unlink()
-        recorded = {}
-    planned = set(episode_ids)
-    outside = sorted(name for name in recorded if name not in planned)
+    # a fingerprint without a setting was written before fingerprints named theirs: the files say
+    folder_is_ours = previous is not None and previous.get("setting", setting) == setting
+    recordings = [read_recording(path) for path in sorted(out_dir.glob(f"*{EPISODE_SUFFIX}"))]
+    own = [r for r in recordings if folder_is_ours and r.made_for(setting)]
+    foreign = [r.path for r in recordings if not (folder_is_ours and r.made_for(setting))]
+    planned = {f"{name}{EPISODE_SUFFIX}" for name in episode_ids}
+    blocking = foreign if not folder_is_ours else [path for path in foreign if path.name in planned]
+    if not folder_is_ours and fingerprint_path.exists():  # another setting's (or nobody's) fingerprint
+        blocking = [*blocking, fingerprint_path]
+    if blocking and not replace:
+        raise OutputConflict(_conflict(out_dir, setting, previous, blocking))
+
+    notes: list[str] = []
+    out_dir.mkdir(parents=True, exist_ok=True)
+    if blocking:
+        folder = _move_aside(out_dir, blocking)
+        notes.append(f"--replace: moved {len(blocking)} file(s) not made for {setting} to {folder}")
+    if own and previous is not None and previous.get("key") != current["key"]:
+        folder = _move_aside(out_dir, [r.path for r in own])
+        notes.append(f"inputs changed since the {len(own)} recording(s) were made; moved them to {folder}")
+        own = []
+    left = [path for path in foreign if path not in blocking]
+    if left:
+        notes.append(f"left {len(left)} file(s) not made for {setting} untouched: {_names(left)}")
+    outside = [r for r in own if r.path.name not in planned]
     if outside:
-        notes.append(f"removed {len(outside)} recording(s) outside the planned seeds from {out_dir}")
-        for name in outside:
-            recorded.pop(name).unlink()
+        notes.append(f"kept {len(outside)} recording(s) outside the planned seeds in {out_dir}")
+    clean_partials(out_dir)
     write_atomically(fingerprint_path, json.dumps(current, indent=2, sort_keys=True) + "\n")
-    return {name for name, path in recorded.items() if is_complete(path)}, notes
+    return {r.path.name[: -len(EPISODE_SUFFIX)] for r in own if r.complete and r.path.name in planned}, notes
 
 
 def _read_fingerprint(path: Path) -> dict[str, Any] | None:
     try:
         document = json.loads(path.read_text())
-    except (FileNotFoundError, json.JSONDecodeError):
+    except (FileNotFoundError, json.JSONDecodeError, UnicodeDecodeError):
         return None
-    return document if isinstance(document, dict) else None
+    return document if isinstance(document, dict) and "key" in document else None
 
 
-def episode_path(out_dir: Path, episode_id: str) -> Path:
+def episode_path(out_dir: Path, episode: str) -> Path:
     """Where an episode's recording lives in its setting's folder."""
-    return out_dir / f"{episode_id}{EPISODE_SUFFIX}"
+    return out_dir / f"{episode}{EPISODE_SUFFIX}"
+
+
+def partial_folder(out_dir: Path) -> Path:
+    """Where the workers record an episode before the driver writes it under its final name."""
+    return out_dir / PARTIAL_DIR

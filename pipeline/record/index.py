@@ -182,7 +182,12 @@ def build_index(
     cached_rows, cached_turns = _previous(out, turns_out)
     rows: list[dict[str, Any]] = []
     turn_rows: list[dict[str, Any]] = []
-    files = sorted(episode_dir.rglob("*.mcap"))
+    # hidden folders hold what `matcha generate` moved aside (.superseded) or is still writing (.partial)
+    files = sorted(
+        path
+        for path in episode_dir.rglob("*.mcap")
+        if not any(part.startswith(".") for part in path.relative_to(episode_dir).parts)
+    )
     for path in tqdm(files, desc="index", unit="episode", disable=not progress or None):
         stat = path.stat()
         cached = cached_rows.get(str(path))

@@ -10,6 +10,14 @@ class LLMBackendError(RuntimeError):
     """A backend could not produce an answer (server down, bad reply, model missing...)."""
 
 
+class LLMServerDown(LLMBackendError):
+    """The server never answered (refused connections, timeouts): every attempt failed without a reply.
+
+    Distinguished from other backend errors so that `matcha generate` can stop a setting whose server
+    is gone instead of spending every retry on every remaining episode.
+    """
+
+
 @dataclass(frozen=True)
 class CompletionRequest:
     """One request: completion text or chat messages, and the decoding parameters."""
@@ -42,11 +50,18 @@ class Completion:
 
 
 class Backend(Protocol):
-    """A text generator: `name` is the backend kind (openai, gguf, replay), `model` its model."""
+    """A text generator: `name` is the backend kind (openai, gguf, replay), `model` its model.
+
+    `server` says where the answers come from (a server's base URL, a model or replay file), and
+    `request_settings` holds the backend's settings that shape a request beyond `CompletionRequest`
+    (e.g. the request field a grammar is sent in): both are part of the response cache's key.
+    """
 
     name: str
     model: str
     mode: str  # "completion" (prompt text) or "chat" (messages)
+    server: str
+    request_settings: dict[str, Any]
 
     def complete(self, request: CompletionRequest) -> Completion: ...
 

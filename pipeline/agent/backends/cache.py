@@ -1,8 +1,10 @@
 """An on-disk response cache in front of any backend: the same request is answered from disk.
 
-The key is a hash of backend kind, model, mode, prompt and every decoding parameter, so re-running a
-setting costs nothing and yields the same transcript. Entries are small JSON files written
-atomically (safe with several worker processes sharing the directory).
+The key is a hash of everything that can change an answer: backend kind, server, model, mode, the
+backend's request settings, the prompt and every decoding parameter. Re-running a setting costs nothing
+and yields the same transcript, while another server or model behind the same name is asked anew.
+Entries are small JSON files written atomically (safe with several worker processes sharing the
+directory).
 """
 
 from __future__ import annotations
@@ -17,14 +19,16 @@ from pathlib import Path
 from pipeline.agent.backends.base import Backend, Completion, CompletionRequest
 
 
-def cache_key(backend: str, model: str, mode: str, request: CompletionRequest) -> str:
-    """The hex digest identifying one request to one model."""
+def cache_key(backend: Backend, request: CompletionRequest) -> str:
+    """The hex digest identifying one request to one model on one server."""
     material = {
-        "backend": backend,
-        "model": model,
-        "mode": mode,
+        "backend": backend.name,
+        "server": backend.server,
+        "model": backend.model,
+        "mode": backend.mode,
+        "settings": backend.request_settings,
         "prompt": request.prompt,
-        **request.parameters(),
+        "parameters": request.parameters(),
     }
     return hashlib.sha256(json.dumps(material, sort_keys=True).encode("utf-8")).hexdigest()
 
@@ -38,6 +42,8 @@ class CachedBackend:
         self.name = inner.name
         self.model = inner.model
         self.mode = inner.mode
+        self.server = inner.server
+        self.request_settings = inner.request_settings
         self.hits = 0
         self.misses = 0
 
@@ -50,7 +56,7 @@ class CachedBackend:
     def complete(self, request: CompletionRequest) -> Completion:
         """The stored answer if there is one, else the inner backend's (then stored)."""
         started = time.perf_counter()
-        path = self._path(cache_key(self.name, self.model, self.mode, request))
+        path = self._path(cache_key(self.inner, request))
         if path.is_file():
             try:
                 entry = json.loads(path.read_text(encoding="utf-8"))
@@ -72,6 +78,8 @@ class CachedBackend:
     def _store(self, path: Path, completion: Completion) -> None:
         path.parent.mkdir(parents=True, exist_ok=True)
         entry = {
+            "server": self.server,  # for whoever reads the cache; the key already holds it
+            "model": self.model,
             "text": completion.text,
             "prompt_tokens": completion.prompt_tokens,
             "completion_tokens": completion.completion_tokens,

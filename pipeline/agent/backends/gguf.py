@@ -67,6 +67,8 @@ class GGUFBackend:
             raise FileNotFoundError(f"gguf model file {path} not found")
         self.path = path
         self.model = path.name
+        self.server = str(path.resolve())  # the model file: two files of one name answer differently
+        self.request_settings: dict[str, Any] = {}
         self._llama = _load_llama(str(path.resolve()), int(n_ctx), int(n_threads), int(seed))
 
     def reset(self) -> None:

@@ -1,8 +1,9 @@
 """`openai:<model>`: any OpenAI-compatible server (OpenAI, vLLM, llama.cpp server, Ollama) over HTTP.
 
 Completion mode (as the paper) posts to `/completions`, chat mode to `/chat/completions`. Transient
-failures (HTTP 429, 5xx, timeouts, refused connections) are retried with exponential backoff; the
-API key is sent as a header only and never appears in errors, records or `repr`.
+failures (HTTP 429, 5xx, timeouts, refused connections) are retried with exponential backoff; when no
+attempt got a reply at all the error is `LLMServerDown`. The API key is sent as a header only and never
+appears in errors, records or `repr`.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ from typing import Any
 
 import httpx
 
-from pipeline.agent.backends.base import Completion, CompletionRequest, LLMBackendError
+from pipeline.agent.backends.base import Completion, CompletionRequest, LLMBackendError, LLMServerDown
 from pipeline.params import OpenAIParams
 
 MODES = ("completion", "chat")
@@ -43,9 +44,11 @@ class OpenAIBackend:
         self.model = model
         self.mode = mode
         self.base_url = base_url.rstrip("/")
+        self.server = self.base_url
         self.retries = int(retries)
         self.backoff_s = float(backoff_s)
         self.grammar_field = grammar_field
+        self.request_settings: dict[str, Any] = {"grammar_field": grammar_field}
         headers = {"Authorization": f"Bearer {api_key}"} if api_key else {}
         self._client = httpx.Client(timeout=httpx.Timeout(float(timeout_s)), headers=headers)
         self.timeout_s = float(timeout_s)
@@ -95,10 +98,12 @@ class OpenAIBackend:
         return f"{self.base_url}/completions", body
 
     def complete(self, request: CompletionRequest) -> Completion:
-        """One completion; retries transient failures, then raises LLMBackendError saying why."""
+        """One completion; retries transient failures, then raises LLMBackendError saying why
+        (LLMServerDown when no attempt got a reply)."""
         url, body = self._body(request)
         attempts = self.retries + 1
         problem = "no attempt made"
+        replied = False
         started = time.perf_counter()
         for attempt in range(attempts):
             delay = self.backoff_s * 2**attempt
@@ -109,6 +114,7 @@ class OpenAIBackend:
             except httpx.TransportError as error:
                 problem = f"cannot connect ({type(error).__name__}: {error})"
             else:
+                replied = True
                 if response.status_code == 429 or response.status_code >= 500:
                     problem = f"HTTP {response.status_code}: {response.text[:200]}"
                     delay = max(delay, _retry_after(response))
@@ -121,7 +127,8 @@ class OpenAIBackend:
                     return self._completion(response, url, time.perf_counter() - started)
             if attempt + 1 < attempts:
                 time.sleep(delay)
-        raise LLMBackendError(
+        error_class = LLMBackendError if replied else LLMServerDown
+        raise error_class(
             f"OpenAI-compatible server {url} failed {attempts} time(s): {problem}. "
             "Check that it is running, or set OPENAI_BASE_URL / agent.openai.base_url"
         )

@@ -19,6 +19,8 @@ class ReplayBackend:
             raise FileNotFoundError(f"replay file {self.path} not found")
         self.lines = self.path.read_text(encoding="utf-8").splitlines()
         self.model = self.path.name
+        self.server = str(self.path.resolve())
+        self.request_settings: dict[str, object] = {}
         self._next = 0
 
     def reset(self) -> None:
