@@ -7,9 +7,11 @@ from pathlib import Path
 import pytest
 
 from pipeline.agent.backends.base import CompletionRequest
-from pipeline.agent.backends.cache import CachedBackend
+from pipeline.agent.backends.cache import CachedBackend, cache_key
+from pipeline.agent.backends.openai_server import OpenAIBackend
 from pipeline.agent.backends.replay import ReplayBackend
 from pipeline.agent.spec import build_agent, parse_agent_spec
+from pipeline.params import AgentParams
 
 
 def test_cache_answers_repeats_from_disk_and_keys_on_every_parameter(tmp_path: Path) -> None:
@@ -46,6 +48,42 @@ def test_damaged_cache_entry_is_recomputed(tmp_path: Path) -> None:
     assert cached.complete(request).text == "two" and cached.complete(request).text != "one"
 
 
+def openai_backend(base_url: str, model: str = "m", **settings: object) -> OpenAIBackend:
+    options = {
+        "mode": "completion",
+        "timeout_s": 1.0,
+        "retries": 0,
+        "backoff_s": 0.0,
+        "grammar_field": "grammar",
+    }
+    return OpenAIBackend(model, base_url=base_url, api_key=None, **(options | settings))  # type: ignore[arg-type]
+
+
+def test_cache_key_holds_server_model_mode_and_request_settings() -> None:
+    request = CompletionRequest(prompt="Human: hi\nAI:", max_tokens=8, seed=1)
+    base = cache_key(openai_backend("http://a:1/v1"), request)
+    assert cache_key(openai_backend("http://a:1/v1/"), request) == base  # the same server
+    variants = [
+        openai_backend("http://b:1/v1"),  # another server, same model name
+        openai_backend("http://a:1/v1", model="m2"),
+        openai_backend("http://a:1/v1", mode="chat"),
+        openai_backend("http://a:1/v1", grammar_field="guided_grammar"),  # the request body differs
+    ]
+    keys = {cache_key(backend, request) for backend in variants}
+    assert len(keys) == len(variants) and base not in keys
+    assert cache_key(openai_backend("http://a:1/v1"), CompletionRequest(prompt="x", max_tokens=8)) != base
+
+
+def test_cached_backend_names_its_server_and_stores_it(tmp_path: Path) -> None:
+    lines = tmp_path / "lines.txt"
+    lines.write_text("first\n")
+    cached = CachedBackend(ReplayBackend(lines), tmp_path / "cache")
+    assert cached.server == str(lines.resolve())
+    cached.complete(CompletionRequest(prompt="p", max_tokens=4))
+    entry = next((tmp_path / "cache").rglob("*.json")).read_text()
+    assert str(lines.resolve()) in entry and '"model": "lines.txt"' in entry
+
+
 @pytest.mark.parametrize(
     ("text", "kind", "argument", "grammar"),
     [
@@ -80,8 +118,8 @@ def test_replay_spec_builds_an_uncached_llm_agent(tmp_path: Path) -> None:
     lines = tmp_path / "lines.txt"
     lines.write_text("> robot.pick_up(blue block)\n")
     agent = build_agent(
-        f"replay:{lines}", {"cache_dir": str(tmp_path / "c")}, likelihood_path=tmp_path / "none"
+        f"replay:{lines}", AgentParams(cache_dir=tmp_path / "c"), likelihood_path=tmp_path / "none"
     )
     assert agent.model == "lines.txt" and "robot.knock_on()" in agent.prompt_text
     with pytest.raises(FileNotFoundError, match="replay file"):
-        build_agent("replay:/nonexistent.txt", {}, likelihood_path=tmp_path)
+        build_agent("replay:/nonexistent.txt", AgentParams(), likelihood_path=tmp_path)

@@ -2,77 +2,37 @@
 
 from __future__ import annotations
 
-import json
-import socket
-import threading
-import time
 from collections.abc import Iterator
-from dataclasses import dataclass, field
-from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 
 import pytest
+from helpers_llm_server import Script, completion_reply, scripted_server, unused_port
 
-from pipeline.agent.backends.base import CompletionRequest, LLMBackendError
+from pipeline.agent.backends.base import CompletionRequest, LLMBackendError, LLMServerDown
 from pipeline.agent.backends.openai_server import OpenAIBackend
+from pipeline.params import OpenAIParams
 
 SECRET = "sk-test-secret-123"
 
 
-@dataclass
-class Script:
-    """Replies the server gives in order: (status, JSON body, delay seconds); requests it saw."""
-
-    replies: list[tuple[int, dict, float]] = field(default_factory=list)
-    requests: list[tuple[str, dict, dict]] = field(default_factory=list)
-
-
-class ScriptedServer(ThreadingHTTPServer):
-    daemon_threads = True
-    script: Script
-
-
-class Handler(BaseHTTPRequestHandler):
-    server: ScriptedServer
-
-    def do_POST(self) -> None:
-        body = json.loads(self.rfile.read(int(self.headers["Content-Length"])))
-        self.server.script.requests.append((self.path, body, dict(self.headers)))
-        status, reply, delay = self.server.script.replies.pop(0)
-        time.sleep(delay)
-        payload = json.dumps(reply).encode()
-        try:
-            self.send_response(status)
-            self.send_header("Content-Type", "application/json")
-            self.send_header("Content-Length", str(len(payload)))
-            self.end_headers()
-            self.wfile.write(payload)
-        except (BrokenPipeError, ConnectionResetError):
-            pass
-
-    def log_message(self, *args: object) -> None:
-        """Keep the test output quiet."""
-
-
 @pytest.fixture()
 def server() -> Iterator[tuple[str, Script]]:
-    httpd = ScriptedServer(("127.0.0.1", 0), Handler)
-    httpd.script = Script()
-    thread = threading.Thread(target=httpd.serve_forever, daemon=True)
-    thread.start()
-    yield f"http://127.0.0.1:{httpd.server_address[1]}/v1", httpd.script
-    httpd.shutdown()
-    httpd.server_close()
-
-
-def completion_reply(text: str) -> dict:
-    return {"choices": [{"text": text}], "usage": {"prompt_tokens": 11, "completion_tokens": 4}}
+    with scripted_server() as running:
+        yield running
 
 
 REQUEST = CompletionRequest(prompt="Human: hi\nAI:", max_tokens=16, seed=3)
 
 
 def backend(url: str, **kwargs: object) -> OpenAIBackend:
-    options = {"api_key": SECRET, "timeout_s": 2.0, "retries": 2, "backoff_s": 0.01, **kwargs}
+    options = {
+        "api_key": SECRET,
+        "mode": "completion",
+        "timeout_s": 2.0,
+        "retries": 2,
+        "backoff_s": 0.01,
+        "grammar_field": "grammar",
+        **kwargs,
+    }
     return OpenAIBackend("tiny-model", base_url=url, **options)  # type: ignore[arg-type]
 
 
@@ -130,6 +90,7 @@ def test_persistent_500_is_a_clear_error_without_the_key(server: tuple[str, Scri
     with pytest.raises(LLMBackendError, match=r"failed 3 time\(s\): HTTP 500") as caught:
         client.complete(REQUEST)
     assert SECRET not in str(caught.value) and SECRET not in repr(client)
+    assert not isinstance(caught.value, LLMServerDown)  # it answered: the server is up
 
 
 def test_client_errors_are_not_retried(server: tuple[str, Script]) -> None:
@@ -150,23 +111,30 @@ def test_a_reply_without_choices_is_an_error(server: tuple[str, Script]) -> None
 def test_timeout_is_reported(server: tuple[str, Script]) -> None:
     url, script = server
     script.replies += [(200, completion_reply("late"), 1.0)] * 2
-    with pytest.raises(LLMBackendError, match="timeout"):
+    with pytest.raises(LLMServerDown, match="timeout"):
         backend(url, timeout_s=0.2, retries=1).complete(REQUEST)
     assert len(script.requests) == 2
 
 
 def test_connection_refused_is_reported() -> None:
-    with socket.socket() as probe:  # a port nobody listens on
-        probe.bind(("127.0.0.1", 0))
-        port = probe.getsockname()[1]
-    with pytest.raises(LLMBackendError, match=rf"127\.0\.0\.1:{port}.*cannot connect.*OPENAI_BASE_URL"):
+    port = unused_port()
+    with pytest.raises(LLMServerDown, match=rf"127\.0\.0\.1:{port}.*cannot connect.*OPENAI_BASE_URL"):
         backend(f"http://127.0.0.1:{port}/v1", retries=1).complete(REQUEST)
 
 
 def test_environment_overrides_params(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("OPENAI_BASE_URL", "http://10.0.0.1:9/v1")
     monkeypatch.setenv("OPENAI_API_KEY", SECRET)
-    client = OpenAIBackend.from_params("m", {"base_url": "http://127.0.0.1:8000/v1", "mode": "chat"})
-    assert client.base_url == "http://10.0.0.1:9/v1" and client.mode == "chat"
+    client = OpenAIBackend.from_params("m", OpenAIParams(base_url="http://127.0.0.1:8000/v1", mode="chat"))
+    assert client.server == "http://10.0.0.1:9/v1" and client.mode == "chat"  # the server it talks to
     with pytest.raises(ValueError, match=r"agent\.openai\.mode"):
-        OpenAIBackend.from_params("m", {"mode": "stream"})
+        OpenAIBackend(
+            "m",
+            base_url="http://x/v1",
+            api_key=None,
+            mode="stream",
+            timeout_s=1,
+            retries=0,
+            backoff_s=0,
+            grammar_field="grammar",
+        )

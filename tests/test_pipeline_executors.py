@@ -10,7 +10,8 @@ from dataclasses import dataclass
 
 import pytest
 
-from pipeline.executors.base import make_executor
+from pipeline.executors import make_executor
+from pipeline.params import RayParams
 
 
 @dataclass(frozen=True)
@@ -45,7 +46,7 @@ class DyingJob:
 
 
 def _results(kind: str, workers: int, items: list[int]) -> dict[int, tuple[float, int, int]]:
-    with make_executor(kind, workers, {"address": None, "num_cpus": 2}) as executor:
+    with make_executor(kind, workers, RayParams(num_cpus=2)) as executor:
         return dict(executor.run(SeededJob(salt=5), items))
 
 
@@ -65,7 +66,7 @@ def test_process_pool_gives_the_serial_results_and_reuses_worker_state():
 
 def test_a_worker_that_dies_is_an_error_naming_the_item():
     with (
-        make_executor("local", 2) as executor,
+        make_executor("local", 2, RayParams()) as executor,
         pytest.raises(RuntimeError, match="worker process died") as raised,
     ):
         dict(executor.run(DyingJob(), list(range(6))))
@@ -90,4 +91,4 @@ def test_ray_executor_gives_the_local_results():
 )
 def test_bad_executor_settings_name_the_field(kind, workers, message):
     with pytest.raises(ValueError, match=message):
-        make_executor(kind, workers)
+        make_executor(kind, workers, RayParams())

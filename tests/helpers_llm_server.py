@@ -1,0 +1,82 @@
+"""A real OpenAI-compatible HTTP server on 127.0.0.1 with scripted replies (a test double).
+
+with scripted_server() as (url, script):
+    script.replies.append((200, completion_reply("ok"), 0.0))
+"""
+
+from __future__ import annotations
+
+import json
+import socket
+import threading
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+
+
+@dataclass
+class Script:
+    """Replies the server gives in order: (status, JSON body, delay seconds), then `default` for every
+    further request; and the requests it saw: (path, body, headers)."""
+
+    replies: list[tuple[int, dict, float]] = field(default_factory=list)
+    default: tuple[int, dict, float] | None = None
+    requests: list[tuple[str, dict, dict]] = field(default_factory=list)
+
+
+class ScriptedServer(ThreadingHTTPServer):
+    daemon_threads = True
+    script: Script
+
+
+class Handler(BaseHTTPRequestHandler):
+    server: ScriptedServer
+
+    def do_POST(self) -> None:
+        script = self.server.script
+        body = json.loads(self.rfile.read(int(self.headers["Content-Length"])))
+        script.requests.append((self.path, body, dict(self.headers)))
+        reply = script.replies.pop(0) if script.replies else script.default
+        assert reply is not None, f"the scripted server has no reply left for {self.path}"
+        status, payload, delay = reply
+        time.sleep(delay)
+        data = json.dumps(payload).encode()
+        try:
+            self.send_response(status)
+            self.send_header("Content-Type", "application/json")
+            self.send_header("Content-Length", str(len(data)))
+            self.end_headers()
+            self.wfile.write(data)
+        except (BrokenPipeError, ConnectionResetError):
+            pass
+
+    def log_message(self, *args: object) -> None:
+        """Keep the test output quiet."""
+
+
+@contextmanager
+def scripted_server() -> Iterator[tuple[str, Script]]:
+    """A running server: its base URL (`http://127.0.0.1:<port>/v1`) and its script."""
+    httpd = ScriptedServer(("127.0.0.1", 0), Handler)
+    httpd.script = Script()
+    thread = threading.Thread(target=httpd.serve_forever, daemon=True)
+    thread.start()
+    try:
+        yield f"http://127.0.0.1:{httpd.server_address[1]}/v1", httpd.script
+    finally:
+        httpd.shutdown()
+        httpd.server_close()
+
+
+def completion_reply(text: str) -> dict:
+    """A `/completions` answer with usage counts."""
+    return {"choices": [{"text": text}], "usage": {"prompt_tokens": 11, "completion_tokens": 4}}
+
+
+def unused_port() -> int:
+    """A port on 127.0.0.1 that nobody listens on (a dead server)."""
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
