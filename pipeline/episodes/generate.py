@@ -7,6 +7,7 @@ Episodes whose LLM server never answered are counted in a row across the setting
 from __future__ import annotations
 
 import sys
+from contextlib import closing
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -80,8 +81,9 @@ def record_episodes(
     with (
         make_executor(plan.executor, plan.workers, params.ray) as executor,
         tqdm(total=len(todo), desc=setting, unit="episode", dynamic_ncols=True, file=sys.stderr) as progress,
+        closing(executor.run(factory, todo)) as results,  # a stop releases the workers before the executor
     ):
-        for _index, result in executor.run(factory, todo):
+        for _index, result in results:
             if result.mcap:
                 write_atomically(episode_path(out_dir, result.episode_id), result.mcap)
             batch.ran += 1

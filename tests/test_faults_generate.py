@@ -1,0 +1,255 @@
+"""`matcha generate` under faults, with real episodes in a calibrated repository copy: it keeps what it
+did not write, never deletes a recording, asks the server it is pointed at, stops a setting whose
+LLM server is down, keeps a killed run's scratch files beside the output and records the same code
+version on every executor."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+from helpers_llm_server import completion_reply, scripted_server, unused_port
+from helpers_repo import merge, run_dvc, tool_environment
+
+from pipeline.episodes.episode import code_version
+from pipeline.episodes.output import FINGERPRINT_FILE, is_complete
+from pipeline.params import ParamsError, load_params
+from pipeline.record.reader import read_episode
+
+SETTING = "bayes-indistinct"
+PLANNER = ["--agent", "bayes", "--sound-mode", "indistinct", "--workers", "1"]
+OPENAI = ["--agent", "openai:tiny-model", "--sound-mode", "distinct", "--workers", "1"]
+
+
+def matcha(repo: Path, *args: str, env: dict[str, str] | None = None) -> subprocess.CompletedProcess[str]:
+    """Run `matcha <args>` in the repository copy."""
+    return subprocess.run(
+        ["matcha", *args],
+        cwd=repo,
+        env=env or tool_environment(),
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+
+
+def params_file(repo: Path, folder: Path, updates: dict) -> Path:
+    """The copy's params.yaml with `updates` merged in, written into `folder`."""
+    path = folder / "params.yaml"
+    path.write_text(yaml.safe_dump(merge(yaml.safe_load((repo / "params.yaml").read_text()), updates)))
+    return path
+
+
+def episode_meta(path: Path) -> dict[str, str]:
+    return read_episode(path, topics=()).metadata["episode"]
+
+
+def superseded(out: Path) -> list[Path]:
+    """The files moved aside into `out/.superseded/<time>/`."""
+    return sorted((out / ".superseded").glob("*/*"))
+
+
+@pytest.fixture(scope="module")
+def recorded(calibrated_repo: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A folder where `matcha generate` recorded three complete bayes-indistinct episodes (copy it)."""
+    out = tmp_path_factory.mktemp("recorded") / SETTING
+    done = matcha(calibrated_repo, "generate", *PLANNER, "--episodes", "3", "--out", str(out))
+    assert done.returncode == 0, done.stderr
+    assert len(list(out.glob("*.mcap"))) == 3
+    return out
+
+
+def copy_of(folder: Path, target: Path) -> Path:
+    shutil.copytree(folder, target)
+    return target
+
+
+# 1. generate deletes recordings --------------------------------------------------------------
+
+
+def test_a_shorter_run_keeps_the_recordings_outside_its_seeds(calibrated_repo, recorded, tmp_path):
+    out = copy_of(recorded, tmp_path / SETTING)
+    before = {p.name: p.read_bytes() for p in out.glob("*.mcap")}
+    done = matcha(calibrated_repo, "generate", *PLANNER, "--episodes", "1", "--out", str(out))
+    assert done.returncode == 0, done.stderr
+    assert "kept 2 recording(s) outside the planned seeds" in done.stderr
+    assert "1 already complete, running 0" in done.stderr
+    assert {p.name: p.read_bytes() for p in out.glob("*.mcap")} == before
+
+
+def test_a_folder_of_someone_elses_recordings_is_refused_and_replace_moves_them_aside(
+    calibrated_repo, recorded, tmp_path
+):
+    out = tmp_path / "drives"
+    out.mkdir()
+    theirs = sorted(recorded.glob("*.mcap"))
+    for index, source in enumerate(theirs):  # valid MCAP files of someone else, no generation.json
+        shutil.copy2(source, out / f"drive-{index}.mcap")
+    shutil.copy2(theirs[0], out / f"{SETTING}-s1000.mcap")  # even one under a planned name
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+
+    refused = matcha(calibrated_repo, "generate", *PLANNER, "--episodes", "2", "--out", str(out))
+    assert refused.returncode == 2
+    assert "--replace" in refused.stderr and "nothing was changed" in refused.stderr
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before  # not even a generation.json
+
+    replaced = matcha(
+        calibrated_repo, "generate", *PLANNER, "--episodes", "2", "--out", str(out), "--replace"
+    )
+    assert replaced.returncode == 0, replaced.stderr
+    assert "0 already complete, running 2" in replaced.stderr  # their s1000 was not taken for ours
+    assert {p.name: p.read_bytes() for p in superseded(out)} == before
+    assert sorted(p.name for p in out.glob("*.mcap")) == [f"{SETTING}-s1000.mcap", f"{SETTING}-s1001.mcap"]
+
+
+def test_another_settings_folder_is_refused(calibrated_repo, recorded, tmp_path):
+    out = copy_of(recorded, tmp_path / SETTING)
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    random_agent = ["--agent", "random", "--sound-mode", "indistinct", "--episodes", "1"]
+    refused = matcha(calibrated_repo, "generate", *random_agent, "--out", str(out))
+    assert refused.returncode == 2 and f"{FINGERPRINT_FILE} is for the setting '{SETTING}'" in refused.stderr
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+
+
+def test_a_foreign_file_under_a_planned_name_is_refused_in_our_own_folder(
+    calibrated_repo, recorded, tmp_path
+):
+    out = copy_of(recorded, tmp_path / SETTING)
+    other = tmp_path / "random-indistinct"
+    made = matcha(calibrated_repo, "generate", "--agent", "random", "--sound-mode", "indistinct",
+                  "--episodes", "1", "--first-seed", "1003", "--out", str(other))  # fmt: skip
+    assert made.returncode == 0, made.stderr
+    shutil.copy2(other / "random-indistinct-s1003.mcap", out / f"{SETTING}-s1003.mcap")
+    refused = matcha(calibrated_repo, "generate", *PLANNER, "--episodes", "4", "--out", str(out))
+    assert refused.returncode == 2 and f"{SETTING}-s1003.mcap" in refused.stderr
+    assert episode_meta(out / f"{SETTING}-s1003.mcap")["setting"] == "random-indistinct"  # untouched
+
+
+def test_stale_recordings_are_moved_aside_not_deleted(calibrated_repo, recorded, tmp_path):
+    out = copy_of(recorded, tmp_path / SETTING)
+    before = {p.name: p.read_bytes() for p in out.glob("*.mcap")}
+    changed = params_file(calibrated_repo, tmp_path, {"agent": {"bayes": {"confidence": 0.9}}})
+    args = ["--params", str(changed), "generate", *PLANNER, "--episodes", "2", "--out", str(out)]
+    done = matcha(calibrated_repo, *args)
+    assert done.returncode == 0, done.stderr
+    assert "inputs changed since the 3 recording(s) were made; moved them to" in done.stderr
+    assert {p.name: p.read_bytes() for p in superseded(out)} == before
+    assert sorted(p.name for p in out.glob("*.mcap")) == [f"{SETTING}-s1000.mcap", f"{SETTING}-s1001.mcap"]
+    assert all(is_complete(p) for p in out.glob("*.mcap"))
+
+
+def test_hidden_folders_in_a_generate_out_leave_dvc_up_to_date(calibrated_repo):
+    stage = "generate@bayes-distinct"
+    run_dvc(calibrated_repo, "repro", "--single-item", stage)
+    out = calibrated_repo / "episodes" / "bayes-distinct"
+    for hidden in (".superseded/2026-01-01T00-00-00Z", ".partial"):
+        (out / hidden).mkdir(parents=True, exist_ok=True)
+        shutil.copy2(next(out.glob("*.mcap")), out / hidden / "moved.mcap")
+    try:
+        assert "up to date" in run_dvc(calibrated_repo, "status", stage).stdout
+        again = run_dvc(calibrated_repo, "repro", "--single-item", stage)
+        assert "didn't change, skipping" in again.stdout and (out / ".superseded").is_dir()
+    finally:
+        for hidden in (".superseded", ".partial"):
+            shutil.rmtree(out / hidden)
+
+
+# 2. the response cache and the recorded server -------------------------------------------------
+
+
+def test_another_server_behind_the_same_model_name_is_asked_and_recorded(calibrated_repo, tmp_path):
+    changed = params_file(calibrated_repo, tmp_path, {"agent": {"cache_dir": str(tmp_path / "llm-cache")}})
+    answers = {}
+    for name in ("first", "second"):
+        with scripted_server() as (url, script):
+            script.default = (200, completion_reply(f"the {name} server has no idea"), 0.0)
+            env = tool_environment() | {"OPENAI_BASE_URL": url}
+            out = tmp_path / name
+            args = ["--params", str(changed), "generate", *OPENAI, "--episodes", "1", "--out", str(out)]
+            done = matcha(calibrated_repo, *args, env=env)
+            assert done.returncode == 0, done.stderr
+            assert script.requests, f"the {name} server was never asked"
+            (recording,) = out.glob("*.mcap")
+            record = read_episode(recording)
+            assert record.metadata["episode"]["llm_server"] == url  # not params.yaml's base_url
+            answers[name] = {call["response"] for call in record.llm_calls}
+    assert answers == {name: {f"the {name} server has no idea"} for name in answers}
+
+
+# 3. a dead server stops the setting ---------------------------------------------------------------
+
+
+def test_a_dead_server_stops_the_setting_and_the_resume_runs_the_rest(calibrated_repo, tmp_path):
+    updates = {
+        "agent": {"cache_dir": str(tmp_path / "llm-cache"), "openai": {"retries": 1, "backoff_s": 0.01}},
+        "generate": {"stop_after_failures": 2},
+    }
+    changed = params_file(calibrated_repo, tmp_path, updates)
+    out = tmp_path / "openai"
+    args = ["--params", str(changed), "generate", *OPENAI, "--episodes", "5", "--out", str(out)]
+    dead = tool_environment() | {"OPENAI_BASE_URL": f"http://127.0.0.1:{unused_port()}/v1"}
+    stopped = matcha(calibrated_repo, *args, env=dead)
+    assert stopped.returncode == 1
+    assert "stopped after 2 episode(s) in a row found the LLM server down" in stopped.stderr
+    assert "3 episode(s) not run" in stopped.stderr
+    assert len(list(out.glob("*.mcap"))) == 2 and not any(is_complete(p) for p in out.glob("*.mcap"))
+
+    with scripted_server() as (url, script):
+        script.default = (200, completion_reply("no idea"), 0.0)
+        resumed = matcha(calibrated_repo, *args, env=tool_environment() | {"OPENAI_BASE_URL": url})
+    assert resumed.returncode == 0, resumed.stderr
+    assert "0 already complete, running 5" in resumed.stderr
+    assert len(list(out.glob("*.mcap"))) == 5 and all(is_complete(p) for p in out.glob("*.mcap"))
+
+
+def test_stop_after_failures_is_validated(calibrated_repo, tmp_path):
+    bad = params_file(calibrated_repo, tmp_path, {"generate": {"stop_after_failures": 0}})
+    with pytest.raises(ParamsError, match=r"generate\.stop_after_failures must be at least 1"):
+        load_params(bad)
+
+
+# 8. a killed run's scratch recording --------------------------------------------------------------
+
+
+def test_a_killed_runs_partial_recording_is_kept_beside_the_output_and_cleaned_next_time(
+    calibrated_repo, tmp_path
+):
+    out = tmp_path / SETTING
+    command = ["matcha", "generate", *PLANNER, "--episodes", "6", "--out", str(out)]
+    process = subprocess.Popen(
+        command, cwd=calibrated_repo, env=tool_environment(), stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL, start_new_session=True,
+    )  # fmt: skip
+    deadline = time.monotonic() + 180
+    while not list((out / ".partial").glob("*.mcap")) and time.monotonic() < deadline:
+        assert process.poll() is None, "generate ended before it was killed"
+        time.sleep(0.005)
+    os.killpg(process.pid, signal.SIGKILL)
+    process.wait()
+    assert list((out / ".partial").glob("*.mcap")), "the scratch recording lies beside the output"
+    assert not list(Path(tempfile.gettempdir()).glob(f"matcha-worker-{process.pid}-*"))  # none in /tmp
+
+    done = matcha(calibrated_repo, *command[1:])
+    assert done.returncode == 0, done.stderr
+    assert not (out / ".partial").exists() and len(list(out.glob("*.mcap"))) == 6
+
+
+# 11. provenance does not depend on the executor ---------------------------------------------------
+
+
+def test_ray_and_local_workers_record_the_drivers_code_version(calibrated_repo, tmp_path):
+    versions = {}
+    for executor in ("local", "ray"):
+        out = tmp_path / executor
+        args = ["generate", *PLANNER, "--episodes", "1", "--executor", executor, "--out", str(out)]
+        done = matcha(calibrated_repo, *args)
+        assert done.returncode == 0, done.stderr
+        versions[executor] = episode_meta(next(out.glob("*.mcap")))["code_version"]
+    assert versions == {"local": code_version(), "ray": code_version()}
