@@ -166,21 +166,21 @@ def test_hidden_folders_in_a_generate_out_leave_dvc_up_to_date(calibrated_repo):
 
 def test_another_server_behind_the_same_model_name_is_asked_and_recorded(calibrated_repo, tmp_path):
     changed = params_file(calibrated_repo, tmp_path, {"agent": {"cache_dir": str(tmp_path / "llm-cache")}})
-    answers = {}
-    for name in ("first", "second"):
+    seen = {}  # server name → (requests it got, its URL, the recorded server, the recorded answers)
+    for name in ("first", "second"):  # the same model name, one shared response cache
         with scripted_server() as (url, script):
             script.default = (200, completion_reply(f"the {name} server has no idea"), 0.0)
-            env = tool_environment() | {"OPENAI_BASE_URL": url}
             out = tmp_path / name
             args = ["--params", str(changed), "generate", *OPENAI, "--episodes", "1", "--out", str(out)]
-            done = matcha(calibrated_repo, *args, env=env)
+            done = matcha(calibrated_repo, *args, env=tool_environment() | {"OPENAI_BASE_URL": url})
             assert done.returncode == 0, done.stderr
-            assert script.requests, f"the {name} server was never asked"
-            (recording,) = out.glob("*.mcap")
-            record = read_episode(recording)
-            assert record.metadata["episode"]["llm_server"] == url  # not params.yaml's base_url
-            answers[name] = {call["response"] for call in record.llm_calls}
-    assert answers == {name: {f"the {name} server has no idea"} for name in answers}
+            record = read_episode(next(out.glob("*.mcap")))
+            answers = {call["response"] for call in record.llm_calls}
+            seen[name] = (len(script.requests), url, record.metadata["episode"].get("llm_server"), answers)
+    assert seen["second"][0] > 0, "the second server was never asked"
+    for name, (requests, url, recorded_server, answers) in seen.items():
+        assert requests > 0 and answers == {f"the {name} server has no idea"}
+        assert recorded_server == url  # the server used (OPENAI_BASE_URL), not params.yaml's base_url
 
 
 # 3. a dead server stops the setting ---------------------------------------------------------------

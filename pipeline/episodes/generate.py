@@ -59,12 +59,12 @@ def input_fingerprint(params: Params, setting: str) -> dict:
 @dataclass
 class BatchResult:
     """What a batch of episodes came to: successes, (episode id, error) of the incomplete ones,
-    the episodes that ran, and the error that stopped the setting early (None when it was not)."""
+    the episodes that ran, and whether the setting stopped early because its LLM server was down."""
 
     successes: int = 0
     failures: list[tuple[str, str]] = field(default_factory=list)
     ran: int = 0
-    stopped_by: str | None = None
+    stopped: bool = False
 
 
 def record_episodes(
@@ -95,7 +95,7 @@ def record_episodes(
             progress.update(1)
             progress.set_postfix(success=batch.successes, incomplete=len(batch.failures), refresh=False)
             if down_in_a_row >= plan.stop_after_failures:
-                batch.stopped_by = result.error
+                batch.stopped = True
                 break
     return batch
 
@@ -135,11 +135,11 @@ def generate_setting(plan: GeneratePlan, params: Params, out_dir: Path, setting:
     )
     for episode_id, error in failures[:SHOWN_ERRORS]:
         print(f"  {episode_id}: {error}", file=sys.stderr)
-    if batch.stopped_by is not None:
+    if batch.stopped:
         print(
             f"matcha generate: {setting}: stopped after {plan.stop_after_failures} episode(s) in a row "
-            f"found the LLM server down ({batch.stopped_by}); {len(todo) - batch.ran} episode(s) not run. "
-            "Start the server and run the same command again to resume",
+            f"found the LLM server down (generate.stop_after_failures); {len(todo) - batch.ran} episode(s) "
+            "not run. Start the server and run the same command again to resume",
             file=sys.stderr,
         )
         return 1
