@@ -83,6 +83,7 @@ class Scene:
     objects: tuple[SceneObject, ...]
     mjcf: str  # the MJCF XML the world was built from
     robot: RobotDescription | None = None  # robot and objects as URDF, for recorders and viewers
+    frame: CameraFrame | None = None  # the camera frame the scene description was made from
 
     @property
     def names(self) -> list[str]:

@@ -31,5 +31,6 @@ def observe_scene(world: World, seed: int) -> tuple[Scene, CameraFrame]:
         objects=objects,
         mjcf=world.mjcf,
         robot=world.robot_description(),
+        frame=view.frame,
     )
     return scene, view.frame

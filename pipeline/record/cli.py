@@ -6,6 +6,13 @@ import argparse
 import os
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    import rerun as rr
+    import rerun.blueprint as rrb
+
+    from pipeline.record.rerun_view import EpisodeView
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -38,7 +45,11 @@ def _check_files(paths: list[Path]) -> None:
 
 
 def browse_command(args: argparse.Namespace, params: object) -> int:
-    """Handler of `matcha browse` (no parameters needed)."""
+    """Handler of `matcha browse` (no parameters needed).
+
+    Every file is read before anything is written (a bad one is named); `--save` writes under
+    a temporary name and renames the .rrd when it is complete.
+    """
     import rerun as rr
 
     from pipeline.record import rerun_view
@@ -54,27 +65,48 @@ def browse_command(args: argparse.Namespace, params: object) -> int:
     layout = rerun_view.blueprint(views)
     rec = rr.RecordingStream(rerun_view.APPLICATION_ID, recording_id=rerun_view.recording_id(views))
     if args.save:
-        args.save.parent.mkdir(parents=True, exist_ok=True)
-        rec.save(args.save, default_blueprint=layout)
-    elif args.serve:
+        _save(rec, views, layout, args.save)
+        return 0
+    if args.serve:
         url = rec.serve_grpc(default_blueprint=layout)
         rr.serve_web_viewer(connect_to=url, open_browser=False)
         print(f"serving {len(views)} episode(s) at {url} (web viewer on http://localhost:9090); Ctrl-C stops")
     else:
         rec.spawn(default_blueprint=layout)
-    for title in rerun_view.send_episodes(rec, views):
-        print(f"loaded {title}")
-    rec.flush()
-    if args.save:
-        rec.disconnect()
-        print(f"wrote {args.save}")
-    elif args.serve:
+    _send(rec, views)
+    if args.serve:
         try:
             while True:
                 time.sleep(1)
         except KeyboardInterrupt:
             pass
     return 0
+
+
+def _send(rec: rr.RecordingStream, views: list[EpisodeView]) -> None:
+    from pipeline.record import rerun_view
+
+    for title in rerun_view.send_episodes(rec, views):
+        print(f"loaded {title}")
+    rec.flush()
+
+
+def _save(rec: rr.RecordingStream, views: list[EpisodeView], layout: rrb.Blueprint, out: Path) -> None:
+    """Send the episodes into `out`, written under a temporary name until complete."""
+    from pipeline.atomic import temporary_path
+
+    out.parent.mkdir(parents=True, exist_ok=True)
+    temporary = temporary_path(out)
+    rec.save(temporary, default_blueprint=layout)
+    try:
+        _send(rec, views)
+        rec.disconnect()
+    except BaseException:
+        rec.disconnect()
+        temporary.unlink(missing_ok=True)
+        raise
+    temporary.replace(out)
+    print(f"wrote {out}")
 
 
 def show_command(args: argparse.Namespace, params: object) -> int:

@@ -6,14 +6,16 @@ previous index at the same output path; only new or changed files are read.
 
 from __future__ import annotations
 
-import json
+import io
 from pathlib import Path
 from typing import Any
 
 import pandas as pd
 from tqdm import tqdm
 
-from pipeline.record import schemas as s
+from pipeline.atomic import write_atomically
+from pipeline.record import topics as t
+from pipeline.record.metadata import json_field
 from pipeline.record.reader import EpisodeRecord, read_episode
 from pipeline.types import SKILLS
 
@@ -51,19 +53,12 @@ TURN_COLUMNS = ["episode_id", "round", "speaker", "text", "sim_time", "path"]
 TRUNCATED_ERROR = "the file ends before the outcome record (the writer was killed or crashed)"
 
 
+TURNS_FILE = "turns.parquet"
+
+
 def turns_path_for(out: Path) -> Path:
-    """Where the turns table goes beside the episodes table: index.parquet → turns.parquet."""
-    return out.with_name("turns.parquet" if out.stem == "index" else f"{out.stem}_turns.parquet")
-
-
-def _json(record: dict[str, str], key: str, default: Any) -> Any:
-    text = record.get(key)
-    if text is None:
-        return default
-    try:
-        return json.loads(text)
-    except json.JSONDecodeError as error:
-        raise ValueError(f"metadata field {key!r} is not valid JSON: {text[:80]!r}") from error
+    """Where the turns table goes by default: `turns.parquet` beside the episodes table."""
+    return out.with_name(TURNS_FILE)
 
 
 def _identity_from_name(stem: str) -> dict[str, str]:
@@ -76,42 +71,42 @@ def _identity_from_name(stem: str) -> dict[str, str]:
 
 def episode_row(record: EpisodeRecord) -> tuple[dict[str, Any], list[dict[str, Any]]]:
     """One episodes-table row and the turns rows of one read episode file."""
-    episode = record.metadata.get(s.META_EPISODE)
+    episode = record.metadata.get(t.META_EPISODE)
     if episode is None and record.outcome is None:
-        raise ValueError(f"{record.path}: no '{s.META_EPISODE}' metadata record (not an episode file?)")
+        raise ValueError(f"{record.path}: no '{t.META_EPISODE}' metadata record (not an episode file?)")
     if episode is None:  # the episode failed before its scene was set up: identity from the file name
         episode = _identity_from_name(record.path.stem)
-    scene = record.metadata.get(s.META_SCENE, {})
-    truth = record.metadata.get(s.META_GROUND_TRUTH, {})
+    scene = record.metadata.get(t.META_SCENE, {})
+    truth = record.metadata.get(t.META_GROUND_TRUTH, {})
     outcome = record.outcome
     turns = record.turns
     episode_id = episode.get("episode_id", record.path.stem)
-    names = _json(scene, "names", [])
-    materials = _json(truth, "materials", [])
+    names = json_field(scene, "names", [])
+    materials = json_field(truth, "materials", [])
     material_of = dict(zip(names, materials, strict=False))
     calls = record.llm_calls
     if outcome is not None:
-        actions = _json(outcome, "actions", {})
+        actions = json_field(outcome, "actions", {})
         picked = outcome.get("picked")
         result = {
-            "success": _json(outcome, "success", False),
-            "rounds": _json(outcome, "rounds", 0),
-            "invalid_commands": _json(outcome, "invalid_commands", 0),
+            "success": json_field(outcome, "success", False),
+            "rounds": json_field(outcome, "rounds", 0),
+            "invalid_commands": json_field(outcome, "invalid_commands", 0),
             "end_reason": outcome.get("end_reason", ""),
-            "sim_duration_s": float(_json(outcome, "sim_duration_s", 0.0)),
-            "wall_duration_s": float(_json(outcome, "wall_duration_s", float("nan"))),
-            "complete": _json(outcome, "complete", False),
+            "sim_duration_s": float(json_field(outcome, "sim_duration_s", 0.0)),
+            "wall_duration_s": float(json_field(outcome, "wall_duration_s", float("nan"))),
+            "complete": json_field(outcome, "complete", False),
             "error": outcome.get("error"),
         }
     else:  # cut short: reconstruct what the messages tell
-        actions = {skill: record.message_counts.get(s.TOPIC_READINGS_PREFIX + skill, 0) for skill in SKILLS}
+        actions = {skill: record.message_counts.get(t.TOPIC_READINGS_PREFIX + skill, 0) for skill in SKILLS}
         picked = None
         result = {
             "success": False,
             "rounds": max((turn.round for turn in turns), default=0),
             "invalid_commands": sum(turn.speaker == "system" for turn in turns),
             "end_reason": "truncated",
-            "sim_duration_s": record.end_time_ns / 1e9,
+            "sim_duration_s": record.sim_end_ns / 1e9,
             "wall_duration_s": float("nan"),
             "complete": False,
             "error": TRUNCATED_ERROR,
@@ -179,6 +174,8 @@ def build_index(
     turns_out = Path(turns_out) if turns_out else turns_path_for(out)
     if not episode_dir.is_dir():
         raise FileNotFoundError(f"episode folder {episode_dir} not found")
+    if turns_out.resolve() == out.resolve():
+        raise ValueError(f"the episodes table and the turns table would both be {out}: pass another --turns")
     cached_rows, cached_turns = _previous(out, turns_out)
     rows: list[dict[str, Any]] = []
     turn_rows: list[dict[str, Any]] = []
@@ -199,10 +196,15 @@ def build_index(
     turns_frame = pd.DataFrame(turn_rows, columns=TURN_COLUMNS).astype(
         {"round": "int64", "sim_time": "float64"}
     )
-    out.parent.mkdir(parents=True, exist_ok=True)
-    episodes.to_parquet(out, index=False)
-    turns_frame.to_parquet(turns_out, index=False)
+    write_atomically(turns_out, _parquet_bytes(turns_frame))
+    write_atomically(out, _parquet_bytes(episodes))
     return episodes, turns_frame
+
+
+def _parquet_bytes(frame: pd.DataFrame) -> bytes:
+    buffer = io.BytesIO()
+    frame.to_parquet(buffer, index=False)
+    return buffer.getvalue()
 
 
 def _episodes_frame(rows: list[dict[str, Any]]) -> pd.DataFrame:

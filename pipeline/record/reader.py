@@ -1,8 +1,10 @@
 """Reading episode MCAP files back: metadata, attachments, chat, LLM calls, decoded messages.
 
-A finished file is read through its summary and indexes (only the chunks of the wanted topics
-are decompressed). A file cut short (a killed writer) has no summary: it is read front to back
-with mcap's stream reader up to the last complete record, and `EpisodeRecord.truncated` says so.
+Message times come back as simulation time (ns): the file's log times minus its
+`start_time_ns` (pipeline.record.writer explains the clocks). A finished file is read through
+its summary and indexes (only the chunks of the wanted topics are decompressed). A file cut
+short (a killed writer) has no summary: it is read front to back with mcap's stream reader up
+to the last complete record, and `EpisodeRecord.truncated` says so.
 """
 
 from __future__ import annotations
@@ -22,12 +24,15 @@ from mcap.records import Attachment, Channel, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 from mcap_ros2.decoder import DecoderFactory as Ros2DecoderFactory
 
-from pipeline.record import schemas as s
+from pipeline.record import topics as t
+from pipeline.record.foxglove import turn_from_log
+from pipeline.record.metadata import start_time_ns
 from pipeline.types import Turn
 
 # errors mcap raises at a cut: EndOfFile mid-record, struct.error in a partial footer
 _TRUNCATION_ERRORS = (McapError, struct.error, EOFError)
-SUMMARY_TOPICS = (s.TOPIC_CHAT, s.TOPIC_LLM)
+SUMMARY_TOPICS = (t.TOPIC_CHAT, t.TOPIC_LLM)
+MCAP_MAGIC = b"\x89MCAP0\r\n"
 
 
 @dataclass
@@ -37,30 +42,39 @@ class EpisodeRecord:
     path: Path
     metadata: dict[str, dict[str, str]] = field(default_factory=dict)
     attachments: dict[str, bytes] = field(default_factory=dict)
-    messages: dict[str, list[tuple[int, Any]]] = field(default_factory=dict)  # topic → (log ns, decoded)
+    messages: dict[str, list[tuple[int, Any]]] = field(default_factory=dict)  # topic → (sim ns, decoded)
     message_counts: Counter[str] = field(default_factory=Counter)
-    end_time_ns: int = 0  # log time of the last message in the file
+    sim_end_ns: int = 0  # simulation time of the last message in the file
     truncated: bool = False
 
     @property
     def turns(self) -> list[Turn]:
         """The chat transcript from /chat."""
-        return [turn_from_log(log, log_time) for log_time, log in self.messages.get(s.TOPIC_CHAT, [])]
+        return [turn_from_log(log, sim_ns) for sim_ns, log in self.messages.get(t.TOPIC_CHAT, [])]
 
     @property
     def llm_calls(self) -> list[dict[str, Any]]:
-        return [call for _, call in self.messages.get(s.TOPIC_LLM, [])]
+        return [call for _, call in self.messages.get(t.TOPIC_LLM, [])]
 
     @property
     def outcome(self) -> dict[str, str] | None:
-        return self.metadata.get(s.META_OUTCOME)
+        return self.metadata.get(t.META_OUTCOME)
+
+    @property
+    def start_time_ns(self) -> int:
+        """The wall clock (ns since 1970) at simulation time 0: log time = this + simulation time."""
+        return start_time_ns(self.metadata)
+
+    def _to_simulation_time(self, end_log_time_ns: int) -> None:
+        """Turn the log times read so far into simulation times."""
+        start = self.start_time_ns
+        self.sim_end_ns = max(end_log_time_ns - start, 0) if end_log_time_ns else 0
+        for topic, messages in self.messages.items():
+            self.messages[topic] = sorted(((log_ns - start, m) for log_ns, m in messages), key=_first)
 
 
-def turn_from_log(log: Any, log_time: int) -> Turn:
-    """Invert the recorder's foxglove.Log encoding of a chat turn."""
-    prefix = f"{log.name}: "
-    text = log.message[len(prefix) :] if log.message.startswith(prefix) else log.message
-    return Turn(round=int(log.line), speaker=log.name, text=text, sim_time=log_time / 1e9)
+def _first(entry: tuple[int, Any]) -> int:
+    return entry[0]
 
 
 class MessageDecoders:
@@ -102,12 +116,18 @@ def _protobuf_class(schema: Schema) -> type:
 
 
 def read_episode(path: Path | str, topics: Iterable[str] | None = SUMMARY_TOPICS) -> EpisodeRecord:
-    """Metadata, attachments and decoded messages of `topics` (None: every topic)."""
+    """Metadata, attachments and decoded messages of `topics` (None: every topic).
+
+    A missing file is a FileNotFoundError, a file that is not MCAP a ValueError; both name it.
+    """
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"episode file {path} not found")
     wanted = None if topics is None else set(topics)
     with path.open("rb") as stream:
+        if stream.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
+            raise ValueError(f"{path} is not an MCAP file (it does not start with the MCAP magic bytes)")
+        stream.seek(0)
         try:
             return _read_indexed(path, stream, wanted)
         except _TRUNCATION_ERRORS:
@@ -123,8 +143,9 @@ def _read_indexed(path: Path, stream: Any, wanted: set[str] | None) -> EpisodeRe
     record = EpisodeRecord(path)
     record.metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
     record.attachments = {a.name: bytes(a.data) for a in reader.iter_attachments()}
+    end_log_time = 0
     if summary.statistics is not None:
-        record.end_time_ns = summary.statistics.message_end_time
+        end_log_time = summary.statistics.message_end_time
         for channel_id, count in summary.statistics.channel_message_counts.items():
             record.message_counts[summary.channels[channel_id].topic] += count
     topics = [c.topic for c in summary.channels.values() if wanted is None or c.topic in wanted]
@@ -132,6 +153,7 @@ def _read_indexed(path: Path, stream: Any, wanted: set[str] | None) -> EpisodeRe
     if topics:
         for schema, channel, message in reader.iter_messages(topics=topics, log_time_order=True):
             _add_message(record, decoders, schema, channel, message)
+    record._to_simulation_time(end_log_time)
     return record
 
 
@@ -151,6 +173,7 @@ def _read_stream(path: Path, stream: Any, wanted: set[str] | None) -> EpisodeRec
     schemas: dict[int, Schema] = {}
     channels: dict[int, Channel] = {}
     decoders = MessageDecoders()
+    end_log_time = 0
     try:
         for item in StreamReader(stream).records:
             if isinstance(item, Schema):
@@ -160,7 +183,7 @@ def _read_stream(path: Path, stream: Any, wanted: set[str] | None) -> EpisodeRec
             elif isinstance(item, Message):
                 channel = channels[item.channel_id]
                 record.message_counts[channel.topic] += 1
-                record.end_time_ns = max(record.end_time_ns, item.log_time)
+                end_log_time = max(end_log_time, item.log_time)
                 if wanted is None or channel.topic in wanted:
                     _add_message(record, decoders, schemas.get(channel.schema_id), channel, item)
             elif isinstance(item, Metadata):
@@ -171,6 +194,5 @@ def _read_stream(path: Path, stream: Any, wanted: set[str] | None) -> EpisodeRec
         pass  # the file ends here; everything before the cut has been read
     else:
         record.truncated = False
-    for messages in record.messages.values():
-        messages.sort(key=lambda entry: entry[0])
+    record._to_simulation_time(end_log_time)
     return record

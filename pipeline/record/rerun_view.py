@@ -1,11 +1,12 @@
 """Episode MCAP files → one Rerun recording with a blueprint (`matcha browse`).
 
 Rerun's own MCAP loader converts what it understands natively (chat → TextLog, joint states →
-Scalars, camera and spectrogram → Image, /tf + URDF → the moving scene). On top of that this
-module adds a `sim_time` timeline to every chunk, plots the sensor streams Rerun keeps only as
-structs (wrist wrench, fingertip touch, weight, skill readings), draws the impact audio as a
-waveform, and places each episode under its own entity prefix (with its own transform frames)
-so that several episodes sit side by side.
+Scalars, camera and spectrogram → Image, /tf + URDF → the moving scene) on its
+`message_log_time` timeline, the recording's wall clock. On top of that this module adds a
+`sim_time` timeline to every chunk (log time minus the episode's `start_time_ns`), plots the
+sensor streams Rerun keeps only as structs (wrist wrench, fingertip touch, weight, skill
+readings), draws the impact audio as a waveform, and places each episode under its own entity
+prefix (with its own transform frames) so that several episodes sit side by side.
 """
 
 from __future__ import annotations
@@ -16,19 +17,22 @@ from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
+import pyarrow.compute as pc
 import rerun as rr
 import rerun.blueprint as rrb
 import rerun.chunk as rc
 from rerun.blueprint.archetypes import SpatialInformation
 
-from pipeline.record import schemas as s
+from pipeline.record import topics
+from pipeline.record.foxglove import audio_samples
 from pipeline.record.reader import read_episode
+from pipeline.types import WORLD_FRAME
 
 SIM_TIME = "sim_time"
 APPLICATION_ID = "matcha"
 _FRAME_COLUMNS = ("CoordinateFrame:frame", "Transform3D:child_frame", "Transform3D:parent_frame")
 _NOT_3D = ("/camera", "/audio", "/plots")  # images and plots have their own views
-SENSOR_TOPICS = (s.TOPIC_WRENCH, s.TOPIC_TOUCH, s.TOPIC_WEIGHT, s.TOPIC_AUDIO)
+SENSOR_TOPICS = (topics.TOPIC_WRENCH, topics.TOPIC_TOUCH, topics.TOPIC_WEIGHT, topics.TOPIC_AUDIO)
 
 
 @dataclass(frozen=True)
@@ -39,6 +43,7 @@ class EpisodeView:
     prefix: str  # "" for a single episode, else "/<episode id>"
     title: str
     topics: tuple[str, ...]  # topics present in the file
+    start_time_ns: int  # log time of simulation time 0
 
     def entity(self, path: str) -> str:
         return f"{self.prefix}{path}"
@@ -51,7 +56,7 @@ class EpisodeView:
 
     @property
     def camera_topics(self) -> list[str]:
-        return self.topics_under(s.TOPIC_CAMERA_PREFIX)
+        return self.topics_under(topics.TOPIC_CAMERA_PREFIX)
 
 
 def episode_views(paths: list[Path]) -> list[EpisodeView]:
@@ -59,15 +64,17 @@ def episode_views(paths: list[Path]) -> list[EpisodeView]:
     views = []
     for path in paths:
         record = read_episode(path, topics=())
-        title = record.metadata.get(s.META_EPISODE, {}).get("episode_id", path.stem)
-        views.append(EpisodeView(path=path, prefix="", title=title, topics=tuple(record.message_counts)))
+        title = record.metadata.get(topics.META_EPISODE, {}).get("episode_id", path.stem)
+        views.append(
+            EpisodeView(path, "", title, tuple(record.message_counts), start_time_ns=record.start_time_ns)
+        )
     if len(views) > 1:
         used: set[str] = set()
         for k, view in enumerate(views):
             name = _entity_name(view.title)
             name = name if name not in used else f"{name}_{k}"
             used.add(name)
-            views[k] = EpisodeView(view.path, f"/{name}", view.title, view.topics)
+            views[k] = EpisodeView(view.path, f"/{name}", view.title, view.topics, view.start_time_ns)
     return views
 
 
@@ -88,11 +95,8 @@ def _with_sim_time_and_prefix(view: EpisodeView) -> Callable[[rc.Chunk], rc.Chun
             return chunk
         batch = chunk.to_record_batch()
         if "message_log_time" in chunk.timeline_names:
-            column = (
-                batch.column(batch.schema.get_field_index("message_log_time"))
-                .cast(pa.int64())
-                .cast(pa.duration("ns"))
-            )
+            log_time = batch.column(batch.schema.get_field_index("message_log_time")).cast(pa.int64())
+            column = pc.subtract(log_time, pa.scalar(view.start_time_ns, pa.int64())).cast(pa.duration("ns"))
             field = pa.field(
                 SIM_TIME,
                 pa.duration("ns"),
@@ -121,7 +125,7 @@ def _with_sim_time_and_prefix(view: EpisodeView) -> Callable[[rc.Chunk], rc.Chun
 
 def native_chunks(view: EpisodeView) -> rc.LazyChunkStream:
     """Rerun's conversion of the MCAP file, with sim_time and the episode's prefix."""
-    reader = rc.McapReader(view.path, timeline_type="duration_ns", recover=True)
+    reader = rc.McapReader(view.path, recover=True)
     return reader.stream().map(_with_sim_time_and_prefix(view))
 
 
@@ -138,9 +142,11 @@ def _scalars(
 
 def log_derived(rec: rr.RecordingStream, view: EpisodeView) -> list[str]:
     """Plots of the sensor streams and the audio waveform; returns the entities logged."""
-    record = read_episode(view.path, topics=[*SENSOR_TOPICS, *view.topics_under(s.TOPIC_READINGS_PREFIX)])
+    record = read_episode(
+        view.path, topics=[*SENSOR_TOPICS, *view.topics_under(topics.TOPIC_READINGS_PREFIX)]
+    )
     logged: list[str] = []
-    wrench = record.messages.get(s.TOPIC_WRENCH, [])
+    wrench = record.messages.get(topics.TOPIC_WRENCH, [])
     if wrench:
         times = np.array([t for t, _ in wrench])
         force = np.array([[m.wrench.force.x, m.wrench.force.y, m.wrench.force.z] for _, m in wrench])
@@ -148,7 +154,7 @@ def log_derived(rec: rr.RecordingStream, view: EpisodeView) -> list[str]:
         _scalars(rec, view.entity("/plots/wrench/force"), times, force, ["fx", "fy", "fz"])
         _scalars(rec, view.entity("/plots/wrench/torque"), times, torque, ["tx", "ty", "tz"])
         logged += [view.entity("/plots/wrench/force"), view.entity("/plots/wrench/torque")]
-    touch = record.messages.get(s.TOPIC_TOUCH, [])
+    touch = record.messages.get(topics.TOPIC_TOUCH, [])
     if touch:
         times = np.array([t for t, _ in touch])
         _scalars(
@@ -159,7 +165,7 @@ def log_derived(rec: rr.RecordingStream, view: EpisodeView) -> list[str]:
             list(touch[0][1].name),
         )
         logged.append(view.entity("/plots/touch"))
-    weight = record.messages.get(s.TOPIC_WEIGHT, [])
+    weight = record.messages.get(topics.TOPIC_WEIGHT, [])
     if weight:
         _scalars(
             rec,
@@ -169,14 +175,14 @@ def log_derived(rec: rr.RecordingStream, view: EpisodeView) -> list[str]:
             ["mass_g"],
         )
         logged.append(view.entity("/plots/weight"))
-    for topic in view.topics_under(s.TOPIC_READINGS_PREFIX):
+    for topic in view.topics_under(topics.TOPIC_READINGS_PREFIX):
         for t, readings in record.messages.get(topic, []):
             for name, value in zip(readings.name, readings.value, strict=True):
                 entity = view.entity(f"/plots/readings/{readings.skill}/{name}")
                 _scalars(rec, entity, np.array([t]), np.array([value]), [name])
                 logged.append(entity)
-    for t, audio in record.messages.get(s.TOPIC_AUDIO, []):
-        samples = np.frombuffer(audio.data, dtype="<i2").astype(float) / 32767.0
+    for t, audio in record.messages.get(topics.TOPIC_AUDIO, []):
+        samples = audio_samples(audio)
         times = t + np.round(np.arange(samples.size) * 1e9 / audio.sample_rate).astype(np.int64)
         _scalars(rec, view.entity("/plots/audio/waveform"), times, samples, ["impact audio"])
         logged.append(view.entity("/plots/audio/waveform"))
@@ -186,14 +192,14 @@ def log_derived(rec: rr.RecordingStream, view: EpisodeView) -> list[str]:
 def episode_layout(view: EpisodeView) -> rrb.Container:
     """3D scene, camera, chat, joint/sensor/audio plots and the spectrogram of one episode."""
     cameras = [
-        rrb.Spatial2DView(origin=view.entity(topic), name=topic.removeprefix(s.TOPIC_CAMERA_PREFIX))
+        rrb.Spatial2DView(origin=view.entity(topic), name=topic.removeprefix(topics.TOPIC_CAMERA_PREFIX))
         for topic in view.camera_topics
     ]
     scene = rrb.Spatial3DView(
         origin=view.entity("/") if view.prefix else "/",
         contents=[view.entity("/**"), *(f"- {view.entity(path)}/**" for path in _NOT_3D)],
         name=f"3D · {view.title}",
-        spatial_information=SpatialInformation(target_frame=view.frame(s.WORLD_FRAME), show_axes=True),
+        spatial_information=SpatialInformation(target_frame=view.frame(WORLD_FRAME), show_axes=True),
     )
     plots = rrb.Tabs(
         rrb.TimeSeriesView(origin=view.entity("/joint_states/position"), name="joint positions"),
@@ -205,11 +211,11 @@ def episode_layout(view: EpisodeView) -> rrb.Container:
     )
     audio = rrb.Tabs(
         rrb.TimeSeriesView(origin=view.entity("/plots/audio/waveform"), name="audio waveform"),
-        rrb.Spatial2DView(origin=view.entity(s.TOPIC_SPECTROGRAM), name="spectrogram"),
+        rrb.Spatial2DView(origin=view.entity(topics.TOPIC_SPECTROGRAM), name="spectrogram"),
     )
     return rrb.Vertical(
         rrb.Horizontal(scene, *(cameras or []), column_shares=[2, *([1] * len(cameras))]),
-        rrb.TextLogView(origin=view.entity(s.TOPIC_CHAT), name=f"chat · {view.title}"),
+        rrb.TextLogView(origin=view.entity(topics.TOPIC_CHAT), name=f"chat · {view.title}"),
         rrb.Horizontal(plots, audio),
         row_shares=[3, 2, 2],
         name=view.title,
@@ -230,9 +236,9 @@ def blueprint_entities(views: list[EpisodeView]) -> list[str]:
     entities = []
     for view in views:
         entities += [
-            view.entity(s.TOPIC_CHAT),
+            view.entity(topics.TOPIC_CHAT),
             view.entity("/joint_states/position"),
-            view.entity(s.TOPIC_SPECTROGRAM),
+            view.entity(topics.TOPIC_SPECTROGRAM),
         ]
         entities += [view.entity(topic) for topic in view.camera_topics]
     return entities

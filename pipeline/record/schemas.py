@@ -1,46 +1,17 @@
-"""Topic names and message schemas of the episode record (DESIGN.md §3 Episode record).
-
-Three encodings share one file, each chosen for what Rerun 0.41 shows natively
-(see ../shared/prototypes/README.md):
-- ROS 2 (`cdr` messages, `ros2msg` schemas): joint states, transforms, the URDF, wrench, touch,
-  weight and per-skill readings;
-- foxglove protobuf schemas: the chat as `foxglove.Log` (Rerun: TextLog), camera frames as
-  `foxglove.RawImage` (Rerun: Image), the impact audio as `foxglove.RawAudio`;
-- JSON with a JSON schema: the full LLM request/response on `/llm`.
-"""
+"""Message schemas of the episode record: ROS 2 .msg definitions, the /llm JSON schema, and the
+protobuf schema data of the foxglove messages (topics and encodings: pipeline.record.topics)."""
 
 from __future__ import annotations
 
 import json
 
+from foxglove_schemas_protobuf.Log_pb2 import Log
+from foxglove_schemas_protobuf.RawAudio_pb2 import RawAudio
+from foxglove_schemas_protobuf.RawImage_pb2 import RawImage
 from google.protobuf import descriptor_pb2
 from google.protobuf.descriptor import Descriptor, FileDescriptor
 
-from pipeline.types import WORLD_FRAME  # noqa: F401  (re-exported: the root frame)
-
-# ---- topics -------------------------------------------------------------------------------
-TOPIC_CHAT = "/chat"
-TOPIC_LLM = "/llm"
-TOPIC_JOINT_STATES = "/joint_states"
-TOPIC_TF = "/tf"
-TOPIC_TF_STATIC = "/tf_static"
-TOPIC_ROBOT_DESCRIPTION = "/robot_description"
-TOPIC_CAMERA_PREFIX = "/camera/"  # + camera name, e.g. /camera/scene_cam
-TOPIC_AUDIO = "/audio/impact"
-TOPIC_SPECTROGRAM = "/audio/spectrogram"
-TOPIC_WRENCH = "/wrist/wrench"
-TOPIC_TOUCH = "/fingertip/touch"
-TOPIC_WEIGHT = "/weight"
-TOPIC_READINGS_PREFIX = "/skills/"  # + skill name: one SkillReadings message per skill executed
-
-# ---- metadata record names and attachment names --------------------------------------------
-META_EPISODE = "episode"
-META_PARAMETERS = "parameters"
-META_SCENE = "scene"
-META_GROUND_TRUTH = "ground_truth"
-META_OUTCOME = "outcome"
-ATTACHMENT_MJCF = "scene.xml"
-ATTACHMENT_PROMPT = "prompt.txt"
+from pipeline.record.topics import LLM_SCHEMA_NAME, Topic
 
 # ---- ROS 2 message definitions (concatenated .msg text, as rosbag2 stores them) ----------
 _SEP = "\n" + "=" * 80 + "\n"
@@ -92,7 +63,6 @@ ROS2_SCHEMAS: dict[str, str] = {
 }
 
 # ---- JSON schema of /llm --------------------------------------------------------------------
-LLM_SCHEMA_NAME = "matcha.LLMCall"
 LLM_JSON_SCHEMA = json.dumps(
     {
         "type": "object",
@@ -132,3 +102,21 @@ def protobuf_schema_data(descriptor: Descriptor) -> bytes:
 
     add(descriptor.file)
     return files.SerializeToString()
+
+
+_PROTOBUF_MESSAGES: dict[str, Descriptor] = {
+    message.DESCRIPTOR.full_name: message.DESCRIPTOR for message in (Log, RawAudio, RawImage)
+}
+JSON_SCHEMAS = {LLM_SCHEMA_NAME: LLM_JSON_SCHEMA}
+_SCHEMA_ENCODINGS = {"cdr": "ros2msg", "protobuf": "protobuf", "json": "jsonschema"}
+
+
+def schema_record(topic: Topic) -> tuple[str, bytes]:
+    """The MCAP schema encoding and schema data of a topic's messages."""
+    if topic.encoding == "cdr":
+        data = ROS2_SCHEMAS[topic.schema].encode()
+    elif topic.encoding == "protobuf":
+        data = protobuf_schema_data(_PROTOBUF_MESSAGES[topic.schema])
+    else:
+        data = JSON_SCHEMAS[topic.schema].encode()
+    return _SCHEMA_ENCODINGS[topic.encoding], data

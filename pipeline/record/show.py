@@ -1,15 +1,20 @@
-"""`matcha show`: an episode file's metadata, scene, transcript and outcome in the terminal."""
+"""`matcha show`: an episode file's metadata, scene, transcript and outcome in the terminal.
+
+Every recorded text is escaped before it reaches Rich, so brackets in it (the scene list
+`[orange block, …]`) print as they are instead of being read as console markup.
+"""
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 from rich.console import Console
+from rich.markup import escape
 from rich.panel import Panel
 from rich.table import Table
 
-from pipeline.record import schemas as s
+from pipeline.record import topics as t
+from pipeline.record.metadata import json_field
 from pipeline.record.reader import EpisodeRecord, read_episode
 
 SPEAKER_STYLES = {
@@ -26,32 +31,32 @@ def _key_values(title: str, record: dict[str, str]) -> Table:
     table.add_column("key", style="bold")
     table.add_column("value", overflow="fold")
     for key in sorted(record):
-        table.add_row(key, record[key])
+        table.add_row(escape(key), escape(record[key]))
     return table
 
 
 def _scene_table(record: EpisodeRecord) -> Table:
-    scene = record.metadata.get(s.META_SCENE, {})
-    truth = record.metadata.get(s.META_GROUND_TRUTH, {})
+    scene = record.metadata.get(t.META_SCENE, {})
+    truth = record.metadata.get(t.META_GROUND_TRUTH, {})
     table = Table(
-        title=f"scene: {scene.get('instruction', '?')} (target: {scene.get('target', '?')})",
+        title=escape(f"scene: {scene.get('instruction', '?')} (target: {scene.get('target', '?')})"),
         title_justify="left",
     )
     for column in ("id", "name", "colour", "shape", "position", "material", "mass (g)"):
         table.add_column(column)
-    for obj in json.loads(scene.get("objects", "[]")):
-        hidden = json.loads(truth.get(obj["object_id"], "{}"))
+    for obj in json_field(scene, "objects", []):
+        hidden = json_field(truth, obj["object_id"], {})
         position = ", ".join(f"{v:.3f}" for v in obj["position"])
         mass = f"{1000 * hidden['mass_kg']:.0f}" if "mass_kg" in hidden else "?"
-        table.add_row(
+        texts = (
             obj["object_id"],
             obj["name"],
             obj["colour"],
             obj["shape"],
             position,
             hidden.get("material", "?"),
-            mass,
         )
+        table.add_row(*map(escape, texts), mass)
     return table
 
 
@@ -63,7 +68,8 @@ def _transcript(record: EpisodeRecord) -> Table:
     table.add_column("text", overflow="fold")
     for turn in record.turns:
         style = SPEAKER_STYLES.get(turn.speaker, "")
-        table.add_row(f"{turn.sim_time:.2f}", str(turn.round), f"[{style}]{turn.speaker}[/]", turn.text)
+        speaker = f"[{style}]{escape(turn.speaker)}[/]" if style else escape(turn.speaker)
+        table.add_row(f"{turn.sim_time:.2f}", str(turn.round), speaker, escape(turn.text))
     return table
 
 
@@ -76,7 +82,7 @@ def _outcome_panel(record: EpisodeRecord) -> Panel:
     complete = outcome.get("complete") == "true"
     colour = "green" if success else "red"
     state = ("SUCCESS" if success else "FAILURE") + ("" if complete else ", INCOMPLETE")
-    lines = [f"[bold]{key}[/]: {value}" for key, value in sorted(outcome.items())]
+    lines = [f"[bold]{escape(key)}[/]: {escape(value)}" for key, value in sorted(outcome.items())]
     return Panel("\n".join(lines), title=f"outcome: {state}", border_style=colour)
 
 
@@ -84,10 +90,10 @@ def show_episode(path: Path, console: Console | None = None) -> EpisodeRecord:
     """Print one episode; returns what was read."""
     console = console or Console()
     record = read_episode(path)
-    console.rule(f"[bold]{path}")
+    console.rule(f"[bold]{escape(str(path))}")
     if record.truncated:
         console.print("[red]this file is truncated: showing everything up to the cut[/]")
-    console.print(_key_values("episode", record.metadata.get(s.META_EPISODE, {})))
+    console.print(_key_values("episode", record.metadata.get(t.META_EPISODE, {})))
     console.print(_scene_table(record))
     console.print(_transcript(record))
     calls = record.llm_calls
@@ -101,6 +107,6 @@ def show_episode(path: Path, console: Console | None = None) -> EpisodeRecord:
         )
     console.print(_outcome_panel(record))
     counts = ", ".join(f"{topic} {count}" for topic, count in sorted(record.message_counts.items()))
-    console.print(f"[dim]messages: {counts}[/]")
-    console.print(f"[dim]attachments: {', '.join(sorted(record.attachments)) or 'none'}[/]")
+    console.print(f"[dim]messages: {escape(counts)}[/]")
+    console.print(f"[dim]attachments: {escape(', '.join(sorted(record.attachments)) or 'none')}[/]")
     return record

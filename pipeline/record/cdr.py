@@ -1,4 +1,4 @@
-"""Message payloads of the episode record: ROS 2 CDR and foxglove protobuf.
+"""ROS 2 message payloads of the episode record, serialised as CDR.
 
 ROS 2 messages are serialised with a small CDR (XCDR1, little-endian) builder. The per-sample
 streams of a skill (joint states, transforms, wrench, touch) have one layout for all samples, so
@@ -13,17 +13,10 @@ import struct
 from collections.abc import Sequence
 
 import numpy as np
-from foxglove_schemas_protobuf.Log_pb2 import Log
-from foxglove_schemas_protobuf.RawAudio_pb2 import RawAudio
-from foxglove_schemas_protobuf.RawImage_pb2 import RawImage
-from google.protobuf.timestamp_pb2 import Timestamp
-from scipy.signal import spectrogram
 
-from pipeline.types import CameraFrame, SkillResult, Turn
+from pipeline.types import SkillResult
 
 _ENCAPSULATION = b"\x00\x01\x00\x00"  # CDR, little-endian
-_LOG_LEVELS = {"system": Log.WARNING}
-SPECTROGRAM_DYNAMIC_RANGE_DB = 80.0
 
 
 class CdrBuffer:
@@ -215,76 +208,3 @@ def skill_readings_message(result: SkillResult) -> bytes:
     buffer.strings(names)
     buffer.float64s([readings[name] for name in names])
     return buffer.data()
-
-
-def _timestamp(seconds: float) -> Timestamp:
-    stamp = Timestamp()
-    stamp.FromNanoseconds(round(seconds * 1e9))
-    return stamp
-
-
-def log_message(turn: Turn) -> Log:
-    """A chat turn as foxglove.Log: '<speaker>: <text>' (Rerun shows it), speaker in name, round in line."""
-    return Log(
-        timestamp=_timestamp(turn.sim_time),
-        level=_LOG_LEVELS.get(turn.speaker, Log.INFO),
-        message=f"{turn.speaker}: {turn.text}",
-        name=turn.speaker,
-        file="chat",
-        line=turn.round,
-    )
-
-
-def raw_image(frame: CameraFrame) -> RawImage:
-    rgb = np.ascontiguousarray(frame.rgb, dtype=np.uint8)
-    height, width = rgb.shape[:2]
-    return RawImage(
-        timestamp=_timestamp(frame.time),
-        frame_id=frame.camera,
-        width=width,
-        height=height,
-        encoding="rgb8",
-        step=width * 3,
-        data=rgb.tobytes(),
-    )
-
-
-def raw_audio(audio: np.ndarray, sample_rate: int, t: float) -> RawAudio:
-    """Mono float audio in [-1, 1] as 16-bit PCM foxglove.RawAudio."""
-    samples = np.clip(np.asarray(audio, dtype=np.float64).ravel(), -1.0, 1.0)
-    pcm = np.round(samples * 32767).astype("<i2")
-    return RawAudio(
-        timestamp=_timestamp(t),
-        data=pcm.tobytes(),
-        format="pcm-s16",
-        sample_rate=sample_rate,
-        number_of_channels=1,
-    )
-
-
-def _spectrogram_db(audio: np.ndarray, sample_rate: int) -> np.ndarray:
-    """Power spectrogram (frequencies × frames) in dB, 256-sample frames with 75% overlap."""
-    samples = np.asarray(audio, dtype=np.float64).ravel()
-    window = min(256, max(16, samples.size))
-    _, _, power = spectrogram(samples, fs=sample_rate, nperseg=window, noverlap=window * 3 // 4)
-    return 10.0 * np.log10(power + 1e-12)
-
-
-def spectrogram_image(audio: np.ndarray, sample_rate: int, t: float) -> RawImage:
-    """The spectrogram as a mono8 image, low frequencies at the bottom, 80 dB of range."""
-    power_db = _spectrogram_db(audio, sample_rate)
-    top = float(power_db.max())
-    scaled = np.clip(
-        (power_db - (top - SPECTROGRAM_DYNAMIC_RANGE_DB)) / SPECTROGRAM_DYNAMIC_RANGE_DB, 0.0, 1.0
-    )
-    image = np.ascontiguousarray(np.flipud(scaled * 255).astype(np.uint8))
-    height, width = image.shape
-    return RawImage(
-        timestamp=_timestamp(t),
-        frame_id="spectrogram",
-        width=width,
-        height=height,
-        encoding="mono8",
-        step=width,
-        data=image.tobytes(),
-    )
