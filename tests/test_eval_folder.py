@@ -1,81 +1,72 @@
-"""`matcha evaluate DIR` scores a folder of MCAP recordings, one of them incomplete."""
+"""`matcha evaluate DIR` scores a folder of real recorded episodes, one of them incomplete."""
 
 from __future__ import annotations
 
-import dataclasses
 import json
 from contextlib import nullcontext
 from pathlib import Path
 
 import pandas as pd
 import pytest
+from helpers_episodes import EpisodeEvents, planner_episode, relabelled, replay
 from PIL import Image
 
 from eval.stats import sound_only_success, wilson_interval
 from pipeline.cli import main
-from pipeline.record import synthetic
 from pipeline.record.writer import McapRecorder
 
 
-def _record(
-    path: Path, episode_id: str, agent: str, sound_mode: str, *, picked: str | None, crash: bool = False
-) -> None:
-    """A synthetic episode through the real recorder; `crash` raises inside it (incomplete)."""
-    world, scene = synthetic.make_world(), synthetic.make_scene(seed=int(episode_id.rsplit("-s", 1)[1]))
-    metadata = synthetic.episode_metadata(scene, episode_id) | {"agent": agent, "sound_mode": sound_mode}
-    events = list(synthetic.episode_events(world, scene, frames_per_skill=0))
-    with pytest.raises(RuntimeError) if crash else nullcontext(), McapRecorder(path, world=world) as recorder:
-        recorder.on_scene(scene, metadata)
-        for name, argument in events[: 3 if crash else None]:
-            getattr(recorder, name)(*(argument if name == "on_skill" else (argument,)))
-        if crash:
+def _record(path: Path, episode_id: str, agent: str, sound_mode: str, *, pick: int | None) -> EpisodeEvents:
+    """The bayes planner's real episode of the id's seed, recorded as `episode_id` of `agent`,
+    ending with the pick of scene object `pick` (None: it crashes after its first skill)."""
+    seed = int(episode_id.rsplit("-s", 1)[1])
+    identity = {"episode_id": episode_id, "setting": episode_id.rsplit("-s", 1)[0], "agent": agent}
+    episode = relabelled(planner_episode("bayes", seed), identity | {"sound_mode": sound_mode})
+    with pytest.raises(RuntimeError) if pick is None else nullcontext(), McapRecorder(path) as recorder:
+        if pick is None:
+            replay(episode, recorder, skills=1)
             raise RuntimeError("LLM server down")
-        outcome = synthetic.outcome(scene, sim_duration_s=9.0)
-        target = outcome.target
-        recorder.on_end(dataclasses.replace(outcome, picked=picked, success=picked == target))
+        scene = episode.scene
+        picked = scene.objects[pick]
+        replay(
+            episode, recorder, outcome={"picked": picked.name, "success": picked.object_id == scene.target_id}
+        )
+    return episode
+
+
+def _target(episode: EpisodeEvents) -> int:
+    return next(k for k, o in enumerate(episode.scene.objects) if o.object_id == episode.scene.target_id)
 
 
 @pytest.fixture(scope="module")
-def recordings(tmp_path_factory) -> Path:
+def recordings(tmp_path_factory) -> tuple[Path, str]:
+    """Four episodes, one incomplete; returns the folder and the expected confusion entry."""
     folder = tmp_path_factory.mktemp("recordings")
-    scene = synthetic.make_scene()
-    glass, metal = scene.objects[0].name, scene.objects[1].name  # the target is the glass block
+    setting = folder / "bayes-distinct"
     _record(
-        folder / "bayes-distinct" / "bayes-distinct-s0.mcap",
+        setting / "bayes-distinct-s0.mcap",
         "bayes-distinct-s0",
         "bayes",
         "distinct",
-        picked=glass,
+        pick=_target(planner_episode("bayes", 0)),
     )
-    _record(
-        folder / "bayes-distinct" / "bayes-distinct-s1.mcap",
-        "bayes-distinct-s1",
-        "bayes",
-        "distinct",
-        picked=metal,
-    )
-    _record(
-        folder / "bayes-distinct" / "bayes-distinct-s2.mcap",
-        "bayes-distinct-s2",
-        "bayes",
-        "distinct",
-        picked=None,
-        crash=True,
-    )
-    _record(
-        folder / "other" / "gguf-indistinct-s5.mcap", "gguf-indistinct-s5", "gguf", "indistinct", picked=glass
-    )
-    return folder
+    wrong = planner_episode("bayes", 1)
+    other = (_target(wrong) + 1) % len(wrong.scene.objects)
+    _record(setting / "bayes-distinct-s1.mcap", "bayes-distinct-s1", "bayes", "distinct", pick=other)
+    _record(setting / "bayes-distinct-s2.mcap", "bayes-distinct-s2", "bayes", "distinct", pick=None)
+    gguf = folder / "other" / "gguf-indistinct-s5.mcap"
+    _record(gguf, "gguf-indistinct-s5", "gguf", "indistinct", pick=_target(planner_episode("bayes", 5)))
+    confusion = f"{wrong.scene.target_material} → {wrong.scene.objects[other].truth.material} (1)"
+    return folder, confusion
 
 
 def test_evaluate_scores_a_folder_with_an_incomplete_episode(recordings, tmp_path):
+    recordings, confusion = recordings
     sound = tmp_path / "sound.json"
     sound.write_text(json.dumps({"test_accuracy": 0.9, "val_accuracy": 0.9}))
     out = tmp_path / "out"
     code = main(
         [
-            "--params",
-            str(tmp_path / "none.yaml"),
             "evaluate",
             str(recordings),
             "--sound-metrics",
@@ -97,7 +88,7 @@ def test_evaluate_scores_a_folder_with_an_incomplete_episode(recordings, tmp_pat
     assert metrics["settings"]["gguf-indistinct"]["success_rate"] == 1.0
     assert metrics["baselines"]["sound_only_theory"] == pytest.approx(sound_only_success(0.9), abs=1e-6)
     report = (out / "table.md").read_text()
-    assert "| `bayes-distinct` | 1 | glass → metal (1) |" in report  # what was picked instead
+    assert f"| `bayes-distinct` | 1 | {confusion} |" in report  # what was picked instead
     assert "| `gguf` | text-ada-001 |" in report and "28.57%" in report and "19.05%" in report
     assert "1 incomplete episode(s)" in report
     success = pd.read_csv(out / "plots" / "success.csv")
@@ -117,6 +108,7 @@ def test_evaluate_names_a_missing_source(tmp_path, capsys):
 
 
 def test_evaluate_refuses_sound_metrics_without_test_accuracy(recordings, tmp_path, capsys):
+    recordings, _ = recordings
     sound = tmp_path / "sound.json"
     sound.write_text(json.dumps({"accuracy": 0.9}))
     code = main(

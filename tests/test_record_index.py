@@ -1,18 +1,20 @@
-"""`matcha index`: episodes and turns tables from MCAP files, incremental re-indexing."""
+"""`matcha index`: episodes and turns tables from real recorded episodes, incremental re-indexing."""
 
 from __future__ import annotations
 
 import os
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
+from helpers_episodes import EpisodeEvents, planner_episode, replay
 
 from pipeline.cli import main
 from pipeline.record import index as index_module
-from pipeline.record import synthetic as syn
 from pipeline.record.index import EPISODE_COLUMNS, TRUNCATED_ERROR, build_index
 from pipeline.record.writer import McapRecorder
+from pipeline.types import Skill
 
 BRIEF_COLUMNS = [
     "episode_id",
@@ -47,33 +49,27 @@ BRIEF_COLUMNS = [
 ]
 
 
-def _record(path: Path, seed: int, episode_id: str, changes: dict | None = None) -> None:
-    world, scene = syn.make_world(), syn.make_scene(seed)
-    with McapRecorder(path, world) as recorder:
-        syn.play_episode(recorder, world, scene, episode_id, changes, rate_hz=20.0, frames_per_skill=1)
+def _record(path: Path, episode: EpisodeEvents, outcome: dict | None = None) -> None:
+    with McapRecorder(path) as recorder:
+        replay(episode, recorder, outcome=outcome)
 
 
 @pytest.fixture()
 def episode_dir(tmp_path: Path) -> Path:
-    """Known episodes: success, wrong pick, crashed (exception), failed before its scene, cut short."""
+    """Real episodes: a success, a wrong pick, a crash (exception), one failed before its scene,
+    one cut short."""
     folder = tmp_path / "episodes"
     (folder / "bayes-distinct").mkdir(parents=True)
-    (folder / "random-indistinct").mkdir()
-    _record(folder / "bayes-distinct" / "bayes-distinct-s0.mcap", 0, "bayes-distinct-s0")
-    _record(
-        folder / "random-indistinct" / "random-indistinct-s1.mcap",
-        1,
-        "random-indistinct-s1",
-        {"success": False, "picked": "blue block", "invalid_commands": 2, "rounds": 5},
-    )
-    world, scene = syn.make_world(), syn.make_scene(2)
+    (folder / "sound_rule-distinct").mkdir()
+    _record(folder / "bayes-distinct" / "bayes-distinct-s0.mcap", planner_episode("bayes", 0))
+    _record(folder / "sound_rule-distinct" / "sound_rule-distinct-s0.mcap", planner_episode("sound_rule", 0))
     with (
         pytest.raises(RuntimeError),
-        McapRecorder(folder / "bayes-distinct" / "bayes-distinct-s2.mcap", world) as rec,
+        McapRecorder(folder / "bayes-distinct" / "bayes-distinct-s2.mcap") as recorder,
     ):
-        rec.on_scene(scene, syn.episode_metadata(scene, "bayes-distinct-s2"))
+        replay(planner_episode("bayes", 2), recorder, skills=1)
         raise RuntimeError("the backend went away")
-    with pytest.raises(OSError), McapRecorder(folder / "bayes-distinct" / "bayes-distinct-s4.mcap") as rec:
+    with pytest.raises(OSError), McapRecorder(folder / "bayes-distinct" / "bayes-distinct-s4.mcap"):
         raise OSError("the world could not be built")  # before on_scene: no episode metadata
     whole = folder / "bayes-distinct" / "bayes-distinct-s0.mcap"
     data = whole.read_bytes()
@@ -81,63 +77,53 @@ def episode_dir(tmp_path: Path) -> Path:
     return folder
 
 
+def _actions(row: dict) -> dict[str, int]:
+    return {skill: row[f"actions_{skill}"] for skill in Skill}
+
+
 def test_index_columns_and_values(episode_dir: Path) -> None:
     episodes, turns = build_index(episode_dir, episode_dir / "index.parquet", progress=False)
     assert list(episodes.columns[: len(EPISODE_COLUMNS)]) == BRIEF_COLUMNS
     rows = {Path(p).stem: row for p, row in zip(episodes["path"], episodes.to_dict("records"), strict=True)}
+    bayes = planner_episode("bayes", 0)
+    scene, outcome = bayes.scene, bayes.outcome
     ok = rows["bayes-distinct-s0"]
     assert ok["episode_id"] == "bayes-distinct-s0" and ok["setting"] == "bayes-distinct" and ok["seed"] == 0
-    assert ok["agent"] == "bayes" and ok["sound_mode"] == "distinct" and ok["weight_mode"] == "numeric"
-    assert ok["target"] == "yellow block" and ok["target_material"] == "glass"
-    assert list(ok["materials"]) == ["glass", "metal", "plastic"]
+    assert ok["agent"] == "bayes" and ok["sound_mode"] == "distinct"
+    assert ok["weight_mode"] == bayes.metadata["weight_mode"] and ok["model"] == bayes.metadata["model"]
     assert (
-        ok["success"]
-        and ok["complete"]
-        and ok["picked"] == "yellow block"
-        and ok["picked_material"] == "glass"
+        ok["target"] == scene.by_id(scene.target_id).name and ok["target_material"] == scene.target_material
     )
-    assert (ok["actions_knock_on"], ok["actions_touch"], ok["actions_weigh"], ok["actions_pick_up"]) == (
-        1,
-        0,
-        1,
-        1,
-    )
-    assert ok["rounds"] == 3 and ok["end_reason"] == "picked" and ok["error"] is None
-    assert (
-        ok["prompt_tokens"] == 1506
-        and ok["completion_tokens"] == 27
-        and ok["llm_latency_s"] == pytest.approx(0.75)
-    )
-    assert ok["sim_duration_s"] == pytest.approx(9.0) and ok["wall_duration_s"] == pytest.approx(1.5)
-    wrong = rows["random-indistinct-s1"]
-    assert not wrong["success"] and wrong["picked"] == "blue block" and wrong["picked_material"] == "metal"
-    assert wrong["invalid_commands"] == 2 and wrong["rounds"] == 5 and wrong["setting"] == "random-indistinct"
+    assert list(ok["materials"]) == [o.truth.material for o in scene.objects]
+    assert ok["success"] and ok["complete"] and ok["picked"] == outcome.picked
+    assert ok["picked_material"] == scene.target_material
+    assert _actions(ok) == outcome.actions and ok["rounds"] == outcome.rounds
+    assert ok["end_reason"] == "picked" and ok["error"] is None
+    assert ok["prompt_tokens"] == ok["completion_tokens"] == 0 and ok["llm_latency_s"] == 0.0  # a planner
+    assert ok["sim_duration_s"] == pytest.approx(outcome.sim_duration_s)
+    assert ok["wall_duration_s"] == pytest.approx(outcome.wall_duration_s)
+    rule = planner_episode("sound_rule", 0)
+    wrong = rows["sound_rule-distinct-s0"]
+    picked = rule.scene.by_name(rule.outcome.picked)
+    assert not rule.outcome.success and not wrong["success"] and wrong["picked"] == picked.name
+    assert wrong["picked_material"] == picked.truth.material != wrong["target_material"]
+    assert wrong["setting"] == "sound_rule-distinct" and wrong["rounds"] == rule.outcome.rounds
     crashed = rows["bayes-distinct-s2"]
-    assert (
-        not crashed["complete"]
-        and crashed["end_reason"] == "error"
-        and "backend went away" in crashed["error"]
-    )
+    assert not crashed["complete"] and crashed["end_reason"] == "error"
+    assert "backend went away" in crashed["error"]
     early = rows["bayes-distinct-s4"]
     assert early["episode_id"] == "bayes-distinct-s4" and early["setting"] == "bayes-distinct"
     assert early["seed"] == 4 and not early["complete"] and "world could not be built" in early["error"]
     cut = rows["bayes-distinct-s3"]
     assert not cut["complete"] and not cut["success"] and cut["end_reason"] == "truncated"
-    assert cut["error"] == TRUNCATED_ERROR and cut["actions_knock_on"] >= 1 and cut["sim_duration_s"] > 0
+    assert cut["error"] == TRUNCATED_ERROR and cut["actions_knock_on"] >= 1
+    assert 0 < cut["sim_duration_s"] < outcome.sim_duration_s
     assert set(turns.columns) >= {"episode_id", "round", "speaker", "text", "sim_time"}
     ok_turns = turns[turns["path"] == ok["path"]]
-    assert list(ok_turns["speaker"]) == [
-        "human",
-        "ai",
-        "feedback",
-        "ai",
-        "feedback",
-        "ai",
-        "feedback",
-        "explanation",
-    ]
-    assert ok_turns["text"].iloc[1] == "> robot.knock_on(yellow block)"
-    assert len(turns[turns["episode_id"] == "bayes-distinct-s2"]) == 0
+    assert list(ok_turns["speaker"]) == [turn.speaker for turn in bayes.turns]
+    assert list(ok_turns["text"]) == [turn.text for turn in bayes.turns]
+    np.testing.assert_allclose(ok_turns["sim_time"], [turn.sim_time for turn in bayes.turns], atol=1e-9)
+    assert len(turns[turns["episode_id"] == "bayes-distinct-s2"]) == 2  # the human's and the first ai turn
 
 
 def test_reindexing_reads_only_changed_files(episode_dir: Path, monkeypatch: pytest.MonkeyPatch) -> None:
@@ -150,12 +136,14 @@ def test_reindexing_reads_only_changed_files(episode_dir: Path, monkeypatch: pyt
     assert read == []
     pd.testing.assert_frame_equal(first.drop(columns="materials"), again.drop(columns="materials"))
     assert len(again_turns) == len(first_turns)
-    changed = episode_dir / "random-indistinct" / "random-indistinct-s1.mcap"
-    _record(changed, 1, "random-indistinct-s1")  # now a success
+    changed = episode_dir / "sound_rule-distinct" / "sound_rule-distinct-s0.mcap"
+    rule = planner_episode("sound_rule", 0)
+    target = rule.scene.by_id(rule.scene.target_id).name
+    _record(changed, rule, {"success": True, "picked": target})  # now a success
     os.utime(changed, ns=(1, 1))
     third, _ = build_index(episode_dir, out, progress=False)
     assert read == [changed]
-    assert third.set_index("episode_id").loc["random-indistinct-s1", "success"]
+    assert third.set_index("episode_id").loc["sound_rule-distinct-s0", "success"]
 
 
 def test_index_command_writes_both_tables(episode_dir: Path, capsys: pytest.CaptureFixture) -> None:

@@ -7,30 +7,37 @@ from pathlib import Path
 import numpy as np
 import pytest
 import rerun.chunk as rc
+from helpers_episodes import EpisodeEvents, planner_episode, replay, scripted_episode
 
 from pipeline.cli import main
 from pipeline.record import rerun_view
-from pipeline.record import synthetic as syn
 from pipeline.record.writer import McapRecorder
+from pipeline.types import Skill
+
+SEED = 3
 
 
-@pytest.fixture(scope="session")
-def episode_files(tmp_path_factory: pytest.TempPathFactory) -> list[Path]:
-    """Two recorded synthetic episodes (the second a failure)."""
+@pytest.fixture(scope="module")
+def episodes() -> list[EpisodeEvents]:
+    """A real episode through all four skills, and a planner's wrong pick."""
+    return [scripted_episode(SEED), planner_episode("sound_rule", 0)]
+
+
+@pytest.fixture(scope="module")
+def episode_files(tmp_path_factory: pytest.TempPathFactory, episodes: list[EpisodeEvents]) -> list[Path]:
     folder = tmp_path_factory.mktemp("rerun")
     paths = []
-    for k, changes in enumerate([{}, {"success": False, "picked": "blue block"}]):
-        world, scene = syn.make_world(), syn.make_scene(seed=k)
+    for k, episode in enumerate(episodes):
         path = folder / f"episode{k}.mcap"
-        with McapRecorder(path, world) as recorder:
-            syn.play_episode(recorder, world, scene, f"bayes-distinct-s{k}", changes)
+        with McapRecorder(path) as recorder:
+            replay(episode, recorder)
         paths.append(path)
     return paths
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="module")
 def native(episode_files: list[Path]) -> rc.ChunkStore:
-    return rc.McapReader(episode_files[0], timeline_type="duration_ns").stream().collect()
+    return rc.McapReader(episode_files[0]).stream().collect()
 
 
 def _entities(store: rc.ChunkStore) -> set[str]:
@@ -53,48 +60,46 @@ def _column(store: rc.ChunkStore, timeline: str, entity: str, component: str) ->
     return [value for _, value in sorted(rows, key=lambda row: row[0])]
 
 
-def test_rerun_reads_chat_as_text_log(native: rc.ChunkStore) -> None:
+def test_rerun_reads_chat_as_text_log(native: rc.ChunkStore, episodes: list[EpisodeEvents]) -> None:
     texts = [t[0] for t in _column(native, "message_log_time", "/chat", "TextLog:text")]
-    assert texts[0].startswith("human: pick up the glass block")
-    assert "ai: > robot.knock_on(yellow block)" in texts and "feedback: It weighs 300g." in texts
+    assert texts == [f"{turn.speaker}: {turn.text}" for turn in episodes[0].turns]
     levels = {level[0] for level in _column(native, "message_log_time", "/chat", "TextLog:level")}
     assert levels == {"INFO"}
 
 
-def test_rerun_plots_joint_states_as_scalars(native: rc.ChunkStore) -> None:
+def test_rerun_plots_joint_states_as_scalars(native: rc.ChunkStore, episodes: list[EpisodeEvents]) -> None:
     positions = np.array(_column(native, "message_log_time", "/joint_states/position", "Scalars:scalars"))
-    assert positions.shape == (900, 3)
-    world = syn.make_world()
-    first = syn.skill_result(world, "knock_on", "obj0", 0.0, 3.0, 100.0, 0)
-    np.testing.assert_allclose(positions[:300], first.trajectory.qpos, atol=1e-12)
+    qpos = np.concatenate([result.trajectory.qpos for result, _ in episodes[0].skills])
+    np.testing.assert_allclose(positions, qpos, atol=1e-12)
 
 
-def test_rerun_shows_camera_and_spectrogram_as_images(native: rc.ChunkStore) -> None:
+def test_rerun_shows_camera_and_spectrogram_as_images(
+    native: rc.ChunkStore, episodes: list[EpisodeEvents]
+) -> None:
     entities = _entities(native)
     for entity in ("/camera/scene_cam", "/audio/spectrogram"):
         assert entity in entities
-        formats = _column(native, "message_log_time", entity, "Image:format")
-        assert formats, entity
-    buffer = _column(native, "message_log_time", "/camera/scene_cam", "Image:buffer")[0][0]
-    assert len(buffer) == 240 * 320 * 3
+        assert _column(native, "message_log_time", entity, "Image:format"), entity
+    buffers = _column(native, "message_log_time", "/camera/scene_cam", "Image:buffer")
+    assert len(buffers) == 1 + len(episodes[0].skills)  # the scene's frame, then one per skill
+    assert bytes(buffers[0][0]) == episodes[0].scene.frame.rgb.tobytes()
 
 
-def test_rerun_reads_tf_as_transforms_and_draws_the_urdf(native: rc.ChunkStore) -> None:
+def test_rerun_reads_tf_as_transforms_and_draws_the_urdf(
+    native: rc.ChunkStore, episodes: list[EpisodeEvents]
+) -> None:
+    robot = episodes[0].scene.robot
     children = {c[0] for c in _column(native, "message_log_time", "/tf", "Transform3D:child_frame")}
-    assert {"link1", "link2", "finger", "obj0", "obj1", "obj2"} <= children
+    assert children == set(robot.moving)
     static = {c[0] for c in _column(native, "message_log_time", "/tf_static", "Transform3D:child_frame")}
-    assert {"table", "base"} <= static
+    assert static == set(robot.parents) - robot.moving and "base_link" in static
     geometry = {e for e in _entities(native) if "/visual_geometries/" in e}
-    assert {e.split("/visual_geometries/")[1].split("/")[0] for e in geometry} >= {
-        "obj0",
-        "obj1",
-        "table",
-        "link2",
-    }
+    drawn = {e.split("/visual_geometries/")[1].split("/")[0] for e in geometry}
+    assert {o.object_id for o in episodes[0].scene.objects} | {"link2", "finger_left"} <= drawn
 
 
 def test_browse_save_writes_an_rrd_with_the_blueprint_entities(
-    episode_files: list[Path], tmp_path: Path
+    episode_files: list[Path], episodes: list[EpisodeEvents], tmp_path: Path
 ) -> None:
     out = tmp_path / "one.rrd"
     assert main(["browse", str(episode_files[0]), "--save", str(out)]) == 0
@@ -104,10 +109,11 @@ def test_browse_save_writes_an_rrd_with_the_blueprint_entities(
     assert set(rerun_view.blueprint_entities(views)) <= entities
     derived = {"/plots/wrench/force", "/plots/touch", "/plots/weight", "/plots/audio/waveform"}
     assert derived <= entities
+    _, knock = episodes[0].skill(Skill.KNOCK_ON)
     waveform = _column(store, rerun_view.SIM_TIME, "/plots/audio/waveform", "Scalars:scalars")
-    assert len(waveform) == 8000 and max(abs(v[0]) for v in waveform) > 0.3
+    np.testing.assert_allclose([v[0] for v in waveform], knock.audio, atol=1 / 32767)
     chat = _column(store, rerun_view.SIM_TIME, "/chat", "TextLog:text")
-    assert len(chat) == 8  # the native entity now also plays on the sim_time timeline
+    assert len(chat) == len(episodes[0].turns)  # the native entity now also plays on the sim_time timeline
 
 
 def test_browse_puts_several_episodes_side_by_side(episode_files: list[Path], tmp_path: Path) -> None:
@@ -115,7 +121,7 @@ def test_browse_puts_several_episodes_side_by_side(episode_files: list[Path], tm
     assert main(["browse", *map(str, episode_files), "--save", str(out)]) == 0
     store = rc.RrdReader(out).store().stream().collect()
     entities = _entities(store)
-    for episode_id in ("bayes-distinct-s0", "bayes-distinct-s1"):
+    for episode_id in (f"replay-distinct-s{SEED}", "sound_rule-distinct-s0"):
         assert f"/{episode_id}/chat" in entities and f"/{episode_id}/plots/wrench/force" in entities
         frames = _column(store, rerun_view.SIM_TIME, f"/{episode_id}/tf", "Transform3D:parent_frame")
         assert {f[0] for f in frames} >= {f"{episode_id}/world", f"{episode_id}/link1"}
@@ -135,10 +141,12 @@ def test_browse_without_display_needs_save_or_serve(
 
 
 def test_show_prints_transcript_metadata_and_outcome(
-    episode_files: list[Path], capsys: pytest.CaptureFixture
+    episode_files: list[Path], episodes: list[EpisodeEvents], capsys: pytest.CaptureFixture
 ) -> None:
     assert main(["show", str(episode_files[1])]) == 0
     out = capsys.readouterr().out
-    assert "bayes-distinct-s1" in out and "robot.knock_on(yellow block)" in out
-    assert "It weighs 300g." in out and "FAILURE" in out and "blue block" in out
-    assert "glass" in out and "150" in out  # ground truth table: material and mass of obj0
+    rule = episodes[1]
+    assert "sound_rule-distinct-s0" in out and rule.turns[1].text in out and rule.turns[2].text in out
+    assert "FAILURE" in out and rule.outcome.picked in out
+    first = rule.scene.objects[0]
+    assert first.truth.material in out and f"{1000 * first.truth.mass_kg:.0f}" in out  # the ground truth

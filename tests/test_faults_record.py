@@ -1,0 +1,159 @@
+"""Recording faults of the data-safety issue (items 7, 8, 9, 10), each on real recorded episodes.
+
+Item 12 (recorder throughput) is a speed target: `python -m benchmarks.record` measures it.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+import rerun.chunk as rc
+from helpers_episodes import EpisodeEvents, replay, scripted_episode
+
+from pipeline.cli import main
+from pipeline.record import rerun_view
+from pipeline.record import topics as t
+from pipeline.record.reader import read_episode
+from pipeline.record.writer import McapRecorder
+
+SEED = 3
+
+
+@pytest.fixture(scope="module")
+def episode() -> EpisodeEvents:
+    return scripted_episode(SEED)
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory: pytest.TempPathFactory, episode: EpisodeEvents) -> tuple[Path, int, int]:
+    """The episode's file, and the wall clock (ns since 1970) just before and after recording it."""
+    path = tmp_path_factory.mktemp("faults") / "episode.mcap"
+    before = time.time_ns()
+    with McapRecorder(path) as recorder:
+        replay(episode, recorder)
+    return path, before, time.time_ns()
+
+
+@pytest.fixture()
+def junk(tmp_path: Path) -> Path:
+    path = tmp_path / "junk.mcap"
+    path.write_text("these are notes, not a recording\n" * 20)
+    return path
+
+
+# ---- 7. show / browse on a file that is not MCAP ---------------------------------------------
+def test_show_refuses_a_file_that_is_not_mcap(junk: Path, capsys: pytest.CaptureFixture) -> None:
+    assert main(["show", str(junk)]) == 2
+    captured = capsys.readouterr()
+    assert "junk.mcap is not an MCAP file" in captured.err and "truncated" not in captured.out
+
+
+def test_browse_names_the_bad_file_and_writes_no_rrd(
+    recorded: tuple[Path, int, int], junk: Path, tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    out = tmp_path / "out" / "both.rrd"
+    assert main(["browse", str(recorded[0]), str(junk), "--save", str(out)]) == 2
+    assert "junk.mcap is not an MCAP file" in capsys.readouterr().err
+    assert not out.parent.exists() or list(out.parent.iterdir()) == []
+
+
+def test_browse_leaves_no_partial_rrd_when_sending_fails(
+    recorded: tuple[Path, int, int], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    real = rerun_view.send_episodes
+
+    def failing(rec: object, views: list) -> object:
+        yield from real(rec, views)  # the whole episode is already written into the .rrd stream
+        raise ValueError("the viewer lost the episode")
+
+    monkeypatch.setattr(rerun_view, "send_episodes", failing)
+    out = tmp_path / "one.rrd"
+    assert main(["browse", str(recorded[0]), "--save", str(out)]) == 2
+    assert list(tmp_path.iterdir()) == []  # neither out.rrd nor its temporary name
+    monkeypatch.setattr(rerun_view, "send_episodes", real)
+    assert main(["browse", str(recorded[0]), "--save", str(out)]) == 0
+    assert [p.name for p in tmp_path.iterdir()] == ["one.rrd"]
+
+
+# ---- 8. index --help and the turns table's default name -----------------------------------
+def test_index_writes_the_turns_table_where_its_help_says(
+    recorded: tuple[Path, int, int], tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    with pytest.raises(SystemExit):
+        main(["index", "--help"])
+    assert "turns.parquet beside --out" in " ".join(capsys.readouterr().out.split())
+    out = tmp_path / "tables" / "episodes.parquet"
+    assert main(["index", str(recorded[0].parent), "--out", str(out)]) == 0
+    assert sorted(p.name for p in out.parent.iterdir()) == ["episodes.parquet", "turns.parquet"]
+    assert len(pd.read_parquet(out.parent / "turns.parquet")) == len(read_episode(recorded[0]).turns)
+    capsys.readouterr()
+    clash = tmp_path / "tables" / "turns.parquet"
+    assert main(["index", str(recorded[0].parent), "--out", str(clash)]) == 2
+    assert "turns.parquet" in capsys.readouterr().err
+
+
+# ---- 9. what the Rerun viewer gets ------------------------------------------------------------
+def test_every_frame_is_published_on_one_tf_topic_only(
+    recorded: tuple[Path, int, int], episode: EpisodeEvents
+) -> None:
+    record = read_episode(recorded[0], topics=[t.TOPIC_TF, t.TOPIC_TF_STATIC])
+    frames = {
+        topic: {tf.child_frame_id for _, message in record.messages[topic] for tf in message.transforms}
+        for topic in (t.TOPIC_TF, t.TOPIC_TF_STATIC)
+    }
+    assert frames[t.TOPIC_TF].isdisjoint(frames[t.TOPIC_TF_STATIC])
+    assert frames[t.TOPIC_TF] | frames[t.TOPIC_TF_STATIC] == set(episode.scene.robot.parents)
+    assert "base_link" in frames[t.TOPIC_TF_STATIC]  # sampled by the world, yet it never moves
+
+
+def test_the_camera_shows_the_scene_from_t0(recorded: tuple[Path, int, int], episode: EpisodeEvents) -> None:
+    topic = t.TOPIC_CAMERA_PREFIX + episode.scene.frame.camera
+    record = read_episode(recorded[0], topics=[topic])
+    sim_ns, image = record.messages[topic][0]
+    first_skill = episode.skills[0][0]
+    assert sim_ns == 0 < round(first_skill.frames[0].time * 1e9)
+    assert image.data == episode.scene.frame.rgb.tobytes()
+
+
+def test_log_times_are_the_recording_date_and_readers_show_simulation_time(
+    recorded: tuple[Path, int, int], episode: EpisodeEvents, tmp_path: Path
+) -> None:
+    path, before, after = recorded
+    store = rc.McapReader(path).stream().collect()  # what plain `rerun episode.mcap` loads
+    log_times = [
+        value
+        for chunk in store.stream().to_chunks()
+        if "message_log_time" in chunk.timeline_names
+        for value in chunk.to_record_batch().column("message_log_time").cast("int64").to_pylist()
+    ]
+    end = episode.outcome.sim_duration_s * 1e9
+    assert before <= min(log_times) <= after and max(log_times) <= after + end
+    record = read_episode(path, topics=None)
+    assert record.start_time_ns == min(log_times)
+    first_turn_ns = record.messages[t.TOPIC_CHAT][0][0]
+    assert first_turn_ns == 0 and record.turns[-1].sim_time == pytest.approx(episode.turns[-1].sim_time)
+    assert record.sim_end_ns == pytest.approx(end, abs=2e7)
+    out = tmp_path / "one.rrd"
+    assert main(["browse", str(path), "--save", str(out)]) == 0
+    chat = [
+        value
+        for chunk in rc.RrdReader(out).store().stream().to_chunks()
+        if chunk.entity_path == t.TOPIC_CHAT and rerun_view.SIM_TIME in chunk.timeline_names
+        for value in chunk.to_record_batch().column(rerun_view.SIM_TIME).cast("int64").to_pylist()
+    ]
+    np.testing.assert_allclose(sorted(chat), [round(u.sim_time * 1e9) for u in episode.turns], atol=1)
+
+
+# ---- 10. recorded text is not console markup ---------------------------------------------------
+def test_show_prints_the_scene_list_of_the_instruction(
+    recorded: tuple[Path, int, int], episode: EpisodeEvents, capsys: pytest.CaptureFixture, monkeypatch
+) -> None:
+    monkeypatch.setenv("COLUMNS", "400")  # one line per turn
+    assert main(["show", str(recorded[0])]) == 0
+    out = capsys.readouterr().out
+    scene_list = "[" + ", ".join(episode.scene.names) + "]"
+    assert scene_list in episode.turns[0].text and scene_list in out
