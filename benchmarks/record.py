@@ -1,9 +1,9 @@
 """Recorder speed figures (issue 5 targets), printed:
 
-1. recording share of an episode's wall time (target <= 15%): real MuJoCo episodes (World with
-   params.yaml's `world` section: reset + knock_on, touch, weigh, pick_up with camera frames) are
-   run first, then the same events are recorded; share = record / (episode + record). The
-   episode time here excludes perception and the agent, so the share is an upper bound.
+1. recording share of an episode's wall time (target <= 15%): real episodes (run_episode with
+   params.yaml, the trained sound model and calibration: the LLM agent answered by the replay
+   backend knocks on, touches and weighs an object each and picks up the target, with camera
+   frames) are run first, then their events are recorded; share = record / (episode + record).
 2. recorder throughput vs a bare `mcap` Writer given the same messages (target >= 80%), two
    baselines: the bare writer gets the recorded files' payloads already encoded (pure container
    writing), or gets them decoded and serialises them with the libraries' own encoders
@@ -12,7 +12,7 @@
    in CPU seconds of this process so that other work on a shared machine does not skew it.
 3. `matcha index` speed (target >= 200 episodes/s) over copies of the recorded episodes.
 
-Usage: python -m benchmarks.record [--episodes 3] [--copies 70] [--params params.yaml]
+Usage (from the repository root): python -m benchmarks.record [--episodes 3] [--copies 70]
 """
 
 from __future__ import annotations
@@ -32,42 +32,17 @@ from mcap.records import Schema
 from mcap.writer import CompressionType, Writer
 from mcap_ros2._dynamic import serialize_dynamic
 
-from pipeline.params import load_params, section
-from pipeline.record import synthetic
 from pipeline.record.index import build_index
 from pipeline.record.reader import MessageDecoders
 from pipeline.record.writer import DEFAULT_CHUNK_SIZE, McapRecorder
-from pipeline.types import Feedback, Turn
-from pipeline.world.world import World
-
-SKILL_ORDER = ("knock_on", "touch", "weigh", "pick_up")
+from tests.helpers_episodes import EpisodeEvents, relabelled, replay, runtime, scripted_episode
 
 
-def run_episode(world: World, seed: int) -> tuple[float, object, list[tuple[str, object]]]:
-    """One scripted episode in the real world; returns wall seconds, the scene and its events."""
-    start = time.perf_counter()
-    scene = world.reset(seed)
-    events: list[tuple[str, object]] = [("on_turn", Turn(0, "human", scene.instruction, 0.0))]
-    for round_, skill in enumerate(SKILL_ORDER, start=1):
-        target = scene.target_id if skill == "pick_up" else scene.objects[round_ % 3].object_id
-        name = scene.by_id(target).name
-        events.append(("on_turn", Turn(round_, "ai", f"> robot.{skill}({name})", world.sim_time)))
-        result = world.execute(skill, target)
-        audio = synthetic.impact_audio(seed) if skill == "knock_on" else None
-        feedback = Feedback("It sounds tinkling.", "sound", {}, audio, 16000 if audio is not None else None)
-        events.append(("on_skill", (result, feedback)))
-        events.append(("on_turn", Turn(round_, "feedback", feedback.text, world.sim_time)))
-    return time.perf_counter() - start, scene, events
-
-
-def record(path: Path, world: World, scene: object, events: list[tuple[str, object]]) -> tuple[float, float]:
-    """Record the events; (wall seconds, CPU seconds of this process)."""
+def record(path: Path, episode: EpisodeEvents) -> tuple[float, float]:
+    """Record the episode's events; (wall seconds, CPU seconds of this process)."""
     start, cpu = time.perf_counter(), time.process_time()
-    with McapRecorder(path, world) as recorder:
-        recorder.on_scene(scene, synthetic.episode_metadata(scene, f"bench-s{scene.seed}"))
-        for name, argument in events:
-            synthetic.dispatch(recorder, name, argument)
-        recorder.on_end(synthetic.outcome(scene, world.sim_time))
+    with McapRecorder(path) as recorder:
+        replay(episode, recorder)
     return time.perf_counter() - start, time.process_time() - cpu
 
 
@@ -121,18 +96,18 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=3)
     parser.add_argument("--copies", type=int, default=70, help="copies of each episode for the index figure")
     parser.add_argument("--repeats", type=int, default=7)
-    parser.add_argument("--params", default="params.yaml")
     args = parser.parse_args()
-    world = World(section(load_params(args.params), "world"))
+    runtime()  # world, sound model, calibration: loaded before any episode is timed
     folder = Path(tempfile.mkdtemp(prefix="bench_record_"))
     try:
         shares, record_cpu, bare_cpu, encoding_cpu, message_counts = [], [], [], [], []
         for seed in range(args.episodes):
-            episode_s, scene, events = run_episode(world, seed)
+            episode = relabelled(scripted_episode(seed), {"episode_id": f"bench-s{seed}"})
+            episode_s = episode.outcome.wall_duration_s  # as run_episode measured it
             path = folder / "episodes" / f"bench-s{seed}.mcap"
             record_runs, bare_runs, encoding_runs = [], [], []
             for _ in range(args.repeats):  # interleaved, best of: the machine is shared and noisy
-                record_runs.append(record(path, world, scene, events))
+                record_runs.append(record(path, episode))
                 bare_runs.append(bare_write(path, folder / "bare.mcap"))
                 encoding_runs.append(bare_write(path, folder / "bare.mcap", encode=True)[0])
             record_wall = min(wall for wall, _ in record_runs)
@@ -144,7 +119,7 @@ def main() -> None:
             message_counts.append(count)
             size_mb = path.stat().st_size / 1e6
             print(
-                f"episode seed {seed}: world {episode_s:.3f} s, recording {record_wall:.3f} s wall / "
+                f"episode seed {seed}: episode {episode_s:.3f} s, recording {record_wall:.3f} s wall / "
                 f"{record_cpu[-1]:.3f} s CPU ({count} messages, {size_mb:.1f} MB), "
                 f"bare mcap writer {bare_s:.3f} s CPU (encoding too: {encoding_cpu[-1]:.3f} s)"
             )
@@ -181,7 +156,6 @@ def main() -> None:
             f"re-index unchanged: {total / warm:,.0f} episodes/s"
         )
     finally:
-        world.close()
         shutil.rmtree(folder, ignore_errors=True)
 
 

@@ -99,20 +99,19 @@ def _stamps(times: np.ndarray) -> np.ndarray:
     return stamps.view(np.uint8).reshape(nanoseconds.size, 8)
 
 
-def fill_template(template: bytes, count: int, fields: Sequence[tuple[int, np.ndarray]]) -> list[memoryview]:
-    """`count` messages sharing the layout of `template`, with per-message bytes at the offsets.
+def fill_template(template: bytes, count: int, fields: Sequence[tuple[int, np.ndarray]]) -> np.ndarray:
+    """`count` messages sharing the layout of `template`, with per-message bytes at the offsets:
+    one message per row of the (count, len(template)) uint8 array returned.
 
     Valid for messages whose variable parts have a fixed size (numbers, not strings or
-    variable-length sequences), which holds for one skill's samples: names stay fixed. The
-    messages are views into one buffer (the mcap writer accepts any bytes-like payload).
+    variable-length sequences), which holds for one skill's samples: names stay fixed.
     """
-    rows = np.tile(np.frombuffer(template, dtype=np.uint8), (count, 1))
+    rows = np.empty((count, len(template)), dtype=np.uint8)
+    rows[:] = np.frombuffer(template, dtype=np.uint8)
     for offset, values in fields:
         raw = np.ascontiguousarray(values).view(np.uint8).reshape(count, -1)
         rows[:, offset : offset + raw.shape[1]] = raw
-    size = len(template)
-    buffer = memoryview(rows.tobytes())
-    return [buffer[k * size : (k + 1) * size] for k in range(count)]
+    return rows
 
 
 def _float64_rows(values: np.ndarray, count: int) -> np.ndarray:
@@ -121,7 +120,7 @@ def _float64_rows(values: np.ndarray, count: int) -> np.ndarray:
 
 def joint_states(
     times: np.ndarray, names: Sequence[str], position: np.ndarray, velocity: np.ndarray, effort: np.ndarray
-) -> list[memoryview]:
+) -> np.ndarray:
     """sensor_msgs/msg/JointState per sample."""
     count = len(times)
     buffer = CdrBuffer()
@@ -135,7 +134,7 @@ def joint_states(
     return fill_template(buffer.data(), count, fields)
 
 
-def tf_messages(times: np.ndarray, edges: Sequence[tuple[str, str]], poses: np.ndarray) -> list[memoryview]:
+def tf_messages(times: np.ndarray, edges: Sequence[tuple[str, str]], poses: np.ndarray) -> np.ndarray:
     """tf2_msgs/msg/TFMessage per sample; poses (T, E, 7) xyz + wxyz of each child in its parent."""
     count = len(times)
     poses = np.asarray(poses, dtype="<f8").reshape(count, len(edges), 7)
@@ -153,7 +152,7 @@ def tf_messages(times: np.ndarray, edges: Sequence[tuple[str, str]], poses: np.n
     return fill_template(buffer.data(), count, fields)
 
 
-def wrenches(times: np.ndarray, wrench: np.ndarray) -> list[memoryview]:
+def wrenches(times: np.ndarray, wrench: np.ndarray) -> np.ndarray:
     """geometry_msgs/msg/WrenchStamped per sample; wrench (T, 6) force xyz, torque xyz (world frame)."""
     count = len(times)
     buffer = CdrBuffer()
@@ -165,7 +164,7 @@ def wrenches(times: np.ndarray, wrench: np.ndarray) -> list[memoryview]:
     return fill_template(buffer.data(), count, fields)
 
 
-def touches(times: np.ndarray, values: np.ndarray) -> list[memoryview]:
+def touches(times: np.ndarray, values: np.ndarray) -> np.ndarray:
     """matcha_msgs/msg/Touch per sample; values (T, K) fingertip touch sensor readings."""
     count = len(times)
     rows = _float64_rows(values, count)

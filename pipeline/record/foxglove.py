@@ -14,7 +14,7 @@ from foxglove_schemas_protobuf.Log_pb2 import Log
 from foxglove_schemas_protobuf.RawAudio_pb2 import RawAudio
 from foxglove_schemas_protobuf.RawImage_pb2 import RawImage
 from google.protobuf.timestamp_pb2 import Timestamp
-from scipy.signal import spectrogram
+from numpy.lib.stride_tricks import sliding_window_view
 
 from pipeline.types import CameraFrame, Turn
 
@@ -81,17 +81,22 @@ def audio_samples(audio: Any) -> np.ndarray:
     return np.frombuffer(audio.data, dtype="<i2").astype(np.float64) / PCM_SCALE
 
 
-def _spectrogram_db(audio: np.ndarray, sample_rate: int) -> np.ndarray:
-    """Power spectrogram (frequencies × frames) in dB, 256-sample frames with 75% overlap."""
+def _spectrogram_db(audio: np.ndarray) -> np.ndarray:
+    """Power spectrogram (frequencies × frames) in dB: Hann-windowed 256-sample frames (fewer for
+    a shorter clip), each less its mean, with 75% overlap."""
     samples = np.asarray(audio, dtype=np.float64).ravel()
-    window = min(256, max(16, samples.size))
-    _, _, power = spectrogram(samples, fs=sample_rate, nperseg=window, noverlap=window * 3 // 4)
+    size = min(256, max(16, samples.size))
+    if samples.size < size:
+        samples = np.pad(samples, (0, size - samples.size))
+    frames = sliding_window_view(samples, size)[:: size - size * 3 // 4]
+    frames = (frames - frames.mean(axis=1, keepdims=True)) * np.hanning(size)
+    power = np.abs(np.fft.rfft(frames, axis=1).T) ** 2
     return 10.0 * np.log10(power + 1e-12)
 
 
-def spectrogram_image(audio: np.ndarray, sample_rate: int, t: float) -> RawImage:
+def spectrogram_image(audio: np.ndarray, t: float) -> RawImage:
     """The spectrogram as a mono8 image, low frequencies at the bottom, 80 dB of range."""
-    power_db = _spectrogram_db(audio, sample_rate)
+    power_db = _spectrogram_db(audio)
     top = float(power_db.max())
     scaled = np.clip(
         (power_db - (top - SPECTROGRAM_DYNAMIC_RANGE_DB)) / SPECTROGRAM_DYNAMIC_RANGE_DB, 0.0, 1.0

@@ -26,7 +26,7 @@ def to_text(value: Any) -> str:
     """A metadata value as text: strings unchanged, everything else as JSON."""
     if isinstance(value, str):
         return value
-    return json.dumps(value, sort_keys=True, default=json_default)
+    return _ENCODER.encode(value)
 
 
 def json_default(value: Any) -> Any:
@@ -38,6 +38,10 @@ def json_default(value: Any) -> Any:
     if isinstance(value, Path):
         return str(value)
     raise TypeError(f"cannot record a value of type {type(value).__name__} as JSON")
+
+
+# built once (json.dumps with options builds an encoder per call)
+_ENCODER = json.JSONEncoder(sort_keys=True, default=json_default)
 
 
 def without_secrets(value: Any) -> Any:

@@ -55,15 +55,15 @@ def trajectory_transforms(robot: RobotDescription | None, trajectory: Trajectory
     """
     names = trajectory.body_names
     poses = np.asarray(trajectory.body_poses, dtype=np.float64)
-    index = {name: k for k, name in enumerate(names)}
     parents = robot.parents if robot else {}
-    rest = robot.rest_poses if robot else {}
     moving = [k for k, name in enumerate(names) if robot is None or name in robot.moving]
     edges = [(parents.get(names[k], WORLD_FRAME), names[k]) for k in moving]
-    parent_poses = np.empty((poses.shape[0], len(moving), 7))
-    for column, (parent, _) in enumerate(edges):
-        if parent in index:
-            parent_poses[:, column] = poses[:, index[parent]]
-        else:
-            parent_poses[:, column] = rest.get(parent, IDENTITY_POSE)
+    column = {name: k for k, name in enumerate(names)}
+    unsampled = sorted({parent for parent, _ in edges} - set(column))
+    for parent in unsampled:
+        column[parent] = len(column)
+    rest = robot.rest_poses if robot else {}
+    resting = np.array([rest.get(parent, IDENTITY_POSE) for parent in unsampled]).reshape(-1, 7)
+    candidates = np.concatenate([poses, np.broadcast_to(resting, (poses.shape[0], *resting.shape))], axis=1)
+    parent_poses = candidates[:, [column[parent] for parent, _ in edges]]
     return Transforms(TF, edges, relative_pose(parent_poses, poses[:, moving]))

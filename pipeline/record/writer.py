@@ -20,7 +20,6 @@ outcome carrying the error.
 
 from __future__ import annotations
 
-import json
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -105,11 +104,18 @@ class McapRecorder:
         stamp = self._log_time(sim_time)
         self._writer.add_message(self._channel(topic), stamp, payload, stamp)
 
-    def _write_batch(self, topic: t.Topic, payloads: Sequence[bytes | memoryview], times: np.ndarray) -> None:
+    def _write_batch(self, topic: t.Topic, messages: np.ndarray, times: np.ndarray) -> None:
+        """One message per row of `messages` (uint8), at the simulation times `times`.
+
+        Each payload is a view made as it is written, so no per-message object outlives its
+        write (they would only feed the garbage collector's full collections).
+        """
         channel, add = self._channel(topic), self._writer.add_message
-        stamps = (self.start_time_ns + np.round(np.asarray(times) * 1e9).astype(np.int64)).tolist()
-        for payload, stamp in zip(payloads, stamps, strict=True):
-            add(channel, stamp, payload, stamp)
+        size = messages.shape[1]
+        buffer = memoryview(np.ascontiguousarray(messages).reshape(-1))
+        stamps = self.start_time_ns + np.round(np.asarray(times) * 1e9).astype(np.int64)
+        for start, stamp in zip(range(0, buffer.nbytes, size), stamps.tolist(), strict=True):
+            add(channel, stamp, buffer[start : start + size], stamp)
 
     def _write_transforms(self, transforms: Transforms, times: np.ndarray) -> None:
         """TFMessages of `transforms` at `times`; a topic without edges gets nothing."""
@@ -185,8 +191,7 @@ class McapRecorder:
             "cached": call.cached,
             "sim_time": call.sim_time,
         }
-        data = json.dumps(payload, default=metadata.json_default).encode()
-        self._write(t.LLM, data, call.sim_time)
+        self._write(t.LLM, metadata.to_text(payload).encode(), call.sim_time)
         self._llm_totals["llm_calls"] += 1
         self._llm_totals["prompt_tokens"] += call.prompt_tokens or 0
         self._llm_totals["completion_tokens"] += call.completion_tokens or 0
@@ -222,7 +227,7 @@ class McapRecorder:
             )
             audio, rate = feedback.audio, feedback.audio_rate
             self._write(t.AUDIO, foxglove.raw_audio(audio, rate, t_audio).SerializeToString(), t_audio)
-            spectrogram = foxglove.spectrogram_image(audio, rate, t_audio)
+            spectrogram = foxglove.spectrogram_image(audio, t_audio)
             self._write(t.SPECTROGRAM, spectrogram.SerializeToString(), t_audio)
         self._flush()
 
