@@ -51,19 +51,22 @@ def scene_transforms(scene: Scene) -> list[Transforms]:
 def trajectory_transforms(robot: RobotDescription | None, trajectory: Trajectory) -> Transforms:
     """/tf of one skill's samples: every sampled frame that can move, in its parent's frame.
 
-    A parent that is not sampled is taken at its rest pose (static links, the world).
+    Children of the world frame keep their world poses; a parent that is not sampled is taken
+    at its rest pose.
     """
     names = trajectory.body_names
     poses = np.asarray(trajectory.body_poses, dtype=np.float64)
     parents = robot.parents if robot else {}
     moving = [k for k, name in enumerate(names) if robot is None or name in robot.moving]
     edges = [(parents.get(names[k], WORLD_FRAME), names[k]) for k in moving]
-    column = {name: k for k, name in enumerate(names)}
-    unsampled = sorted({parent for parent, _ in edges} - set(column))
-    for parent in unsampled:
-        column[parent] = len(column)
-    rest = robot.rest_poses if robot else {}
-    resting = np.array([rest.get(parent, IDENTITY_POSE) for parent in unsampled]).reshape(-1, 7)
-    candidates = np.concatenate([poses, np.broadcast_to(resting, (poses.shape[0], *resting.shape))], axis=1)
-    parent_poses = candidates[:, [column[parent] for parent, _ in edges]]
-    return Transforms(TF, edges, relative_pose(parent_poses, poses[:, moving]))
+    local = poses[:, moving]
+    nested = [j for j, (parent, _) in enumerate(edges) if parent != WORLD_FRAME]
+    if nested:
+        column = {name: k for k, name in enumerate(names)}
+        nested_parents = [edges[j][0] for j in nested]
+        parent_poses = poses[:, [column.get(parent, 0) for parent in nested_parents]]
+        for j, parent in enumerate(nested_parents):
+            if parent not in column:
+                parent_poses[:, j] = robot.rest_poses[parent]
+        local[:, nested] = relative_pose(parent_poses, local[:, nested])
+    return Transforms(TF, edges, local)
