@@ -1,1 +1,2 @@
-"""The episode record: MCAP schemas, writer, reader, URDF, Rerun view, index (DESIGN.md §3)."""
+"""The episode record: topic table, schemas, metadata, transforms, CDR and foxglove encodings,
+the MCAP writer and reader, the Rerun view, `matcha show` and the index."""

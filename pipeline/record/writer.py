@@ -159,7 +159,7 @@ class McapRecorder:
         self._writer.add_metadata(t.META_SCENE, metadata.scene_record(scene))
         self._writer.add_metadata(t.META_GROUND_TRUTH, metadata.ground_truth_record(scene))
         self._writer.add_attachment(0, 0, t.ATTACHMENT_MJCF, "application/xml", scene.mjcf.encode())
-        if prompt is not None:
+        if prompt:
             self._writer.add_attachment(
                 0, 0, t.ATTACHMENT_PROMPT, "text/plain", metadata.to_text(prompt).encode()
             )
