@@ -106,15 +106,15 @@ class McapRecorder:
     def _write_batch(self, topic: t.Topic, messages: np.ndarray, times: np.ndarray) -> None:
         """One message per row of `messages` (uint8), at the simulation times `times`.
 
-        Each payload is a view made as it is written, so no per-message object outlives its
-        write (they would only feed the garbage collector's full collections).
+        Each payload is sliced as it is written, so no per-message object outlives its write
+        (they would only feed the garbage collector's full collections).
         """
         channel, add = self._channel(topic), self._writer.add_message
         size = messages.shape[1]
-        buffer = memoryview(np.ascontiguousarray(messages).reshape(-1))
+        data = messages.tobytes()
         stamps = self.start_time_ns + np.round(np.asarray(times) * 1e9).astype(np.int64)
-        for start, stamp in zip(range(0, buffer.nbytes, size), stamps.tolist(), strict=True):
-            add(channel, stamp, buffer[start : start + size], stamp)
+        for start, stamp in zip(range(0, len(data), size), stamps.tolist(), strict=True):
+            add(channel, stamp, data[start : start + size], stamp)
 
     def _write_transforms(self, transforms: Transforms, times: np.ndarray) -> None:
         """TFMessages of `transforms` at `times`; a topic without edges gets nothing."""
