@@ -9,7 +9,8 @@
    writing), or gets them decoded and serialises them with the libraries' own encoders
    (mcap-ros2-support, protobuf, json); same chunk size and compression. The recorder starts
    from the pipeline objects (encoding, URDF, flushes included). Best of interleaved repeats,
-   in CPU seconds of this process so that other work on a shared machine does not skew it.
+   in CPU seconds of this process so that other work on a shared machine does not skew it,
+   each after a garbage collection so that none pays for the garbage of the one before.
 3. `matcha index` speed (target >= 200 episodes/s) over copies of the recorded episodes.
 
 Usage (from the repository root): python -m benchmarks.record [--episodes 3] [--copies 70]
@@ -18,6 +19,7 @@ Usage (from the repository root): python -m benchmarks.record [--episodes 3] [--
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import shutil
 import statistics
@@ -40,6 +42,7 @@ from tests.helpers_episodes import EpisodeEvents, relabelled, replay, runtime, s
 
 def record(path: Path, episode: EpisodeEvents) -> tuple[float, float]:
     """Record the episode's events; (wall seconds, CPU seconds of this process)."""
+    gc.collect()  # no measurement pays for the garbage of the one before
     start, cpu = time.perf_counter(), time.process_time()
     with McapRecorder(path) as recorder:
         replay(episode, recorder)
@@ -70,6 +73,7 @@ def bare_write(source: Path, target: Path, encode: bool = False) -> tuple[float,
             (c.id, m.log_time, decoders.decode(schema, c, m.data) if encode else m.data)
             for schema, c, m in reader.iter_messages(log_time_order=False)
         ]
+    gc.collect()
     cpu = time.process_time()
     with target.open("wb") as stream:
         writer = Writer(stream, chunk_size=DEFAULT_CHUNK_SIZE, compression=CompressionType.ZSTD)

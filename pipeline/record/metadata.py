@@ -138,7 +138,8 @@ def json_field(record: dict[str, str], key: str, default: Any) -> Any:
 
 
 def start_time_ns(metadata: dict[str, dict[str, str]]) -> int:
-    """The clock origin of a file's log times (0 for a file without an episode record: no messages)."""
+    """The clock origin of a file's log times: 0 for a file without an episode record (it has no
+    messages) and for files of recorder version 1, whose log times were simulation time."""
     episode = metadata.get(META_EPISODE)
     if episode is None:
         return 0

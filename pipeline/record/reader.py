@@ -126,7 +126,10 @@ def read_episode(path: Path | str, topics: Iterable[str] | None = SUMMARY_TOPICS
     wanted = None if topics is None else set(topics)
     with path.open("rb") as stream:
         if stream.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
-            raise ValueError(f"{path} is not an MCAP file (it does not start with the MCAP magic bytes)")
+            what = (
+                "it is empty" if path.stat().st_size == 0 else "it does not start with the MCAP magic bytes"
+            )
+            raise ValueError(f"{path} is not an MCAP file ({what})")
         stream.seek(0)
         try:
             return _read_indexed(path, stream, wanted)
