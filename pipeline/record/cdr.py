@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import struct
 from collections.abc import Sequence
+from functools import lru_cache
 
 import numpy as np
 
@@ -104,12 +105,14 @@ def fill_template(template: bytes, count: int, fields: Sequence[tuple[int, np.nd
     one message per row of the (count, len(template)) uint8 array returned.
 
     Valid for messages whose variable parts have a fixed size (numbers, not strings or
-    variable-length sequences), which holds for one skill's samples: names stay fixed.
+    variable-length sequences), which holds for one skill's samples: names stay fixed. A field
+    given as a (count, width) uint8 array may be a strided view (it is not copied first).
     """
     rows = np.empty((count, len(template)), dtype=np.uint8)
     rows[:] = np.frombuffer(template, dtype=np.uint8)
     for offset, values in fields:
-        raw = np.ascontiguousarray(values).view(np.uint8).reshape(count, -1)
+        raw = values if values.dtype == np.uint8 else np.ascontiguousarray(values).view(np.uint8)
+        raw = raw.reshape(count, -1)
         rows[:, offset : offset + raw.shape[1]] = raw
     return rows
 
@@ -138,18 +141,27 @@ def tf_messages(times: np.ndarray, edges: Sequence[tuple[str, str]], poses: np.n
     """tf2_msgs/msg/TFMessage per sample; poses (T, E, 7) xyz + wxyz of each child in its parent."""
     count = len(times)
     poses = np.asarray(poses, dtype="<f8").reshape(count, len(edges), 7)
+    template, stamps, transforms = _tf_template(tuple(edges))
+    stamp_bytes = _stamps(times)
+    ros_order = np.ascontiguousarray(poses[:, :, [0, 1, 2, 4, 5, 6, 3]])  # ROS quaternion order x, y, z, w
+    transform_bytes = ros_order.view(np.uint8).reshape(count, len(edges), 56)
+    fields = [(offset, stamp_bytes) for offset in stamps]
+    fields += [(offset, transform_bytes[:, k]) for k, offset in enumerate(transforms)]
+    return fill_template(template, count, fields)
+
+
+@lru_cache(maxsize=16)
+def _tf_template(edges: tuple[tuple[str, str], ...]) -> tuple[bytes, list[int], list[int]]:
+    """A TFMessage of `edges` with the offsets of each transform's stamp and its seven float64s
+    (translation xyz, rotation xyzw: adjacent); every skill of an episode has the same edges."""
     buffer = CdrBuffer()
     buffer.uint32(len(edges))
     stamps, transforms = [], []
     for parent, child in edges:
         stamps.append(buffer.header(0.0, parent))
         buffer.string(child)
-        transforms.append(buffer.doubles(np.zeros(7)))  # translation xyz, rotation xyzw: adjacent float64s
-    stamp_bytes = _stamps(times)
-    ros_order = np.ascontiguousarray(poses[:, :, [0, 1, 2, 4, 5, 6, 3]])  # ROS quaternion order x, y, z, w
-    fields = [(offset, stamp_bytes) for offset in stamps]
-    fields += [(offset, np.ascontiguousarray(ros_order[:, k])) for k, offset in enumerate(transforms)]
-    return fill_template(buffer.data(), count, fields)
+        transforms.append(buffer.doubles(np.zeros(7)))
+    return buffer.data(), stamps, transforms
 
 
 def wrenches(times: np.ndarray, wrench: np.ndarray) -> np.ndarray:
