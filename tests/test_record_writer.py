@@ -179,7 +179,10 @@ def test_chat_and_llm_calls_read_back_without_secrets(tmp_path: Path, episode: E
     path = tmp_path / "secrets.mcap"
     call = episode.llm_calls[0]
     with McapRecorder(path) as recorder:
-        recorder.on_scene(episode.scene, {**episode.metadata, "api_key": "sk-never-recorded"})
+        params = {**episode.metadata["params"], "openai": {"api_key": "sk-never", "base_url": "http://x"}}
+        recorder.on_scene(
+            episode.scene, {**episode.metadata, "api_key": "sk-never-recorded", "params": params}
+        )
         for turn in episode.turns:
             recorder.on_turn(turn)
         recorder.on_llm_call(
@@ -193,6 +196,8 @@ def test_chat_and_llm_calls_read_back_without_secrets(tmp_path: Path, episode: E
         [u.sim_time for u in record.turns], [u.sim_time for u in episode.turns], atol=1e-9
     )
     assert "api_key" not in record.metadata[t.META_EPISODE]
+    recorded_params = record.metadata[t.META_PARAMETERS]
+    assert recorded_params["openai.base_url"] == "http://x" and "openai.api_key" not in recorded_params
     assert record.llm_calls[0]["parameters"] == json.loads(json.dumps(call.parameters))
     assert record.llm_calls[0]["response"] == call.response and record.llm_calls[0]["prompt"] == call.prompt
 

@@ -65,6 +65,12 @@ def flatten(mapping: dict[str, Any], prefix: str = "") -> dict[str, str]:
     return flat
 
 
+def parameters_record(params: dict[str, Any]) -> dict[str, str]:
+    """The 'parameters' record: the nested parameters flattened, without any credential (a
+    dotted name holds the names of all its sections, so one check per name suffices)."""
+    return {name: text for name, text in flatten(params).items() if not _SECRET_KEY.search(name)}
+
+
 def episode_record(metadata: dict[str, Any], start_time_ns: int) -> dict[str, str]:
     """The 'episode' record: the episode's identity fields (no prompt, no parameters, no secrets)."""
     record = {key: to_text(value) for key, value in metadata.items() if value is not None}

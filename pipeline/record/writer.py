@@ -151,11 +151,12 @@ class McapRecorder:
         episode record (credentials are never recorded).
         """
         self._scene = scene
-        fields = metadata.without_secrets(dict(episode))
+        fields = dict(episode)
         prompt = fields.pop("prompt", None)
         params = fields.pop("params", {})
+        fields = metadata.without_secrets(fields)
         self._writer.add_metadata(t.META_EPISODE, metadata.episode_record(fields, self.start_time_ns))
-        self._writer.add_metadata(t.META_PARAMETERS, metadata.flatten(params))
+        self._writer.add_metadata(t.META_PARAMETERS, metadata.parameters_record(params))
         self._writer.add_metadata(t.META_SCENE, metadata.scene_record(scene))
         self._writer.add_metadata(t.META_GROUND_TRUTH, metadata.ground_truth_record(scene))
         self._writer.add_attachment(0, 0, t.ATTACHMENT_MJCF, "application/xml", scene.mjcf.encode())
