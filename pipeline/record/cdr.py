@@ -93,11 +93,13 @@ class CdrBuffer:
 
 def _stamps(times: np.ndarray) -> np.ndarray:
     """(T,) simulation seconds → (T, 8) bytes of builtin_interfaces/Time."""
-    nanoseconds = np.round(np.asarray(times, dtype=np.float64) * 1e9).astype(np.int64)
-    stamps = np.empty(nanoseconds.size, dtype=[("sec", "<i4"), ("nanosec", "<u4")])
-    stamps["sec"] = nanoseconds // 1_000_000_000
-    stamps["nanosec"] = nanoseconds % 1_000_000_000
-    return stamps.view(np.uint8).reshape(nanoseconds.size, 8)
+    seconds, nanoseconds = np.divmod(
+        np.round(np.asarray(times, dtype=np.float64) * 1e9).astype(np.int64), 10**9
+    )
+    stamps = np.empty((seconds.size, 2), dtype="<u4")  # sec (int32, never negative here), nanosec
+    stamps[:, 0] = seconds
+    stamps[:, 1] = nanoseconds
+    return stamps.view(np.uint8)
 
 
 def fill_template(template: bytes, count: int, fields: Sequence[tuple[int, np.ndarray]]) -> np.ndarray:
