@@ -1,4 +1,4 @@
-"""Message payloads of the episode record: ROS 2 CDR and foxglove protobuf.
+"""ROS 2 message payloads of the episode record, serialised as CDR.
 
 ROS 2 messages are serialised with a small CDR (XCDR1, little-endian) builder. The per-sample
 streams of a skill (joint states, transforms, wrench, touch) have one layout for all samples, so
@@ -11,19 +11,13 @@ from __future__ import annotations
 
 import struct
 from collections.abc import Sequence
+from functools import lru_cache
 
 import numpy as np
-from foxglove_schemas_protobuf.Log_pb2 import Log
-from foxglove_schemas_protobuf.RawAudio_pb2 import RawAudio
-from foxglove_schemas_protobuf.RawImage_pb2 import RawImage
-from google.protobuf.timestamp_pb2 import Timestamp
-from scipy.signal import spectrogram
 
-from pipeline.types import CameraFrame, SkillResult, Turn
+from pipeline.types import SkillResult
 
 _ENCAPSULATION = b"\x00\x01\x00\x00"  # CDR, little-endian
-_LOG_LEVELS = {"system": Log.WARNING}
-SPECTROGRAM_DYNAMIC_RANGE_DB = 80.0
 
 
 class CdrBuffer:
@@ -99,27 +93,30 @@ class CdrBuffer:
 
 def _stamps(times: np.ndarray) -> np.ndarray:
     """(T,) simulation seconds → (T, 8) bytes of builtin_interfaces/Time."""
-    nanoseconds = np.round(np.asarray(times, dtype=np.float64) * 1e9).astype(np.int64)
-    stamps = np.empty(nanoseconds.size, dtype=[("sec", "<i4"), ("nanosec", "<u4")])
-    stamps["sec"] = nanoseconds // 1_000_000_000
-    stamps["nanosec"] = nanoseconds % 1_000_000_000
-    return stamps.view(np.uint8).reshape(nanoseconds.size, 8)
+    seconds, nanoseconds = np.divmod(
+        np.round(np.asarray(times, dtype=np.float64) * 1e9).astype(np.int64), 10**9
+    )
+    stamps = np.empty((seconds.size, 2), dtype="<u4")  # sec (int32, never negative here), nanosec
+    stamps[:, 0] = seconds
+    stamps[:, 1] = nanoseconds
+    return stamps.view(np.uint8)
 
 
-def fill_template(template: bytes, count: int, fields: Sequence[tuple[int, np.ndarray]]) -> list[memoryview]:
-    """`count` messages sharing the layout of `template`, with per-message bytes at the offsets.
+def fill_template(template: bytes, count: int, fields: Sequence[tuple[int, np.ndarray]]) -> np.ndarray:
+    """`count` messages sharing the layout of `template`, with per-message bytes at the offsets:
+    one message per row of the (count, len(template)) uint8 array returned.
 
     Valid for messages whose variable parts have a fixed size (numbers, not strings or
-    variable-length sequences), which holds for one skill's samples: names stay fixed. The
-    messages are views into one buffer (the mcap writer accepts any bytes-like payload).
+    variable-length sequences), which holds for one skill's samples: names stay fixed. A field
+    given as a (count, width) uint8 array may be a strided view (it is not copied first).
     """
-    rows = np.tile(np.frombuffer(template, dtype=np.uint8), (count, 1))
+    rows = np.empty((count, len(template)), dtype=np.uint8)
+    rows[:] = np.frombuffer(template, dtype=np.uint8)
     for offset, values in fields:
-        raw = np.ascontiguousarray(values).view(np.uint8).reshape(count, -1)
+        raw = values if values.dtype == np.uint8 else np.ascontiguousarray(values).view(np.uint8)
+        raw = raw.reshape(count, -1)
         rows[:, offset : offset + raw.shape[1]] = raw
-    size = len(template)
-    buffer = memoryview(rows.tobytes())
-    return [buffer[k * size : (k + 1) * size] for k in range(count)]
+    return rows
 
 
 def _float64_rows(values: np.ndarray, count: int) -> np.ndarray:
@@ -128,7 +125,7 @@ def _float64_rows(values: np.ndarray, count: int) -> np.ndarray:
 
 def joint_states(
     times: np.ndarray, names: Sequence[str], position: np.ndarray, velocity: np.ndarray, effort: np.ndarray
-) -> list[memoryview]:
+) -> np.ndarray:
     """sensor_msgs/msg/JointState per sample."""
     count = len(times)
     buffer = CdrBuffer()
@@ -142,25 +139,34 @@ def joint_states(
     return fill_template(buffer.data(), count, fields)
 
 
-def tf_messages(times: np.ndarray, edges: Sequence[tuple[str, str]], poses: np.ndarray) -> list[memoryview]:
+def tf_messages(times: np.ndarray, edges: Sequence[tuple[str, str]], poses: np.ndarray) -> np.ndarray:
     """tf2_msgs/msg/TFMessage per sample; poses (T, E, 7) xyz + wxyz of each child in its parent."""
     count = len(times)
     poses = np.asarray(poses, dtype="<f8").reshape(count, len(edges), 7)
+    template, stamps, transforms = _tf_template(tuple(edges))
+    stamp_bytes = _stamps(times)
+    ros_order = np.ascontiguousarray(poses[:, :, [0, 1, 2, 4, 5, 6, 3]])  # ROS quaternion order x, y, z, w
+    transform_bytes = ros_order.view(np.uint8).reshape(count, len(edges), 56)
+    fields = [(offset, stamp_bytes) for offset in stamps]
+    fields += [(offset, transform_bytes[:, k]) for k, offset in enumerate(transforms)]
+    return fill_template(template, count, fields)
+
+
+@lru_cache(maxsize=16)
+def _tf_template(edges: tuple[tuple[str, str], ...]) -> tuple[bytes, list[int], list[int]]:
+    """A TFMessage of `edges` with the offsets of each transform's stamp and its seven float64s
+    (translation xyz, rotation xyzw: adjacent); every skill of an episode has the same edges."""
     buffer = CdrBuffer()
     buffer.uint32(len(edges))
     stamps, transforms = [], []
     for parent, child in edges:
         stamps.append(buffer.header(0.0, parent))
         buffer.string(child)
-        transforms.append(buffer.doubles(np.zeros(7)))  # translation xyz, rotation xyzw: adjacent float64s
-    stamp_bytes = _stamps(times)
-    ros_order = np.ascontiguousarray(poses[:, :, [0, 1, 2, 4, 5, 6, 3]])  # ROS quaternion order x, y, z, w
-    fields = [(offset, stamp_bytes) for offset in stamps]
-    fields += [(offset, np.ascontiguousarray(ros_order[:, k])) for k, offset in enumerate(transforms)]
-    return fill_template(buffer.data(), count, fields)
+        transforms.append(buffer.doubles(np.zeros(7)))
+    return buffer.data(), stamps, transforms
 
 
-def wrenches(times: np.ndarray, wrench: np.ndarray) -> list[memoryview]:
+def wrenches(times: np.ndarray, wrench: np.ndarray) -> np.ndarray:
     """geometry_msgs/msg/WrenchStamped per sample; wrench (T, 6) force xyz, torque xyz (world frame)."""
     count = len(times)
     buffer = CdrBuffer()
@@ -172,7 +178,7 @@ def wrenches(times: np.ndarray, wrench: np.ndarray) -> list[memoryview]:
     return fill_template(buffer.data(), count, fields)
 
 
-def touches(times: np.ndarray, values: np.ndarray) -> list[memoryview]:
+def touches(times: np.ndarray, values: np.ndarray) -> np.ndarray:
     """matcha_msgs/msg/Touch per sample; values (T, K) fingertip touch sensor readings."""
     count = len(times)
     rows = _float64_rows(values, count)
@@ -215,76 +221,3 @@ def skill_readings_message(result: SkillResult) -> bytes:
     buffer.strings(names)
     buffer.float64s([readings[name] for name in names])
     return buffer.data()
-
-
-def _timestamp(seconds: float) -> Timestamp:
-    stamp = Timestamp()
-    stamp.FromNanoseconds(round(seconds * 1e9))
-    return stamp
-
-
-def log_message(turn: Turn) -> Log:
-    """A chat turn as foxglove.Log: '<speaker>: <text>' (Rerun shows it), speaker in name, round in line."""
-    return Log(
-        timestamp=_timestamp(turn.sim_time),
-        level=_LOG_LEVELS.get(turn.speaker, Log.INFO),
-        message=f"{turn.speaker}: {turn.text}",
-        name=turn.speaker,
-        file="chat",
-        line=turn.round,
-    )
-
-
-def raw_image(frame: CameraFrame) -> RawImage:
-    rgb = np.ascontiguousarray(frame.rgb, dtype=np.uint8)
-    height, width = rgb.shape[:2]
-    return RawImage(
-        timestamp=_timestamp(frame.time),
-        frame_id=frame.camera,
-        width=width,
-        height=height,
-        encoding="rgb8",
-        step=width * 3,
-        data=rgb.tobytes(),
-    )
-
-
-def raw_audio(audio: np.ndarray, sample_rate: int, t: float) -> RawAudio:
-    """Mono float audio in [-1, 1] as 16-bit PCM foxglove.RawAudio."""
-    samples = np.clip(np.asarray(audio, dtype=np.float64).ravel(), -1.0, 1.0)
-    pcm = np.round(samples * 32767).astype("<i2")
-    return RawAudio(
-        timestamp=_timestamp(t),
-        data=pcm.tobytes(),
-        format="pcm-s16",
-        sample_rate=sample_rate,
-        number_of_channels=1,
-    )
-
-
-def _spectrogram_db(audio: np.ndarray, sample_rate: int) -> np.ndarray:
-    """Power spectrogram (frequencies × frames) in dB, 256-sample frames with 75% overlap."""
-    samples = np.asarray(audio, dtype=np.float64).ravel()
-    window = min(256, max(16, samples.size))
-    _, _, power = spectrogram(samples, fs=sample_rate, nperseg=window, noverlap=window * 3 // 4)
-    return 10.0 * np.log10(power + 1e-12)
-
-
-def spectrogram_image(audio: np.ndarray, sample_rate: int, t: float) -> RawImage:
-    """The spectrogram as a mono8 image, low frequencies at the bottom, 80 dB of range."""
-    power_db = _spectrogram_db(audio, sample_rate)
-    top = float(power_db.max())
-    scaled = np.clip(
-        (power_db - (top - SPECTROGRAM_DYNAMIC_RANGE_DB)) / SPECTROGRAM_DYNAMIC_RANGE_DB, 0.0, 1.0
-    )
-    image = np.ascontiguousarray(np.flipud(scaled * 255).astype(np.uint8))
-    height, width = image.shape
-    return RawImage(
-        timestamp=_timestamp(t),
-        frame_id="spectrogram",
-        width=width,
-        height=height,
-        encoding="mono8",
-        step=width,
-        data=image.tobytes(),
-    )
