@@ -37,7 +37,14 @@ from mcap_ros2._dynamic import serialize_dynamic
 from pipeline.record.index import build_index
 from pipeline.record.reader import MessageDecoders
 from pipeline.record.writer import DEFAULT_CHUNK_SIZE, McapRecorder
-from tests.helpers_episodes import EpisodeEvents, relabelled, replay, runtime, scripted_episode
+from tests.helpers_episodes import (
+    EpisodeEvents,
+    relabelled,
+    replay,
+    runtime,
+    scripted_episode,
+    use_models_of,
+)
 
 
 def record(path: Path, episode: EpisodeEvents) -> tuple[float, float]:
@@ -100,7 +107,9 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=3)
     parser.add_argument("--copies", type=int, default=70, help="copies of each episode for the index figure")
     parser.add_argument("--repeats", type=int, default=7)
+    parser.add_argument("--root", type=Path, default=Path("."), help="repository with models/ (after dvc repro)")
     args = parser.parse_args()
+    use_models_of(args.root)
     runtime()  # world, sound model, calibration: loaded before any episode is timed
     folder = Path(tempfile.mkdtemp(prefix="bench_record_"))
     try:

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from helpers_episodes import use_models_of
 from helpers_repo import copy_repo, run_dvc
 
 import pipeline.world.gl  # noqa: F401  (MUJOCO_GL=egl, and triton before any GL context: see there)
@@ -43,3 +44,10 @@ def calibrated_repo(tmp_path_factory: pytest.TempPathFactory, shared_clips: Path
     )
     run_dvc(repo, "repro", "calibrate")
     return repo
+
+
+@pytest.fixture(scope="session")
+def episode_models(calibrated_repo: Path) -> Path:
+    """Real episodes of `helpers_episodes` run with the calibrated copy's models."""
+    use_models_of(calibrated_repo)
+    return calibrated_repo

@@ -1,7 +1,8 @@
 """Real episodes for the recorder's tests and benchmark: the real World, perceiver and agents.
 
-An episode runs once (`pipeline.episodes.episode.run_episode` with the repository's params.yaml,
-trained sound model and calibration) and is kept as the observer events it produced, so that
+An episode runs once (`pipeline.episodes.episode.run_episode` with the params.yaml, trained sound
+model and calibration of a calibrated repository copy: the `episode_models` fixture of conftest.py
+points this module at it) and is kept as the observer events it produced, so that
 tests can record it, again and again, into MCAP files, or end it differently (a wrong pick, a
 crash). `scripted_episode` drives the LLM agent with the `replay:` backend through all four
 skills (so /llm, /weight and the touch readings are real too); `planner_episode` runs a planner.
@@ -102,10 +103,21 @@ class EpisodeEvents:
         return next((result, feedback) for result, feedback in self.skills if result.skill == skill)
 
 
+_MODELS: list[Path] = []  # the repository copy whose models/ and datasets/ the episodes use
+
+
+def use_models_of(root: Path) -> None:
+    """Run the episodes with the params, models and dataset of the repository copy at `root`."""
+    _MODELS[:] = [Path(root)]
+
+
 @lru_cache(maxsize=1)
 def runtime() -> EpisodeRuntime:
-    """The repository's world, perception and agents (built once per test session)."""
-    return EpisodeRuntime(load_params(REPO_ROOT / "params.yaml"), root=REPO_ROOT)
+    """The calibrated copy's world, perception and agents (built once per test session)."""
+    if not _MODELS:
+        raise RuntimeError("helpers_episodes needs the `episode_models` fixture (a calibrated repository)")
+    root = _MODELS[0]
+    return EpisodeRuntime(load_params(root / "params.yaml"), root=root)
 
 
 def _run(spec: EpisodeSpec) -> EpisodeEvents:

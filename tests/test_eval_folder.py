@@ -15,6 +15,8 @@ from eval.stats import sound_only_success, wilson_interval
 from pipeline.cli import main
 from pipeline.record.writer import McapRecorder
 
+pytestmark = pytest.mark.usefixtures("episode_models")  # real episodes need trained models
+
 
 def _record(path: Path, episode_id: str, agent: str, sound_mode: str, *, pick: int | None) -> EpisodeEvents:
     """The bayes planner's real episode of the id's seed, recorded as `episode_id` of `agent`,

@@ -20,6 +20,8 @@ from pipeline.record import topics as t
 from pipeline.record.reader import read_episode
 from pipeline.record.writer import McapRecorder
 
+pytestmark = pytest.mark.usefixtures("episode_models")  # real episodes need trained models
+
 SEED = 3
 
 

@@ -16,6 +16,8 @@ from pipeline.record.index import EPISODE_COLUMNS, TRUNCATED_ERROR, build_index
 from pipeline.record.writer import McapRecorder
 from pipeline.types import Skill
 
+pytestmark = pytest.mark.usefixtures("episode_models")  # real episodes need trained models
+
 BRIEF_COLUMNS = [
     "episode_id",
     "setting",

@@ -14,6 +14,8 @@ from pipeline.record import rerun_view
 from pipeline.record.writer import McapRecorder
 from pipeline.types import Skill
 
+pytestmark = pytest.mark.usefixtures("episode_models")  # real episodes need trained models
+
 SEED = 3
 
 

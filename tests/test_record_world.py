@@ -21,6 +21,8 @@ from pipeline.record.writer import McapRecorder
 from pipeline.types import WORLD_FRAME, SoundMode
 from pipeline.world.urdf import body_name
 
+pytestmark = pytest.mark.usefixtures("episode_models")  # real episodes need trained models
+
 
 @pytest.fixture(scope="module")
 def world_episode(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, EpisodeEvents]:

@@ -23,6 +23,8 @@ from pipeline.record.reader import read_episode
 from pipeline.record.writer import McapRecorder
 from pipeline.types import WORLD_FRAME, Skill
 
+pytestmark = pytest.mark.usefixtures("episode_models")  # real episodes need trained models
+
 REPO = Path(__file__).resolve().parent.parent
 SEED = 3
 
@@ -221,8 +223,10 @@ def test_exception_inside_the_episode_leaves_an_incomplete_file(
 _WRITER_SCRIPT = """
 import sys, time
 sys.path.insert(0, "tests")
-from helpers_episodes import replay, scripted_episode
+from helpers_episodes import replay, scripted_episode, use_models_of
 from pipeline.record.writer import McapRecorder
+
+use_models_of(sys.argv[3])
 episode = scripted_episode(int(sys.argv[2]))
 recorder = McapRecorder(sys.argv[1])
 replay(episode, recorder, skills=2)
@@ -231,10 +235,12 @@ time.sleep(120)
 """
 
 
-def test_killed_writer_leaves_a_file_readable_up_to_the_cut(tmp_path: Path, episode: EpisodeEvents) -> None:
+def test_killed_writer_leaves_a_file_readable_up_to_the_cut(
+    tmp_path: Path, episode: EpisodeEvents, episode_models: Path
+) -> None:
     path = tmp_path / "killed.mcap"
     process = subprocess.Popen(
-        [sys.executable, "-c", _WRITER_SCRIPT, str(path), str(SEED)],
+        [sys.executable, "-c", _WRITER_SCRIPT, str(path), str(SEED), str(episode_models)],
         cwd=REPO,
         stdout=subprocess.PIPE,
         text=True,
