@@ -107,7 +107,7 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=3)
     parser.add_argument("--copies", type=int, default=70, help="copies of each episode for the index figure")
     parser.add_argument("--repeats", type=int, default=7)
-    parser.add_argument("--root", type=Path, default=Path("."), help="repository with models/ (after dvc repro)")
+    parser.add_argument("--root", type=Path, default=Path("."), help="repository with models/ (dvc repro)")
     args = parser.parse_args()
     use_models_of(args.root)
     runtime()  # world, sound model, calibration: loaded before any episode is timed
