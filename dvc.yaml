@@ -37,6 +37,7 @@ stages:
       - training
       - pipeline/audio
       - pipeline/perception/vocabulary.py
+      - eval/stats.py      # the Wilson interval of the cross-validated accuracy
     params:
       - seed
       - audio.sample_rate
@@ -46,13 +47,13 @@ stages:
       - models/sound.pt
       - plots/sound_curves.csv   # drawn by the top-level plot "Sound classifier training curves"
     metrics:
-      - metrics/sound.json
+      - metrics/sound.json   # cv_accuracy, cv_ci_low, cv_ci_high first; no wall-clock times (those go to the log)
     plots:
       - plots/sound_confusion.csv:
           template: confusion
           x: predicted
           y: actual
-          title: Sound classifier confusion (test split)
+          title: Sound classifier confusion (cross-validation, pooled over folds and repeats)
       - plots/sound_curves.png
       - plots/sound_confusion.png
 

@@ -13,7 +13,7 @@ split:
   test_fraction: 0.25
 
 augment:
-  copies: 8               # augmented copies per train clip
+  copies: 8               # augmented copies per clip (every clip: each CV fold trains on its own clips' copies)
   time_shift: {p: 0.5, max_s: 0.05}
   random_crop: {p: 0.5, min_fraction: 0.4}
   noise: {p: 0.5, snr_db: [10, 40]}
@@ -34,7 +34,10 @@ train:
   batch_size: 32
   learning_rate: 0.002
   weight_decay: 0.0001
-  patience: 8             # early stopping: epochs without a better val loss
+  ensemble: 1             # member networks (seeds) averaged at prediction time
+  spec_augment: null      # {p, freq_masks, max_bands, time_masks, max_frames}: masks on the log-mel input
+  mixup: null             # {p, alpha}: blend pairs of examples and labels, weight ~ Beta(alpha, alpha)
+  cv: {folds: 5, repeats: 3}   # stratified, grouped k-fold over every clip: the headline accuracy
   gate_margin_db: 20      # "no clear impact" below the quietest train clip's level minus this
   threads: 1              # torch threads; on 2 shared cores a second thread made training 2-3x slower
 

@@ -9,6 +9,9 @@ from pathlib import Path
 import pandas as pd
 
 from eval.scores import check_index
+from eval.stats import SoundAccuracy
+
+SOUND_ACCURACY_KEYS = ("cv_accuracy", "cv_ci_low", "cv_ci_high")  # written by `matcha train`
 
 
 def load_episodes(source: Path) -> pd.DataFrame:
@@ -33,15 +36,19 @@ def load_episodes(source: Path) -> pd.DataFrame:
     return episodes
 
 
-def read_sound_accuracy(path: Path) -> float | None:
-    """`test_accuracy` from the sound metrics file, None when the file does not exist."""
+def read_sound_accuracy(path: Path) -> SoundAccuracy | None:
+    """The cross-validated accuracy and its interval from the sound metrics file; None without the file."""
     if not path.is_file():
         return None
     try:
         document = json.loads(path.read_text())
-        accuracy = float(document["test_accuracy"])
+        values = [float(document[key]) for key in SOUND_ACCURACY_KEYS]
     except (json.JSONDecodeError, KeyError, TypeError, ValueError) as error:
-        raise ValueError(f"{path}: needs a numeric top-level 'test_accuracy' ({error})") from error
-    if not 0.0 <= accuracy <= 1.0:
-        raise ValueError(f"{path}: test_accuracy must be a fraction in [0, 1], got {accuracy}")
-    return accuracy
+        raise ValueError(
+            f"{path}: needs numeric top-level {', '.join(SOUND_ACCURACY_KEYS)} ({error!r}); "
+            "a file from before cross-validation: re-run `dvc repro train`"
+        ) from error
+    try:
+        return SoundAccuracy(*values)
+    except ValueError as error:
+        raise ValueError(f"{path}: {error}") from error

@@ -185,6 +185,46 @@ class AugmentParams:
 
 
 @dataclass(frozen=True)
+class SpecAugment:
+    """Masks on the log-mel input while training: bands of frequency and spans of time (SpecAugment)."""
+
+    p: float
+    freq_masks: int
+    max_bands: int
+    time_masks: int
+    max_frames: int
+
+    def __post_init__(self) -> None:
+        _probability(self.p, "p")
+        for name in ("freq_masks", "max_bands", "time_masks", "max_frames"):
+            _at_least(getattr(self, name), 0, name)
+
+
+@dataclass(frozen=True)
+class Mixup:
+    """Blend pairs of training examples and their labels with a weight drawn from Beta(alpha, alpha)."""
+
+    p: float
+    alpha: float
+
+    def __post_init__(self) -> None:
+        _probability(self.p, "p")
+        _positive(self.alpha, "alpha")
+
+
+@dataclass(frozen=True)
+class CrossValidation:
+    """Stratified, grouped k-fold over every labelled clip, repeated with other fold seeds."""
+
+    folds: int = 5
+    repeats: int = 3
+
+    def __post_init__(self) -> None:
+        _at_least(self.folds, 2, "folds")
+        _at_least(self.repeats, 1, "repeats")
+
+
+@dataclass(frozen=True)
 class TrainParams:
     """The sound classifier: features, network and optimisation (`train`)."""
 
@@ -199,7 +239,10 @@ class TrainParams:
     batch_size: int = 32
     learning_rate: float = 0.002
     weight_decay: float = 0.0001
-    patience: int = 8
+    ensemble: int = 1
+    spec_augment: SpecAugment | None = None
+    mixup: Mixup | None = None
+    cv: CrossValidation = field(default_factory=CrossValidation)
     gate_margin_db: float = 20.0
     threads: int = 1
 
@@ -210,7 +253,7 @@ class TrainParams:
         _require(self.pre_onset_s < self.clip_seconds, "pre_onset_s", "must be shorter than clip_seconds")
         _require(len(self.channels) > 0 and min(self.channels) > 0, "channels", "must be positive widths")
         _require(0.0 <= self.dropout < 1.0, "dropout", f"must be in [0, 1), got {self.dropout}")
-        for name in ("epochs", "batch_size", "patience", "threads"):
+        for name in ("epochs", "batch_size", "ensemble", "threads"):
             _at_least(getattr(self, name), 1, name)
         _at_least(self.weight_decay, 0.0, "weight_decay")
 

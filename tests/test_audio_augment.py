@@ -1,7 +1,8 @@
-"""Stage augment: train split only, N copies, the same bytes on re-run, parameters recorded faithfully."""
+"""Stage augment: every clip, N copies, the same bytes on re-run, parameters recorded faithfully."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -11,8 +12,29 @@ from helpers_audio import project_params, write_source
 
 from pipeline.audio.augment import augment_clip, augment_dataset, load_augmented
 from pipeline.audio.prepare import prepare_dataset
+from pipeline.params import (
+    AugmentParams,
+    BandFilter,
+    Gain,
+    Noise,
+    ParamsError,
+    Polarity,
+    RandomCrop,
+    Speed,
+    TimeShift,
+    params_from_mapping,
+)
 
 RATE = 16000
+TRANSFORM_TYPES = {
+    "time_shift": TimeShift,
+    "random_crop": RandomCrop,
+    "noise": Noise,
+    "gain": Gain,
+    "polarity": Polarity,
+    "band_filter": BandFilter,
+    "speed": Speed,
+}
 
 
 @pytest.fixture(scope="module")
@@ -20,35 +42,37 @@ def dataset(tmp_path_factory):
     params = project_params()
     out = tmp_path_factory.mktemp("augment") / "dataset"
     source = write_source(out.parent / "src")
-    manifest = prepare_dataset(source, out, params["audio"], params["split"], 3, skip_bad=False).manifest
+    manifest = prepare_dataset(source, out, params.audio, params.split, 3, skip_bad=False).manifest
     return out, manifest
 
 
-def only(name: str, **cfg) -> dict:
-    return {"copies": 1, name: {"p": 1.0, **cfg}}
+def only(name: str, **cfg) -> AugmentParams:
+    """One copy with one transform, always applied."""
+    return AugmentParams(copies=1, **{name: TRANSFORM_TYPES[name](p=1.0, **cfg)})
 
 
-def test_copies_of_train_clips_only_recorded_with_their_source(dataset):
+def test_copies_of_every_clip_recorded_with_their_source(dataset):
     out, manifest = dataset
-    config = {**project_params()["augment"], "copies": 3}
+    config = dataclasses.replace(project_params().augment, copies=3)
     augmented = augment_dataset(manifest, out, config, RATE, seed=11)
-    train_ids = set(manifest.loc[manifest["split"] == "train", "clip_id"])
-    assert set(augmented["source_clip_id"]) == train_ids
-    assert len(augmented) == 3 * len(train_ids)
+    assert set(augmented["source_clip_id"]) == set(manifest["clip_id"])
+    assert set(manifest["split"]) == {"train", "val", "test"}
+    assert len(augmented) == 3 * len(manifest)
     assert augmented.groupby("source_clip_id")["copy"].apply(lambda copies: sorted(copies) == [0, 1, 2]).all()
     stored = pd.read_parquet(out / "augmented.parquet")
     pd.testing.assert_frame_equal(stored, augmented)
     sources = manifest.set_index("clip_id")
     for row in augmented.itertuples():
         assert row.material == sources.loc[row.source_clip_id, "material"]
+        assert row.group == sources.loc[row.source_clip_id, "group"]
         assert load_augmented(out, row.aug_id).size == row.n_frames
         for step in json.loads(row.augmentations):
-            assert step["transform"] in config
+            assert step["transform"] in TRANSFORM_TYPES
 
 
 def test_rerun_gives_the_same_bytes_and_another_seed_does_not(dataset):
     out, manifest = dataset
-    config = project_params()["augment"]
+    config = project_params().augment
     augment_dataset(manifest, out, config, RATE, seed=5)
     files = sorted((out / "augmented").iterdir())
     first = {path.name: path.read_bytes() for path in files}
@@ -67,7 +91,7 @@ def impulse_clip() -> np.ndarray:
 
 def test_gain_and_polarity_apply_exactly_what_is_recorded():
     audio = impulse_clip()
-    out, steps = augment_clip(audio, RATE, only("gain", db=[-6, 6]), np.random.default_rng(0))
+    out, steps = augment_clip(audio, RATE, only("gain", db=(-6, 6)), np.random.default_rng(0))
     np.testing.assert_allclose(out, audio * 10 ** (steps[0]["db"] / 20), rtol=1e-5)
     out, steps = augment_clip(audio, RATE, only("polarity"), np.random.default_rng(0))
     assert steps == [{"transform": "polarity"}]
@@ -89,13 +113,13 @@ def test_time_shift_crop_and_speed_change_the_clip_as_recorded():
     assert out.size == round(step["length_s"] * RATE) >= 0.7 * audio.size
     np.testing.assert_array_equal(out, audio[start : start + out.size])
 
-    out, (step,) = augment_clip(audio, RATE, only("speed", factor=[0.9, 1.1]), np.random.default_rng(3))
+    out, (step,) = augment_clip(audio, RATE, only("speed", factor=(0.9, 1.1)), np.random.default_rng(3))
     assert out.size == pytest.approx(audio.size / step["factor"], abs=2)
 
 
 def test_noise_is_added_at_the_recorded_snr_and_band_filter_keeps_the_band():
     audio = impulse_clip()
-    out, (step,) = augment_clip(audio, RATE, only("noise", snr_db=[10, 20]), np.random.default_rng(4))
+    out, (step,) = augment_clip(audio, RATE, only("noise", snr_db=(10, 20)), np.random.default_rng(4))
     measured = 10 * np.log10(
         np.mean(audio.astype(np.float64) ** 2) / np.mean((out - audio).astype(np.float64) ** 2)
     )
@@ -103,14 +127,13 @@ def test_noise_is_added_at_the_recorded_snr_and_band_filter_keeps_the_band():
 
     noise = np.random.default_rng(5).normal(0, 0.1, RATE).astype(np.float32)
     out, (step,) = augment_clip(
-        noise, RATE, only("band_filter", low_hz=[300, 300], high_hz=[3000, 3000]), np.random.default_rng(6)
+        noise, RATE, only("band_filter", low_hz=(300, 300), high_hz=(3000, 3000)), np.random.default_rng(6)
     )
     spectrum, freqs = np.abs(np.fft.rfft(out)), np.fft.rfftfreq(out.size, 1 / RATE)
     assert (step["low_hz"], step["high_hz"]) == (300, 3000)
     assert spectrum[(freqs > 500) & (freqs < 2500)].mean() > 5 * spectrum[freqs > 6000].mean()
 
 
-def test_unknown_transform_is_an_error_naming_it(dataset):
-    out, manifest = dataset
-    with pytest.raises(KeyError, match=r"augment\.reverb is not a known transform"):
-        augment_dataset(manifest, out, {"copies": 1, "reverb": {"p": 0.5}}, RATE, seed=0)
+def test_unknown_transform_is_an_error_naming_it():
+    with pytest.raises(ParamsError, match=r"augment\.reverb is not a parameter"):
+        params_from_mapping({"seed": 1, "audio": {"source": "clips"}, "augment": {"reverb": {"p": 0.5}}})

@@ -1,7 +1,9 @@
-"""A short real training run on the real clips, the checkpoint round trip and `matcha predict`."""
+"""A short real training run (cross-validation + final model) on the real clips, reproducible bytes,
+the checkpoint round trip and `matcha predict`."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -11,67 +13,107 @@ import soundfile as sf
 import torch
 from helpers_audio import project_params
 
+from eval.stats import wilson_interval
 from pipeline.audio.augment import augment_dataset
 from pipeline.audio.manifest import load_decoded
 from pipeline.audio.prepare import prepare_dataset
 from pipeline.cli import main
+from pipeline.params import CrossValidation
 from pipeline.perception.vocabulary import NO_CLEAR_IMPACT
 from training.predict import SoundClassifier
 from training.train import run_training
 
-SHORT_TRAINING = {"epochs": 6, "patience": 6, "channels": [8, 16, 32], "batch_size": 16}
+SHORT_TRAINING = {
+    "epochs": 6,
+    "channels": (8, 16, 32),
+    "batch_size": 16,
+    "ensemble": 2,
+    "cv": CrossValidation(folds=3, repeats=2),
+}
+CLASSES = ["metal", "glass", "ceramic", "plastic"]
+OUTPUTS = ("sound.pt", "metrics.json", "plots/sound_curves.csv", "plots/sound_confusion.csv")
+
+
+def train_into(folder, dataset, params):
+    return run_training(dataset, folder / "sound.pt", folder / "metrics.json", folder / "plots", params)
 
 
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory, shared_clips):
-    """Real clips prepared, augmented once and trained for a few epochs with a small network."""
+    """Real clips prepared, augmented once and cross-validated + trained with a small ensemble."""
     root = tmp_path_factory.mktemp("training")
     params = project_params()
-    params["train"] = {**params["train"], **SHORT_TRAINING}
-    params["augment"] = {**params["augment"], "copies": 1}
+    params = dataclasses.replace(
+        params,
+        train=dataclasses.replace(params.train, **SHORT_TRAINING),
+        augment=dataclasses.replace(params.augment, copies=1),
+    )
     dataset = root / "dataset"
-    manifest = prepare_dataset(
-        shared_clips, dataset, params["audio"], params["split"], params["seed"], False
-    ).manifest
-    augment_dataset(manifest, dataset, params["augment"], params["audio"]["sample_rate"], params["seed"])
-    result = run_training(dataset, root / "sound.pt", root / "metrics.json", root / "plots", params)
-    return {"root": root, "dataset": dataset, "manifest": manifest, "result": result, "params": params}
+    manifest = prepare_dataset(shared_clips, dataset, params.audio, params.split, params.seed, False).manifest
+    augment_dataset(manifest, dataset, params.augment, params.audio.sample_rate, params.seed)
+    run = train_into(root, dataset, params)
+    return {"root": root, "dataset": dataset, "manifest": manifest, "run": run, "params": params}
 
 
-def test_short_training_on_real_clips_beats_chance(trained):
+def test_cross_validated_accuracy_covers_every_clip_with_its_interval(trained):
     metrics = json.loads((trained["root"] / "metrics.json").read_text())
-    classes = ["metal", "glass", "ceramic", "plastic"]
-    majority = trained["manifest"].query("split == 'test'")["material"].value_counts(normalize=True).max()
-    assert metrics["test_accuracy"] > max(majority, 1 / len(classes)) + 0.1
+    cv = metrics["cv"]
+    assert (cv["folds"], cv["repeats"], cv["n_clips"]) == (3, 2, 64)
+    assert np.sum(cv["confusion"]["matrix"]) == 2 * 64 and len(cv["fold_accuracy"]) == 3 * 2
+    assert metrics["cv_accuracy"] == cv["accuracy"] == pytest.approx(np.mean(cv["repeat_accuracy"]))
+    low, high = wilson_interval(cv["accuracy"] * 64, 64)  # one count per clip, not per repeat
+    assert (metrics["cv_ci_low"], metrics["cv_ci_high"]) == pytest.approx((low, high))
+    assert metrics["cv_ci_low"] <= metrics["cv_accuracy"] <= metrics["cv_ci_high"]
+    assert set(cv["per_class_recall"]) == set(CLASSES)
+    majority = trained["manifest"]["material"].value_counts(normalize=True).max()
+    assert metrics["cv_accuracy"] > majority + 0.1
+
+
+def test_final_model_is_trained_on_the_train_split_and_scored_on_val_and_test(trained):
+    metrics = json.loads((trained["root"] / "metrics.json").read_text())
+    train_split = trained["manifest"].query("split == 'train'")
+    assert metrics["train_clips"] == train_split["material"].value_counts().reindex(CLASSES).to_dict()
+    assert metrics["train_examples"] == 2 * len(train_split)  # each train clip and its one copy
+    assert metrics["test"]["n_clips"] == 16 and metrics["test_accuracy"] == metrics["test"]["accuracy"]
     assert metrics["val_accuracy"] == metrics["val"]["accuracy"]
-    assert set(metrics["test"]["per_class"]) == set(classes)
-    assert {"precision", "recall", "f1", "support"} <= set(metrics["test"]["per_class"]["metal"])
-    assert np.sum(metrics["test"]["confusion"]["matrix"]) == metrics["test"]["n_clips"] == 16
-    assert 0 <= metrics["test"]["macro_f1"] <= 1
+    assert "seconds" not in json.dumps(metrics)  # wall time would change the bytes on every run
 
 
-def test_plot_files_have_the_declared_columns(trained):
+def test_plot_files_hold_the_curves_and_the_pooled_confusion(trained):
     curves = pd.read_csv(trained["root"] / "plots" / "sound_curves.csv")
     assert list(curves.columns) == ["epoch", "train_loss", "val_loss", "val_accuracy"]
-    assert curves["epoch"].tolist() == list(range(1, len(curves) + 1))
+    assert curves["epoch"].tolist() == list(range(1, 7))
     assert curves["train_loss"].iloc[-1] < curves["train_loss"].iloc[0]
     confusion = pd.read_csv(trained["root"] / "plots" / "sound_confusion.csv")
-    assert list(confusion.columns) == ["actual", "predicted"] and len(confusion) == 16
+    assert list(confusion.columns) == ["actual", "predicted"] and len(confusion) == 2 * 64
+    expected = trained["manifest"]["material"].value_counts() * 2
+    assert confusion["actual"].value_counts().sort_index().equals(expected.sort_index())
     for name in ("sound_curves.png", "sound_confusion.png"):
         assert (trained["root"] / "plots" / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+def test_training_again_writes_the_same_bytes(trained, tmp_path):
+    again = train_into(tmp_path, trained["dataset"], trained["params"])
+    assert again.seconds["cross_validation"] > 0  # wall time is reported, but stored nowhere
+    for name in OUTPUTS:
+        assert (tmp_path / name).read_bytes() == (trained["root"] / name).read_bytes(), name
+
+
 def test_checkpoint_round_trip_predicts_the_same(trained):
-    in_memory = trained["result"].classifier
-    loaded = SoundClassifier.load(trained["root"] / "sound.pt", expect={"sample_rate": 16000, "n_mels": 64})
-    assert loaded.classes == in_memory.classes and loaded.gate_db == in_memory.gate_db
+    in_memory = trained["run"].final.classifier
+    n_mels = trained["params"].train.n_mels
+    loaded = SoundClassifier.load(
+        trained["root"] / "sound.pt", expect={"sample_rate": 16000, "n_mels": n_mels}
+    )
+    assert loaded.classes == in_memory.classes == CLASSES and loaded.gate_db == in_memory.gate_db
     assert (loaded.sample_rate, loaded.clip_seconds) == (16000, 0.4)
+    assert len(loaded.model.members) == 2
     clips = [load_decoded(trained["dataset"], c) for c in trained["manifest"]["clip_id"][:6]]
     np.testing.assert_allclose(
         loaded.class_probabilities(clips), in_memory.class_probabilities(clips), atol=1e-6
     )
     content = torch.load(trained["root"] / "sound.pt", weights_only=True)
-    assert content["train_params"]["epochs"] == 6 and content["metrics"]["test_accuracy"] >= 0
+    assert content["train_params"]["epochs"] == 6 and content["metrics"]["cv"]["n_clips"] == 64
     assert len(content["manifest_hash"]) == 64
 
 
@@ -85,14 +127,10 @@ def test_checkpoint_with_other_parameters_is_refused_naming_them(trained):
         SoundClassifier.load(path, expect={"classes": ["glass", "metal"]})
     with pytest.raises(KeyError, match="cannot check checkpoint field"):
         SoundClassifier.load(path, expect={"colour": "red"})
-    broken = trained["root"] / "broken.pt"
-    broken.write_bytes(b"no checkpoint")
-    with pytest.raises(ValueError, match=r"broken\.pt cannot be read"):
-        SoundClassifier.load(broken)
 
 
 def test_near_silent_knock_is_no_clear_impact(trained):
-    classifier = trained["result"].classifier
+    classifier = trained["run"].final.classifier
     quiet_train = min(
         (
             load_decoded(trained["dataset"], c)

@@ -1,13 +1,18 @@
-"""The checkpoint `models/sound.pt` (DESIGN.md §3): weights plus everything needed to use them."""
+"""The checkpoint `models/sound.pt`: the ensemble's weights plus everything needed to use them."""
 
 from __future__ import annotations
 
+import io
+import pickle
+import zipfile
 from pathlib import Path
 from typing import Any
 
 import torch
 
-FORMAT = "matcha-sound-classifier/1"
+from pipeline.atomic import write_atomically
+
+FORMAT = "matcha-sound-classifier/2"  # /2: an ensemble ("members"); /1 held one network
 # Fields a caller may pin with `expect=`; each maps to where it lives in the checkpoint.
 CHECKABLE = {
     "classes": ("classes",),
@@ -22,22 +27,39 @@ CHECKABLE = {
 
 
 def save_checkpoint(path: Path, content: dict[str, Any]) -> None:
-    """Write the checkpoint dictionary (see `training.train.build_checkpoint`)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    torch.save({"format": FORMAT, **content}, path)
+    """Write the checkpoint dictionary (see `training.train.build_checkpoint`), complete or not at all."""
+    buffer = io.BytesIO()
+    torch.save({"format": FORMAT, **content}, buffer)
+    write_atomically(Path(path), buffer.getvalue())
+
+
+def not_a_checkpoint(path: Path, reason: str) -> ValueError:
+    return ValueError(
+        f"{path} is not a sound-classifier checkpoint ({reason}); "
+        "use a models/sound.pt written by `matcha train` (`dvc repro train`)"
+    )
 
 
 def load_checkpoint(path: Path) -> dict[str, Any]:
-    """Read a checkpoint; a missing file or a foreign format is an error naming the file."""
+    """Read a checkpoint; a missing file, a file of another kind or format is an error naming the file.
+
+    Only tensors and plain values are unpickled (`weights_only`): a file holding other Python
+    objects is refused, never executed.
+    """
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"sound model {path} not found (run `matcha train` or `dvc repro train`)")
+    if not zipfile.is_zipfile(path):
+        raise not_a_checkpoint(path, "not a file written by torch.save")
     try:
         content = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as error:  # torch raises several unrelated types for a damaged file
-        raise ValueError(f"sound model {path} cannot be read: {error}") from None
-    if not isinstance(content, dict) or content.get("format") != FORMAT:
-        raise ValueError(f"{path} is not a sound classifier checkpoint of format {FORMAT}")
+    except pickle.UnpicklingError:  # torch's message would advise weights_only=False: never do that
+        raise not_a_checkpoint(path, "it holds Python objects other than tensors and plain values") from None
+    except (RuntimeError, EOFError, OSError):
+        raise not_a_checkpoint(path, "a damaged or truncated torch file") from None
+    found = content.get("format") if isinstance(content, dict) else None
+    if found != FORMAT:
+        raise not_a_checkpoint(path, f"format {found!r}, expected {FORMAT!r}")
     return content
 
 

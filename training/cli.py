@@ -10,22 +10,31 @@ from pipeline.paths import DATASET_DIR, PLOTS_DIR, SOUND_METRICS, SOUND_MODEL
 
 
 def run_train(args: argparse.Namespace, params: Params) -> int:
-    """Train the sound classifier and write checkpoint, metrics and plots."""
+    """Cross-validate, train the sound classifier and write checkpoint, metrics and plots."""
     from training.train import run_training
 
-    result = run_training(Path(args.dataset), Path(args.model), Path(args.metrics), Path(args.plots), params)
-    metrics = result.metrics
+    run = run_training(Path(args.dataset), Path(args.model), Path(args.metrics), Path(args.plots), params)
+    metrics, cv = run.metrics, run.metrics["cv"]
+    recall = ", ".join(f"{name} {value:.0%}" for name, value in cv["per_class_recall"].items())
     print(
-        f"val accuracy {metrics['val_accuracy']:.3f}, test accuracy {metrics['test_accuracy']:.3f} "
-        f"(best epoch {metrics['best_epoch']} of {metrics['epochs_run']}, {metrics['train_seconds']:.1f} s); "
-        f"model written to {args.model}"
+        f"cross-validated accuracy {cv['accuracy']:.1%} (95% CI {cv['ci_low']:.1%}-{cv['ci_high']:.1%}; "
+        f"{cv['folds']}-fold x {cv['repeats']} repeats over {cv['n_clips']} clips)"
     )
+    print(f"  per-class recall: {recall}")
+    print(
+        f"final model (train split): val {metrics['val_accuracy']:.1%} of {metrics['val']['n_clips']}, "
+        f"test {metrics['test_accuracy']:.1%} of {metrics['test']['n_clips']} clips; written to {args.model}"
+    )
+    times = ", ".join(f"{name} {seconds:.1f} s" for name, seconds in run.seconds.items())
+    print(f"  wall time (log only): {times}")
     return 0
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add `train` to the `matcha` parser."""
-    train = sub.add_parser("train", help="train the impact-sound material classifier (stage train)")
+    train = sub.add_parser(
+        "train", help="cross-validate and train the impact-sound material classifier (stage train)"
+    )
     train.add_argument("--dataset", default=str(DATASET_DIR), help=f"dataset folder (default: {DATASET_DIR})")
     train.add_argument(
         "--model", default=str(SOUND_MODEL), help=f"checkpoint to write (default: {SOUND_MODEL})"

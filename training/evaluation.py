@@ -6,11 +6,13 @@ from typing import Any
 
 import numpy as np
 
-from pipeline.perception.vocabulary import NO_CLEAR_IMPACT
+from eval.stats import wilson_interval
+from pipeline.audio.reader import impact_level_db
+from training.predict import NO_CLEAR_IMPACT, SoundClassifier
 
 
 def score(actual: list[str], predicted: list[str], classes: list[str]) -> dict[str, Any]:
-    """Metrics of one split; a prediction of "no clear impact" counts as wrong for every class."""
+    """Metrics of one set of predictions; "no clear impact" counts as wrong for every class."""
     labels = [*classes, NO_CLEAR_IMPACT] if NO_CLEAR_IMPACT in predicted else list(classes)
     index = {name: i for i, name in enumerate(labels)}
     confusion = np.zeros((len(labels), len(labels)), dtype=int)
@@ -37,3 +39,22 @@ def score(actual: list[str], predicted: list[str], classes: list[str]) -> dict[s
         "per_class": per_class,
         "confusion": {"labels": labels, "matrix": confusion.tolist()},
     }
+
+
+def accuracy_interval(accuracy: float, n_clips: int) -> tuple[float, float]:
+    """Wilson 95% interval of an accuracy measured on `n_clips` distinct clips.
+
+    Repeating a cross-validation with other folds does not add clips, so the interval counts each
+    clip once, whatever the number of repeats.
+    """
+    return wilson_interval(accuracy * n_clips, n_clips)
+
+
+def calibrate_gate(train_clips: list[np.ndarray], sample_rate: int, margin_db: float) -> float:
+    """Silence gate in dBFS: the quietest real train clip's impact level minus `margin_db`."""
+    return min(impact_level_db(clip, sample_rate) for clip in train_clips) - margin_db
+
+
+def predicted_names(classifier: SoundClassifier, clips: list[np.ndarray]) -> list[str]:
+    """What `matcha predict` answers for each clip, "no clear impact" included."""
+    return [p.material or NO_CLEAR_IMPACT for p in classifier.predict_many(clips)]

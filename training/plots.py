@@ -8,27 +8,30 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from pipeline.atomic import write_atomically
+from training.crossval import CrossValidation
+
 CURVES_CSV = "sound_curves.csv"
 CONFUSION_CSV = "sound_confusion.csv"
 CURVES_PNG = "sound_curves.png"
 CONFUSION_PNG = "sound_confusion.png"
 
 
-def write_plots(
-    plot_dir: Path, curves: pd.DataFrame, actual: list[str], predicted: list[str], confusion: dict[str, Any]
-) -> None:
-    """Training curves (epoch, train_loss, val_loss, val_accuracy) and the test confusion matrix.
+def write_plots(plot_dir: Path, curves: pd.DataFrame, cv: CrossValidation, confusion: dict[str, Any]) -> None:
+    """The final model's curves (epoch, train_loss, val_loss, val_accuracy) and the confusion matrix
+    of the cross-validation, pooled over folds and repeats.
 
-    `confusion` is the {"labels", "matrix"} entry of `training.evaluation.score`.
+    `confusion` is the {"labels", "matrix"} entry of `training.evaluation.score` for the pooled
+    predictions; the CSV holds one (actual, predicted) row per held-out prediction.
     """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    plot_dir.mkdir(parents=True, exist_ok=True)
-    curves.to_csv(plot_dir / CURVES_CSV, index=False)
-    pd.DataFrame({"actual": actual, "predicted": predicted}).to_csv(plot_dir / CONFUSION_CSV, index=False)
+    write_atomically(plot_dir / CURVES_CSV, curves.to_csv(index=False))
+    pairs = pd.DataFrame({"actual": cv.actual, "predicted": cv.predicted})
+    write_atomically(plot_dir / CONFUSION_CSV, pairs.to_csv(index=False))
 
     figure, loss_axis = plt.subplots(figsize=(6, 4))
     loss_axis.plot(curves["epoch"], curves["train_loss"], label="train loss")
@@ -41,8 +44,7 @@ def write_plots(
     accuracy_axis.set_ylim(0, 1.05)
     figure.legend(loc="upper right")
     figure.tight_layout()
-    figure.savefig(plot_dir / CURVES_PNG, dpi=100, metadata={"Software": None})
-    plt.close(figure)
+    save_png(figure, plot_dir / CURVES_PNG)
 
     labels, matrix = confusion["labels"], np.asarray(confusion["matrix"])
     figure, axis = plt.subplots(figsize=(5, 4.5))
@@ -51,10 +53,21 @@ def write_plots(
     axis.set_yticks(range(len(labels)), labels)
     axis.set_xlabel("predicted")
     axis.set_ylabel("actual")
-    axis.set_title("Sound classifier, test split")
+    axis.set_title(f"Sound classifier, {cv.folds}-fold CV × {cv.repeats} (pooled)")
     for row in range(len(labels)):
         for column in range(len(labels)):
             axis.text(column, row, str(matrix[row, column]), ha="center", va="center")
     figure.tight_layout()
-    figure.savefig(plot_dir / CONFUSION_PNG, dpi=100, metadata={"Software": None})
+    save_png(figure, plot_dir / CONFUSION_PNG)
+
+
+def save_png(figure: Any, path: Path) -> None:
+    """The figure as a PNG without a time stamp or version, written atomically; closes the figure."""
+    import io
+
+    import matplotlib.pyplot as plt
+
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png", dpi=100, metadata={"Software": None})
     plt.close(figure)
+    write_atomically(path, buffer.getvalue())

@@ -12,7 +12,7 @@ import torch
 from pipeline.audio.reader import impact_level_db
 from training.checkpoint import check_expectations, load_checkpoint
 from training.features import FeatureConfig, fit_window
-from training.model import SoundCNN
+from training.model import SoundCNN, SoundEnsemble
 
 NO_CLEAR_IMPACT = "no clear impact"  # the classifier's answer for a clip below its silence gate
 
@@ -24,13 +24,13 @@ class SoundPrediction:
 
 
 class SoundClassifier:
-    """A trained model with its feature settings and its silence gate.
+    """A trained ensemble with its feature settings and its silence gate.
 
     A clip whose loudest 10 ms is below `gate_db` (dBFS) is "no clear impact" without consulting the
     network; the gate is calibrated at training time (quietest train clip minus `train.gate_margin_db`).
     """
 
-    def __init__(self, model: SoundCNN, classes: list[str], features: FeatureConfig, gate_db: float):
+    def __init__(self, model: SoundEnsemble, classes: list[str], features: FeatureConfig, gate_db: float):
         self.model = model.eval()
         self.classes = list(classes)
         self.features = features
@@ -45,20 +45,22 @@ class SoundClassifier:
         if expect:
             check_expectations(Path(path), content, expect)
         features = FeatureConfig(**content["features"])
-        model = SoundCNN(features, len(content["classes"]), **content["architecture"])
-        model.load_state_dict(content["state_dict"])
-        return cls(model, content["classes"], features, content["gate_db"])
+        members = []
+        for state in content["members"]:
+            member = SoundCNN(len(content["classes"]), **content["architecture"])
+            member.load_state_dict(state)
+            members.append(member)
+        return cls(SoundEnsemble(features, members), content["classes"], features, content["gate_db"])
 
     def is_silent(self, audio: np.ndarray) -> bool:
         """True when the clip holds no impact louder than the gate."""
         return impact_level_db(audio, self.sample_rate) < self.gate_db
 
     def class_probabilities(self, clips: list[np.ndarray]) -> np.ndarray:
-        """Softmax outputs (N, classes) of the network for clips at `sample_rate` (no gate)."""
+        """The ensemble's mean softmax outputs (N, classes) for clips at `sample_rate` (no gate)."""
         windows = np.stack([fit_window(np.asarray(clip, dtype=np.float32), self.features) for clip in clips])
         with torch.inference_mode():
-            logits = self.model(torch.from_numpy(windows))
-        return torch.softmax(logits, dim=1).numpy()
+            return self.model(torch.from_numpy(windows)).numpy()
 
     def predict_many(self, clips: list[np.ndarray]) -> list[SoundPrediction]:
         """Predictions for several clips in one batch."""

@@ -34,20 +34,35 @@ def run_calibrate(args: argparse.Namespace, params: Params) -> int:
 
 
 def run_predict(args: argparse.Namespace, params: Params | None) -> int:
-    """Classify each file and print the material, the class probabilities and both sentences."""
+    """Classify each file and print the material, the class probabilities and both sentences.
+
+    A file that cannot be classified is reported on its own line (with `--json`: an object with
+    "path" and "error") and the others go on; the exit status is 1 when any file failed.
+    """
+    import sys
+
     import numpy as np
     import torch
 
-    from pipeline.audio.reader import read_clip
+    from pipeline.audio.reader import AudioReadError, read_clip
     from pipeline.perception.vocabulary import distinct_sound_sentence, indistinct_sound_sentence
     from training.predict import NO_CLEAR_IMPACT, SoundClassifier
 
     torch.set_num_threads(1)  # one small clip at a time: extra threads only contend
     classifier = SoundClassifier.load(args.model)
     rng = np.random.default_rng(args.seed)
+    failed = 0
     for name in args.files:
-        audio = read_clip(Path(name), classifier.sample_rate).audio
-        prediction = classifier.predict(audio)
+        try:
+            prediction = classifier.predict(read_clip(Path(name), classifier.sample_rate).audio)
+        except ValueError as error:  # unreadable audio (AudioReadError) or audio predict refuses
+            failed += 1
+            reason = error.reason if isinstance(error, AudioReadError) else str(error)
+            if args.json:
+                print(json.dumps({"path": name, "error": reason}), flush=True)
+            else:
+                print(f"{name}: error: {reason}", file=sys.stderr, flush=True)
+            continue
         result = {
             "path": name,
             "material": prediction.material,
@@ -56,14 +71,18 @@ def run_predict(args: argparse.Namespace, params: Params | None) -> int:
             "indistinct": indistinct_sound_sentence(prediction.material, rng),
         }
         if args.json:
-            print(json.dumps(result))
+            print(json.dumps(result), flush=True)
             continue
         ranked = sorted(prediction.probabilities.items(), key=lambda item: item[1], reverse=True)
         print(f"{name}: {prediction.material or NO_CLEAR_IMPACT}")
         print("  " + ", ".join(f"{label} {p:.1%}" for label, p in ranked))
         print(f"  distinct:   {result['distinct']}")
-        print(f"  indistinct: {result['indistinct']}")
-    return 0
+        print(f"  indistinct: {result['indistinct']}", flush=True)
+    if failed:
+        print(
+            f"matcha predict: {failed} of {len(args.files)} file(s) could not be classified", file=sys.stderr
+        )
+    return 1 if failed else 0
 
 
 def _demo_perceivers(args: argparse.Namespace, params: Params) -> dict[SoundMode, object] | None:
@@ -141,10 +160,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--plot", default="plots/perception_readings.png", help="PNG plot ('' for none)")
     parser.set_defaults(handler=run_calibrate)
 
-    predict = sub.add_parser("predict", help="name the material of impact-sound files")
+    predict = sub.add_parser(
+        "predict",
+        help="name the material of impact-sound files (a file that fails is reported, the rest go on)",
+    )
     predict.add_argument("files", nargs="+", metavar="FILE", help="audio files (WAV or OGG, any rate)")
     predict.add_argument("--model", default=str(SOUND_MODEL), help=f"checkpoint (default: {SOUND_MODEL})")
-    predict.add_argument("--json", action="store_true", help="print one JSON object per file")
+    predict.add_argument(
+        "--json", action="store_true", help='print one JSON object per file ({"path", "error"} for a failure)'
+    )
     predict.add_argument("--seed", type=int, default=0, help="seed for the choice of indistinct adjective")
     predict.set_defaults(handler=run_predict, needs_params=False)
 
