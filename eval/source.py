@@ -46,7 +46,7 @@ def read_sound_accuracy(path: Path) -> SoundAccuracy | None:
     except (json.JSONDecodeError, KeyError, TypeError, ValueError) as error:
         raise ValueError(
             f"{path}: needs numeric top-level {', '.join(SOUND_ACCURACY_KEYS)} ({error!r}); "
-            "a file from before cross-validation: re-run `dvc repro train`"
+            "(metrics written before cross-validation lack them: re-run `dvc repro train`)"
         ) from error
     try:
         return SoundAccuracy(*values)
