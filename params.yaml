@@ -27,16 +27,16 @@ train:
   pre_onset_s: 0.02       # the window starts this long before the loudest 10 ms (the impact)
   n_mels: 64
   n_fft: 1024
-  hop_length: 160
+  hop_length: 320         # 21 frames per 0.4 s window: half the training compute of hop 160
   channels: [16, 32, 64, 64]   # conv blocks of the CNN
   dropout: 0.3
-  epochs: 40
+  epochs: 30              # fixed (no early stopping), so that the cross-validation measures the same recipe
   batch_size: 32
   learning_rate: 0.002
   weight_decay: 0.0001
-  ensemble: 1             # member networks (seeds) averaged at prediction time
-  spec_augment: null      # {p, freq_masks, max_bands, time_masks, max_frames}: masks on the log-mel input
-  mixup: null             # {p, alpha}: blend pairs of examples and labels, weight ~ Beta(alpha, alpha)
+  ensemble: 2             # member networks (seeds) whose softmax outputs are averaged
+  spec_augment: {p: 0.8, freq_masks: 2, max_bands: 8, time_masks: 2, max_frames: 6}   # log-mel masking (null: off)
+  mixup: {p: 0.5, alpha: 0.4}   # blend pairs of examples and labels, weight ~ Beta(alpha, alpha) (null: off)
   cv: {folds: 5, repeats: 3}   # stratified, grouped k-fold over every clip: the headline accuracy
   gate_margin_db: 20      # "no clear impact" below the quietest train clip's level minus this
   threads: 1              # torch threads; on 2 shared cores a second thread made training 2-3x slower

@@ -15,7 +15,7 @@ SHARED_CLIPS = (REPO_ROOT / ".." / "shared" / "data" / "ycb_impact_sounds").reso
 # Small but real: enough training and calibration for planners to behave as they do at full size.
 SMALL_PIPELINE = {
     "augment": {"copies": 2},
-    "train": {"epochs": 12, "patience": 4},
+    "train": {"epochs": 12, "cv": {"folds": 2, "repeats": 1}},
     "calibrate": {"objects_per_material": 6, "sentence_draws": 2},
     "generate": {"agents": ["bayes", "sound_rule"], "sound_modes": ["distinct"], "episodes": 2, "workers": 1},
 }

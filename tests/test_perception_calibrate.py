@@ -18,7 +18,7 @@ from pipeline.world.world import World
 from training.checkpoint import save_checkpoint
 from training.train import build_checkpoint, train_classifier
 
-SMALL_MODEL = {"epochs": 4, "patience": 4, "channels": [8, 16], "batch_size": 16}
+SMALL_MODEL = {"epochs": 4, "channels": [8, 16], "batch_size": 16}
 
 
 @pytest.fixture(scope="module")
