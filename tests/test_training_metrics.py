@@ -41,3 +41,10 @@ def test_metrics_without_cross_validation_are_an_error_naming_the_file_and_keys(
 def test_repeats_do_not_narrow_the_interval():
     assert accuracy_interval(1.0, 16) == pytest.approx((0.806, 1.0), abs=1e-3)  # the old 16-clip test split
     assert accuracy_interval(1.0, 64)[0] > accuracy_interval(1.0, 16)[0]
+
+
+def test_a_perfect_or_null_accuracy_lies_inside_its_interval():
+    for n_clips in (10, 13, 25, 64):  # sizes where the Wilson formula rounds an end past p
+        for accuracy in (0.0, 1.0):
+            low, high = accuracy_interval(accuracy, n_clips)
+            assert SoundAccuracy(accuracy, low, high).p == accuracy

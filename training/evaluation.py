@@ -47,7 +47,8 @@ def accuracy_interval(accuracy: float, n_clips: int) -> tuple[float, float]:
     Repeating a cross-validation with other folds does not add clips, so the interval counts each
     clip once, whatever the number of repeats.
     """
-    return wilson_interval(accuracy * n_clips, n_clips)
+    low, high = wilson_interval(accuracy * n_clips, n_clips)
+    return min(low, accuracy), max(high, accuracy)  # rounding can put an end a hair past p = 0 or 1
 
 
 def calibrate_gate(train_clips: list[np.ndarray], sample_rate: int, margin_db: float) -> float:
