@@ -169,7 +169,7 @@ class Speed:
 
 @dataclass(frozen=True)
 class AugmentParams:
-    """Augmented copies of the train clips; a transform left out (or null) is not applied."""
+    """Augmented copies of every labelled clip; a transform left out (or null) is not applied."""
 
     copies: int = 8
     time_shift: TimeShift | None = None

@@ -23,7 +23,7 @@ def run_prepare(args: argparse.Namespace, params: Params) -> int:
 
 
 def run_augment(args: argparse.Namespace, params: Params) -> int:
-    """Write the seeded augmented copies of the train split."""
+    """Write the seeded augmented copies of every clip."""
     from pipeline.audio.augment import augment_dataset
     from pipeline.audio.manifest import MANIFEST_FILE, read_manifest
 
@@ -46,7 +46,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     prepare.set_defaults(handler=run_prepare)
 
-    augment = sub.add_parser("augment", help="write augmented copies of the train clips (stage augment)")
+    augment = sub.add_parser("augment", help="write augmented copies of every clip (stage augment)")
     augment.add_argument(
         "--dataset", default=str(DATASET_DIR), help=f"dataset folder (default: {DATASET_DIR})"
     )
