@@ -21,7 +21,7 @@ split:
   test_fraction: 0.25
 
 augment:
-  copies: 8               # augmented copies per train clip
+  copies: 8               # augmented copies per clip (every clip: each CV fold trains on its own clips' copies)
   time_shift: {p: 0.5, max_s: 0.05}
   random_crop: {p: 0.5, min_fraction: 0.4}
   noise: {p: 0.5, snr_db: [10, 40]}
@@ -35,14 +35,17 @@ train:
   pre_onset_s: 0.02       # the window starts this long before the loudest 10 ms (the impact)
   n_mels: 64
   n_fft: 1024
-  hop_length: 160
+  hop_length: 320         # 21 frames per 0.4 s window: half the training compute of hop 160
   channels: [16, 32, 64, 64]   # conv blocks of the CNN
   dropout: 0.3
-  epochs: 40
+  epochs: 30              # fixed (no early stopping), so that the cross-validation measures the same recipe
   batch_size: 32
   learning_rate: 0.002
   weight_decay: 0.0001
-  patience: 8             # early stopping: epochs without a better val loss
+  ensemble: 2             # member networks (seeds) whose softmax outputs are averaged
+  spec_augment: {p: 0.8, freq_masks: 2, max_bands: 8, time_masks: 2, max_frames: 6}   # log-mel masking (null: off)
+  mixup: {p: 0.5, alpha: 0.4}   # blend pairs of examples and labels, weight ~ Beta(alpha, alpha) (null: off)
+  cv: {folds: 5, repeats: 3}   # stratified, grouped k-fold over every clip: the headline accuracy
   gate_margin_db: 20      # "no clear impact" below the quietest train clip's level minus this
   threads: 1              # torch threads; on 2 shared cores a second thread made training 2-3x slower
 

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import pandas as pd
 
-from eval.stats import wilson_interval
+from pipeline.stats import wilson_interval
 from pipeline.types import SKILLS
 
 ACTION_COLUMNS = tuple(f"actions_{skill}" for skill in SKILLS)

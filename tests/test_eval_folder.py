@@ -11,9 +11,10 @@ import pytest
 from helpers_episodes import EpisodeEvents, planner_episode, relabelled, replay
 from PIL import Image
 
-from eval.stats import sound_only_success, wilson_interval
+from eval.stats import sound_only_success
 from pipeline.cli import main
 from pipeline.record.writer import McapRecorder
+from pipeline.stats import wilson_interval
 
 pytestmark = pytest.mark.usefixtures("episode_models")  # real episodes need trained models
 

@@ -9,7 +9,7 @@ import pytest
 
 from eval.report import Baselines, metrics_document, render_report
 from eval.scores import check_index, failure_confusion, score_settings
-from eval.stats import wilson_interval
+from pipeline.stats import wilson_interval
 
 
 def _row(
