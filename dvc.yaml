@@ -76,12 +76,13 @@ stages:
     plots:
       - plots/perception_readings.png
 
-  # ---- helper E: generate (one stage per agent × sound mode), index, evaluate ----------------
-  generate:
+  # ---- generate: protocol × agent × sound mode, one matrix stage per protocol --------------------
+  # (generate.agents.<protocol> says which agents run under it; docs/protocols.md)
+  generate-paper:
     matrix:
-      agent: ${generate.agents}
+      agent: ${generate.agents.paper}
       sound_mode: ${generate.sound_modes}
-    cmd: matcha generate --agent "${item.agent}" --sound-mode ${item.sound_mode} --out "episodes/${item.agent}-${item.sound_mode}"
+    cmd: matcha generate --protocol paper --agent "${item.agent}" --sound-mode ${item.sound_mode} --out "episodes/paper-${item.agent}-${item.sound_mode}"
     deps:
       - models/sound.pt
       - models/perception.json
@@ -95,7 +96,28 @@ stages:
       - generate.episodes
       - generate.first_seed
     outs:
-      - episodes/${item.agent}-${item.sound_mode}:
+      - episodes/paper-${item.agent}-${item.sound_mode}:
+          persist: true   # a re-run resumes: complete episodes made from the same inputs are kept
+
+  generate-extended:
+    matrix:
+      agent: ${generate.agents.extended}
+      sound_mode: ${generate.sound_modes}
+    cmd: matcha generate --protocol extended --agent "${item.agent}" --sound-mode ${item.sound_mode} --out "episodes/extended-${item.agent}-${item.sound_mode}"
+    deps:
+      - models/sound.pt
+      - models/perception.json
+      - datasets/ycb_impact/clips.parquet
+      - datasets/ycb_impact/clips
+      - pipeline
+      - training
+    params:
+      - agent
+      - world
+      - generate.episodes
+      - generate.first_seed
+    outs:
+      - episodes/extended-${item.agent}-${item.sound_mode}:
           persist: true   # a re-run resumes: complete episodes made from the same inputs are kept
 
   index:
@@ -112,6 +134,7 @@ stages:
     deps:
       - index/episodes.parquet
       - metrics/sound.json
+      - models/perception.json   # the bits-per-action table comes from the calibration
       - eval
     params:
       - generate.agents

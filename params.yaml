@@ -58,12 +58,15 @@ world:
   settle_s: 0.3            # rest (s) before the weight is read
   weight_noise_g: 0.1      # wrist force/torque sensor noise (standard deviation, grams)
   thermal_noise_c: 0.2     # fingertip thermometer noise (standard deviation, °C)
+  objects: 3               # objects on the table: 2, 3 or 4 (the paper's scenes have 3)
 
 agent:
   max_rounds: 15
   max_invalid: 5
-  weight_mode: adjective     # adjective | numeric
-  prompt: matcha_5shot       # packaged template pipeline/agent/prompts/<name>.txt, or a path to a .txt file
+  weight_mode: adjective     # extended protocol: adjective | numeric (paper: Table 1 words and numbers)
+  prompts:                   # per protocol: packaged template pipeline/agent/prompts/<name>.txt, or a .txt path
+    paper: paper_5shot       # the paper's preamble and exemplar, four more exemplars in its format
+    extended: matcha_5shot   # the project's prompt
   temperature: 0.0
   max_tokens: 32
   explain_max_tokens: 64     # the closing explanation of the agent's choice
@@ -89,7 +92,9 @@ agent:
     max_actions: 2           # 0..max_actions random explorations before a random pick
 
 generate:
-  agents: [bayes, sound_rule, random, gguf, gguf+grammar]
+  agents:                  # which agents run under which protocol (one generate stage per protocol)
+    paper: [bayes, sound_rule, random, gguf, gguf+grammar]      # the paper's conditions (docs/protocols.md)
+    extended: [bayes, sound_rule, random, gguf, gguf+grammar]   # the project's extension
   sound_modes: [distinct, indistinct]
   episodes: 50
   first_seed: 1000

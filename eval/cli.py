@@ -7,7 +7,14 @@ import sys
 from pathlib import Path
 
 from pipeline.params import Params
-from pipeline.paths import EPISODE_INDEX, EPISODE_METRICS, PLOTS_DIR, REPORT, SOUND_METRICS
+from pipeline.paths import (
+    EPISODE_INDEX,
+    EPISODE_METRICS,
+    PERCEPTION_CALIBRATION,
+    PLOTS_DIR,
+    REPORT,
+    SOUND_METRICS,
+)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -26,6 +33,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=SOUND_METRICS,
         help="classifier metrics with test_accuracy for the sound-only baseline",
     )
+    parser.add_argument(
+        "--calibration",
+        type=Path,
+        default=PERCEPTION_CALIBRATION,
+        help="perception calibration whose sentence counts give the bits-per-action table",
+    )
     parser.add_argument("--report", type=Path, default=REPORT)
     parser.add_argument("--metrics", type=Path, default=EPISODE_METRICS)
     parser.add_argument("--plots-dir", type=Path, default=PLOTS_DIR)
@@ -33,21 +46,22 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _setting_order(params: Params | None) -> list[str]:
-    """Settings in the order params.yaml lists them (agents × sound modes); [] without params."""
+    """Settings in the order params.yaml lists them (protocols × agents × sound modes); [] without params."""
     from pipeline.episodes.spec import setting_name
 
     if params is None:
         return []
-    return [setting_name(a, m) for a in params.generate.agents for m in params.generate.sound_modes]
+    return [setting_name(p, a, m) for p, a, m in params.generate.settings()]
 
 
 def run_evaluate(args: argparse.Namespace, params: Params | None) -> int:
     """Handler of `matcha evaluate`."""
     from eval.plots import write_plots
-    from eval.report import Baselines, render_report, write_metrics
+    from eval.report import Baselines, bits_rows, render_report, write_metrics
     from eval.scores import failure_confusion, score_settings
     from eval.source import load_episodes, read_sound_accuracy
     from pipeline.atomic import write_atomically
+    from pipeline.perception.calibration import Calibration
 
     episodes = load_episodes(args.source)
     baselines = Baselines(sound_accuracy=read_sound_accuracy(args.sound_metrics))
@@ -56,14 +70,20 @@ def run_evaluate(args: argparse.Namespace, params: Params | None) -> int:
             f"matcha evaluate: note: {args.sound_metrics} not found; sound-only baseline left out",
             file=sys.stderr,
         )
+    calibration = Calibration.load(args.calibration) if args.calibration.is_file() else None
+    if calibration is None:
+        print(
+            f"matcha evaluate: note: {args.calibration} not found; bits per action left out", file=sys.stderr
+        )
+    bits = bits_rows(calibration)
     scores = score_settings(episodes, order=_setting_order(params))
     write_atomically(
-        args.report, render_report(scores, failure_confusion(episodes), baselines, str(args.source))
+        args.report, render_report(scores, failure_confusion(episodes), baselines, str(args.source), bits)
     )
-    write_metrics(args.metrics, scores, baselines)
+    write_metrics(args.metrics, scores, baselines, bits)
     written = write_plots(args.plots_dir, scores, baselines)
     for s in scores:
         rate = "—" if s.success_rate is None else f"{100 * s.success_rate:.1f}%"
-        print(f"{s.setting:32s} success {rate:>7s} ({s.successes}/{s.complete}, {s.incomplete} incomplete)")
+        print(f"{s.setting:40s} success {rate:>7s} ({s.successes}/{s.complete}, {s.incomplete} incomplete)")
     print(f"wrote {args.report}, {args.metrics}, " + ", ".join(str(p) for p in written))
     return 0

@@ -1,23 +1,46 @@
-"""The numbers the paper reports (DESIGN.md §4, Table 2) and which of our agents each row answers."""
+"""The numbers the paper reports (its Table 2), as rows of their own, and what each of our agents is.
+
+The paper says "50 randomly generated scenarios for each setting", but its rates imply other counts
+of episodes (90.57% = 48/53, 56.67% = 17/30, 28.57% = 6/21, 19.05% = 4/21); the rows carry those
+implied counts so that they get Wilson intervals like ours.
+"""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 PAPER_EPISODES_PER_SETTING = 50
-PAPER_SOUND_ACCURACY = 0.9333
-PAPER_SOUND_ONLY = 0.8918
+PAPER_SOUND_ACCURACY = 14 / 15  # 93.33% on the paper's 15 test clips
+PAPER_SOUND_ONLY = 0.8918  # 1/3·p + 2/3·p² at p = 93.33%, distinct sound only
 PAPER_CHANCE = 1.0 / 3.0
-PAPER_SUCCESS: dict[str, dict[str, float]] = {
-    "text-davinci-003": {"distinct": 0.9057, "indistinct": 0.5667},
-    "text-ada-001": {"distinct": 0.2857, "indistinct": 0.1905},
-}
+
+
+@dataclass(frozen=True)
+class PaperRow:
+    """One LLM row of the paper's Table 2: successes / implied episodes per sound mode."""
+
+    model: str
+    counts: dict[str, tuple[int, int]]
+
+    def rate(self, sound_mode: str) -> float | None:
+        if sound_mode not in self.counts:
+            return None
+        successes, trials = self.counts[sound_mode]
+        return successes / trials
+
+
+PAPER_ROWS: tuple[PaperRow, ...] = (
+    PaperRow("text-davinci-003", {"distinct": (48, 53), "indistinct": (17, 30)}),
+    PaperRow("text-ada-001", {"distinct": (6, 21), "indistinct": (4, 21)}),
+)
 SOUND_ONLY_ROW = "sound-only baseline"
 CHANCE_ROW = "chance"
-_BASE_COUNTERPARTS = {
-    "bayes": "text-davinci-003",  # the strong agent: the number to beat
-    "gguf": "text-ada-001",  # a small local LLM against the paper's small LLM
-    "sound_rule": SOUND_ONLY_ROW,
-    "random": CHANCE_ROW,
+PLANNER_LABELS = {
+    "bayes": "information limit: Bayes-optimal planner over calibrated likelihoods (not an LLM)",
+    "sound_rule": "the paper's sound-only rule, executed",
+    "random": "chance, executed (random commands, then a random pick)",
 }
+GGUF_DEFAULT_MODEL = "SmolLM2-135M-Instruct"
 
 
 def base_agent(agent: str) -> str:
@@ -25,20 +48,30 @@ def base_agent(agent: str) -> str:
     return agent.split("+", 1)[0].split(":", 1)[0]
 
 
-def paper_counterpart(agent: str) -> str | None:
-    """The paper's row an agent spec is compared with, or None when the paper has no such row."""
-    if agent.startswith("openai:"):
-        model = agent.split(":", 1)[1].split("+", 1)[0]
-        return model if model in PAPER_SUCCESS else None
-    return _BASE_COUNTERPARTS.get(base_agent(agent))
+def agent_label(agent: str) -> str:
+    """What an agent spec is, in words: planners by their role, LLM rows by their model."""
+    kind = base_agent(agent)
+    if kind in PLANNER_LABELS:
+        return PLANNER_LABELS[kind]
+    argument = agent.split("+", 1)[0].partition(":")[2]
+    grammar = ", grammar-constrained" if agent.endswith("+grammar") else ""
+    if kind == "gguf":
+        model = argument.rsplit("/", 1)[-1] if argument else GGUF_DEFAULT_MODEL
+        return f"LLM: {model} (local, llama.cpp{grammar})"
+    if kind == "openai":
+        return f"LLM: {argument} (OpenAI-compatible server{grammar})"
+    if kind == "replay":
+        return f"replayed lines from {argument}"
+    return agent
 
 
-def paper_success(row: str | None, sound_mode: str) -> float | None:
-    """The paper's success rate for a row and sound mode, None where the paper has none."""
-    if row is None:
+def paper_row(model: str) -> PaperRow | None:
+    """The paper's row of `model`, None when the paper has none."""
+    return next((row for row in PAPER_ROWS if row.model == model), None)
+
+
+def paper_counterpart(agent: str) -> PaperRow | None:
+    """The paper's row an `openai:<model>` agent reproduces (same model), else None."""
+    if base_agent(agent) != "openai":
         return None
-    if row == CHANCE_ROW:
-        return PAPER_CHANCE
-    if row == SOUND_ONLY_ROW:
-        return PAPER_SOUND_ONLY if sound_mode == "distinct" else None
-    return PAPER_SUCCESS.get(row, {}).get(sound_mode)
+    return paper_row(agent.split("+", 1)[0].split(":", 1)[1])

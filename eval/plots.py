@@ -3,33 +3,57 @@
 from __future__ import annotations
 
 import io
+import math
 from pathlib import Path
 
 import pandas as pd
 
-from eval.paper import paper_counterpart, paper_success
+from eval.paper import PAPER_ROWS, base_agent
 from eval.report import Baselines
 from eval.scores import SettingScore
+from eval.stats import wilson_interval
 from pipeline.atomic import write_atomically
-from pipeline.types import SKILLS
+from pipeline.types import SKILLS, Protocol
+
+SUCCESS_COLUMNS = ["setting", "protocol", "source", "success_rate", "ci_low", "ci_high", "episodes"]
+PAPER_SOURCE = "paper (reported)"
+
+
+def _percent(value: float | None) -> float | None:
+    return None if value is None or math.isnan(value) else 100 * value
 
 
 def success_frame(scores: list[SettingScore]) -> pd.DataFrame:
-    """One row per setting: success rate and Wilson interval in percent, paper rate if any."""
+    """One row per setting (success rate and Wilson interval in percent), and the paper's reported
+    rows as rows of their own (protocol `paper`, source 'paper (reported)', implied episode counts)."""
     rows = []
+    for paper in PAPER_ROWS:
+        for mode, (successes, trials) in paper.counts.items():
+            low, high = wilson_interval(successes, trials)
+            rows.append(
+                {
+                    "setting": f"paper: {paper.model}-{mode}",
+                    "protocol": str(Protocol.PAPER),
+                    "source": PAPER_SOURCE,
+                    "success_rate": 100 * successes / trials,
+                    "ci_low": 100 * low,
+                    "ci_high": 100 * high,
+                    "episodes": trials,
+                }
+            )
     for s in scores:
-        paper = paper_success(paper_counterpart(s.agent), s.sound_mode)
         rows.append(
             {
                 "setting": s.setting,
-                "success_rate": None if s.success_rate is None else 100 * s.success_rate,
-                "ci_low": None if s.ci_low is None else 100 * s.ci_low,
-                "ci_high": None if s.ci_high is None else 100 * s.ci_high,
-                "paper": None if paper is None else 100 * paper,
+                "protocol": s.protocol,
+                "source": "information limit" if base_agent(s.agent) == "bayes" else "ours",
+                "success_rate": _percent(s.success_rate),
+                "ci_low": _percent(s.ci_low),
+                "ci_high": _percent(s.ci_high),
                 "episodes": s.complete,
             }
         )
-    return pd.DataFrame(rows, columns=["setting", "success_rate", "ci_low", "ci_high", "paper", "episodes"])
+    return pd.DataFrame(rows, columns=SUCCESS_COLUMNS)
 
 
 def actions_frame(scores: list[SettingScore]) -> pd.DataFrame:
@@ -52,35 +76,50 @@ def _save_figure(figure, path: Path) -> None:
     write_atomically(path, buffer.getvalue())
 
 
+BAR_STYLE = {
+    PAPER_SOURCE: {"color": "lightgrey", "hatch": "//", "label": "paper (reported, implied n)"},
+    "information limit": {"color": "tab:purple", "label": "bayes: information limit (not an LLM)"},
+    "ours": {"color": "tab:blue", "label": "ours"},
+}
+
+
 def success_png(path: Path, frame: pd.DataFrame, baselines: Baselines) -> None:
-    """Horizontal bars of success per setting with Wilson intervals, paper marks and baselines."""
+    """One panel per protocol: horizontal bars of success per setting with Wilson intervals, the
+    paper's reported rows as bars of their own (paper protocol), and the baselines."""
     import matplotlib
 
     matplotlib.use("Agg")
     from matplotlib import pyplot as plt
 
     known = frame.dropna(subset=["success_rate"])
-    figure, axes = plt.subplots(figsize=(8, 0.45 * max(len(frame), 2) + 1.5))
-    positions = range(len(known))
-    errors = [known["success_rate"] - known["ci_low"], known["ci_high"] - known["success_rate"]]
-    axes.barh(list(positions), known["success_rate"], xerr=errors, capsize=3, color="tab:blue", label="ours")
-    paper = known["paper"].notna()
-    axes.scatter(
-        known["paper"][paper],
-        [p for p, has in zip(positions, paper, strict=True) if has],
-        marker="D",
-        color="tab:red",
-        zorder=3,
-        label="paper",
+    protocols = [str(p) for p in Protocol if str(p) in set(known["protocol"])] or [str(Protocol.PAPER)]
+    heights = [max(int((known["protocol"] == p).sum()), 2) for p in protocols]
+    figure, panels = plt.subplots(
+        len(protocols),
+        1,
+        figsize=(8, 0.4 * sum(heights) + 1.5 * len(protocols)),
+        gridspec_kw={"height_ratios": heights},
+        squeeze=False,
     )
-    axes.axvline(100 * baselines.chance, color="grey", linestyle=":", label="chance 1/3")
-    if baselines.sound_only is not None:
-        axes.axvline(100 * baselines.sound_only, color="tab:green", linestyle="--", label="sound-only theory")
-    axes.set_yticks(list(positions), known["setting"])
-    axes.invert_yaxis()
-    axes.set_xlim(0, 100)
-    axes.set_xlabel("success rate (%), Wilson 95% interval")
-    axes.legend(loc="upper left", bbox_to_anchor=(1.01, 1), fontsize="small")
+    for axes, protocol in zip(panels[:, 0], protocols, strict=True):
+        rows = known[known["protocol"] == protocol].reset_index(drop=True)
+        for source, style in BAR_STYLE.items():
+            part = rows[rows["source"] == source]
+            if part.empty:
+                continue
+            errors = [part["success_rate"] - part["ci_low"], part["ci_high"] - part["success_rate"]]
+            axes.barh(list(part.index), part["success_rate"], xerr=errors, capsize=3, **style)
+        axes.axvline(100 * baselines.chance, color="grey", linestyle=":", label="chance 1/3")
+        if baselines.sound_only is not None:
+            axes.axvline(
+                100 * baselines.sound_only, color="tab:green", linestyle="--", label="sound-only theory"
+            )
+        axes.set_yticks(list(rows.index), rows["setting"])
+        axes.invert_yaxis()
+        axes.set_xlim(0, 100)
+        axes.set_title(f"{protocol} protocol", fontsize="medium")
+        axes.legend(loc="upper left", bbox_to_anchor=(1.01, 1), fontsize="small")
+    panels[-1, 0].set_xlabel("success rate (%), Wilson 95% interval")
     _save_figure(figure, path)
     plt.close(figure)
 

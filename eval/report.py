@@ -1,4 +1,5 @@
-"""`reports/table.md` (the paper's Table 2 beside ours) and `metrics/episodes.json`."""
+"""`reports/table.md` (one success table per protocol, the paper's rows beside the paper protocol's,
+bits per action) and `metrics/episodes.json`."""
 
 from __future__ import annotations
 
@@ -14,16 +15,36 @@ from eval.paper import (
     CHANCE_ROW,
     PAPER_CHANCE,
     PAPER_EPISODES_PER_SETTING,
+    PAPER_ROWS,
     PAPER_SOUND_ACCURACY,
     PAPER_SOUND_ONLY,
     SOUND_ONLY_ROW,
-    paper_counterpart,
-    paper_success,
+    agent_label,
 )
 from eval.scores import SettingScore
-from eval.stats import CHANCE_SUCCESS, sound_only_success
+from eval.stats import CHANCE_SUCCESS, sound_only_success, wilson_interval
 from pipeline.atomic import write_atomically
-from pipeline.types import SKILLS, SoundMode
+from pipeline.perception.calibration import Calibration
+from pipeline.perception.information import ACTION_ROWS, mutual_information, table_bits, word_model_table
+from pipeline.perception.vocabulary import DESCRIPTIONS
+from pipeline.types import SKILLS, Protocol, SoundMode
+
+PROTOCOL_TITLES = {
+    Protocol.PAPER: "Paper protocol: a reproduction under the paper's conditions",
+    Protocol.EXTENDED: "Extended protocol: the project's extension (not comparable with the paper's rows)",
+}
+PROTOCOL_NOTES = {
+    Protocol.PAPER: (
+        "Each object is given one Table 1 phrase per modality (weight numbers included) of the material"
+        " its measured readings indicate; knocks are phrased as the paper's code does; invalid commands"
+        " are replaced, not rejected. The paper's own rows are marked *paper (reported)*, with the"
+        " episode counts their rates imply."
+    ),
+    Protocol.EXTENDED: (
+        "Sentences say what the readings measure (the most specific Table 1 phrase that holds), our"
+        " prompt, and invalid commands are rejected: an episode can end without a pick."
+    ),
+}
 
 
 @dataclass(frozen=True)
@@ -41,15 +62,28 @@ class Baselines:
         return None if self.sound_accuracy is None else sound_only_success(self.sound_accuracy)
 
 
+@dataclass(frozen=True)
+class BitsRow:
+    """Mutual information between material and sentence for one skill (and knock mode)."""
+
+    label: str
+    by_protocol: dict[str, float | None]  # protocol → bits measured in calibration
+    word_model: float | None  # the paper's word model (Table 1 phrases drawn uniformly)
+
+
 def _percent(value: float | None) -> str:
     return "—" if value is None or math.isnan(value) else f"{100 * value:.2f}%"
+
+
+def _with_interval(successes: int, trials: int) -> str:
+    low, high = wilson_interval(successes, trials)
+    return f"{_percent(successes / trials)} [{100 * low:.1f}, {100 * high:.1f}] ({successes}/{trials})"
 
 
 def _ours(score: SettingScore | None) -> str:
     if score is None or score.success_rate is None:
         return "—"
-    interval = f"[{100 * score.ci_low:.1f}, {100 * score.ci_high:.1f}]"
-    return f"{_percent(score.success_rate)} {interval} (n={score.complete})"
+    return _with_interval(score.successes, score.complete)
 
 
 def _row(cells: list[str]) -> str:
@@ -62,30 +96,82 @@ def _sound_modes(scores: list[SettingScore]) -> list[str]:
     return [m for m in known if m in present] + [m for m in present if m not in known]
 
 
-def success_table(scores: list[SettingScore], baselines: Baselines) -> list[str]:
-    """Table 2 layout: one row per agent, ours and the paper's success rate per sound mode."""
-    modes = _sound_modes(scores)
-    by_key = {(s.agent, s.sound_mode): s for s in scores}
-    header = ["Agent", "Paper row compared"]
-    for mode in modes:
-        header += [f"{mode}: ours (95% CI)", f"{mode}: paper"]
-    lines = [_row(header), _row(["---"] * len(header))]
-    for agent in dict.fromkeys(s.agent for s in scores):
-        counterpart = paper_counterpart(agent)
-        cells = [f"`{agent}`", counterpart or "—"]
+def _protocols(scores: list[SettingScore]) -> list[str]:
+    present = {score.protocol for score in scores}
+    return [str(p) for p in Protocol if p in present] + sorted(present - {str(p) for p in Protocol})
+
+
+def paper_rows(modes: list[str]) -> list[list[str]]:
+    """The paper's Table 2 as rows of their own: LLMs with implied counts, the sound-only theory, chance."""
+    rows = []
+    for paper in PAPER_ROWS:
+        cells = [f"paper: {paper.model}", "paper (reported)", "LLM (OpenAI), as the paper ran it"]
         for mode in modes:
-            cells += [_ours(by_key.get((agent, mode))), _percent(paper_success(counterpart, mode))]
-        lines.append(_row(cells))
-    theory = baselines.sound_only
+            counts = paper.counts.get(mode)
+            cells.append(_with_interval(*counts) if counts else "—")
+        rows.append(cells)
+    theory = f"1/3·p + 2/3·p² at the paper's p = {_percent(PAPER_SOUND_ACCURACY)}"
+    rows.append(
+        [f"paper: {SOUND_ONLY_ROW}", "paper (theory)", theory]
+        + [_percent(PAPER_SOUND_ONLY if mode == "distinct" else None) for mode in modes]
+    )
+    rows.append([f"paper: {CHANCE_ROW}", "paper (theory)", "1/3"] + [_percent(PAPER_CHANCE) for _ in modes])
+    return rows
+
+
+def protocol_table(
+    protocol: str, scores: list[SettingScore], baselines: Baselines, modes: list[str]
+) -> list[str]:
+    """One protocol's success table: our agents (and, for the paper protocol, the paper's rows)."""
+    header = ["Row", "Source", "What it is", *(f"{mode} (95% CI, successes/n)" for mode in modes)]
+    lines = [_row(header), _row(["---"] * len(header))]
+    if protocol == Protocol.PAPER:
+        lines += [_row(cells) for cells in paper_rows(modes)]
+    ours = [s for s in scores if s.protocol == protocol]
+    by_key = {(s.agent, s.sound_mode): s for s in ours}
+    source = f"ours, {protocol} protocol"
+    for agent in dict.fromkeys(s.agent for s in ours):
+        cells = [f"`{agent}`", source, agent_label(agent)]
+        lines.append(_row(cells + [_ours(by_key.get((agent, mode))) for mode in modes]))
     p_text = "unknown p" if baselines.sound_accuracy is None else f"p = {_percent(baselines.sound_accuracy)}"
-    cells = [f"{SOUND_ONLY_ROW}: 1/3·p + 2/3·p² ({p_text}; paper p = {_percent(PAPER_SOUND_ACCURACY)})", "—"]
-    for mode in modes:
-        cells += [_percent(theory), _percent(PAPER_SOUND_ONLY if mode == "distinct" else None)]
-    lines.append(_row(cells))
-    cells = [f"{CHANCE_ROW}: 1/3", "—"]
-    for _mode in modes:
-        cells += [_percent(baselines.chance), _percent(PAPER_CHANCE)]
-    lines.append(_row(cells))
+    theory = baselines.sound_only
+    lines.append(
+        _row(
+            [SOUND_ONLY_ROW, "ours (theory)", f"1/3·p + 2/3·p² at our classifier's {p_text}"]
+            + [_percent(theory if mode == "distinct" else None) for mode in modes]
+        )
+    )
+    lines.append(_row([CHANCE_ROW, "theory", "1/3"] + [_percent(baselines.chance) for _ in modes]))
+    return lines
+
+
+def bits_rows(calibration: Calibration | None) -> list[BitsRow]:
+    """Bits per action for each skill (and knock mode), per protocol, from the calibration's counts
+    (None: no calibration, only the paper's word model)."""
+    sentences = calibration.sentences if calibration is not None else {}
+    materials = calibration.materials if calibration is not None else list(DESCRIPTIONS)
+    rows = []
+    for skill, table, modality in ACTION_ROWS:
+        label = f"{skill} ({table})" if table else skill
+        measured = {str(p): table_bits(sentences.get(str(p), {}), materials, skill, table) for p in Protocol}
+        theory = (
+            None if modality is None else mutual_information(word_model_table(modality), list(DESCRIPTIONS))
+        )
+        rows.append(BitsRow(label, measured, theory))
+    return rows
+
+
+def _bits(value: float | None) -> str:
+    return "—" if value is None else f"{value:.2f}"
+
+
+def bits_table(rows: list[BitsRow]) -> list[str]:
+    """Mutual information material ↔ sentence per skill: both protocols and the paper's word model."""
+    header = ["Action", *(f"{p} protocol (bits)" for p in Protocol), "paper's word model, Table 1 (bits)"]
+    lines = [_row(header), _row(["---"] * len(header))]
+    for row in rows:
+        cells = [row.label, *(_bits(row.by_protocol.get(str(p))) for p in Protocol), _bits(row.word_model)]
+        lines.append(_row(cells))
     return lines
 
 
@@ -118,20 +204,37 @@ def confusion_table(confusion: pd.DataFrame) -> list[str]:
 
 
 def render_report(
-    scores: list[SettingScore], confusion: pd.DataFrame, baselines: Baselines, source: str
+    scores: list[SettingScore],
+    confusion: pd.DataFrame,
+    baselines: Baselines,
+    source: str,
+    bits: list[BitsRow],
 ) -> str:
     """The whole markdown report."""
     incomplete = sum(s.incomplete for s in scores)
+    modes = _sound_modes(scores)
     parts = [
         "# Results",
         "",
         f"Scored from `{source}`. Success rates count complete episodes; intervals are Wilson 95%.",
-        f"The paper ran {PAPER_EPISODES_PER_SETTING} episodes per setting with text-davinci-003 and"
-        " text-ada-001; each of our agents is set beside the paper row it answers.",
+        f"The paper ran {PAPER_EPISODES_PER_SETTING} scenarios per setting with text-davinci-003 and"
+        " text-ada-001; its rates imply the counts shown. Every row says what it is: the paper's"
+        " reported rows, our agents under the paper's protocol, and our agents under the project's"
+        " extended protocol (docs/protocols.md).",
         "",
-        "## Success rate (the paper's Table 2 and ours)",
+    ]
+    for protocol in _protocols(scores):
+        parts += [f"## {PROTOCOL_TITLES.get(Protocol(protocol), protocol)}", ""]
+        parts += [PROTOCOL_NOTES[Protocol(protocol)], ""]
+        parts += [*protocol_table(protocol, scores, baselines, modes), ""]
+    parts += [
+        "## Bits per action",
         "",
-        *success_table(scores, baselines),
+        "Mutual information between an object's material and the sentence one action says about it"
+        f" (uniform prior over the materials; at most log2 5 = {math.log2(5):.2f} bits), from the"
+        " calibration's sentence counts (`models/perception.json`), beside the paper's word model.",
+        "",
+        *bits_table(bits),
         "",
         "## Episodes per setting",
         "",
@@ -154,11 +257,12 @@ def _number(value: float | None) -> float | None:
     return None if value is None or math.isnan(value) else round(float(value), 6)
 
 
-def metrics_document(scores: list[SettingScore], baselines: Baselines) -> dict[str, Any]:
+def metrics_document(scores: list[SettingScore], baselines: Baselines, bits: list[BitsRow]) -> dict[str, Any]:
     """The JSON document for `dvc metrics show` (no NaN: unknown values are null)."""
     settings = {}
     for s in scores:
         settings[s.setting] = {
+            "protocol": s.protocol,
             "success_rate": _number(s.success_rate),
             "ci_low": _number(s.ci_low),
             "ci_high": _number(s.ci_high),
@@ -174,10 +278,17 @@ def metrics_document(scores: list[SettingScore], baselines: Baselines) -> dict[s
             "sound_only_theory": _number(baselines.sound_only),
             "sound_test_accuracy": _number(baselines.sound_accuracy),
         },
+        "bits_per_action": {
+            row.label: {
+                **{p: _number(v) for p, v in row.by_protocol.items()},
+                "word_model": _number(row.word_model),
+            }
+            for row in bits
+        },
         "settings": settings,
     }
 
 
-def write_metrics(path: Path, scores: list[SettingScore], baselines: Baselines) -> None:
+def write_metrics(path: Path, scores: list[SettingScore], baselines: Baselines, bits: list[BitsRow]) -> None:
     """Write metrics/episodes.json."""
-    write_atomically(path, json.dumps(metrics_document(scores, baselines), indent=2) + "\n")
+    write_atomically(path, json.dumps(metrics_document(scores, baselines, bits), indent=2) + "\n")

@@ -27,13 +27,15 @@ REQUIRED_COLUMNS = (
     *ACTION_COLUMNS,
 )
 NOTHING_PICKED = "nothing"
+UNLABELLED_PROTOCOL = "extended"  # recordings from before protocols existed ran today's extended one
 
 
 @dataclass(frozen=True)
 class SettingScore:
-    """Scores of one setting (agent × sound mode); rates count complete episodes only."""
+    """Scores of one setting (protocol × agent × sound mode); rates count complete episodes only."""
 
     setting: str
+    protocol: str
     agent: str
     sound_mode: str
     episodes: int  # recorded, complete or not
@@ -76,6 +78,7 @@ def score_setting(rows: pd.DataFrame) -> SettingScore:
     first = rows.iloc[0]
     return SettingScore(
         setting=str(first["setting"]),
+        protocol=str(first["protocol"]) if "protocol" in rows else UNLABELLED_PROTOCOL,
         agent=str(first["agent"]),
         sound_mode=str(first["sound_mode"]),
         episodes=len(rows),

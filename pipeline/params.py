@@ -19,7 +19,7 @@ from typing import Any, Literal
 
 import yaml
 
-from pipeline.types import SoundMode, WeightMode
+from pipeline.types import Protocol, SoundMode, WeightMode
 
 DEFAULT_PARAMS = Path("params.yaml")
 
@@ -247,8 +247,10 @@ class WorldParams:
     settle_s: float = 0.3
     weight_noise_g: float = 0.1
     thermal_noise_c: float = 0.2
+    objects: int = 3  # objects on the table (the paper's scenes have 3)
 
     def __post_init__(self) -> None:
+        _require(self.objects in (2, 3, 4), "objects", f"must be 2, 3 or 4, got {self.objects}")
         _require(0 < self.timestep <= 0.01, "timestep", f"must be in (0, 0.01] s, got {self.timestep}")
         for name in ("control_every", "camera_width", "camera_height"):
             _at_least(getattr(self, name), 1, name)
@@ -309,13 +311,24 @@ class RandomParams:
 
 
 @dataclass(frozen=True)
+class PromptParams:
+    """The few-shot prompt of LLM agents under each protocol (packaged name or path to a .txt)."""
+
+    paper: str = "paper_5shot"
+    extended: str = "matcha_5shot"
+
+    def of(self, protocol: Protocol) -> str:
+        return str(getattr(self, Protocol(protocol).value))
+
+
+@dataclass(frozen=True)
 class AgentParams:
     """The chat loop and every agent backend (`agent`)."""
 
     max_rounds: int = 15
     max_invalid: int = 5
     weight_mode: WeightMode = WeightMode.ADJECTIVE
-    prompt: str = "matcha_5shot"
+    prompts: PromptParams = field(default_factory=PromptParams)
     temperature: float = 0.0
     max_tokens: int = 32
     explain_max_tokens: int = 64
@@ -333,16 +346,44 @@ class AgentParams:
         _at_least(self.temperature, 0.0, "temperature")
 
 
+ALL_AGENTS = ("bayes", "sound_rule", "random", "gguf", "gguf+grammar")
+
+
+@dataclass(frozen=True)
+class ProtocolAgents:
+    """Which agents `dvc repro` runs under each protocol (one generate stage per protocol)."""
+
+    paper: tuple[str, ...] = ALL_AGENTS
+    extended: tuple[str, ...] = ALL_AGENTS
+
+    def of(self, protocol: Protocol) -> tuple[str, ...]:
+        return tuple(getattr(self, Protocol(protocol).value))
+
+    def __post_init__(self) -> None:
+        for protocol in Protocol:
+            agents = self.of(protocol)
+            _require(len(set(agents)) == len(agents), protocol.value, "must not repeat an agent")
+
+
 @dataclass(frozen=True)
 class GenerateParams:
     """Which settings `dvc repro` records and how (`generate`)."""
 
-    agents: tuple[str, ...] = ("bayes", "sound_rule", "random", "gguf", "gguf+grammar")
+    agents: ProtocolAgents = field(default_factory=ProtocolAgents)
     sound_modes: tuple[SoundMode, ...] = (SoundMode.DISTINCT, SoundMode.INDISTINCT)
     episodes: int = 50
     first_seed: int = 1000
     workers: int = 2
     executor: Literal["local", "ray"] = "local"
+
+    @property
+    def protocols(self) -> tuple[Protocol, ...]:
+        """The protocols that run at least one agent, in enum order."""
+        return tuple(protocol for protocol in Protocol if self.agents.of(protocol))
+
+    def settings(self) -> list[tuple[Protocol, str, SoundMode]]:
+        """Every (protocol, agent, sound mode) the generate stages record, in params order."""
+        return [(p, a, m) for p in self.protocols for a in self.agents.of(p) for m in self.sound_modes]
 
     def __post_init__(self) -> None:
         _at_least(self.episodes, 0, "episodes")

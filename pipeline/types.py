@@ -7,9 +7,10 @@ World → Perception → Agent loop → Recorder all speak these types; keep the
 from __future__ import annotations
 
 import dataclasses
+import typing
 from dataclasses import dataclass, field
 from enum import StrEnum
-from typing import Any, Literal, NewType, Protocol
+from typing import Any, Literal, NewType
 
 import numpy as np
 
@@ -34,6 +35,18 @@ class SoundMode(StrEnum):
 
     DISTINCT = "distinct"
     INDISTINCT = "indistinct"
+
+
+class Protocol(StrEnum):
+    """Under which conditions an episode runs: the paper's, or the project's extension of them.
+
+    `paper`: Table 1 phrases assigned per object, the paper's sound sentences, prompt and lenient
+    handling of invalid commands. `extended`: sentences from the measured readings, our prompt,
+    strict rejection of invalid commands (docs/protocols.md).
+    """
+
+    PAPER = "paper"
+    EXTENDED = "extended"
 
 
 class WeightMode(StrEnum):
@@ -299,7 +312,7 @@ class EpisodeOutcome:
         )
 
 
-class EpisodeObserver(Protocol):
+class EpisodeObserver(typing.Protocol):
     """Receives everything an episode does; the MCAP recorder implements it."""
 
     def on_scene(self, scene: Scene, metadata: dict[str, Any]) -> None: ...

@@ -14,6 +14,7 @@ from pipeline.perception.sound import impact_gain, sound_sentence, thud
 from pipeline.perception.thresholds import best_split
 from pipeline.perception.vocabulary import DESCRIPTIONS, NO_CLEAR_IMPACT
 from pipeline.perception.weight import weight_band, weight_sentence
+from pipeline.types import Protocol, TouchReadings
 
 THRESHOLDS = {"soft": 4000.0, "flexible": 240.0, "rigid": 1.8e5, "cold": 6.2, "smooth": 0.35, "tough": 9.0e4}
 BANDS = [
@@ -26,7 +27,9 @@ BANDS = [
 
 
 def readings(stiffness, cold, friction):
-    return {"stiffness": stiffness, "temperature_drop_c": cold, "friction": friction}
+    return TouchReadings(
+        contact_force=1.0, compression_mm=0.1, stiffness=stiffness, temperature_drop_c=cold, friction=friction
+    )
 
 
 def test_phrases_split_into_table_1_adjectives():
@@ -171,17 +174,39 @@ def _calibration():
             "plastic": {"mean_g": 30.0, "std_g": 2.5},
             "fibre": {"mean_g": 10.0, "std_g": 1.2},
         },
-        sentences={
-            "knock_on": {
-                "distinct": {
-                    "It is probably made of glass.": {"glass": 8, "ceramic": 2},
-                    "It is probably made of metal.": {"metal": 10},
-                    "There is no obvious impact sound.": {"fibre": 10},
-                    "It could be plastic or ceramic.": {"plastic": 5, "ceramic": 5},
-                },
-                "indistinct": {"It sounds tinkling.": {"glass": 10}},
+        touch_density={
+            "metal": {
+                "log10_stiffness": {"mean": 5.3, "std": 0.05},
+                "temperature_drop_c": {"mean": 10.5, "std": 0.3},
             },
-            "weigh": {"adjective": {"It weighs heavy.": {"metal": 10}}},
+            "fibre": {
+                "log10_stiffness": {"mean": 2.3, "std": 0.05},
+                "temperature_drop_c": {"mean": 1.5, "std": 0.3},
+            },
+        },
+        sentences={
+            "extended": {
+                "knock_on": {
+                    "distinct": {
+                        "It is probably made of glass.": {"glass": 8, "ceramic": 2},
+                        "It is probably made of metal.": {"metal": 10},
+                        "There is no obvious impact sound.": {"fibre": 10},
+                        "It could be plastic or ceramic.": {"plastic": 5, "ceramic": 5},
+                    },
+                    "indistinct": {"It sounds tinkling.": {"glass": 10}},
+                },
+                "weigh": {"adjective": {"It weighs heavy.": {"metal": 10}}},
+            },
+            "paper": {
+                "knock_on": {
+                    "distinct": {
+                        "The material cannot be certainly confirmed according to the impact sound. "
+                        "It could be plastic or ceramic.": {"plastic": 5, "ceramic": 5},
+                        "It is made of metal.": {"metal": 10},
+                    },
+                },
+                "weigh": {"table1": {"It weighs 150g.": {"glass": 10}, "It weighs 300g.": {"metal": 10}}},
+            },
         },
     )
 
@@ -189,7 +214,7 @@ def _calibration():
 def test_sentence_likelihood_from_counts(tmp_path):
     path = tmp_path / "perception.json"
     _calibration().save(path)
-    likelihood = SentenceLikelihood.load(path)
+    likelihood = SentenceLikelihood.load(path, Protocol.EXTENDED)
     p = likelihood.likelihood("knock_on", "It is probably made of glass.")
     assert set(p) == set(likelihood.materials) and all(v > 0 for v in p.values())
     assert max(p, key=p.get) == "glass" and p["fibre"] < p["ceramic"] < p["glass"]
@@ -205,6 +230,28 @@ def test_sentence_likelihood_from_counts(tmp_path):
     assert (
         canonical_sentence("It could be a with a 1% chance, or b with a 2% chance.") == "It could be a or b."
     )
+
+
+def test_paper_likelihood_reads_the_paper_tables_and_never_the_numeric_density(tmp_path):
+    path = tmp_path / "perception.json"
+    _calibration().save(path)
+    paper = SentenceLikelihood.load(path, Protocol.PAPER)
+    # "150g" is a Table 1 weight word under the paper protocol: counted, not a measured mass
+    p = paper.likelihood("weigh", "It weighs 150g.")
+    assert max(p, key=p.get) == "glass" and p["glass"] > 10 * p["metal"]
+    assert paper.likelihood("weigh", "It weighs heavy.") == paper.uniform()  # only the extended table has it
+    uncertain = paper.likelihood(
+        "knock_on",
+        "The material cannot be certainly confirmed according to the impact sound. "
+        "It could be plastic with a 48% chance, or ceramic with a 31% chance.",
+    )
+    assert uncertain["plastic"] > uncertain["metal"] and uncertain["ceramic"] > uncertain["glass"]
+    assert paper.likelihood("knock_on", "It is probably made of metal.") == paper.uniform()
+    calibration = _calibration()
+    calibration.sentences.pop("paper")
+    calibration.save(path)
+    with pytest.raises(ValueError, match="protocol 'paper'"):
+        SentenceLikelihood.load(path, Protocol.PAPER)
 
 
 def test_calibration_file_errors_name_the_file(tmp_path):

@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
+import typing
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol
 
 from pipeline.agent.transcript import Transcript
-from pipeline.types import LLMCall
+from pipeline.types import LLMCall, Protocol
 
 
 def _ignore_call(call: LLMCall) -> None:
@@ -20,12 +20,13 @@ class EpisodeContext:
 
     seed: int
     sound_mode: str  # distinct | indistinct
-    weight_mode: str = "adjective"  # adjective | numeric
+    weight_mode: str = "adjective"  # adjective | numeric (the extended protocol's weigh sentences)
+    protocol: Protocol = Protocol.PAPER
     on_llm_call: Callable[[LLMCall], None] = _ignore_call
     sim_time: Callable[[], float] = lambda: 0.0
 
 
-class Agent(Protocol):
+class Agent(typing.Protocol):
     """Reads the transcript and answers one line of text, as an LLM would.
 
     `spec` is the agent spec string (e.g. `bayes`, `gguf+grammar`); `model` names the model or

@@ -55,29 +55,49 @@ def valid_commands_hint(names: Sequence[str]) -> str:
     )
 
 
+@dataclass(frozen=True)
+class CommandParts:
+    """What a line in the command form says, before it is checked against the skills and the scene."""
+
+    skill: str  # normalised: 'knock on' → 'knock_on'
+    arguments: tuple[str, ...]  # the object arguments as written (quotes and blanks stripped)
+
+
+def read_command(line: str) -> CommandParts | None:
+    """The skill and arguments of a line of the form `> robot.<skill>(<args>)`, None for any other line."""
+    match = _COMMAND.match(_normalise(line))
+    if match is None:
+        return None
+    skill = re.sub(r"[\s\-]+", "_", match["skill"].strip())
+    arguments = [part.strip().strip(_QUOTES).strip() for part in match["args"].split(",")]
+    return CommandParts(skill, tuple(part for part in arguments if part))
+
+
+def scene_name(argument: str, names: Sequence[str]) -> str | None:
+    """The scene's display name that `argument` spells (case and spacing aside), None if none does."""
+    by_key = {_normalise(name): name for name in names}
+    return by_key.get(_normalise(argument))
+
+
 def parse_command(line: str, names: Sequence[str]) -> ParseResult:
     """Read one agent line against the scene's object `names` (display names)."""
-    by_key = {_normalise(name): name for name in names}
-    text = _normalise(line)
 
     def invalid(reason: str) -> ParseResult:
         return ParseResult(None, f"Invalid command: {reason}. {valid_commands_hint(names)}")
 
-    if not text:
+    if not _normalise(line):
         return invalid("the answer is empty, no command was given")
-    match = _COMMAND.match(text)
-    if match is None:
+    parts = read_command(line)
+    if parts is None:
         return invalid(f"no command of the form '> robot.<skill>(<object>)' in {line.strip()!r}")
-    skill = re.sub(r"[\s\-]+", "_", match["skill"].strip())
+    skill, arguments = parts.skill, parts.arguments
     if skill not in SKILLS:
         return invalid(f"unknown skill {skill!r}")
-    arguments = [part.strip().strip(_QUOTES).strip() for part in match["args"].split(",")]
-    arguments = [part for part in arguments if part]
     if not arguments:
         return invalid(f"robot.{skill}() names no object")
     if len(arguments) > 1:
         return invalid(f"robot.{skill}() names {len(arguments)} objects ({', '.join(arguments)}); use one")
-    name = by_key.get(_normalise(arguments[0]))
+    name = scene_name(arguments[0], names)
     if name is None:
         return invalid(f"{arguments[0]!r} is not an object in the scene")
     return ParseResult(Command(skill, name))

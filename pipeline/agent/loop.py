@@ -1,4 +1,8 @@
-"""The Matcha chat loop: the agent answers a line, the world executes it, feedback goes back."""
+"""The Matcha chat loop: the agent answers a line, the world executes it, feedback goes back.
+
+What happens to a line that is not one executable command depends on the protocol
+(pipeline.agent.commands): rejected (extended) or replaced as the paper's code does (paper).
+"""
 
 from __future__ import annotations
 
@@ -7,7 +11,7 @@ from dataclasses import dataclass
 from typing import Protocol
 
 from pipeline.agent.base import Agent
-from pipeline.agent.grammar import parse_command
+from pipeline.agent.commands import CommandReader, StrictCommands
 from pipeline.agent.transcript import Observation, Transcript, scene_line
 from pipeline.types import SKILLS, Turn
 
@@ -46,7 +50,7 @@ class ChatResult:
     invalid_commands: int
     actions: dict[str, int]
     picked: str | None
-    end_reason: str  # 'picked', 'max_rounds', 'max_invalid'
+    end_reason: str  # 'picked', 'forced_pick' (paper: after max_invalid), 'max_rounds', 'max_invalid'
     explanation: str
     transcript: Transcript
 
@@ -67,8 +71,13 @@ def run_chat(
     target: str,
     limits: ChatLimits,
     emit: Callable[[Turn], None],
+    commands: CommandReader | None = None,
 ) -> ChatResult:
-    """Run one conversation to its end; every turn goes to `emit` as it happens."""
+    """Run one conversation to its end; every turn goes to `emit` as it happens.
+
+    `commands` decides what a line leads to (default: strict rejection, the extended protocol).
+    """
+    commands = commands or StrictCommands()
     transcript = Transcript(instruction=instruction, names=names)
 
     def say(round_: int, speaker: str, text: str) -> None:
@@ -87,22 +96,23 @@ def run_chat(
         rounds += 1
         line = agent.next(transcript)
         say(rounds, "ai", line.strip())
-        parsed = parse_command(line, names)
-        if parsed.command is None:
-            invalid += 1
-            say(rounds, "system", str(parsed.error))
+        resolution = commands.resolve(line, names, invalid)
+        invalid += resolution.invalid
+        command = resolution.command
+        if command is None:
+            say(rounds, "system", str(resolution.message))
             if invalid >= limits.max_invalid:
                 end_reason = "max_invalid"
             continue
-        command = parsed.command
         report = environment.act(command.skill, command.object_name)
         actions[command.skill] += 1
         transcript.observations.append(Observation(command, report.feedback))
-        say(rounds, "feedback", report.feedback)
+        note = f"{resolution.message} " if resolution.message else ""
+        say(rounds, "feedback", note + report.feedback)
         if command.skill == "pick_up":
             picked = command.object_name
             success = picked == target and report.in_container is not False
-            end_reason = "picked"
+            end_reason = "forced_pick" if resolution.forced else "picked"
     say(rounds, "human", explanation_question(picked))
     explanation = agent.explain(transcript).strip()
     say(rounds, "explanation", explanation)

@@ -7,6 +7,7 @@ from pathlib import Path
 
 from pipeline.agent.base import Agent
 from pipeline.params import AgentParams
+from pipeline.types import Protocol
 
 PLANNERS = ("bayes", "sound_rule", "random")
 LLM_BACKENDS = ("gguf", "openai", "replay")
@@ -43,8 +44,9 @@ def parse_agent_spec(text: str) -> AgentSpec:
     return AgentSpec(text=text.strip(), kind=kind, argument=argument or None, grammar=grammar)
 
 
-def build_agent(text: str, agent_params: AgentParams, *, likelihood_path: Path) -> Agent:
-    """The agent for spec `text`, configured by the `agent` section of params.yaml."""
+def build_agent(text: str, agent_params: AgentParams, *, protocol: Protocol, likelihood_path: Path) -> Agent:
+    """The agent for spec `text` under `protocol`, configured by the `agent` section of params.yaml
+    (bayes: the protocol's sentence likelihoods; LLMs: the protocol's prompt)."""
     spec = parse_agent_spec(text)
     if spec.kind == "random":
         from pipeline.agent.planners.random_planner import RandomPlanner
@@ -59,15 +61,15 @@ def build_agent(text: str, agent_params: AgentParams, *, likelihood_path: Path) 
         from pipeline.perception.likelihood import SentenceLikelihood
 
         return BayesPlanner(
-            SentenceLikelihood.load(likelihood_path),
+            SentenceLikelihood.load(likelihood_path, protocol),
             spec.text,
             confidence=agent_params.bayes.confidence,
             max_actions=agent_params.bayes.max_actions,
         )
-    return _build_llm_agent(spec, agent_params)
+    return _build_llm_agent(spec, agent_params, protocol)
 
 
-def _build_llm_agent(spec: AgentSpec, agent_params: AgentParams) -> Agent:
+def _build_llm_agent(spec: AgentSpec, agent_params: AgentParams, protocol: Protocol) -> Agent:
     from pipeline.agent.backends.base import Backend
     from pipeline.agent.backends.cache import CachedBackend
     from pipeline.agent.llm_agent import LLMAgent
@@ -92,7 +94,7 @@ def _build_llm_agent(spec: AgentSpec, agent_params: AgentParams) -> Agent:
     return LLMAgent(
         spec.text,
         backend,
-        PromptTemplate.load(agent_params.prompt),
+        PromptTemplate.load(agent_params.prompts.of(protocol)),
         max_tokens=agent_params.max_tokens,
         explain_max_tokens=agent_params.explain_max_tokens,
         temperature=agent_params.temperature,

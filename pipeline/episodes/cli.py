@@ -9,7 +9,7 @@ from pathlib import Path
 
 from pipeline.params import Params
 from pipeline.paths import EPISODES_DIR
-from pipeline.types import EpisodeOutcome, SoundMode
+from pipeline.types import EpisodeOutcome, Protocol, SoundMode
 
 AGENT_HELP = (
     "agent spec: bayes, sound_rule, random, gguf[:PATH], openai:MODEL, replay:FILE (LLMs may add +grammar)"
@@ -35,6 +35,11 @@ def positive(text: str) -> int:
 def register(sub: argparse._SubParsersAction) -> None:
     """Add `episode` and `generate` to the `matcha` parser."""
     modes = [str(mode) for mode in SoundMode]
+    protocols = [str(protocol) for protocol in Protocol]
+    protocol_help = (
+        "paper: the paper's sentence model, prompt and invalid-command handling; extended: the project's "
+        "measured sentences, prompt and strict rejection (default: paper)"
+    )
     episode = sub.add_parser(
         "episode",
         help="run one episode (world x perception x agent) and print its transcript",
@@ -43,19 +48,22 @@ def register(sub: argparse._SubParsersAction) -> None:
     episode.add_argument("--agent", required=True, help=AGENT_HELP)
     episode.add_argument("--sound-mode", required=True, choices=modes)
     episode.add_argument("--seed", type=non_negative, required=True)
+    episode.add_argument("--protocol", choices=protocols, default=str(Protocol.PAPER), help=protocol_help)
     episode.add_argument("--out", type=Path, help="record the episode to this .mcap file")
     episode.set_defaults(handler=run_episode_command)
 
     generate = sub.add_parser(
         "generate",
         help="record the episodes of one setting into DIR/<episode_id>.mcap (resumes)",
-        description="Run episodes first_seed .. first_seed+N-1 of one setting (agent × sound mode) and "
+        description="Run episodes first_seed .. first_seed+N-1 of one setting (protocol × agent × sound "
+        "mode) and "
         "record each into DIR/<episode_id>.mcap. Complete recordings made from the same inputs are "
         "kept (a re-run resumes); an episode that fails is recorded as incomplete and the others go on. "
         "Defaults come from the `generate` and `ray` sections of the parameters.",
     )
     generate.add_argument("--agent", required=True, help=AGENT_HELP)
     generate.add_argument("--sound-mode", required=True, choices=modes)
+    generate.add_argument("--protocol", choices=protocols, default=str(Protocol.PAPER), help=protocol_help)
     generate.add_argument(
         "--episodes", type=non_negative, help="episodes to run (default: generate.episodes)"
     )
@@ -65,7 +73,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     generate.add_argument("--workers", type=positive, help="parallel workers (default: generate.workers)")
     generate.add_argument("--executor", choices=("local", "ray"), help="default: generate.executor")
     generate.add_argument(
-        "--out", type=Path, help=f"output folder (default: {EPISODES_DIR}/<agent>-<sound mode>)"
+        "--out", type=Path, help=f"output folder (default: {EPISODES_DIR}/<protocol>-<agent>-<sound mode>)"
     )
     generate.set_defaults(handler=run_generate)
 
@@ -86,7 +94,12 @@ def run_episode_command(args: argparse.Namespace, params: Params) -> int:
     from pipeline.record.writer import McapRecorder
 
     parse_agent_spec(args.agent)  # a bad spec is a usage error, before anything is built
-    spec = EpisodeSpec(agent=args.agent, sound_mode=SoundMode(args.sound_mode), seed=args.seed)
+    spec = EpisodeSpec(
+        agent=args.agent,
+        sound_mode=SoundMode(args.sound_mode),
+        seed=args.seed,
+        protocol=Protocol(args.protocol),
+    )
     runtime = EpisodeRuntime(params, render=args.out is not None)
     printer = TranscriptPrinter()
     if args.out is None:
@@ -112,13 +125,13 @@ def run_generate(args: argparse.Namespace, params: Params) -> int:
     defaults = params.generate
     episodes = defaults.episodes if args.episodes is None else args.episodes
     first_seed = defaults.first_seed if args.first_seed is None else args.first_seed
-    mode = SoundMode(args.sound_mode)
+    mode, protocol = SoundMode(args.sound_mode), Protocol(args.protocol)
     plan = GeneratePlan(
-        specs=[EpisodeSpec(args.agent, mode, first_seed + i) for i in range(episodes)],
+        specs=[EpisodeSpec(args.agent, mode, first_seed + i, protocol) for i in range(episodes)],
         workers=args.workers or defaults.workers,
         executor=args.executor or defaults.executor,
     )
-    setting = setting_name(args.agent, mode)
+    setting = setting_name(protocol, args.agent, mode)
     status = generate_setting(plan, params, args.out or EPISODES_DIR / setting, setting)
     sys.stderr.flush()
     return status

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from pipeline.agent.base import Agent, EpisodeContext
+from pipeline.agent.commands import command_reader
 from pipeline.agent.loop import ActionReport, ChatLimits, run_chat
 from pipeline.agent.observers import NullObserver
 from pipeline.episodes.runtime import EpisodeRuntime
@@ -46,7 +47,8 @@ class WorldEnvironment:
         feedback = self.perceiver.describe(obj, result)
         self.actions[skill] += 1
         self.observer.on_skill(result, feedback)
-        in_container = (bool(result.in_container) and result.motion_ok) if skill is Skill.PICK_UP else None
+        picking = Skill(skill) is Skill.PICK_UP
+        in_container = (bool(result.in_container) and result.motion_ok) if picking else None
         return ActionReport(feedback.text, in_container)
 
 
@@ -77,6 +79,7 @@ def episode_metadata(spec: EpisodeSpec, scene: Scene, agent: Agent, params: Para
         "episode_id": spec.episode_id,
         "seed": spec.seed,
         "setting": spec.setting,
+        "protocol": str(spec.protocol),
         "agent": spec.agent,
         "model": agent.model,
         "sound_mode": str(spec.sound_mode),
@@ -102,8 +105,8 @@ def run_episode(
         params = runtime.params
         world = runtime.world
         scene, _frame = observe_scene(world, spec.seed)
-        perceiver = runtime.perceiver(spec.sound_mode, spec.seed)
-        agent = runtime.agent(spec.agent)
+        perceiver = runtime.perceiver(spec.sound_mode, spec.seed, spec.protocol)
+        agent = runtime.agent(spec.agent, spec.protocol)
         observer.on_scene(scene, episode_metadata(spec, scene, agent, params))
         environment = WorldEnvironment(world, perceiver, scene, observer)
         agent.start(
@@ -111,6 +114,7 @@ def run_episode(
                 spec.seed,
                 spec.sound_mode,
                 params.agent.weight_mode,
+                spec.protocol,
                 observer.on_llm_call,
                 lambda: world.sim_time,
             )
@@ -129,6 +133,7 @@ def run_episode(
             target=target,
             limits=ChatLimits(params.agent.max_rounds, params.agent.max_invalid),
             emit=emit,
+            commands=command_reader(spec.protocol, spec.seed, params.agent.max_invalid),
         )
         outcome = EpisodeOutcome(
             success=chat.success,

@@ -2,14 +2,26 @@
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
-from pipeline.types import EpisodeId, SoundMode
+from pipeline.types import EpisodeId, Protocol, SoundMode
+
+_UNSAFE = re.compile(r"[^A-Za-z0-9._+-]")
 
 
-def setting_name(agent: str, sound_mode: SoundMode | str) -> str:
-    """The name of a setting (agent × sound mode): its output folder and its rows in the report."""
-    return f"{agent}-{SoundMode(sound_mode)}"
+def safe_name(agent: str) -> str:
+    """An agent spec as a file and folder name: every character outside [A-Za-z0-9._+-] becomes '_'.
+
+    'openai:gpt-4o-mini' → 'openai_gpt-4o-mini', 'gguf:/models/m.gguf' → 'gguf__models_m.gguf'
+    (Windows, object stores and shells choke on ':' and '/'); the spec itself stays in the metadata.
+    """
+    return _UNSAFE.sub("_", agent.strip())
+
+
+def setting_name(protocol: Protocol | str, agent: str, sound_mode: SoundMode | str) -> str:
+    """The name of a setting (protocol × agent × sound mode): its folder and its rows in the report."""
+    return f"{Protocol(protocol)}-{safe_name(agent)}-{SoundMode(sound_mode)}"
 
 
 def episode_id(setting: str, seed: int) -> EpisodeId:
@@ -19,20 +31,22 @@ def episode_id(setting: str, seed: int) -> EpisodeId:
 
 @dataclass(frozen=True)
 class EpisodeSpec:
-    """Which episode to run: agent spec, sound description mode and seed."""
+    """Which episode to run: agent spec, sound description mode, seed and protocol."""
 
     agent: str
     sound_mode: SoundMode
     seed: int
+    protocol: Protocol = Protocol.PAPER
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "sound_mode", SoundMode(self.sound_mode))
+        object.__setattr__(self, "protocol", Protocol(self.protocol))
         if self.seed < 0:
             raise ValueError(f"seed must not be negative, got {self.seed}")
 
     @property
     def setting(self) -> str:
-        return setting_name(self.agent, self.sound_mode)
+        return setting_name(self.protocol, self.agent, self.sound_mode)
 
     @property
     def episode_id(self) -> EpisodeId:

@@ -18,13 +18,14 @@ from pipeline.perception.calibration import (
     fit_haptic_thresholds,
     fit_weight_bands,
     reading_stats,
+    touch_density,
     weight_density,
 )
 from pipeline.perception.likelihood import canonical_sentence
 from pipeline.perception.perceiver import Perceiver
 from pipeline.perception.scene import observe_scene
 from pipeline.perception.sound import ImpactSounds
-from pipeline.types import EXPLORING_SKILLS, SceneObject, SkillResult, Trajectory
+from pipeline.types import EXPLORING_SKILLS, Protocol, SceneObject, SkillResult, Trajectory
 from pipeline.world.materials import MATERIALS
 from pipeline.world.world import World
 
@@ -101,13 +102,22 @@ def readings_table(measured: list[Measured]) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-# (skill, table name, sound mode, weight mode) of every sentence table the calibration counts.
-SENTENCE_TABLES = (
-    ("knock_on", "distinct", "distinct", "adjective"),
-    ("knock_on", "indistinct", "indistinct", "adjective"),
-    ("touch", "touch", "distinct", "adjective"),
-    ("weigh", "adjective", "distinct", "adjective"),
-)
+# (skill, table name, sound mode, weight mode) of every sentence table the calibration counts per
+# protocol (the paper's weigh sentences do not depend on the weight mode: Table 1 words and numbers).
+SENTENCE_TABLES: dict[Protocol, tuple[tuple[str, str, str, str], ...]] = {
+    Protocol.PAPER: (
+        ("knock_on", "distinct", "distinct", "adjective"),
+        ("knock_on", "indistinct", "indistinct", "adjective"),
+        ("touch", "touch", "distinct", "adjective"),
+        ("weigh", "table1", "distinct", "adjective"),
+    ),
+    Protocol.EXTENDED: (
+        ("knock_on", "distinct", "distinct", "adjective"),
+        ("knock_on", "indistinct", "indistinct", "adjective"),
+        ("touch", "touch", "distinct", "adjective"),
+        ("weigh", "adjective", "distinct", "adjective"),
+    ),
+}
 
 
 class CachedClassifier:
@@ -135,13 +145,15 @@ def count_sentences(
     sounds: ImpactSounds,
     draws: int,
     seed: int,
+    protocol: Protocol,
 ) -> dict[str, dict[str, dict[str, dict[str, int]]]]:
-    """skill -> table -> canonical sentence -> material -> how often it was said, over `draws` per object."""
+    """skill -> table -> canonical sentence -> material -> how often it was said under `protocol`,
+    over `draws` per object (each draw is a new episode seed: new clips and new assigned phrases)."""
     counts: dict[str, dict[str, dict[str, dict[str, int]]]] = {}
-    for draw in tqdm(range(draws), desc="calibrate: sentences", unit="draw"):
-        for skill, table_name, sound_mode, weight_mode in SENTENCE_TABLES:
+    for draw in tqdm(range(draws), desc=f"calibrate: {protocol} sentences", unit="draw"):
+        for skill, table_name, sound_mode, weight_mode in SENTENCE_TABLES[protocol]:
             perceiver = Perceiver.from_parts(
-                calibration, classifier, sounds, sound_mode, weight_mode, seed + draw
+                calibration, classifier, sounds, sound_mode, weight_mode, seed + draw, protocol
             )
             table = counts.setdefault(skill, {}).setdefault(table_name, {})
             for item in measured:
@@ -176,13 +188,18 @@ def run_calibration(
         thud_level_db=settings.thud_level_db,
         sample_rate=classifier.sample_rate,
         weight_density=weight_density(table),
+        touch_density=touch_density(table),
         readings=reading_stats(table),
         objects=len(table),
         seed=seed,
     )
-    calibration.sentences = count_sentences(
-        measured, calibration, CachedClassifier(classifier), sounds, settings.sentence_draws, seed
-    )
+    cached = CachedClassifier(classifier)
+    calibration.sentences = {
+        protocol: count_sentences(
+            measured, calibration, cached, sounds, settings.sentence_draws, seed, protocol
+        )
+        for protocol in Protocol
+    }
     calibration.save(out_path)
     if plot_path is not None:
         from pipeline.perception.plots import plot_readings

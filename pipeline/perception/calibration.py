@@ -1,5 +1,5 @@
 """The perception calibration (models/perception.json): thresholds fitted from sampled objects, and
-how often each sentence occurs per material."""
+how often each sentence occurs per material under each protocol."""
 
 from __future__ import annotations
 
@@ -13,9 +13,10 @@ import numpy as np
 import pandas as pd
 
 from pipeline.perception.haptics import ADJECTIVES, OPPOSITES, material_uses
+from pipeline.perception.paper_words import touch_features
 from pipeline.perception.thresholds import best_split
 
-FORMAT = "matcha-perception-calibration/1"
+FORMAT = "matcha-perception-calibration/2"
 READINGS = (
     "impact_speed",
     "peak_force",
@@ -39,8 +40,9 @@ class Calibration:
     thud_level_db: float  # loudness of a knock on a material without recordings
     sample_rate: int  # audio rate of the sound model the sentences were measured with
     weight_density: dict[str, dict[str, float]]  # material -> {mean_g, std_g} of weighed masses
-    sentences: dict[str, dict[str, dict[str, dict[str, int]]]] = field(default_factory=dict)
-    # skill -> mode -> canonical sentence -> material -> count
+    touch_density: dict[str, dict[str, dict[str, float]]]  # material -> touch feature -> {mean, std}
+    sentences: dict[str, dict[str, dict[str, dict[str, dict[str, int]]]]] = field(default_factory=dict)
+    # protocol -> skill -> table -> canonical sentence -> material -> count
     readings: dict[str, dict[str, dict[str, float]]] = field(
         default_factory=dict
     )  # material -> reading -> stats
@@ -109,6 +111,20 @@ def weight_density(table: pd.DataFrame) -> dict[str, dict[str, float]]:
     """Mean and spread of the weighed mass per material (for numeric weight likelihoods)."""
     stats = table.groupby("material")["mass_g"].agg(["mean", "std"])
     return {m: {"mean_g": float(row["mean"]), "std_g": float(row["std"])} for m, row in stats.iterrows()}
+
+
+def touch_density(table: pd.DataFrame) -> dict[str, dict[str, dict[str, float]]]:
+    """Mean and spread of each touch feature per material (the paper protocol's touch evidence)."""
+    out: dict[str, dict[str, dict[str, float]]] = {}
+    for material, group in table.groupby("material"):
+        rows = group[["stiffness", "temperature_drop_c", "friction"]].to_dict("records")
+        features = pd.DataFrame([touch_features(**row) for row in rows])
+        out[str(material)] = {
+            name: {"mean": float(values.mean()), "std": float(values.std())}
+            for name, values in features.items()
+            if values.notna().any()
+        }
+    return out
 
 
 def reading_stats(table: pd.DataFrame) -> dict[str, dict[str, dict[str, float]]]:

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from pipeline.params import Params
 from pipeline.paths import DATASET_DIR, PERCEPTION_CALIBRATION, SOUND_MODEL
-from pipeline.types import SKILLS, SoundMode
+from pipeline.types import SKILLS, Protocol, SoundMode
 
 
 def run_calibrate(args: argparse.Namespace, params: Params) -> int:
@@ -82,6 +82,7 @@ def _demo_perceivers(args: argparse.Namespace, params: Params) -> dict[SoundMode
             mode,
             params.agent.weight_mode,
             args.seed,
+            Protocol.EXTENDED,
         )
         for mode in SoundMode
     }

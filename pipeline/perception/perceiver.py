@@ -1,4 +1,10 @@
-"""The perceiver: one skill's raw readings → the sentence the agent is told (pipeline.types.Feedback)."""
+"""The perceiver: one skill's raw readings → the sentence the agent is told (pipeline.types.Feedback).
+
+The protocol picks the sentence model: `extended` says what the readings measure (the most specific
+Table 1 phrase that holds, the weight band's words or grams, the extended sound sentences);
+`paper` assigns each object Table 1 phrases of the material its readings indicate and phrases
+knocks as the paper does (pipeline.perception.paper_words).
+"""
 
 from __future__ import annotations
 
@@ -9,11 +15,18 @@ import numpy as np
 
 from pipeline.perception.calibration import Calibration
 from pipeline.perception.haptics import ADJECTIVES, adjective_holds, haptic_sentence
+from pipeline.perception.paper_words import (
+    paper_sound_sentence,
+    paper_touch_sentence,
+    paper_weight_sentence,
+    touch_material,
+)
 from pipeline.perception.sound import ImpactClip, ImpactSounds, impact_gain, sound_sentence
 from pipeline.perception.weight import weight_band, weight_sentence
 from pipeline.types import (
     Feedback,
     KnockReadings,
+    Protocol,
     SceneObject,
     SkillResult,
     SoundMode,
@@ -48,13 +61,14 @@ class Perceiver:
         sound_mode: str,
         weight_mode: str,
         seed: int,
+        protocol: Protocol,
     ):
         from training.predict import SoundClassifier
 
         calibration = Calibration.load(calibration_path)
         classifier = SoundClassifier.load(sound_model_path, expect={"sample_rate": calibration.sample_rate})
         sounds = ImpactSounds(dataset_dir, classifier.sample_rate, calibration.thud_level_db)
-        self._setup(calibration, classifier, sounds, sound_mode, weight_mode, seed)
+        self._setup(calibration, classifier, sounds, sound_mode, weight_mode, seed, protocol)
 
     @classmethod
     def from_parts(
@@ -65,16 +79,23 @@ class Perceiver:
         sound_mode: str,
         weight_mode: str,
         seed: int,
+        protocol: Protocol,
     ) -> Perceiver:
         """A perceiver from objects already in memory (used by `matcha calibrate` and tests)."""
         perceiver = cls.__new__(cls)
-        perceiver._setup(calibration, classifier, sounds, sound_mode, weight_mode, seed)
+        perceiver._setup(calibration, classifier, sounds, sound_mode, weight_mode, seed, protocol)
         return perceiver
 
-    def _setup(self, calibration, classifier, sounds, sound_mode, weight_mode, seed) -> None:
+    def _setup(self, calibration, classifier, sounds, sound_mode, weight_mode, seed, protocol) -> None:
         sound_mode, weight_mode = SoundMode(sound_mode), WeightMode(weight_mode)
         self.calibration, self.classifier, self.sounds = calibration, classifier, sounds
         self.sound_mode, self.weight_mode, self.seed = sound_mode, weight_mode, int(seed)
+        self.protocol = Protocol(protocol)
+
+    @staticmethod
+    def object_key(obj: SceneObject) -> str:
+        """Names an object within its episode (and apart from other scenes' objects of the same id)."""
+        return f"{obj.object_id}|{obj.truth.mass_kg:.9f}"
 
     def rng_for(self, obj: SceneObject, result: SkillResult) -> np.random.Generator:
         """Random stream of one description: fixed by the perceiver seed, the object and the skill's time."""
@@ -103,10 +124,17 @@ class Perceiver:
         if not result.motion_ok:
             return Feedback(text=failure_sentence(result), modality="action", evidence=evidence)
         readings = result.readings
+        paper = self.protocol is Protocol.PAPER
         if isinstance(readings, KnockReadings):
             clip, prediction = self.hear(obj.truth.material, readings, rng)
-            text = sound_sentence(prediction.probabilities, prediction.material, self.sound_mode, rng)
+            if not paper:
+                text = sound_sentence(prediction.probabilities, prediction.material, self.sound_mode, rng)
+            elif clip.clip_id is None:  # no recording of this material: the paper knows it for certain
+                text = paper_sound_sentence({obj.truth.material: 1.0}, self.sound_mode, rng)
+            else:
+                text = paper_sound_sentence(prediction.probabilities, self.sound_mode, rng)
             evidence.update(
+                protocol=self.protocol,
                 sound_mode=self.sound_mode,
                 clip_id=clip.clip_id,
                 gain=clip.gain,
@@ -119,14 +147,19 @@ class Perceiver:
         if isinstance(readings, TouchReadings):
             thresholds = self.calibration.haptic_thresholds
             evidence["adjectives"] = [w for w in ADJECTIVES if adjective_holds(w, readings, thresholds)]
-            return Feedback(
-                text=haptic_sentence(readings, thresholds, rng), modality="haptics", evidence=evidence
-            )
+            if paper:
+                material = touch_material(readings, self.calibration.touch_density)
+                evidence["indicated_material"] = material
+                text = paper_touch_sentence(material, self.seed, self.object_key(obj))
+            else:
+                text = haptic_sentence(readings, thresholds, rng)
+            return Feedback(text=text, modality="haptics", evidence=evidence)
         if isinstance(readings, WeighReadings):
-            mass = readings.mass_g
-            evidence.update(
-                weight_mode=self.weight_mode, band=weight_band(mass, self.calibration.weight_bands)
-            )
-            text = weight_sentence(mass, self.weight_mode, self.calibration.weight_bands, rng)
+            mass, bands = readings.mass_g, self.calibration.weight_bands
+            evidence.update(weight_mode=self.weight_mode, band=weight_band(mass, bands))
+            if paper:
+                text = paper_weight_sentence(mass, bands, self.seed, self.object_key(obj))
+            else:
+                text = weight_sentence(mass, self.weight_mode, bands, rng)
             return Feedback(text=text, modality="weight", evidence=evidence)
         raise ValueError(f"no sentence for the readings of skill {result.skill!r}: {readings!r}")

@@ -2,7 +2,8 @@
 
 The segmentation render plays the part of an object detector (which pixels belong to which
 object, and its shape class); the colour name comes from the RGB pixels; objects of the same colour
-and shape are told apart by where they appear in the image ("on the left" / "on the right").
+and shape are told apart by where they appear in the image ("on the left", "in the middle", "second
+from the left", ... "on the right").
 """
 
 from __future__ import annotations
@@ -68,21 +69,33 @@ def detect(view: CameraView) -> list[Detection]:
     return name_detections(detections)
 
 
+ORDINALS = ("first", "second", "third", "fourth", "fifth", "sixth")
+
+
+def place_phrase(index: int, count: int) -> str:
+    """Where the `index`-th of `count` look-alikes (left to right) stands: 'on the left', 'in the
+    middle' (one of three), 'second from the left' / '... from the right' (four or more), 'on the right'."""
+    if index == 0:
+        return "on the left"
+    if index == count - 1:
+        return "on the right"
+    if count == 3:
+        return "in the middle"
+    from_right = count - 1 - index
+    if index <= from_right:
+        return f"{ORDINALS[index]} from the left"
+    return f"{ORDINALS[from_right]} from the right"
+
+
 def name_detections(detections: list[Detection]) -> list[Detection]:
-    """Unique display names: '<colour> <shape>', and 'on the left/right' ('in the middle') for look-alikes."""
+    """Unique display names: '<colour> <shape>', and a place in the image for look-alikes."""
     named = []
     for det in detections:
         same = sorted(
             (d for d in detections if (d.colour, d.shape) == (det.colour, det.shape)), key=lambda d: d.image_x
         )
         base = f"{det.colour} {det.shape}"
-        if len(same) == 1:
-            name = base
-        elif det is same[0]:
-            name = f"{base} on the left"
-        elif det is same[-1]:
-            name = f"{base} on the right"
-        else:
-            name = f"{base} in the middle"
+        index = next(i for i, d in enumerate(same) if d is det)
+        name = base if len(same) == 1 else f"{base} {place_phrase(index, len(same))}"
         named.append(Detection(**{**det.__dict__, "name": name}))
     return named

@@ -20,6 +20,7 @@ from pipeline.types import SKILLS
 EPISODE_COLUMNS = [
     "episode_id",
     "setting",
+    "protocol",
     "agent",
     "model",
     "sound_mode",
@@ -119,6 +120,7 @@ def episode_row(record: EpisodeRecord) -> tuple[dict[str, Any], list[dict[str, A
     row = {
         "episode_id": episode_id,
         "setting": episode.get("setting", ""),
+        "protocol": episode.get("protocol", "extended"),  # recorded before protocols: today's extended
         "agent": episode.get("agent", ""),
         "model": episode.get("model", ""),
         "sound_mode": episode.get("sound_mode", ""),

@@ -1,4 +1,4 @@
-"""Sampling one scenario from a seed (DESIGN.md §4): materials, colours, shapes, placement."""
+"""Sampling one scenario from a seed: materials, colours, shapes, placement of 2, 3 or 4 objects."""
 
 from __future__ import annotations
 
@@ -31,7 +31,7 @@ class ObjectSpec:
 
 @dataclass(frozen=True)
 class Scenario:
-    """The sampled scenario: instruction, target and the three objects (in id order)."""
+    """The sampled scenario: instruction, target and the objects (in id order)."""
 
     seed: int
     target_material: str
@@ -48,14 +48,20 @@ def scenario_rng(seed: int) -> np.random.Generator:
     return np.random.default_rng([int(seed), 0])
 
 
-def sample_materials(rng: np.random.Generator) -> tuple[str, list[str]]:
-    """Target material and the three object materials in object order (target at a random slot)."""
+OBJECT_COUNTS = (2, 3, 4)
+
+
+def sample_materials(rng: np.random.Generator, count: int = 3) -> tuple[str, list[str]]:
+    """Target material and the `count` object materials in object order (target at a random slot;
+    the distractors drawn with replacement from the other materials)."""
+    if count not in OBJECT_COUNTS:
+        raise ValueError(f"world.objects must be one of {OBJECT_COUNTS}, got {count}")
     names = list(MATERIALS)
     target = names[int(rng.integers(len(names)))]
     others = [m for m in names if m != target]
-    distractors = [others[int(i)] for i in rng.integers(len(others), size=2)]
+    distractors = [others[int(i)] for i in rng.integers(len(others), size=count - 1)]
     ordered = [target, *distractors]
-    order = rng.permutation(3)
+    order = rng.permutation(count)
     return target, [ordered[int(i)] for i in order]
 
 
@@ -73,12 +79,13 @@ def sample_positions(
     raise RuntimeError(f"could not place {count} objects {MIN_SPACING} m apart in {PLACE_X} x {PLACE_Y}")
 
 
-def sample_scenario(seed: int, cylinder_fraction: float = 0.0) -> Scenario:
-    """The scenario of `seed`: everything random about a scene comes from this one draw."""
+def sample_scenario(seed: int, cylinder_fraction: float = 0.0, objects: int = 3) -> Scenario:
+    """The scenario of `seed` with `objects` objects: everything random about a scene comes from this
+    one draw (3 objects: the same scenes for the same seeds as before the count was a parameter)."""
     if not 0.0 <= cylinder_fraction <= 1.0:
         raise ValueError(f"world.cylinder_fraction must be in [0, 1], got {cylinder_fraction}")
     rng = scenario_rng(seed)
-    target, materials = sample_materials(rng)
+    target, materials = sample_materials(rng, objects)
     positions = sample_positions(rng, len(materials))
     objects = []
     target_slots = [i for i, m in enumerate(materials) if m == target]

@@ -43,7 +43,7 @@ class World:
         """Sample the scenario of `seed`, build it and let it settle; the clock restarts at 0."""
         self.close()
         p = self.params
-        self.scenario = scenario = sample_scenario(seed, p.cylinder_fraction)
+        self.scenario = scenario = sample_scenario(seed, p.cylinder_fraction, p.objects)
         self.mjcf = build_mjcf(scenario, p.timestep, p.camera_width, p.camera_height)
         self.model = mujoco.MjModel.from_xml_string(self.mjcf)
         self.data = mujoco.MjData(self.model)

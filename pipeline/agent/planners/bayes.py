@@ -1,8 +1,8 @@
 """`bayes`: an information-gain planner over the objects' materials.
 
 Hypotheses: which object is the target (it has the instructed material) and the materials of the
-two others (uniform, with replacement, over the remaining materials). Each feedback sentence
-updates the posterior with P(sentence | material) from `models/perception.json`. The next command
+others (uniform, with replacement, over the remaining materials), for any number of objects. Each
+feedback sentence updates the posterior with P(sentence | material) from `models/perception.json`. The next command
 is the skill and object with the highest expected information gain about which object is the
 target; the planner picks up the most probable target once it is confident enough, when nothing
 more can be learnt, or when its action budget is spent.
@@ -18,7 +18,7 @@ from pipeline.agent.base import EpisodeContext
 from pipeline.agent.planners.base import Planner
 from pipeline.agent.planners.outcomes import Likelihood, OutcomeTable, candidate_sentences, outcome_table
 from pipeline.agent.transcript import Transcript
-from pipeline.types import EXPLORING_SKILLS
+from pipeline.types import EXPLORING_SKILLS, Protocol
 
 REPEATABLE_SKILLS = ("knock_on",)  # a new clip each time; touch and weigh read the same again
 
@@ -55,11 +55,13 @@ class BayesPlanner(Planner):
         super().start(context)
         self._picked_reason = ""
         self.target_probability = np.zeros(0)
-        self.tables = self._outcome_tables(context.sound_mode, context.weight_mode)
+        # the paper's weigh sentences are Table 1 words and numbers whatever the weight mode
+        weight_mode = context.weight_mode if context.protocol is Protocol.EXTENDED else None
+        self.tables = self._outcome_tables(context.sound_mode, weight_mode)
 
-    def _outcome_tables(self, sound_mode: str, weight_mode: str) -> dict[str, OutcomeTable]:
+    def _outcome_tables(self, sound_mode: str, weight_mode: str | None) -> dict[str, OutcomeTable]:
         """The informative skills' outcome tables for these description modes (computed once)."""
-        key = (sound_mode, weight_mode)
+        key = (sound_mode, str(weight_mode))
         if key not in self._tables_by_mode:
             modes = {"knock_on": sound_mode, "touch": None, "weigh": weight_mode}
             tables = {

@@ -1,7 +1,7 @@
 """`sound_rule`: the paper's sound-only baseline.
 
 Knock on the objects in random order until one sounds like the target material, then pick it up;
-if none does, pick up one of them at random.
+if none does, pick up one of them at random. It reads the knock sentences of both protocols.
 """
 
 from __future__ import annotations
@@ -11,18 +11,23 @@ import re
 from pipeline.agent.base import EpisodeContext
 from pipeline.agent.planners.base import Planner
 from pipeline.agent.transcript import Transcript
-from pipeline.perception.vocabulary import DESCRIPTIONS
+from pipeline.perception.vocabulary import DESCRIPTIONS, NO_IMPACT_MATERIAL, NO_IMPACT_SENTENCE
 
-_PROBABLY = re.compile(r"probably made of (?P<material>\w+)")
+# distinct sentences of both protocols name the most probable class first
+_MADE_OF = re.compile(r"(?:^|\. )it is (?:probably )?made of (?P<material>\w+)")
 _COULD_BE = re.compile(r"could be (?P<material>\w+) with")
-_SOUNDS = re.compile(r"sounds (?P<words>.+?)\.?$")
+# indistinct: 'It sounds A.' or the paper's 'It sounds A mostly and also a little bit B.'
+_SOUNDS = re.compile(r"sounds (?P<words>.+?)(?: mostly and also a little bit .+?)?\.?$")
 
 
 def heard_materials(sentence: str) -> set[str]:
-    """The materials a knock's sentence points to (distinct: the best class; indistinct: every
-    material whose Table 1 sound words contain the adjective; no clear impact: none)."""
-    text = sentence.strip().lower()
-    for pattern in (_PROBABLY, _COULD_BE):
+    """The materials a knock's sentence points to: distinct, the best class; indistinct, every
+    material whose Table 1 sound words contain the (first) adjective; no clear impact, the material
+    without impact recordings (its words are the ones a silent knock is described with)."""
+    text = " ".join(sentence.strip().lower().split())
+    if text == NO_IMPACT_SENTENCE.lower():
+        return {NO_IMPACT_MATERIAL}
+    for pattern in (_MADE_OF, _COULD_BE):
         match = pattern.search(text)
         if match:
             return {match["material"]}
