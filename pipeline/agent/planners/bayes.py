@@ -2,10 +2,10 @@
 
 Hypotheses: which object is the target (it has the instructed material) and the materials of the
 others (uniform, with replacement, over the remaining materials), for any number of objects. Each
-feedback sentence updates the posterior with P(sentence | material) from `models/perception.json`. The next command
-is the skill and object with the highest expected information gain about which object is the
-target; the planner picks up the most probable target once it is confident enough, when nothing
-more can be learnt, or when its action budget is spent.
+feedback sentence updates the posterior with P(sentence | material) of the episode's protocol from
+`models/perception.json`. The next command is the skill and object with the highest expected
+information gain about which object is the target; the planner picks up the most probable target
+once it is confident enough, when nothing more can be learnt, or when its action budget is spent.
 """
 
 from __future__ import annotations
