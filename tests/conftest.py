@@ -17,7 +17,12 @@ SMALL_PIPELINE = {
     "augment": {"copies": 2},
     "train": {"epochs": 12, "patience": 4},
     "calibrate": {"objects_per_material": 6, "sentence_draws": 2},
-    "generate": {"agents": ["bayes", "sound_rule"], "sound_modes": ["distinct"], "episodes": 2, "workers": 1},
+    "generate": {
+        "agents": {"paper": ["bayes", "sound_rule"], "extended": []},
+        "sound_modes": ["distinct"],
+        "episodes": 2,
+        "workers": 1,
+    },
 }
 
 

@@ -10,6 +10,8 @@ from pipeline.agent.backends.base import CompletionRequest
 from pipeline.agent.backends.cache import CachedBackend
 from pipeline.agent.backends.replay import ReplayBackend
 from pipeline.agent.spec import build_agent, parse_agent_spec
+from pipeline.params import AgentParams
+from pipeline.types import Protocol
 
 
 def test_cache_answers_repeats_from_disk_and_keys_on_every_parameter(tmp_path: Path) -> None:
@@ -79,9 +81,12 @@ def test_bad_agent_specs_are_refused(text: str, message: str) -> None:
 def test_replay_spec_builds_an_uncached_llm_agent(tmp_path: Path) -> None:
     lines = tmp_path / "lines.txt"
     lines.write_text("> robot.pick_up(blue block)\n")
+    agent_params = AgentParams(cache_dir=tmp_path / "c")
     agent = build_agent(
-        f"replay:{lines}", {"cache_dir": str(tmp_path / "c")}, likelihood_path=tmp_path / "none"
+        f"replay:{lines}", agent_params, protocol=Protocol.PAPER, likelihood_path=tmp_path / "none"
     )
     assert agent.model == "lines.txt" and "robot.knock_on()" in agent.prompt_text
     with pytest.raises(FileNotFoundError, match="replay file"):
-        build_agent("replay:/nonexistent.txt", {}, likelihood_path=tmp_path)
+        build_agent(
+            "replay:/nonexistent.txt", agent_params, protocol=Protocol.PAPER, likelihood_path=tmp_path
+        )

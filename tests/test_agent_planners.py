@@ -11,6 +11,13 @@ from pipeline.agent.planners.bayes import BayesPlanner
 from pipeline.agent.planners.outcomes import outcome_table, vocabulary_sentences
 from pipeline.agent.planners.random_planner import RandomPlanner
 from pipeline.agent.planners.sound_rule import SoundRulePlanner, heard_materials
+from pipeline.perception.paper_words import paper_sound_sentence
+from pipeline.perception.vocabulary import (
+    DESCRIPTIONS,
+    NO_CLEAR_IMPACT,
+    distinct_sound_sentence,
+    indistinct_sound_sentence,
+)
 
 MATERIALS = ["metal", "glass", "ceramic", "plastic", "fibre"]
 WEIGHT = {
@@ -41,11 +48,14 @@ class TableLikelihood:
         return dict.fromkeys(MATERIALS, 0.2)
 
 
+COLOURS = ("red block", "blue block", "green block", "purple block")
+
+
 class SimulatedTable:
-    """Three objects with hidden materials; knocks and weighs are drawn from the table above."""
+    """Objects with hidden materials; knocks and weighs are drawn from the table above."""
 
     def __init__(self, materials: list[str], rng: np.random.Generator) -> None:
-        self.materials = dict(zip(("red block", "blue block", "green block"), materials, strict=True))
+        self.materials = dict(zip(COLOURS[: len(materials)], materials, strict=True))
         self.rng = rng
         self.sim_time = 0.0
         self.likelihood = TableLikelihood()
@@ -64,12 +74,12 @@ class SimulatedTable:
         return ActionReport("It feels hard.")
 
 
-def play(planner: object, seed: int) -> ChatResult:
+def play(planner: object, seed: int, objects: int = 3) -> ChatResult:
     rng = np.random.default_rng(seed)
     target = MATERIALS[seed % 5]
     others = [m for m in MATERIALS if m != target]
-    materials = [str(m) for m in rng.choice(others, size=2)]
-    position = int(rng.integers(3))
+    materials = [str(m) for m in rng.choice(others, size=objects - 1)]
+    position = int(rng.integers(objects))
     materials.insert(position, target)
     env = SimulatedTable(materials, rng)
     names = tuple(env.materials)
@@ -80,7 +90,7 @@ def play(planner: object, seed: int) -> ChatResult:
         instruction=f"pick up the {target} block",
         names=names,
         target=names[position],
-        limits=ChatLimits(),
+        limits=ChatLimits(max_rounds=15, max_invalid=5),
         emit=lambda turn: None,
     )
     return result
@@ -93,7 +103,43 @@ def test_sound_sentences_point_to_materials() -> None:
     }
     assert heard_materials("It sounds tinkling and brittle.") == {"glass", "ceramic"}
     assert heard_materials("It sounds muted.") == {"fibre"}
-    assert heard_materials("There is no obvious impact sound.") == set()
+    assert heard_materials("There is no obvious impact sound.") == {"fibre"}
+    assert heard_materials("It is made of metal.") == {"metal"}
+    assert heard_materials("It sounds dull mostly and also a little bit rattling.") == {"plastic"}
+    assert heard_materials(
+        "Invalid target. Randomly knock on the red block instead. It is made of glass."
+    ) == {"glass"}
+    assert heard_materials("It feels hard.") == set()
+
+
+def every_knock_sentence(material: str) -> set[str]:
+    """Every sentence either protocol says of a knock the classifier hears as `material` (for fibre,
+    which has no recordings, also a silent knock), in both sound modes."""
+    second, third = [m for m in MATERIALS if m != material][:2]
+    heard = [
+        {material: p, second: 0.6 * (1 - p), third: 0.4 * (1 - p), NO_CLEAR_IMPACT: 0.0}
+        for p in (0.95, 0.7, 0.45)
+    ]
+    if material == "fibre":
+        heard.append({"metal": 0.0, NO_CLEAR_IMPACT: 1.0})
+    sentences = set()
+    for probabilities in heard:
+        silent = probabilities[NO_CLEAR_IMPACT] == 1.0
+        sentences.add(distinct_sound_sentence(probabilities))
+        for seed in range(40):
+            rng = np.random.default_rng(seed)
+            sentences.add(indistinct_sound_sentence(None if silent else material, rng))
+            sentences.add(paper_sound_sentence(probabilities, "distinct", rng))
+            sentences.add(paper_sound_sentence(probabilities, "indistinct", rng))
+    return sentences
+
+
+@pytest.mark.parametrize("material", MATERIALS)
+def test_sound_rule_understands_every_knock_sentence_of_both_protocols(material: str) -> None:
+    sentences = every_knock_sentence(material)
+    assert len(sentences) >= len(DESCRIPTIONS[material].sound) + 3  # both modes, both protocols
+    for sentence in sentences:
+        assert material in heard_materials(sentence), sentence
 
 
 def test_outcome_table_drops_uninformative_sentences_and_normalises() -> None:
@@ -123,6 +169,16 @@ def test_bayes_refuses_likelihoods_that_tell_nothing() -> None:
 
     with pytest.raises(ValueError, match="re-run calibrate"):
         BayesPlanner(Uniform()).start(EpisodeContext(seed=1, sound_mode="distinct"))
+
+
+@pytest.mark.parametrize("objects", [2, 4])
+def test_bayes_and_sound_rule_handle_two_and_four_objects(objects: int) -> None:
+    bayes = [play(BayesPlanner(TableLikelihood()), seed, objects) for seed in range(20)]
+    rule = [play(SoundRulePlanner(), seed, objects) for seed in range(20)]
+    for result in bayes + rule:
+        assert result.end_reason == "picked" and result.picked in COLOURS[:objects]
+        assert len(result.transcript.names) == objects
+    assert sum(r.success for r in bayes) >= 16
 
 
 def test_bayes_is_seeded() -> None:
