@@ -1,15 +1,18 @@
-"""Per-setting scores, the failure confusion and the Table 2 report, from hand-made index rows."""
+"""Per-setting scores, the failure confusion and the per-protocol report, from hand-made index rows."""
 
 from __future__ import annotations
 
 import json
 
+import numpy as np
 import pandas as pd
 import pytest
 
-from eval.report import Baselines, metrics_document, render_report
+from eval.plots import success_frame
+from eval.report import Baselines, bits_rows, metrics_document, render_report
 from eval.scores import check_index, failure_confusion, score_settings
 from eval.stats import wilson_interval
+from pipeline.perception.calibration import Calibration
 
 
 def _row(
@@ -25,10 +28,12 @@ def _row(
     touches: int = 0,
     weighs: int = 1,
 ) -> dict:
-    agent, sound_mode = setting.rsplit("-", 1)
+    protocol, rest = setting.split("-", 1)
+    agent, sound_mode = rest.rsplit("-", 1)
     return {
         "episode_id": f"{setting}-s{seed}",
         "setting": setting,
+        "protocol": protocol,
         "agent": agent,
         "sound_mode": sound_mode,
         "seed": seed,
@@ -51,19 +56,19 @@ def _row(
 def index() -> pd.DataFrame:
     return pd.DataFrame(
         [
-            _row("bayes-distinct", 1, success=True, rounds=2),
-            _row("bayes-distinct", 2, success=True, rounds=4),
-            _row("bayes-distinct", 3, success=False, picked_material="metal", invalid=2),
-            _row("bayes-distinct", 4, success=False, complete=False),
-            _row("random-indistinct", 1, success=False, picked_material="metal"),
-            _row("random-indistinct", 2, success=False, picked_material="metal"),
-            _row("random-indistinct", 3, success=False, picked_material=None, knocks=0, weighs=0),
+            _row("paper-bayes-distinct", 1, success=True, rounds=2),
+            _row("paper-bayes-distinct", 2, success=True, rounds=4),
+            _row("paper-bayes-distinct", 3, success=False, picked_material="metal", invalid=2),
+            _row("paper-bayes-distinct", 4, success=False, complete=False),
+            _row("extended-random-indistinct", 1, success=False, picked_material="metal"),
+            _row("extended-random-indistinct", 2, success=False, picked_material="metal"),
+            _row("extended-random-indistinct", 3, success=False, picked_material=None, knocks=0, weighs=0),
         ]
     )
 
 
 def test_scores_count_complete_episodes_only(index):
-    bayes, random = score_settings(index, order=["bayes-distinct", "random-indistinct"])
+    bayes, random = score_settings(index, order=["paper-bayes-distinct", "extended-random-indistinct"])
     assert (bayes.episodes, bayes.complete, bayes.incomplete, bayes.successes) == (4, 3, 1, 2)
     assert bayes.success_rate == pytest.approx(2 / 3)
     assert (bayes.ci_low, bayes.ci_high) == pytest.approx(wilson_interval(2, 3))
@@ -73,44 +78,127 @@ def test_scores_count_complete_episodes_only(index):
     assert bayes.invalid_command_rate == pytest.approx(2 / 11)
     assert bayes.end_reasons == {"error": 1, "picked": 3}
     assert random.success_rate == 0.0
+    assert (bayes.protocol, random.protocol) == ("paper", "extended")
+
+
+def test_an_index_from_before_protocols_counts_as_extended(index):
+    (bayes, _random) = score_settings(index.drop(columns=["protocol"]), order=["paper-bayes-distinct"])
+    assert bayes.protocol == "extended"
 
 
 def test_scores_follow_the_given_order(index):
-    names = [s.setting for s in score_settings(index, order=["random-indistinct", "bayes-distinct"])]
-    assert names == ["random-indistinct", "bayes-distinct"]
+    order = ["extended-random-indistinct", "paper-bayes-distinct"]
+    assert [s.setting for s in score_settings(index, order=order)] == order
 
 
 def test_failure_confusion_counts_what_was_picked_instead(index):
     confusion = failure_confusion(index)
     rows = {(r.setting, r.target_material, r.picked_material): r.episodes for r in confusion.itertuples()}
     assert rows == {
-        ("bayes-distinct", "glass", "metal"): 1,
-        ("random-indistinct", "glass", "metal"): 2,
-        ("random-indistinct", "glass", "nothing"): 1,
+        ("paper-bayes-distinct", "glass", "metal"): 1,
+        ("extended-random-indistinct", "glass", "metal"): 2,
+        ("extended-random-indistinct", "glass", "nothing"): 1,
     }
 
 
-def test_report_sets_ours_beside_the_papers_table_2(index):
+def calibration() -> Calibration:
+    materials = ["metal", "glass", "ceramic", "plastic", "fibre"]
+    return Calibration(
+        materials=materials,
+        haptic_thresholds={},
+        weight_bands=[],
+        reference_impulse={},
+        thud_level_db=-80.0,
+        sample_rate=16000,
+        weight_density={},
+        touch_density={},
+        sentences={
+            # paper: touch says "hard" of three materials; extended: every material its own phrase
+            "paper": {"touch": {"touch": {"It feels hard.": {"glass": 4, "ceramic": 4, "plastic": 4}}}},
+            "extended": {"touch": {"touch": {f"It feels {m}.": {m: 4} for m in materials}}},
+        },
+    )
+
+
+def section(report: str, title_start: str) -> str:
+    start = report.index(f"## {title_start}")
+    end = report.find("\n## ", start + 3)
+    return report[start : end if end > 0 else None]
+
+
+def test_report_has_one_table_per_protocol_and_the_papers_rows_with_implied_counts(index):
     scores = score_settings(index)
     report = render_report(
-        scores, failure_confusion(index), Baselines(sound_accuracy=0.9333), "index.parquet"
+        scores, failure_confusion(index), Baselines(sound_accuracy=0.9333), "index.parquet", bits_rows(None)
     )
-    bayes_line = next(line for line in report.splitlines() if line.startswith("| `bayes` |"))
-    assert "text-davinci-003" in bayes_line
-    assert "66.67% [20.8, 93.9] (n=3)" in bayes_line
-    assert "90.57%" in bayes_line and "56.67%" in bayes_line
-    theory_line = next(line for line in report.splitlines() if line.startswith("| sound-only"))
-    assert "89.18%" in theory_line  # ours at p = 93.33% equals the paper's
-    assert "| `random-indistinct` | 3 / 3 | 0 |" in report
+    paper = section(report, "Paper protocol")
+    extended = section(report, "Extended protocol")
+    davinci = next(line for line in paper.splitlines() if line.startswith("| paper: text-davinci-003 |"))
+    assert "paper (reported)" in davinci and "(48/53)" in davinci and "(17/30)" in davinci
+    low, high = wilson_interval(48, 53)
+    assert f"90.57% [{100 * low:.1f}, {100 * high:.1f}]" in davinci
+    ada = next(line for line in paper.splitlines() if line.startswith("| paper: text-ada-001 |"))
+    assert "(6/21)" in ada and "(4/21)" in ada
+    bayes = next(line for line in paper.splitlines() if line.startswith("| `bayes` |"))
+    assert "ours, paper protocol" in bayes and "information limit" in bayes and "not an LLM" in bayes
+    assert "66.67% [20.8, 93.9] (2/3)" in bayes and "text-davinci" not in bayes
+    assert "| `bayes` |" not in extended and "paper: text-davinci-003" not in extended
+    random = next(line for line in extended.splitlines() if line.startswith("| `random` |"))
+    assert "ours, extended protocol" in random and "chance, executed" in random
+    theory = next(line for line in paper.splitlines() if line.startswith("| sound-only"))
+    assert "89.18%" in theory  # ours at p = 93.33% equals the paper's
+    assert "| `extended-random-indistinct` | 3 / 3 | 0 |" in report
     assert "1 incomplete episode(s)" in report
 
 
+def test_llm_rows_are_labelled_by_model(index):
+    gguf = index.assign(setting="paper-gguf+grammar-distinct", agent="gguf+grammar", protocol="paper")
+    report = render_report(
+        score_settings(gguf), failure_confusion(gguf), Baselines(None), "x", bits_rows(None)
+    )
+    line = next(line for line in report.splitlines() if line.startswith("| `gguf+grammar` |"))
+    assert "LLM: SmolLM2-135M-Instruct" in line and "grammar-constrained" in line
+
+
+def test_bits_per_action_come_from_the_calibration_for_both_protocols():
+    rows = {row.label: row for row in bits_rows(calibration())}
+    touch = rows["touch"]
+    assert touch.by_protocol["paper"] == pytest.approx(0.0)  # one sentence for every material that has it
+    assert touch.by_protocol["extended"] == pytest.approx(np.log2(5))
+    assert touch.word_model == pytest.approx(1.71, abs=0.005)
+    assert (
+        rows["weigh"].word_model == pytest.approx(np.log2(5)) and rows["weigh"].by_protocol["paper"] is None
+    )
+    assert rows["knock_on (distinct)"].word_model is None
+    report = render_report([], pd.DataFrame(), Baselines(None), "x", list(rows.values()))
+    assert "| touch | 0.00 | 2.32 | 1.71 |" in report
+
+
+def test_success_plot_data_has_the_papers_rows_of_their_own(index):
+    frame = success_frame(score_settings(index))
+    paper = frame[frame["source"] == "paper (reported)"]
+    assert set(paper["setting"]) == {
+        "paper: text-davinci-003-distinct",
+        "paper: text-davinci-003-indistinct",
+        "paper: text-ada-001-distinct",
+        "paper: text-ada-001-indistinct",
+    }
+    assert paper["episodes"].tolist() == [53, 30, 21, 21]
+    ours = frame.set_index("setting")
+    assert ours.loc["paper-bayes-distinct", "source"] == "information limit"
+    assert ours.loc["extended-random-indistinct", "protocol"] == "extended"
+
+
 def test_metrics_document_is_plain_json(index):
-    document = metrics_document(score_settings(index), Baselines(sound_accuracy=None))
+    document = metrics_document(
+        score_settings(index), Baselines(sound_accuracy=None), bits_rows(calibration())
+    )
     text = json.dumps(document, allow_nan=False)  # NaN would break `dvc metrics show`
-    assert json.loads(text)["settings"]["bayes-distinct"]["complete"] == 3
+    assert json.loads(text)["settings"]["paper-bayes-distinct"]["complete"] == 3
+    assert document["settings"]["paper-bayes-distinct"]["protocol"] == "paper"
     assert document["baselines"]["sound_only_theory"] is None
     assert document["baselines"]["chance"] == pytest.approx(1 / 3, abs=1e-6)
+    assert document["bits_per_action"]["touch"]["extended"] == pytest.approx(np.log2(5), abs=1e-6)
 
 
 def test_index_without_a_needed_column_is_refused(index):

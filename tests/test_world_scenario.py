@@ -1,12 +1,15 @@
-"""Scenario sampling (DESIGN.md §4): materials, colours, shapes, placement, determinism."""
+"""Scenario sampling: materials, colours, shapes, placement of 2-4 objects, determinism."""
 
 from __future__ import annotations
 
+import hashlib
 import itertools
 
 import numpy as np
 import pytest
 
+from pipeline.params import ParamsError, params_from_mapping
+from pipeline.perception.vision import Detection, name_detections
 from pipeline.world.materials import MATERIALS, material, sample_truth
 from pipeline.world.scenario import MIN_SPACING, PLACE_X, PLACE_Y, sample_scenario
 
@@ -85,3 +88,54 @@ def test_material_truths_follow_table_1():
     assert MATERIALS["metal"].effusivity > MATERIALS["glass"].effusivity > MATERIALS["fibre"].effusivity
     with pytest.raises(KeyError, match="known: metal"):
         material("wood")
+
+
+@pytest.mark.parametrize("count", [2, 3, 4])
+def test_scenes_of_two_three_and_four_objects(count):
+    distractors = []
+    for seed in range(200):
+        scenario = sample_scenario(seed, 0.0, count)
+        materials = [o.truth.material for o in scenario.objects]
+        assert len(scenario.objects) == count and materials.count(scenario.target_material) == 1
+        assert [o.object_id for o in scenario.objects] == [f"obj{i}" for i in range(count)]
+        xy = [np.array(o.xy) for o in scenario.objects]
+        assert all(np.linalg.norm(a - b) >= MIN_SPACING - 1e-4 for a, b in itertools.combinations(xy, 2))
+        distractors += [m for m in materials if m != scenario.target_material]
+    assert set(distractors) == set(MATERIALS)
+    with pytest.raises(ValueError, match=r"world\.objects"):
+        sample_scenario(1, 0.0, 5)
+
+
+# sha256 of repr(sample_scenario(seed)) for seeds 1000..1099, made by the sampler before the object
+# count was a parameter: the default 3-object scenes must stay the same for the same seeds
+SCENES_BEFORE_OBJECT_COUNT = "35aea9b746e0195fe85f6fe1cf7a20accc893eabda92ac965d82e963b9a33944"
+
+
+def test_three_object_scenes_are_those_of_before():
+    scenes = "\n".join(repr(sample_scenario(seed, 0.0, 3)) for seed in range(1000, 1100))
+    assert hashlib.sha256(scenes.encode()).hexdigest() == SCENES_BEFORE_OBJECT_COUNT
+
+
+def test_world_objects_parameter_is_validated():
+    document = {"seed": 1, "audio": {"source": "clips"}}
+    assert params_from_mapping(document).world.objects == 3
+    assert params_from_mapping({**document, "world": {"objects": 4}}).world.objects == 4
+    with pytest.raises(ParamsError, match=r"world\.objects must be 2, 3 or 4"):
+        params_from_mapping({**document, "world": {"objects": 5}})
+
+
+def test_four_look_alikes_get_unique_places_in_their_names():
+    def seen(x: float) -> Detection:
+        return Detection(
+            object_id=str(x), colour="red", shape="block", pixels=100, image_x=x, position=(0, 0, 0)
+        )
+
+    four = [d.name for d in name_detections([seen(x) for x in (40, 10, 30, 20)])]
+    assert four == [
+        "red block on the right",
+        "red block on the left",
+        "red block second from the right",
+        "red block second from the left",
+    ]
+    three = [d.name for d in name_detections([seen(x) for x in (40, 10, 30)])]
+    assert three == ["red block on the right", "red block on the left", "red block in the middle"]
