@@ -127,7 +127,9 @@ def test_replayed_episode_emits_every_event_in_time_order(
         outcome.complete and outcome.success and outcome.picked == target and outcome.explanation == "because"
     )
     assert (outcome.rounds, outcome.invalid_commands) == (3, 1)
-    assert outcome.actions == {"knock_on": 1, "touch": 0, "weigh": 0, "pick_up": 1}
+    paper = protocol is Protocol.PAPER
+    weighed = 1 if paper else 0  # paper: the invalid weigh runs on a random object
+    assert outcome.actions == {"knock_on": 1, "touch": 0, "weigh": weighed, "pick_up": 1}
     assert log.events[0][0] == "scene" and log.events[-1] == ("end", outcome)
     _, metadata = log.of("scene")[0]
     assert metadata["episode_id"] == f"{protocol}-{safe_name(f'replay:{lines}')}-indistinct-s1234"
@@ -137,7 +139,6 @@ def test_replayed_episode_emits_every_event_in_time_order(
     assert (
         metadata["prompt_hash"] and "robot.knock_on()" in metadata["prompt"] and metadata["params"]["agent"]
     )
-    paper = protocol is Protocol.PAPER
     assert metadata["prompt"].startswith("The followings are conversations") == paper
     skills = log.of("skill")
     # paper: the invalid weigh runs on a random object; extended: it is rejected

@@ -204,3 +204,18 @@ def test_metrics_document_is_plain_json(index):
 def test_index_without_a_needed_column_is_refused(index):
     with pytest.raises(ValueError, match=r"some/index.parquet lacks column\(s\) success"):
         check_index(index.drop(columns=["success"]), "some/index.parquet")
+
+
+def test_readme_results_are_rebuilt_between_the_markers_only():
+    from eval.readme import BEGIN, END, with_results
+
+    readme = f"# Project\n\n## Results\n\nHow it was run.\n\n{BEGIN}\nold table\n{END}\n\nMore prose.\n"
+    report = "# Results\n\nScored.\n\n## Paper protocol\n\n| a |\n"
+    rebuilt = with_results(readme, report)
+    assert "old table" not in rebuilt and "### Paper protocol" in rebuilt and "| a |" in rebuilt
+    assert rebuilt.startswith("# Project\n\n## Results\n\nHow it was run.\n") and rebuilt.endswith(
+        "More prose.\n"
+    )
+    assert "# Results\n\nScored" not in rebuilt
+    with pytest.raises(ValueError, match="results:begin"):
+        with_results("# no markers\n", report)
