@@ -20,13 +20,7 @@ class PaperRow:
     """One LLM row of the paper's Table 2: successes / implied episodes per sound mode."""
 
     model: str
-    counts: dict[str, tuple[int, int]]
-
-    def rate(self, sound_mode: str) -> float | None:
-        if sound_mode not in self.counts:
-            return None
-        successes, trials = self.counts[sound_mode]
-        return successes / trials
+    counts: dict[str, tuple[int, int]]  # sound mode → (successes, implied episodes)
 
 
 PAPER_ROWS: tuple[PaperRow, ...] = (
@@ -64,14 +58,3 @@ def agent_label(agent: str) -> str:
         return f"replayed lines from {argument}"
     return agent
 
-
-def paper_row(model: str) -> PaperRow | None:
-    """The paper's row of `model`, None when the paper has none."""
-    return next((row for row in PAPER_ROWS if row.model == model), None)
-
-
-def paper_counterpart(agent: str) -> PaperRow | None:
-    """The paper's row an `openai:<model>` agent reproduces (same model), else None."""
-    if base_agent(agent) != "openai":
-        return None
-    return paper_row(agent.split("+", 1)[0].split(":", 1)[1])
