@@ -57,4 +57,3 @@ def agent_label(agent: str) -> str:
     if kind == "replay":
         return f"replayed lines from {argument}"
     return agent
-

@@ -1,1 +1,1 @@
-"""The chat agent (DESIGN.md §3 Agent, §4): prompt, command grammar, chat loop, LLM backends, planners."""
+"""The chat agent: prompts, command grammar and handling per protocol, chat loop, LLM backends, planners."""

@@ -1,9 +1,9 @@
-"""The one command grammar of the chat loop: `> robot.<skill>(<object name>)` (DESIGN.md §3 Agent).
+"""The one command grammar of the chat loop: `> robot.<skill>(<object name>)`.
 
 Harmless variations are normalised (letter case, spacing, a missing '>', `knock on` for `knock_on`,
 text after the command). Nothing is guessed: an object that is not named exactly as in the scene,
 several objects, an unknown skill or a line without a command is invalid, and the message says what
-was wrong and what is valid.
+was wrong and what is valid. (What the loop then does depends on the protocol: pipeline.agent.commands.)
 """
 
 from __future__ import annotations

@@ -15,7 +15,7 @@ _AI = LINE_PREFIX["ai"]
 
 @dataclass(frozen=True)
 class PromptTemplate:
-    """A preamble plus example conversations, written exactly as the transcript is (DESIGN.md §4).
+    """A preamble plus example conversations, written exactly as the transcript is.
 
     The completion rendering is the template text, a blank line, the episode's lines and a final
     `AI:` for the model to complete; the chat rendering turns the same text into messages.

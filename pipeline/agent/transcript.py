@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 from pipeline.agent.grammar import Command
 from pipeline.types import Speaker, Turn
 
-# How each speaker's turn is written in the completion-style prompt (DESIGN.md §4).
+# How each speaker's turn is written in the completion-style prompt.
 LINE_PREFIX: dict[str, str] = {
     "human": "Human:",
     "ai": "AI:",

@@ -1,7 +1,7 @@
 """Physical properties of every object material, in one table a user can extend.
 
 A row gives the nominal mass (Table 1 of the paper) with its per-object spread, the colours an
-object of that material may have (DESIGN.md §4), the contact model (MuJoCo `solref`/`solimp`) for
+object of that material may have (the paper's original code), the contact model (MuJoCo `solref`/`solimp`) for
 hard and, where the material can be soft, soft instances, the friction coefficient and the
 thermal effusivity that makes a material feel cold. Adding a material is adding one row to
 `MATERIALS` (and its words to `pipeline.perception.vocabulary.DESCRIPTIONS`).
