@@ -1,0 +1,46 @@
+"""The protocol parameters: which agents run under which protocol, and each protocol's prompt."""
+
+from __future__ import annotations
+
+import pytest
+
+from pipeline.params import ParamsError, load_params, params_from_mapping
+from pipeline.types import Protocol, SoundMode
+
+BASE = {"seed": 1, "audio": {"source": "clips"}}
+
+
+def test_agents_per_protocol_span_the_settings_in_params_order():
+    params = params_from_mapping(
+        {
+            **BASE,
+            "generate": {
+                "agents": {"paper": ["bayes", "gguf"], "extended": ["random"]},
+                "sound_modes": ["distinct"],
+            },
+        }
+    )
+    assert params.generate.protocols == (Protocol.PAPER, Protocol.EXTENDED)
+    assert params.generate.settings() == [
+        (Protocol.PAPER, "bayes", SoundMode.DISTINCT),
+        (Protocol.PAPER, "gguf", SoundMode.DISTINCT),
+        (Protocol.EXTENDED, "random", SoundMode.DISTINCT),
+    ]
+    only_paper = params_from_mapping({**BASE, "generate": {"agents": {"extended": []}}})
+    assert only_paper.generate.protocols == (Protocol.PAPER,)
+
+
+def test_bad_protocol_agent_lists_name_the_key():
+    with pytest.raises(ParamsError, match=r"generate\.agents\.ours is not a parameter"):
+        params_from_mapping({**BASE, "generate": {"agents": {"ours": ["bayes"]}}})
+    with pytest.raises(ParamsError, match=r"generate\.agents\.paper must not repeat an agent"):
+        params_from_mapping({**BASE, "generate": {"agents": {"paper": ["bayes", "bayes"]}}})
+    with pytest.raises(ParamsError, match=r"generate\.agents must be a mapping"):
+        params_from_mapping({**BASE, "generate": {"agents": ["bayes"]}})
+
+
+def test_each_protocol_has_its_prompt(repo_root):
+    params = load_params(repo_root / "params.yaml")
+    assert params.agent.prompts.of(Protocol.PAPER) == "paper_5shot"
+    assert params.agent.prompts.of(Protocol.EXTENDED) == "matcha_5shot"
+    assert params.world.objects == 3
