@@ -92,9 +92,11 @@ agent:
     max_actions: 2           # 0..max_actions random explorations before a random pick
 
 generate:
-  agents:                  # which agents run under which protocol (one generate stage per protocol)
+  agents:                  # which agents run under which protocol (one generate stage per protocol), chosen
+                           # to keep the full `dvc repro` within ~20 min on 2 cores (LLM settings cost most)
     paper: [bayes, sound_rule, random, gguf, gguf+grammar]      # the paper's conditions (docs/protocols.md)
-    extended: [bayes, sound_rule, random, gguf, gguf+grammar]   # the project's extension
+    extended: [bayes, sound_rule]   # the project's extension; add random, gguf, gguf+grammar for its LLM rows
+                                    # (+~10 min on 2 cores; random scores the same under both protocols)
   sound_modes: [distinct, indistinct]
   episodes: 50
   first_seed: 1000

@@ -354,7 +354,7 @@ class ProtocolAgents:
     """Which agents `dvc repro` runs under each protocol (one generate stage per protocol)."""
 
     paper: tuple[str, ...] = ALL_AGENTS
-    extended: tuple[str, ...] = ALL_AGENTS
+    extended: tuple[str, ...] = ("bayes", "sound_rule")
 
     def of(self, protocol: Protocol) -> tuple[str, ...]:
         return tuple(getattr(self, Protocol(protocol).value))
