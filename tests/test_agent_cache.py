@@ -120,7 +120,7 @@ def test_replay_spec_builds_an_uncached_llm_agent(tmp_path: Path) -> None:
     lines.write_text("> robot.pick_up(blue block)\n")
     agent_params = AgentParams(cache_dir=tmp_path / "c")
     agent = build_agent(
-        f"replay:{lines}", AgentParams(cache_dir=tmp_path / "c"), protocol=Protocol.PAPER, likelihood_path=tmp_path / "none"
+        f"replay:{lines}", agent_params, protocol=Protocol.PAPER, likelihood_path=tmp_path / "none"
     )
     assert agent.model == "lines.txt" and "robot.knock_on()" in agent.prompt_text
     with pytest.raises(FileNotFoundError, match="replay file"):
