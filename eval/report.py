@@ -22,11 +22,12 @@ from eval.paper import (
     agent_label,
 )
 from eval.scores import SettingScore
-from eval.stats import CHANCE_SUCCESS, sound_only_success, wilson_interval
+from eval.stats import CHANCE_SUCCESS, SoundAccuracy
 from pipeline.atomic import write_atomically
 from pipeline.perception.calibration import Calibration
 from pipeline.perception.information import ACTION_ROWS, mutual_information, table_bits, word_model_table
 from pipeline.perception.vocabulary import DESCRIPTIONS
+from pipeline.stats import wilson_interval
 from pipeline.types import SKILLS, Protocol, SoundMode
 
 PROTOCOL_TITLES = {
@@ -49,9 +50,9 @@ PROTOCOL_NOTES = {
 
 @dataclass(frozen=True)
 class Baselines:
-    """The two reference rates; the sound-only theory needs the classifier's test accuracy."""
+    """The two reference rates; the sound-only theory needs the classifier's cross-validated accuracy."""
 
-    sound_accuracy: float | None  # test accuracy p of our classifier, None when unknown
+    sound_accuracy: SoundAccuracy | None  # cross-validated p of our classifier, None when unknown
 
     @property
     def chance(self) -> float:
@@ -59,7 +60,7 @@ class Baselines:
 
     @property
     def sound_only(self) -> float | None:
-        return None if self.sound_accuracy is None else sound_only_success(self.sound_accuracy)
+        return None if self.sound_accuracy is None else self.sound_accuracy.sound_only()[0]
 
 
 @dataclass(frozen=True)
@@ -133,12 +134,20 @@ def protocol_table(
     for agent in dict.fromkeys(s.agent for s in ours):
         cells = [f"`{agent}`", source, agent_label(agent)]
         lines.append(_row(cells + [_ours(by_key.get((agent, mode))) for mode in modes]))
-    p_text = "unknown p" if baselines.sound_accuracy is None else f"p = {_percent(baselines.sound_accuracy)}"
-    theory = baselines.sound_only
+    accuracy = baselines.sound_accuracy
+    if accuracy is None:
+        p_text, theory = "unknown p", _percent(None)
+    else:
+        rate, low, high = accuracy.sound_only()
+        p_text = (
+            f"cross-validated p = {_percent(accuracy.p)} "
+            f"[{100 * accuracy.ci_low:.1f}, {100 * accuracy.ci_high:.1f}]"
+        )
+        theory = f"{_percent(rate)} [{100 * low:.1f}, {100 * high:.1f}]"
     lines.append(
         _row(
             [SOUND_ONLY_ROW, "ours (theory)", f"1/3·p + 2/3·p² at our classifier's {p_text}"]
-            + [_percent(theory if mode == "distinct" else None) for mode in modes]
+            + [theory if mode == "distinct" else _percent(None) for mode in modes]
         )
     )
     lines.append(_row([CHANCE_ROW, "theory", "1/3"] + [_percent(baselines.chance) for _ in modes]))
@@ -276,7 +285,11 @@ def metrics_document(scores: list[SettingScore], baselines: Baselines, bits: lis
         "baselines": {
             "chance": _number(baselines.chance),
             "sound_only_theory": _number(baselines.sound_only),
-            "sound_test_accuracy": _number(baselines.sound_accuracy),
+            "sound_cv_accuracy": _number(baselines.sound_accuracy.p if baselines.sound_accuracy else None),
+            "sound_cv_ci_low": _number(baselines.sound_accuracy.ci_low if baselines.sound_accuracy else None),
+            "sound_cv_ci_high": _number(
+                baselines.sound_accuracy.ci_high if baselines.sound_accuracy else None
+            ),
         },
         "bits_per_action": {
             row.label: {

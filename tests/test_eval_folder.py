@@ -66,7 +66,7 @@ def recordings(tmp_path_factory) -> tuple[Path, str]:
 def test_evaluate_scores_a_folder_with_an_incomplete_episode(recordings, tmp_path):
     recordings, confusion = recordings
     sound = tmp_path / "sound.json"
-    sound.write_text(json.dumps({"test_accuracy": 0.9, "val_accuracy": 0.9}))
+    sound.write_text(json.dumps({"cv_accuracy": 0.9, "cv_ci_low": 0.8, "cv_ci_high": 0.95}))
     out = tmp_path / "out"
     code = main(
         [
@@ -110,7 +110,7 @@ def test_evaluate_names_a_missing_source(tmp_path, capsys):
     assert not (tmp_path / "t.md").exists()
 
 
-def test_evaluate_refuses_sound_metrics_without_test_accuracy(recordings, tmp_path, capsys):
+def test_evaluate_refuses_sound_metrics_without_cv_accuracy(recordings, tmp_path, capsys):
     recordings, _ = recordings
     sound = tmp_path / "sound.json"
     sound.write_text(json.dumps({"accuracy": 0.9}))
@@ -118,4 +118,4 @@ def test_evaluate_refuses_sound_metrics_without_test_accuracy(recordings, tmp_pa
         ["evaluate", str(recordings), "--sound-metrics", str(sound), "--report", str(tmp_path / "t.md")]
     )
     assert code == 2
-    assert "test_accuracy" in capsys.readouterr().err
+    assert "cv_accuracy" in capsys.readouterr().err

@@ -68,8 +68,8 @@ def test_dvc_repro_makes_every_output_and_then_has_nothing_to_do(repo):
     assert set(pd.read_parquet(repo / "index/turns.parquet")["episode_id"]) == set(episodes["episode_id"])
     metrics = json.loads((repo / "metrics/episodes.json").read_text())
     assert set(metrics["settings"]) == set(SETTINGS)
-    accuracy = json.loads((repo / "metrics/sound.json").read_text())["test_accuracy"]
-    assert metrics["baselines"]["sound_test_accuracy"] == pytest.approx(accuracy, abs=1e-6)
+    accuracy = json.loads((repo / "metrics/sound.json").read_text())["cv_accuracy"]
+    assert metrics["baselines"]["sound_cv_p"] == pytest.approx(accuracy, abs=1e-6)
     table = (repo / "reports/table.md").read_text()
     assert "| `bayes` | text-davinci-003 |" in table and "| `sound_rule` | sound-only baseline |" in table
     assert set(pd.read_csv(repo / "plots/success.csv")["setting"]) == set(SETTINGS)
