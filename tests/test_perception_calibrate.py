@@ -16,6 +16,7 @@ from pipeline.params import as_plain, load_params
 from pipeline.perception.likelihood import SentenceLikelihood
 from pipeline.perception.perceiver import Perceiver
 from pipeline.perception.scene import observe_scene
+from pipeline.types import Protocol
 from pipeline.world.materials import MATERIALS
 from pipeline.world.world import World
 from training.checkpoint import save_checkpoint
@@ -87,11 +88,12 @@ def test_calibration_file_holds_thresholds_and_sentence_counts(calibrated):
         ("weigh", ("adjective",)),
     ):
         for table in tables:
-            counts = content["sentences"][skill][table]
+            counts = content["sentences"]["extended"][skill][table]
             per_material = {m: sum(c.get(m, 0) for c in counts.values()) for m in MATERIALS}
             assert per_material == dict.fromkeys(MATERIALS, 3 * 2)
     # fibre has no recordings: its knock is a near-silent thud, heard as no clear impact
-    assert content["sentences"]["knock_on"]["distinct"]["There is no obvious impact sound."]["fibre"] == 6
+    extended = content["sentences"]["extended"]["knock_on"]["distinct"]
+    assert extended["There is no obvious impact sound."]["fibre"] == 6
     assert (calibrated["root"] / "cal.png").stat().st_size > 10_000
 
 
@@ -112,7 +114,13 @@ def scene_results(calibrated):
 def _perceiver(calibrated, sound_mode="distinct", weight_mode="adjective", seed=0):
     root = calibrated["root"]
     return Perceiver(
-        root / "perception.json", root / "sound.pt", calibrated["dataset"], sound_mode, weight_mode, seed
+        root / "perception.json",
+        root / "sound.pt",
+        calibrated["dataset"],
+        sound_mode,
+        weight_mode,
+        seed,
+        Protocol.EXTENDED,
     )
 
 
@@ -161,7 +169,7 @@ def test_perceiver_is_deterministic_and_indistinct_uses_table_1_words(calibrated
 
 
 def test_likelihood_of_the_written_file_points_to_the_right_material(calibrated):
-    likelihood = SentenceLikelihood.load(calibrated["root"] / "perception.json")
+    likelihood = SentenceLikelihood.load(calibrated["root"] / "perception.json", Protocol.EXTENDED)
     heavy = likelihood.likelihood("weigh", "It weighs heavy.")
     assert max(heavy, key=heavy.get) == "metal"
     silent = likelihood.likelihood("knock_on", "There is no obvious impact sound.")
@@ -176,7 +184,13 @@ def test_perceiver_refuses_bad_modes_and_missing_files(calibrated, tmp_path):
     root = calibrated["root"]
     with pytest.raises(FileNotFoundError, match=r"perception\.json"):
         Perceiver(
-            tmp_path / "perception.json", root / "sound.pt", calibrated["dataset"], "distinct", "numeric", 0
+            tmp_path / "perception.json",
+            root / "sound.pt",
+            calibrated["dataset"],
+            "distinct",
+            "numeric",
+            0,
+            Protocol.EXTENDED,
         )
 
 
