@@ -12,17 +12,17 @@ from __future__ import annotations
 import argparse
 import os
 import statistics
-import tempfile
 import time
-from pathlib import Path
+from dataclasses import replace
 
-import yaml
 from tqdm import tqdm
 
 from pipeline.agent.observers import NullObserver
-from pipeline.episodes import EpisodeRuntime, EpisodeSpec, run_episode
-from pipeline.params import load_params
-from pipeline.types import SKILLS, LLMCall
+from pipeline.episodes.episode import run_episode
+from pipeline.episodes.runtime import EpisodeRuntime
+from pipeline.episodes.spec import EpisodeSpec
+from pipeline.params import Params, load_params
+from pipeline.types import SKILLS, LLMCall, Protocol, SoundMode
 
 
 class CallTimes(NullObserver):
@@ -42,34 +42,30 @@ def pin_to_two_cores() -> str:
     return ",".join(map(str, cores))
 
 
-def bench_gguf(params_path: str, episodes: int, first_seed: int, threads: int, root: str) -> None:
+def bench_gguf(params: Params, episodes: int, first_seed: int, threads: int, root: str) -> None:
     """Latency of SmolLM2 turns: the first turn of the first episode evaluates the few-shot prefix."""
     from pipeline.agent.backends.gguf import GGUFBackend
 
-    params = load_params(params_path)
-    params["agent"]["cache"] = False  # measure the model, not the response cache
-    params["agent"]["gguf"]["n_threads"] = threads
-    with tempfile.TemporaryDirectory() as tmp:
-        uncached = Path(tmp) / "params.yaml"
-        uncached.write_text(yaml.safe_dump(params))
-        started = time.perf_counter()
-        GGUFBackend(n_threads=threads)  # loads the model the agent will reuse
-        load_s = time.perf_counter() - started
-        runtime = EpisodeRuntime(render=False, root=root)
-        firsts, laters = [], []
-        for i in range(episodes):
-            times = CallTimes()
-            outcome = run_episode(
-                EpisodeSpec("gguf", "distinct", first_seed + i, str(uncached)), times, runtime
-            )
-            if not outcome.complete:
-                raise RuntimeError(f"gguf episode failed: {outcome.error}")
-            firsts.append(times.latencies[0])
-            laters.extend(times.latencies[1:])
-            print(
-                f"  episode {i}: {len(times.latencies)} LLM calls, first {times.latencies[0]:.2f} s, "
-                f"rounds {outcome.rounds}, invalid {outcome.invalid_commands}, end {outcome.end_reason}"
-            )
+    agent = params.agent
+    uncached = replace(  # measure the model, not the response cache
+        params, agent=replace(agent, cache=False, gguf=replace(agent.gguf, n_threads=threads))
+    )
+    started = time.perf_counter()
+    GGUFBackend(agent.gguf.model, n_ctx=agent.gguf.n_ctx, n_threads=threads)  # the model the agent reuses
+    load_s = time.perf_counter() - started
+    runtime = EpisodeRuntime(uncached, render=False, root=root)
+    firsts, laters = [], []
+    for i in range(episodes):
+        times = CallTimes()
+        outcome = run_episode(EpisodeSpec("gguf", SoundMode.DISTINCT, first_seed + i), runtime, times)
+        if not outcome.complete:
+            raise RuntimeError(f"gguf episode failed: {outcome.error}")
+        firsts.append(times.latencies[0])
+        laters.extend(times.latencies[1:])
+        print(
+            f"  episode {i}: {len(times.latencies)} LLM calls, first {times.latencies[0]:.2f} s, "
+            f"rounds {outcome.rounds}, invalid {outcome.invalid_commands}, end {outcome.end_reason}"
+        )
     print(f"gguf SmolLM2 ({threads} thread(s)): model load {load_s:.2f} s")
     print(f"  first turn, first episode (prefix evaluated): {firsts[0]:.2f} s   target <= 5 s")
     if len(firsts) > 1:
@@ -84,28 +80,40 @@ def bench_gguf(params_path: str, episodes: int, first_seed: int, threads: int, r
 
 
 def bench_planners(
-    params_path: str, seeds: int, first_seed: int, agents: list[str], sound_modes: list[str], root: str
+    params: Params,
+    seeds: int,
+    first_seed: int,
+    agents: list[str],
+    protocols: list[Protocol],
+    sound_modes: list[SoundMode],
+    root: str,
 ) -> None:
-    """Success rate and actions per episode of the planners on `seeds` seeds per sound mode."""
-    runtime = EpisodeRuntime(render=False, root=root)
+    """Success rate and actions per episode of the planners on `seeds` seeds per protocol and sound mode."""
+    runtime = EpisodeRuntime(params, render=False, root=root)
     print(f"planners on {seeds} seeds (from {first_seed}); actions include the final pick_up")
     print(
-        f"  {'agent':<11} {'sound mode':<11} {'success':>8} {'actions/episode':>16} {'errors':>7}", flush=True
+        f"  {'protocol':<9} {'agent':<11} {'sound mode':<11} {'success':>8} {'actions/episode':>16} "
+        f"{'errors':>7}",
+        flush=True,
     )
-    for sound_mode in sound_modes:
-        for agent in agents:
-            success = actions = errors = 0
-            for seed in tqdm(
-                range(first_seed, first_seed + seeds), desc=f"{agent}-{sound_mode}", leave=False
-            ):
-                outcome = run_episode(EpisodeSpec(agent, sound_mode, seed, params_path), None, runtime)
-                errors += not outcome.complete
-                success += outcome.success
-                actions += sum(outcome.actions[s] for s in SKILLS)
-                if not outcome.complete and errors == 1:
-                    print(f"  {agent}-{sound_mode} seed {seed}: {outcome.error}")
-            rate, per_episode = 100 * success / seeds, actions / seeds
-            print(f"  {agent:<11} {sound_mode:<11} {rate:7.2f}% {per_episode:16.2f} {errors:7d}", flush=True)
+    for protocol in protocols:
+        for sound_mode in sound_modes:
+            for agent in agents:
+                success = actions = errors = 0
+                label = f"{protocol}-{agent}-{sound_mode}"
+                for seed in tqdm(range(first_seed, first_seed + seeds), desc=label, leave=False):
+                    outcome = run_episode(EpisodeSpec(agent, sound_mode, seed, protocol), runtime)
+                    errors += not outcome.complete
+                    success += outcome.success
+                    actions += sum(outcome.actions[s] for s in SKILLS)
+                    if not outcome.complete and errors == 1:
+                        print(f"  {label} seed {seed}: {outcome.error}")
+                rate, per_episode = 100 * success / seeds, actions / seeds
+                print(
+                    f"  {protocol:<9} {agent:<11} {sound_mode:<11} {rate:7.2f}% {per_episode:16.2f} "
+                    f"{errors:7d}",
+                    flush=True,
+                )
 
 
 def main() -> None:
@@ -117,15 +125,19 @@ def main() -> None:
     parser.add_argument("--gguf-episodes", type=int, default=3)
     parser.add_argument("--gguf-threads", type=int, default=2, help="llama.cpp threads (the target: 2 cores)")
     parser.add_argument("--agents", nargs="+", default=["bayes", "sound_rule", "random"])
-    parser.add_argument("--sound-modes", nargs="+", default=["distinct", "indistinct"])
+    parser.add_argument("--sound-modes", nargs="+", type=SoundMode, default=list(SoundMode))
+    parser.add_argument("--protocols", nargs="+", type=Protocol, default=list(Protocol))
     parser.add_argument("--skip-gguf", action="store_true")
     parser.add_argument("--skip-planners", action="store_true")
     args = parser.parse_args()
+    params = load_params(args.params)
     print(f"pinned to CPU cores {pin_to_two_cores()}")
     if not args.skip_gguf:
-        bench_gguf(args.params, args.gguf_episodes, args.first_seed, args.gguf_threads, args.root)
+        bench_gguf(params, args.gguf_episodes, args.first_seed, args.gguf_threads, args.root)
     if not args.skip_planners:
-        bench_planners(args.params, args.seeds, args.first_seed, args.agents, args.sound_modes, args.root)
+        bench_planners(
+            params, args.seeds, args.first_seed, args.agents, args.protocols, args.sound_modes, args.root
+        )
 
 
 if __name__ == "__main__":

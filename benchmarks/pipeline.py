@@ -22,6 +22,8 @@ REPO_ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO_ROOT / "tests"))  # the repository-copy helpers live with the tests
 from helpers_repo import copy_repo, tool_environment  # noqa: E402
 
+from pipeline.params import load_params  # noqa: E402
+
 PLANNERS = ("bayes", "sound_rule", "random")
 
 
@@ -115,19 +117,20 @@ def report_results(repo: Path) -> None:
         "gguf+grammar": "text-ada-001 28.57 / 19.05",
     }
     print("== success rate (distinct / indistinct) against the paper")
-    agents = dict.fromkeys(name.rsplit("-", 1)[0] for name in metrics["settings"])
-    for agent in agents:
+    runs = dict.fromkeys(name.rsplit("-", 1)[0] for name in metrics["settings"])  # <protocol>-<agent>
+    for run in runs:
         cells = []
         for mode in ("distinct", "indistinct"):
-            score = metrics["settings"].get(f"{agent}-{mode}")
+            score = metrics["settings"].get(f"{run}-{mode}")
             rate = score and score["success_rate"]
             cells.append("—" if rate is None else f"{100 * rate:.2f}% (n={score['complete']})")
-        print(f"  {agent:14s} {cells[0]:>18s} / {cells[1]:<18s} paper: {paper.get(agent, '—')}")
+        agent = run.split("-", 1)[1]
+        print(f"  {run:24s} {cells[0]:>18s} / {cells[1]:<18s} paper: {paper.get(agent, '—')}")
     theory = metrics["baselines"]["sound_only_theory"]
     if theory is not None:
         print(
             f"  sound-only theory {100 * theory:.2f}% at"
-            f" p = {100 * metrics['baselines']['sound_test_accuracy']:.2f}%"
+            f" cross-validated p = {100 * metrics['baselines']['sound_cv_p']:.2f}%"
             " (paper 89.18% at p = 93.33%)"
         )
 
@@ -137,7 +140,7 @@ def main() -> None:
     parser.add_argument("--repo", type=Path, help="use this repository copy instead of a fresh one")
     parser.add_argument("--skip-repro", action="store_true", help="only the worker speed figures")
     parser.add_argument("--episodes", type=int, help="override generate.episodes for the repro")
-    parser.add_argument("--agents", nargs="+", help="override generate.agents for the repro")
+    parser.add_argument("--agents", nargs="+", help="override generate.agents (both protocols) for the repro")
     parser.add_argument("--speed-episodes", type=int, default=50, help="episodes per speed run")
     parser.add_argument("--speed-agents", nargs="+", default=list(PLANNERS))
     parser.add_argument(
@@ -146,8 +149,10 @@ def main() -> None:
     args = parser.parse_args()
     os.environ.setdefault("MUJOCO_GL", "egl")  # as the Makefile does
 
-    overrides: dict = {"audio": {"source": str((REPO_ROOT / "../shared/data/ycb_impact_sounds").resolve())}}
-    generate = {k: v for k, v in {"episodes": args.episodes, "agents": args.agents}.items() if v is not None}
+    source = load_params(REPO_ROOT / "params.yaml").audio.source
+    overrides: dict = {"audio": {"source": str((REPO_ROOT / source).resolve())}}
+    agents = {"paper": args.agents, "extended": args.agents} if args.agents else None
+    generate = {k: v for k, v in {"episodes": args.episodes, "agents": agents}.items() if v is not None}
     if generate:
         overrides["generate"] = generate
     with tempfile.TemporaryDirectory(prefix="matcha-bench-repo-") as scratch:
