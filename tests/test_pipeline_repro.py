@@ -19,7 +19,7 @@ from PIL import Image
 
 from pipeline.episodes.output import is_complete
 
-SETTINGS = ["bayes-distinct", "sound_rule-distinct"]  # LLM settings: tests/test_agent_* (slow on 2 cores)
+SETTINGS = ["paper-bayes-distinct", "paper-sound_rule-distinct"]  # LLM settings: tests/test_agent_* (slow on 2 cores)
 # columns that measure the machine (time, file names), not the episode
 MACHINE_COLUMNS = ["wall_duration_s", "llm_latency_s", "path", "file_size", "file_mtime_ns"]
 
@@ -71,7 +71,8 @@ def test_dvc_repro_makes_every_output_and_then_has_nothing_to_do(repo):
     accuracy = json.loads((repo / "metrics/sound.json").read_text())["cv_accuracy"]
     assert metrics["baselines"]["sound_cv_p"] == pytest.approx(accuracy, abs=1e-6)
     table = (repo / "reports/table.md").read_text()
-    assert "| `bayes` | text-davinci-003 |" in table and "| `sound_rule` | sound-only baseline |" in table
+    assert "| `bayes` | ours, paper protocol |" in table and "| `sound_rule` | ours, paper protocol |" in table
+    assert "text-davinci-003" in table  # the paper's rows stand beside ours
     assert set(pd.read_csv(repo / "plots/success.csv")["setting"]) == set(SETTINGS)
     assert len(pd.read_csv(repo / "plots/actions.csv")) == 2
     for name in ("success.png", "actions.png"):
@@ -79,16 +80,16 @@ def test_dvc_repro_makes_every_output_and_then_has_nothing_to_do(repo):
             assert image.format == "PNG"
 
     shown = json.loads(run_dvc(repo, "metrics", "show", "--json").stdout)
-    assert "bayes-distinct" in json.dumps(shown)
+    assert "paper-bayes-distinct" in json.dumps(shown)
     plots = run_dvc(repo, "plots", "show", "--json", "plots/success.csv").stdout
-    assert "bayes-distinct" in plots
+    assert "paper-bayes-distinct" in plots
     again = run_dvc(repo, "repro")
     assert "didn't change, skipping" in again.stdout and "Running stage" not in again.stdout
     assert "up to date" in run_dvc(repo, "status").stdout
 
 
 def test_two_workers_and_ray_record_the_serial_episodes(repo, tmp_path):
-    serial = index_of(repo, repo / "episodes" / "bayes-distinct", tmp_path)
+    serial = index_of(repo, repo / "episodes" / "paper-bayes-distinct", tmp_path)
     for executor in ("local", "ray"):
         out = tmp_path / executor
         done = matcha(
