@@ -9,9 +9,10 @@ from helpers_episodes import use_models_of
 from helpers_repo import copy_repo, run_dvc
 
 import pipeline.world.gl  # noqa: F401  (MUJOCO_GL=egl, and triton before any GL context: see there)
+from pipeline.params import load_params
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
-SHARED_CLIPS = (REPO_ROOT / ".." / "shared" / "data" / "ycb_impact_sounds").resolve()
+SHARED_CLIPS = (REPO_ROOT / load_params(REPO_ROOT / "params.yaml").audio.source).resolve()
 
 # Small but real: enough training and calibration for planners to behave as they do at full size.
 SMALL_PIPELINE = {
@@ -34,7 +35,7 @@ def repo_root() -> Path:
 
 @pytest.fixture(scope="session")
 def shared_clips() -> Path:
-    """The real YCB impact clips beside the checkout (../shared/data/ycb_impact_sounds)."""
+    """The real YCB impact clips beside the checkout (the default `audio.source` of params.yaml)."""
     if not SHARED_CLIPS.is_dir():
         pytest.fail(f"real clips not found at {SHARED_CLIPS}")
     return SHARED_CLIPS

@@ -63,7 +63,7 @@ def turns_path_for(out: Path) -> Path:
 
 
 def _identity_from_name(stem: str) -> dict[str, str]:
-    """episode_id, setting and seed from a file named `<setting>-s<seed>.mcap` (DESIGN naming)."""
+    """episode_id, setting and seed from a file named `<setting>-s<seed>.mcap` (the episode id)."""
     setting, _, seed = stem.rpartition("-s")
     if not setting or not seed.isdigit():
         return {"episode_id": stem}
