@@ -36,7 +36,6 @@ stages:
       - datasets/ycb_impact/augmented
       - training
       - pipeline/audio
-      - pipeline/perception/vocabulary.py
       - pipeline/stats.py  # the Wilson interval of the cross-validated accuracy
     params:
       - seed
