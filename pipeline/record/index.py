@@ -22,6 +22,7 @@ from pipeline.types import SKILLS
 EPISODE_COLUMNS = [
     "episode_id",
     "setting",
+    "protocol",
     "agent",
     "model",
     "sound_mode",
@@ -62,7 +63,7 @@ def turns_path_for(out: Path) -> Path:
 
 
 def _identity_from_name(stem: str) -> dict[str, str]:
-    """episode_id, setting and seed from a file named `<setting>-s<seed>.mcap` (DESIGN naming)."""
+    """episode_id, setting and seed from a file named `<setting>-s<seed>.mcap` (the episode id)."""
     setting, _, seed = stem.rpartition("-s")
     if not setting or not seed.isdigit():
         return {"episode_id": stem}
@@ -114,6 +115,7 @@ def episode_row(record: EpisodeRecord) -> tuple[dict[str, Any], list[dict[str, A
     row = {
         "episode_id": episode_id,
         "setting": episode.get("setting", ""),
+        "protocol": episode.get("protocol", "extended"),  # recorded before protocols: today's extended
         "agent": episode.get("agent", ""),
         "model": episode.get("model", ""),
         "sound_mode": episode.get("sound_mode", ""),
