@@ -11,8 +11,8 @@ import pandas as pd
 from eval.paper import PAPER_ROWS, base_agent
 from eval.report import Baselines
 from eval.scores import SettingScore
-from eval.stats import wilson_interval
 from pipeline.atomic import write_atomically
+from pipeline.stats import wilson_interval
 from pipeline.types import SKILLS, Protocol
 
 SUCCESS_COLUMNS = ["setting", "protocol", "source", "success_rate", "ci_low", "ci_high", "episodes"]

@@ -19,7 +19,10 @@ from PIL import Image
 
 from pipeline.episodes.output import is_complete
 
-SETTINGS = ["paper-bayes-distinct", "paper-sound_rule-distinct"]  # LLM settings: tests/test_agent_* (slow on 2 cores)
+SETTINGS = [
+    "paper-bayes-distinct",
+    "paper-sound_rule-distinct",
+]  # LLM settings: tests/test_agent_* (slow on 2 cores)
 # columns that measure the machine (time, file names), not the episode
 MACHINE_COLUMNS = ["wall_duration_s", "llm_latency_s", "path", "file_size", "file_mtime_ns"]
 
@@ -71,7 +74,9 @@ def test_dvc_repro_makes_every_output_and_then_has_nothing_to_do(repo):
     accuracy = json.loads((repo / "metrics/sound.json").read_text())["cv_accuracy"]
     assert metrics["baselines"]["sound_cv_p"] == pytest.approx(accuracy, abs=1e-6)
     table = (repo / "reports/table.md").read_text()
-    assert "| `bayes` | ours, paper protocol |" in table and "| `sound_rule` | ours, paper protocol |" in table
+    assert (
+        "| `bayes` | ours, paper protocol |" in table and "| `sound_rule` | ours, paper protocol |" in table
+    )
     assert "text-davinci-003" in table  # the paper's rows stand beside ours
     assert set(pd.read_csv(repo / "plots/success.csv")["setting"]) == set(SETTINGS)
     assert len(pd.read_csv(repo / "plots/actions.csv")) == 2

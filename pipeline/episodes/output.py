@@ -25,7 +25,7 @@ from typing import Any
 from pipeline.atomic import TEMPORARY_SUFFIX, write_atomically
 from pipeline.episodes.spec import episode_id
 from pipeline.record.reader import read_episode
-from pipeline.record.schemas import META_EPISODE
+from pipeline.record.topics import META_EPISODE
 
 FINGERPRINT_FILE = "generation.json"
 EPISODE_SUFFIX = ".mcap"
