@@ -130,7 +130,7 @@ def report_results(repo: Path) -> None:
     if theory is not None:
         print(
             f"  sound-only theory {100 * theory:.2f}% at"
-            f" cross-validated p = {100 * metrics['baselines']['sound_cv_p']:.2f}%"
+            f" cross-validated p = {100 * metrics['baselines']['sound_cv_accuracy']:.2f}%"
             " (paper 89.18% at p = 93.33%)"
         )
 

@@ -17,7 +17,7 @@ NAMES = ("yellow block", "blue block", "green block")
 
 @pytest.fixture(scope="module")
 def smollm() -> GGUFBackend:
-    return GGUFBackend(n_ctx=2048, n_threads=1)
+    return GGUFBackend(None, n_ctx=2048, n_threads=1)
 
 
 def paper_prompt(feedback: list[tuple[str, str]] = ()) -> str:
@@ -63,6 +63,6 @@ def test_grammar_constrained_answer_is_always_executable(smollm: GGUFBackend) ->
 
 def test_missing_model_file_and_overlong_prompt_are_errors(smollm: GGUFBackend, tmp_path: Path) -> None:
     with pytest.raises(FileNotFoundError, match=r"nothing\.gguf"):
-        GGUFBackend(tmp_path / "nothing.gguf")
+        GGUFBackend(tmp_path / "nothing.gguf", n_ctx=2048, n_threads=1)
     with pytest.raises(LLMBackendError, match="gguf model"):
         smollm.complete(CompletionRequest(prompt="word " * 5000, max_tokens=4))

@@ -23,7 +23,13 @@ def _record(path: Path, episode_id: str, agent: str, sound_mode: str, *, pick: i
     """The bayes planner's real episode of the id's seed, recorded as `episode_id` of `agent`,
     ending with the pick of scene object `pick` (None: it crashes after its first skill)."""
     seed = int(episode_id.rsplit("-s", 1)[1])
-    identity = {"episode_id": episode_id, "setting": episode_id.rsplit("-s", 1)[0], "agent": agent}
+    setting = episode_id.rsplit("-s", 1)[0]
+    identity = {
+        "episode_id": episode_id,
+        "setting": setting,
+        "protocol": setting.split("-", 1)[0],
+        "agent": agent,
+    }
     episode = relabelled(planner_episode("bayes", seed), identity | {"sound_mode": sound_mode})
     with pytest.raises(RuntimeError) if pick is None else nullcontext(), McapRecorder(path) as recorder:
         if pick is None:
@@ -45,20 +51,24 @@ def _target(episode: EpisodeEvents) -> int:
 def recordings(tmp_path_factory) -> tuple[Path, str]:
     """Four episodes, one incomplete; returns the folder and the expected confusion entry."""
     folder = tmp_path_factory.mktemp("recordings")
-    setting = folder / "bayes-distinct"
+    setting = folder / "paper-bayes-distinct"
     _record(
-        setting / "bayes-distinct-s0.mcap",
-        "bayes-distinct-s0",
+        setting / "paper-bayes-distinct-s0.mcap",
+        "paper-bayes-distinct-s0",
         "bayes",
         "distinct",
         pick=_target(planner_episode("bayes", 0)),
     )
     wrong = planner_episode("bayes", 1)
     other = (_target(wrong) + 1) % len(wrong.scene.objects)
-    _record(setting / "bayes-distinct-s1.mcap", "bayes-distinct-s1", "bayes", "distinct", pick=other)
-    _record(setting / "bayes-distinct-s2.mcap", "bayes-distinct-s2", "bayes", "distinct", pick=None)
-    gguf = folder / "other" / "gguf-indistinct-s5.mcap"
-    _record(gguf, "gguf-indistinct-s5", "gguf", "indistinct", pick=_target(planner_episode("bayes", 5)))
+    _record(
+        setting / "paper-bayes-distinct-s1.mcap", "paper-bayes-distinct-s1", "bayes", "distinct", pick=other
+    )
+    _record(
+        setting / "paper-bayes-distinct-s2.mcap", "paper-bayes-distinct-s2", "bayes", "distinct", pick=None
+    )
+    gguf = folder / "other" / "paper-gguf-indistinct-s5.mcap"
+    _record(gguf, "paper-gguf-indistinct-s5", "gguf", "indistinct", pick=_target(planner_episode("bayes", 5)))
     confusion = f"{wrong.scene.target_material} → {wrong.scene.objects[other].truth.material} (1)"
     return folder, confusion
 
@@ -84,19 +94,31 @@ def test_evaluate_scores_a_folder_with_an_incomplete_episode(recordings, tmp_pat
     )
     assert code == 0
     metrics = json.loads((out / "episodes.json").read_text())
-    bayes = metrics["settings"]["bayes-distinct"]
-    assert (bayes["episodes"], bayes["complete"]) == (3, 2)
+    bayes = metrics["settings"]["paper-bayes-distinct"]
+    assert bayes["protocol"] == "paper" and (bayes["episodes"], bayes["complete"]) == (3, 2)
     assert bayes["success_rate"] == pytest.approx(0.5)
     assert [bayes["ci_low"], bayes["ci_high"]] == pytest.approx(wilson_interval(1, 2), abs=1e-6)
-    assert metrics["settings"]["gguf-indistinct"]["success_rate"] == 1.0
-    assert metrics["baselines"]["sound_only_theory"] == pytest.approx(sound_only_success(0.9), abs=1e-6)
+    assert metrics["settings"]["paper-gguf-indistinct"]["success_rate"] == 1.0
+    baselines = metrics["baselines"]
+    assert baselines["sound_only_theory"] == pytest.approx(sound_only_success(0.9), abs=1e-6)
+    assert baselines["sound_cv_accuracy"] == pytest.approx(0.9)
     report = (out / "table.md").read_text()
-    assert f"| `bayes-distinct` | 1 | {confusion} |" in report  # what was picked instead
-    assert "| `gguf` | text-ada-001 |" in report and "28.57%" in report and "19.05%" in report
+    assert f"| `paper-bayes-distinct` | 1 | {confusion} |" in report  # what was picked instead
+    assert "## Paper protocol" in report and "## Extended protocol" not in report  # only paper episodes
+    lines = report.splitlines()
+    gguf = next(line for line in lines if line.startswith("| `gguf` |"))
+    assert gguf.startswith("| `gguf` | ours, paper protocol | LLM: SmolLM2-135M-Instruct")
+    assert "100.00%" in gguf.split(" | ")[4]  # the indistinct column: 1/1
+    ada = next(line for line in lines if line.startswith("| paper: text-ada-001 |"))
+    assert "paper (reported)" in ada and "28.57%" in ada and "19.05%" in ada  # the paper's own row
+    sound_only = next(line for line in lines if line.startswith("| sound-only baseline | ours"))
+    assert f"{100 * sound_only_success(0.9):.2f}%" in sound_only and "p = 90.00%" in sound_only
     assert "1 incomplete episode(s)" in report
     success = pd.read_csv(out / "plots" / "success.csv")
-    assert list(success["setting"]) == ["bayes-distinct", "gguf-indistinct"]
-    assert success["success_rate"].tolist() == pytest.approx([50.0, 100.0])
+    ours = success[success["source"] != "paper (reported)"]
+    assert list(ours["setting"]) == ["paper-bayes-distinct", "paper-gguf-indistinct"]
+    assert ours["success_rate"].tolist() == pytest.approx([50.0, 100.0])
+    assert set(ours["protocol"]) == {"paper"} and len(success) > len(ours)  # the paper's rows beside ours
     assert set(pd.read_csv(out / "plots" / "actions.csv").columns) >= {"setting", "knock_on", "actions"}
     for name in ("success.png", "actions.png"):
         with Image.open(out / "plots" / name) as image:

@@ -11,6 +11,7 @@ import pytest
 from eval.plots import success_frame
 from eval.report import Baselines, bits_rows, metrics_document, render_report
 from eval.scores import check_index, failure_confusion, score_settings
+from eval.stats import SoundAccuracy, sound_only_success
 from pipeline.perception.calibration import Calibration
 from pipeline.stats import wilson_interval
 
@@ -129,7 +130,11 @@ def section(report: str, title_start: str) -> str:
 def test_report_has_one_table_per_protocol_and_the_papers_rows_with_implied_counts(index):
     scores = score_settings(index)
     report = render_report(
-        scores, failure_confusion(index), Baselines(sound_accuracy=0.9333), "index.parquet", bits_rows(None)
+        scores,
+        failure_confusion(index),
+        Baselines(sound_accuracy=SoundAccuracy(0.9333, 0.8, 0.98)),
+        "index.parquet",
+        bits_rows(None),
     )
     paper = section(report, "Paper protocol")
     extended = section(report, "Extended protocol")
@@ -147,6 +152,8 @@ def test_report_has_one_table_per_protocol_and_the_papers_rows_with_implied_coun
     assert "ours, extended protocol" in random and "chance, executed" in random
     theory = next(line for line in paper.splitlines() if line.startswith("| sound-only"))
     assert "89.18%" in theory  # ours at p = 93.33% equals the paper's
+    low, high = sound_only_success(0.8), sound_only_success(0.98)
+    assert f"[{100 * low:.1f}, {100 * high:.1f}]" in theory  # carried from the interval of p
     assert "| `extended-random-indistinct` | 3 / 3 | 0 |" in report
     assert "1 incomplete episode(s)" in report
 

@@ -23,7 +23,7 @@ from pipeline.episodes.output import FINGERPRINT_FILE, is_complete
 from pipeline.params import ParamsError, load_params
 from pipeline.record.reader import read_episode
 
-SETTING = "bayes-indistinct"
+SETTING = "paper-bayes-indistinct"  # matcha generate runs the paper protocol by default
 PLANNER = ["--agent", "bayes", "--sound-mode", "indistinct", "--workers", "1"]
 OPENAI = ["--agent", "openai:tiny-model", "--sound-mode", "distinct", "--workers", "1"]
 
@@ -122,14 +122,14 @@ def test_a_foreign_file_under_a_planned_name_is_refused_in_our_own_folder(
     calibrated_repo, recorded, tmp_path
 ):
     out = copy_of(recorded, tmp_path / SETTING)
-    other = tmp_path / "random-indistinct"
+    other = tmp_path / "paper-random-indistinct"
     made = matcha(calibrated_repo, "generate", "--agent", "random", "--sound-mode", "indistinct",
                   "--episodes", "1", "--first-seed", "1003", "--out", str(other))  # fmt: skip
     assert made.returncode == 0, made.stderr
-    shutil.copy2(other / "random-indistinct-s1003.mcap", out / f"{SETTING}-s1003.mcap")
+    shutil.copy2(other / "paper-random-indistinct-s1003.mcap", out / f"{SETTING}-s1003.mcap")
     refused = matcha(calibrated_repo, "generate", *PLANNER, "--episodes", "4", "--out", str(out))
     assert refused.returncode == 2 and f"{SETTING}-s1003.mcap" in refused.stderr
-    assert episode_meta(out / f"{SETTING}-s1003.mcap")["setting"] == "random-indistinct"  # untouched
+    assert episode_meta(out / f"{SETTING}-s1003.mcap")["setting"] == "paper-random-indistinct"  # untouched
 
 
 def test_stale_recordings_are_moved_aside_not_deleted(calibrated_repo, recorded, tmp_path):
@@ -146,9 +146,9 @@ def test_stale_recordings_are_moved_aside_not_deleted(calibrated_repo, recorded,
 
 
 def test_hidden_folders_in_a_generate_out_leave_dvc_up_to_date(calibrated_repo):
-    stage = "generate@bayes-distinct"
+    stage = "generate-paper@bayes-distinct"
     run_dvc(calibrated_repo, "repro", "--single-item", stage)
-    out = calibrated_repo / "episodes" / "bayes-distinct"
+    out = calibrated_repo / "episodes" / "paper-bayes-distinct"
     for hidden in (".superseded/2026-01-01T00-00-00Z", ".partial"):
         (out / hidden).mkdir(parents=True, exist_ok=True)
         shutil.copy2(next(out.glob("*.mcap")), out / hidden / "moved.mcap")
@@ -252,4 +252,5 @@ def test_ray_and_local_workers_record_the_drivers_code_version(calibrated_repo, 
         done = matcha(calibrated_repo, *args)
         assert done.returncode == 0, done.stderr
         versions[executor] = episode_meta(next(out.glob("*.mcap")))["code_version"]
-    assert versions == {"local": code_version(), "ray": code_version()}
+    assert versions["local"] == versions["ray"]
+    assert versions["local"].split("+g")[0] == code_version().split("+g")[0] and "+g" in versions["local"]

@@ -72,7 +72,7 @@ def test_dvc_repro_makes_every_output_and_then_has_nothing_to_do(repo):
     metrics = json.loads((repo / "metrics/episodes.json").read_text())
     assert set(metrics["settings"]) == set(SETTINGS)
     accuracy = json.loads((repo / "metrics/sound.json").read_text())["cv_accuracy"]
-    assert metrics["baselines"]["sound_cv_p"] == pytest.approx(accuracy, abs=1e-6)
+    assert metrics["baselines"]["sound_cv_accuracy"] == pytest.approx(accuracy, abs=1e-6)
     table = (repo / "reports/table.md").read_text()
     assert (
         "| `bayes` | ours, paper protocol |" in table and "| `sound_rule` | ours, paper protocol |" in table

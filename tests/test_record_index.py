@@ -21,6 +21,7 @@ pytestmark = pytest.mark.usefixtures("episode_models")  # real episodes need tra
 BRIEF_COLUMNS = [
     "episode_id",
     "setting",
+    "protocol",
     "agent",
     "model",
     "sound_mode",
@@ -58,24 +59,21 @@ def _record(path: Path, episode: EpisodeEvents, outcome: dict | None = None) -> 
 
 @pytest.fixture()
 def episode_dir(tmp_path: Path) -> Path:
-    """Real episodes: a success, a wrong pick, a crash (exception), one failed before its scene,
-    one cut short."""
+    """Real episodes: a success, a wrong pick (the random planner's: under the paper protocol the
+    sound rule picks right), a crash (exception), one failed before its scene, one cut short."""
     folder = tmp_path / "episodes"
-    (folder / "bayes-distinct").mkdir(parents=True)
-    (folder / "sound_rule-distinct").mkdir()
-    _record(folder / "bayes-distinct" / "bayes-distinct-s0.mcap", planner_episode("bayes", 0))
-    _record(folder / "sound_rule-distinct" / "sound_rule-distinct-s0.mcap", planner_episode("sound_rule", 0))
-    with (
-        pytest.raises(RuntimeError),
-        McapRecorder(folder / "bayes-distinct" / "bayes-distinct-s2.mcap") as recorder,
-    ):
+    bayes, rule = folder / "paper-bayes-distinct", folder / "paper-random-distinct"
+    bayes.mkdir(parents=True)
+    rule.mkdir()
+    _record(bayes / "paper-bayes-distinct-s0.mcap", planner_episode("bayes", 0))
+    _record(rule / "paper-random-distinct-s0.mcap", planner_episode("random", 0))
+    with pytest.raises(RuntimeError), McapRecorder(bayes / "paper-bayes-distinct-s2.mcap") as recorder:
         replay(planner_episode("bayes", 2), recorder, skills=1)
         raise RuntimeError("the backend went away")
-    with pytest.raises(OSError), McapRecorder(folder / "bayes-distinct" / "bayes-distinct-s4.mcap"):
+    with pytest.raises(OSError), McapRecorder(bayes / "paper-bayes-distinct-s4.mcap"):
         raise OSError("the world could not be built")  # before on_scene: no episode metadata
-    whole = folder / "bayes-distinct" / "bayes-distinct-s0.mcap"
-    data = whole.read_bytes()
-    (folder / "bayes-distinct" / "bayes-distinct-s3.mcap").write_bytes(data[: int(len(data) * 0.6)])
+    data = (bayes / "paper-bayes-distinct-s0.mcap").read_bytes()
+    (bayes / "paper-bayes-distinct-s3.mcap").write_bytes(data[: int(len(data) * 0.6)])
     return folder
 
 
@@ -89,8 +87,9 @@ def test_index_columns_and_values(episode_dir: Path) -> None:
     rows = {Path(p).stem: row for p, row in zip(episodes["path"], episodes.to_dict("records"), strict=True)}
     bayes = planner_episode("bayes", 0)
     scene, outcome = bayes.scene, bayes.outcome
-    ok = rows["bayes-distinct-s0"]
-    assert ok["episode_id"] == "bayes-distinct-s0" and ok["setting"] == "bayes-distinct" and ok["seed"] == 0
+    ok = rows["paper-bayes-distinct-s0"]
+    assert ok["episode_id"] == "paper-bayes-distinct-s0" and ok["setting"] == "paper-bayes-distinct"
+    assert ok["seed"] == 0 and ok["protocol"] == "paper"
     assert ok["agent"] == "bayes" and ok["sound_mode"] == "distinct"
     assert ok["weight_mode"] == bayes.metadata["weight_mode"] and ok["model"] == bayes.metadata["model"]
     assert (
@@ -104,19 +103,21 @@ def test_index_columns_and_values(episode_dir: Path) -> None:
     assert ok["prompt_tokens"] == ok["completion_tokens"] == 0 and ok["llm_latency_s"] == 0.0  # a planner
     assert ok["sim_duration_s"] == pytest.approx(outcome.sim_duration_s)
     assert ok["wall_duration_s"] == pytest.approx(outcome.wall_duration_s)
-    rule = planner_episode("sound_rule", 0)
-    wrong = rows["sound_rule-distinct-s0"]
+    rule = planner_episode("random", 0)
+    wrong = rows["paper-random-distinct-s0"]
     picked = rule.scene.by_name(rule.outcome.picked)
     assert not rule.outcome.success and not wrong["success"] and wrong["picked"] == picked.name
     assert wrong["picked_material"] == picked.truth.material != wrong["target_material"]
-    assert wrong["setting"] == "sound_rule-distinct" and wrong["rounds"] == rule.outcome.rounds
-    crashed = rows["bayes-distinct-s2"]
+    assert wrong["setting"] == "paper-random-distinct" and wrong["rounds"] == rule.outcome.rounds
+    assert wrong["protocol"] == "paper"
+    crashed = rows["paper-bayes-distinct-s2"]
     assert not crashed["complete"] and crashed["end_reason"] == "error"
     assert "backend went away" in crashed["error"]
-    early = rows["bayes-distinct-s4"]
-    assert early["episode_id"] == "bayes-distinct-s4" and early["setting"] == "bayes-distinct"
+    early = rows["paper-bayes-distinct-s4"]
+    assert early["episode_id"] == "paper-bayes-distinct-s4" and early["setting"] == "paper-bayes-distinct"
+    assert early["protocol"] == "paper"  # from the setting in the file name
     assert early["seed"] == 4 and not early["complete"] and "world could not be built" in early["error"]
-    cut = rows["bayes-distinct-s3"]
+    cut = rows["paper-bayes-distinct-s3"]
     assert not cut["complete"] and not cut["success"] and cut["end_reason"] == "truncated"
     assert cut["error"] == TRUNCATED_ERROR and cut["actions_knock_on"] >= 1
     assert 0 < cut["sim_duration_s"] < outcome.sim_duration_s
@@ -125,7 +126,9 @@ def test_index_columns_and_values(episode_dir: Path) -> None:
     assert list(ok_turns["speaker"]) == [turn.speaker for turn in bayes.turns]
     assert list(ok_turns["text"]) == [turn.text for turn in bayes.turns]
     np.testing.assert_allclose(ok_turns["sim_time"], [turn.sim_time for turn in bayes.turns], atol=1e-9)
-    assert len(turns[turns["episode_id"] == "bayes-distinct-s2"]) == 2  # the human's and the first ai turn
+    assert (
+        len(turns[turns["episode_id"] == "paper-bayes-distinct-s2"]) == 2
+    )  # the human's and the first ai turn
 
 
 def test_reindexing_reads_only_changed_files(episode_dir: Path, monkeypatch: pytest.MonkeyPatch) -> None:
@@ -138,14 +141,14 @@ def test_reindexing_reads_only_changed_files(episode_dir: Path, monkeypatch: pyt
     assert read == []
     pd.testing.assert_frame_equal(first.drop(columns="materials"), again.drop(columns="materials"))
     assert len(again_turns) == len(first_turns)
-    changed = episode_dir / "sound_rule-distinct" / "sound_rule-distinct-s0.mcap"
-    rule = planner_episode("sound_rule", 0)
+    changed = episode_dir / "paper-random-distinct" / "paper-random-distinct-s0.mcap"
+    rule = planner_episode("random", 0)
     target = rule.scene.by_id(rule.scene.target_id).name
     _record(changed, rule, {"success": True, "picked": target})  # now a success
     os.utime(changed, ns=(1, 1))
     third, _ = build_index(episode_dir, out, progress=False)
     assert read == [changed]
-    assert third.set_index("episode_id").loc["sound_rule-distinct-s0", "success"]
+    assert third.set_index("episode_id").loc["paper-random-distinct-s0", "success"]
 
 
 def test_index_command_writes_both_tables(episode_dir: Path, capsys: pytest.CaptureFixture) -> None:

@@ -21,8 +21,9 @@ SEED = 3
 
 @pytest.fixture(scope="module")
 def episodes() -> list[EpisodeEvents]:
-    """A real episode through all four skills, and a planner's wrong pick."""
-    return [scripted_episode(SEED), planner_episode("sound_rule", 0)]
+    """A real episode through all four skills, and a planner's wrong pick after a knock (the random
+    planner's: under the paper protocol the sound rule picks right)."""
+    return [scripted_episode(SEED), planner_episode("random", 5)]
 
 
 @pytest.fixture(scope="module")
@@ -123,7 +124,7 @@ def test_browse_puts_several_episodes_side_by_side(episode_files: list[Path], tm
     assert main(["browse", *map(str, episode_files), "--save", str(out)]) == 0
     store = rc.RrdReader(out).store().stream().collect()
     entities = _entities(store)
-    for episode_id in (f"replay-distinct-s{SEED}", "sound_rule-distinct-s0"):
+    for episode_id in (f"replay-distinct-s{SEED}", "paper-random-distinct-s5"):
         assert f"/{episode_id}/chat" in entities and f"/{episode_id}/plots/wrench/force" in entities
         frames = _column(store, rerun_view.SIM_TIME, f"/{episode_id}/tf", "Transform3D:parent_frame")
         assert {f[0] for f in frames} >= {f"{episode_id}/world", f"{episode_id}/link1"}
@@ -148,7 +149,7 @@ def test_show_prints_transcript_metadata_and_outcome(
     assert main(["show", str(episode_files[1])]) == 0
     out = capsys.readouterr().out
     rule = episodes[1]
-    assert "sound_rule-distinct-s0" in out and rule.turns[1].text in out and rule.turns[2].text in out
+    assert "paper-random-distinct-s5" in out and rule.turns[1].text in out and rule.turns[2].text in out
     assert "FAILURE" in out and rule.outcome.picked in out
     first = rule.scene.objects[0]
     assert first.truth.material in out and f"{1000 * first.truth.mass_kg:.0f}" in out  # the ground truth

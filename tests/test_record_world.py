@@ -69,7 +69,11 @@ def test_recorded_world_episode_reads_back_and_indexes(world_episode: tuple[Path
     assert record.sim_end_ns == pytest.approx(outcome.sim_duration_s * 1e9, abs=2e7)
     episodes, turns = build_index(path.parent, path.parent / "index.parquet", progress=False)
     row = episodes.iloc[0]
-    assert row["episode_id"] == "bayes-distinct-s0" and row["actions_knock_on"] == outcome.actions["knock_on"]
+    assert (
+        row["episode_id"] == "paper-bayes-distinct-s0"
+        and row["actions_knock_on"] == outcome.actions["knock_on"]
+    )
+    assert row["setting"] == "paper-bayes-distinct" and row["protocol"] == "paper"
     assert list(row["materials"]) == [o.truth.material for o in scenario.objects]
     assert row["target_material"] == scenario.target_material and row["success"] == outcome.success
     assert len(turns) == len(read_episode(path).turns) > 4

@@ -17,7 +17,7 @@ from pipeline.atomic import write_atomically
 from pipeline.record import topics as t
 from pipeline.record.metadata import json_field
 from pipeline.record.reader import EpisodeRecord, read_episode
-from pipeline.types import SKILLS
+from pipeline.types import SKILLS, Protocol
 
 EPISODE_COLUMNS = [
     "episode_id",
@@ -63,11 +63,16 @@ def turns_path_for(out: Path) -> Path:
 
 
 def _identity_from_name(stem: str) -> dict[str, str]:
-    """episode_id, setting and seed from a file named `<setting>-s<seed>.mcap` (the episode id)."""
+    """episode_id, setting, seed (and the protocol the setting starts with) from a file named
+    `<setting>-s<seed>.mcap` (the episode id)."""
     setting, _, seed = stem.rpartition("-s")
     if not setting or not seed.isdigit():
         return {"episode_id": stem}
-    return {"episode_id": stem, "setting": setting, "seed": seed}
+    identity = {"episode_id": stem, "setting": setting, "seed": seed}
+    protocol = setting.split("-", 1)[0]
+    if protocol in set(Protocol):
+        identity["protocol"] = protocol
+    return identity
 
 
 def episode_row(record: EpisodeRecord) -> tuple[dict[str, Any], list[dict[str, Any]]]:
