@@ -78,7 +78,8 @@ def test_dvc_repro_makes_every_output_and_then_has_nothing_to_do(repo):
         "| `bayes` | ours, paper protocol |" in table and "| `sound_rule` | ours, paper protocol |" in table
     )
     assert "text-davinci-003" in table  # the paper's rows stand beside ours
-    assert set(pd.read_csv(repo / "plots/success.csv")["setting"]) == set(SETTINGS)
+    plotted = set(pd.read_csv(repo / "plots/success.csv")["setting"])
+    assert {name for name in plotted if not name.startswith("paper: ")} == set(SETTINGS)  # and the paper's
     assert len(pd.read_csv(repo / "plots/actions.csv")) == 2
     for name in ("success.png", "actions.png"):
         with Image.open(repo / "plots" / name) as image:
