@@ -80,6 +80,9 @@ agent:
     n_ctx: 2048
     n_threads: 1             # per process: generate runs several workers on 2 cores, and llama.cpp threads
                              # spin-wait, so oversubscribed threads collapse (2 workers x 2 threads: ~8 s/turn)
+  hf:                        # the fine-tuned agent through transformers (`finetuned`, `hf:<dir>`)
+    model_dir: models/agent  # what the `finetuned` spec loads (written by the finetune stage)
+    n_threads: 1             # torch threads per process (generate runs several workers on 2 cores)
   cache: true                # on-disk response cache for gguf/openai agents
   cache_dir: .cache/llm
   bayes:
@@ -95,6 +98,22 @@ generate:
   first_seed: 1000
   workers: 2
   executor: local          # local | ray
+
+finetune:                  # demonstrations -> export -> LoRA fine-tune of SmolLM2-135M-Instruct (models/agent)
+  demo_agent: bayes          # the agent whose episodes are the demonstrations
+  demo_episodes: 150         # demonstrations per sound mode
+  demo_first_seed: 100000    # seeds demo_first_seed, +1, ... (disjoint from every evaluation seed)
+  prompt: finetuned          # template whose preamble is the system message (pipeline/agent/prompts/)
+  val_fraction: 0.1          # share of the demonstration seeds held out for the validation loss
+  lora_rank: 8               # LoRA on every attention and MLP projection ...
+  lora_alpha: 16
+  lora_layers: 10            # ... of the last 10 of the 30 decoder layers (backward stops below them)
+  epochs: 2
+  batch_size: 8
+  learning_rate: 0.002
+  warmup_steps: 10
+  weight_decay: 0.0
+  threads: 2                 # torch threads while training
 
 ray:
   address: null            # null starts a local Ray; "auto" or ray://host:port joins a cluster

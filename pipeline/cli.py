@@ -23,6 +23,8 @@ COMMAND_MODULES = (
     "pipeline.record.cli",  # browse, show, index
     "pipeline.episodes.cli",  # episode, generate
     "eval.cli",  # evaluate
+    "pipeline.export.cli",  # export
+    "finetune.cli",  # finetune
 )
 
 

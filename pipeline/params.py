@@ -291,6 +291,17 @@ class GGUFParams:
 
 
 @dataclass(frozen=True)
+class HFParams:
+    """The fine-tuned agent through `transformers` (`finetuned`, `hf:<dir>`)."""
+
+    model_dir: Path = Path("models/agent")  # what the `finetuned` spec loads
+    n_threads: int = 1
+
+    def __post_init__(self) -> None:
+        _at_least(self.n_threads, 1, "n_threads")
+
+
+@dataclass(frozen=True)
 class BayesParams:
     confidence: float = 0.95
     max_actions: int = 8
@@ -322,6 +333,7 @@ class AgentParams:
     grammar: bool = False
     openai: OpenAIParams = field(default_factory=OpenAIParams)
     gguf: GGUFParams = field(default_factory=GGUFParams)
+    hf: HFParams = field(default_factory=HFParams)
     cache: bool = True
     cache_dir: Path = Path(".cache/llm")
     bayes: BayesParams = field(default_factory=BayesParams)
@@ -351,6 +363,38 @@ class GenerateParams:
 
 
 @dataclass(frozen=True)
+class FinetuneParams:
+    """Demonstrations and the LoRA fine-tune of the local LLM agent (`finetune`)."""
+
+    demo_agent: str = "bayes"
+    demo_episodes: int = 150  # per sound mode
+    demo_first_seed: int = 100000  # far from every evaluation seed
+    prompt: str = "finetuned"  # template whose preamble is the system message
+    val_fraction: float = 0.1
+    lora_rank: int = 8
+    lora_alpha: float = 16.0
+    lora_layers: int = 10  # the last N decoder layers get adapters
+    epochs: int = 2
+    batch_size: int = 8
+    learning_rate: float = 0.002
+    warmup_steps: int = 10
+    weight_decay: float = 0.0
+    threads: int = 2
+
+    def __post_init__(self) -> None:
+        for name in ("demo_episodes", "lora_rank", "lora_layers", "epochs", "batch_size", "threads"):
+            _at_least(getattr(self, name), 1, name)
+        _at_least(self.demo_first_seed, 0, "demo_first_seed")
+        _at_least(self.warmup_steps, 0, "warmup_steps")
+        _at_least(self.weight_decay, 0.0, "weight_decay")
+        _positive(self.learning_rate, "learning_rate")
+        _positive(self.lora_alpha, "lora_alpha")
+        _require(
+            0.0 <= self.val_fraction < 1.0, "val_fraction", f"must be in [0, 1), got {self.val_fraction}"
+        )
+
+
+@dataclass(frozen=True)
 class RayParams:
     """`address: null` starts a local Ray with `num_cpus`; "auto" or ray://host:port joins a cluster."""
 
@@ -375,6 +419,7 @@ class Params:
     world: WorldParams = field(default_factory=WorldParams)
     agent: AgentParams = field(default_factory=AgentParams)
     generate: GenerateParams = field(default_factory=GenerateParams)
+    finetune: FinetuneParams = field(default_factory=FinetuneParams)
     ray: RayParams = field(default_factory=RayParams)
 
     def __post_init__(self) -> None:

@@ -1,4 +1,4 @@
-"""Agent spec strings (`bayes`, `gguf+grammar`, `openai:<model>`, `replay:<file>` ...) → agents."""
+"""Agent spec strings (`bayes`, `gguf+grammar`, `openai:<model>`, `finetuned`, `hf:<dir>` ...) → agents."""
 
 from __future__ import annotations
 
@@ -9,8 +9,9 @@ from pipeline.agent.base import Agent
 from pipeline.params import AgentParams
 
 PLANNERS = ("bayes", "sound_rule", "random")
-LLM_BACKENDS = ("gguf", "openai", "replay")
+LLM_BACKENDS = ("gguf", "openai", "replay", "hf", "finetuned")  # finetuned: hf with agent.hf.model_dir
 GRAMMAR_SUFFIX = "+grammar"
+ARGUMENT_NAMES = {"openai": "model", "replay": "file", "hf": "dir"}  # the backends that need one
 
 
 @dataclass(frozen=True)
@@ -29,17 +30,19 @@ def parse_agent_spec(text: str) -> AgentSpec:
     if body.endswith(GRAMMAR_SUFFIX):
         body, grammar = body[: -len(GRAMMAR_SUFFIX)], True
     kind, _, argument = body.partition(":")
-    valid = ", ".join([*PLANNERS, "gguf", "gguf:<path>", "openai:<model>", "replay:<file>"])
+    valid = ", ".join(
+        [*PLANNERS, "gguf", "gguf:<path>", "openai:<model>", "replay:<file>", "finetuned", "hf:<dir>"]
+    )
     if kind not in PLANNERS + LLM_BACKENDS:
         raise ValueError(f"unknown agent {text!r}; valid agents: {valid} (LLMs may add {GRAMMAR_SUFFIX})")
     if kind in PLANNERS and (argument or grammar):
         raise ValueError(f"agent {text!r}: the planner {kind!r} takes no argument and no {GRAMMAR_SUFFIX}")
-    if kind in ("openai", "replay") and not argument:
-        raise ValueError(
-            f"agent {text!r} needs an argument: {kind}:<{'model' if kind == 'openai' else 'file'}>"
-        )
-    if kind == "replay" and grammar:
-        raise ValueError(f"agent {text!r}: replay plays lines back and cannot be grammar-constrained")
+    if kind in ARGUMENT_NAMES and not argument:
+        raise ValueError(f"agent {text!r} needs an argument: {kind}:<{ARGUMENT_NAMES[kind]}>")
+    if kind == "finetuned" and argument:
+        raise ValueError(f"agent {text!r}: finetuned takes no argument (use hf:<dir> for another folder)")
+    if kind in ("replay", "hf", "finetuned") and grammar:
+        raise ValueError(f"agent {text!r}: {kind} cannot be grammar-constrained")
     return AgentSpec(text=text.strip(), kind=kind, argument=argument or None, grammar=grammar)
 
 
@@ -74,7 +77,19 @@ def _build_llm_agent(spec: AgentSpec, agent_params: AgentParams) -> Agent:
     from pipeline.agent.prompt import PromptTemplate
 
     backend: Backend
-    if spec.kind == "replay":
+    template = PromptTemplate.load(agent_params.prompt)
+    if spec.kind in ("hf", "finetuned"):
+        from pipeline.agent.backends.hf import HFBackend
+
+        backend = HFBackend(spec.argument or agent_params.hf.model_dir, n_threads=agent_params.hf.n_threads)
+        if backend.manifest is not None:  # a fine-tuned agent reads the template it was trained on
+            template = PromptTemplate.load(backend.manifest["prompt"]["name"])
+            if template.sha256 != backend.manifest["prompt"]["sha256"]:
+                raise ValueError(
+                    f"{backend.folder}: trained with prompt template {template.name!r} sha256 "
+                    f"{backend.manifest['prompt']['sha256'][:12]}, but that template has changed since"
+                )
+    elif spec.kind == "replay":
         from pipeline.agent.backends.replay import ReplayBackend
 
         backend = ReplayBackend(str(spec.argument))
@@ -92,7 +107,7 @@ def _build_llm_agent(spec: AgentSpec, agent_params: AgentParams) -> Agent:
     return LLMAgent(
         spec.text,
         backend,
-        PromptTemplate.load(agent_params.prompt),
+        template,
         max_tokens=agent_params.max_tokens,
         explain_max_tokens=agent_params.explain_max_tokens,
         temperature=agent_params.temperature,

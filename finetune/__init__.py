@@ -1,0 +1,1 @@
+"""Fine-tuning the local LLM agent (SmolLM2-135M-Instruct) on exported episode conversations."""

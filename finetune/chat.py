@@ -1,0 +1,47 @@
+"""The ChatML token layout shared by training and the `hf` backend.
+
+Every message is `<|im_start|>{role}\n` followed by `{content}<|im_end|>\n`, each part tokenized on
+its own, so a conversation's tokens are the same whether it is trained on or continued; the
+model learns (and is asked for) the assistant parts only.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+IM_START = "<|im_start|>"
+IM_END = "<|im_end|>"
+IGNORE = -100  # label of tokens that carry no loss
+
+
+def _ids(tokenizer: Any, text: str) -> list[int]:
+    return list(tokenizer(text, add_special_tokens=False).input_ids)
+
+
+def header_ids(tokenizer: Any, role: str) -> list[int]:
+    """The tokens opening a message of `role`."""
+    return _ids(tokenizer, f"{IM_START}{role}\n")
+
+
+def encode_conversation(tokenizer: Any, messages: Sequence[dict[str, str]]) -> tuple[list[int], list[int]]:
+    """Token ids and labels of a whole conversation (labels: the assistant contents and their end)."""
+    ids: list[int] = []
+    labels: list[int] = []
+    for message in messages:
+        header = header_ids(tokenizer, message["role"])
+        body = _ids(tokenizer, f"{message['content']}{IM_END}\n")
+        ids += header + body
+        labels += [IGNORE] * len(header) + (body if message["role"] == "assistant" else [IGNORE] * len(body))
+    return ids, labels
+
+
+def encode_prompt(tokenizer: Any, messages: Sequence[dict[str, str]]) -> list[int]:
+    """Token ids asking for the next assistant message after `messages`."""
+    ids, _ = encode_conversation(tokenizer, messages)
+    return ids + header_ids(tokenizer, "assistant")
+
+
+def end_token_id(tokenizer: Any) -> int:
+    """The id of `<|im_end|>`, which ends every assistant message."""
+    return int(tokenizer.convert_tokens_to_ids(IM_END))

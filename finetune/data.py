@@ -1,0 +1,64 @@
+"""Training examples from an exported training set, and length-bucketed batches."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from finetune.chat import IGNORE, encode_conversation
+from pipeline.export.dataset import MANIFEST, read_jsonl
+
+
+@dataclass(frozen=True)
+class Example:
+    """One tokenized conversation."""
+
+    ids: list[int]
+    labels: list[int]
+
+
+def read_training_set(dataset_dir: Path) -> tuple[dict[str, Any], dict[str, list[list[dict[str, str]]]]]:
+    """The manifest and the train/val message lists of a `matcha export` folder."""
+    manifest_path = Path(dataset_dir) / MANIFEST
+    if not manifest_path.is_file():
+        raise FileNotFoundError(f"{manifest_path} not found: {dataset_dir} is not a `matcha export` folder")
+    manifest = json.loads(manifest_path.read_text(encoding="utf-8"))
+    splits = {name: read_jsonl(Path(dataset_dir) / f"{name}.jsonl") for name in ("train", "val")}
+    if not splits["train"]:
+        raise ValueError(f"{Path(dataset_dir) / 'train.jsonl'} holds no conversation")
+    return manifest, splits
+
+
+def tokenize(tokenizer: Any, conversations: list[list[dict[str, str]]]) -> list[Example]:
+    """Every conversation as token ids with assistant-only labels."""
+    return [Example(*encode_conversation(tokenizer, messages)) for messages in conversations]
+
+
+def batches(examples: list[Example], batch_size: int, rng: np.random.Generator) -> list[list[Example]]:
+    """Shuffled batches of similar lengths (less padding): shuffle, sort within windows, shuffle batches."""
+    order = rng.permutation(len(examples))
+    window = batch_size * 8
+    result: list[list[Example]] = []
+    for start in range(0, len(order), window):
+        chunk = sorted(order[start : start + window], key=lambda i: len(examples[i].ids))
+        result += [[examples[i] for i in chunk[k : k + batch_size]] for k in range(0, len(chunk), batch_size)]
+    return [result[k] for k in rng.permutation(len(result))]
+
+
+def collate(batch: list[Example], pad_id: int) -> dict[str, torch.Tensor]:
+    """Right-padded input ids, attention mask and labels of one batch."""
+    length = max(len(example.ids) for example in batch)
+    ids = torch.full((len(batch), length), pad_id, dtype=torch.long)
+    labels = torch.full((len(batch), length), IGNORE, dtype=torch.long)
+    mask = torch.zeros((len(batch), length), dtype=torch.long)
+    for row, example in enumerate(batch):
+        n = len(example.ids)
+        ids[row, :n] = torch.tensor(example.ids)
+        labels[row, :n] = torch.tensor(example.labels)
+        mask[row, :n] = 1
+    return {"input_ids": ids, "attention_mask": mask, "labels": labels}

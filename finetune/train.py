@@ -1,0 +1,195 @@
+"""LoRA fine-tuning of SmolLM2-135M-Instruct on exported conversations (the `finetune` stage).
+
+Seeded (data order, adapter initialisation), so the same data and parameters give the same
+adapter. Progress shows loss, tokens/s and the ETA; the agent folder appears under its final name
+only when complete.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from finetune.chat import IGNORE
+from finetune.data import Example, batches, collate, read_training_set, tokenize
+from finetune.model import AGENT_MANIFEST, LORA_TARGETS, file_sha256, load_base
+from pipeline.agent.backends.gguf import default_model_path
+from pipeline.atomic import write_atomically
+from pipeline.params import FinetuneParams, as_plain
+
+
+@dataclass
+class FinetuneResult:
+    """What a fine-tune produced: metrics and the per-step loss curve."""
+
+    metrics: dict[str, Any]
+    curve: list[dict[str, float]]
+
+
+def assistant_loss(
+    model: Any, batch: dict[str, torch.Tensor]
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Summed cross-entropy over the assistant tokens, correct greedy predictions and their count.
+
+    The output layer runs only where a token is scored (a third of the positions), not everywhere.
+    """
+    causal = model.get_base_model()
+    hidden = causal.model(
+        input_ids=batch["input_ids"], attention_mask=batch["attention_mask"]
+    ).last_hidden_state
+    labels = batch["labels"][:, 1:]
+    scored = labels != IGNORE
+    logits = causal.lm_head(hidden[:, :-1][scored])
+    targets = labels[scored]
+    loss = torch.nn.functional.cross_entropy(logits, targets, reduction="sum")
+    return loss, (logits.argmax(-1) == targets).sum(), scored.sum()
+
+
+def evaluate(model: Any, examples: list[Example], batch_size: int, pad_id: int) -> dict[str, float]:
+    """Mean loss and token accuracy over the assistant tokens of `examples` (teacher forcing)."""
+    total_loss = correct = counted = 0.0
+    model.eval()
+    with torch.no_grad():
+        for start in range(0, len(examples), batch_size):
+            loss, right, count = assistant_loss(model, collate(examples[start : start + batch_size], pad_id))
+            total_loss, correct, counted = (
+                total_loss + float(loss),
+                correct + float(right),
+                counted + float(count),
+            )
+    model.train()
+    return {"loss": total_loss / max(counted, 1.0), "token_accuracy": correct / max(counted, 1.0)}
+
+
+def adapted_layers(n_layers: int, top: int) -> list[int]:
+    """The indices of the `top` last decoder layers (LoRA there only: backward stops below them)."""
+    return list(range(max(n_layers - top, 0), n_layers))
+
+
+def learning_rate_at(step: int, total: int, params: FinetuneParams) -> float:
+    """Linear warm-up, then cosine decay to zero."""
+    if step < params.warmup_steps:
+        return params.learning_rate * (step + 1) / params.warmup_steps
+    progress = (step - params.warmup_steps) / max(total - params.warmup_steps, 1)
+    return params.learning_rate * 0.5 * (1.0 + math.cos(math.pi * progress))
+
+
+def train_adapter(
+    model: Any, train: list[Example], params: FinetuneParams, seed: int, pad_id: int
+) -> list[dict[str, float]]:
+    """Optimise the LoRA weights of `model` in place; returns the loss curve (one row per step)."""
+    rng = np.random.default_rng(seed)
+    plan = [batches(train, params.batch_size, rng) for _ in range(params.epochs)]
+    total_steps = sum(len(epoch) for epoch in plan)
+    trainable = [p for p in model.parameters() if p.requires_grad]
+    optimiser = torch.optim.AdamW(trainable, lr=params.learning_rate, weight_decay=params.weight_decay)
+    curve: list[dict[str, float]] = []
+    tokens = 0
+    started = time.perf_counter()
+    model.train()
+    with tqdm(total=total_steps, desc="finetune", unit="step", dynamic_ncols=True, file=sys.stderr) as bar:
+        for epoch, epoch_batches in enumerate(plan, start=1):
+            for batch_examples in epoch_batches:
+                step = len(curve)
+                for group in optimiser.param_groups:
+                    group["lr"] = learning_rate_at(step, total_steps, params)
+                batch = collate(batch_examples, pad_id)
+                summed, _, count = assistant_loss(model, batch)
+                loss = summed / count
+                loss.backward()
+                optimiser.step()
+                optimiser.zero_grad(set_to_none=True)
+                tokens += int(batch["attention_mask"].sum())
+                rate = tokens / (time.perf_counter() - started)
+                curve.append(
+                    {"step": step + 1, "epoch": epoch, "train_loss": float(loss.detach()), "tokens": tokens}
+                )
+                bar.set_postfix(
+                    epoch=epoch, loss=f"{curve[-1]['train_loss']:.3f}", tok_s=f"{rate:.0f}", refresh=False
+                )
+                bar.update(1)
+    return curve
+
+
+def run_finetune(
+    dataset_dir: Path, out_dir: Path, metrics_path: Path, plots_dir: Path, params: FinetuneParams, seed: int
+) -> FinetuneResult:
+    """Fine-tune on the export in `dataset_dir`; write the agent folder, metrics and the loss plot."""
+    from peft import LoraConfig, get_peft_model
+
+    from finetune.plots import write_loss_plot
+
+    if out_dir.exists() and not (out_dir / AGENT_MANIFEST).is_file():
+        raise FileExistsError(f"{out_dir} exists and is not an agent folder written by `matcha finetune`")
+    started = time.perf_counter()
+    manifest, splits = read_training_set(dataset_dir)
+    torch.set_num_threads(params.threads)
+    torch.manual_seed(seed)
+    base_path = default_model_path()
+    model, tokenizer = load_base(base_path)
+    pad_id = int(tokenizer.pad_token_id if tokenizer.pad_token_id is not None else tokenizer.eos_token_id)
+    config = LoraConfig(
+        r=params.lora_rank,
+        lora_alpha=params.lora_alpha,
+        lora_dropout=0.0,
+        target_modules=list(LORA_TARGETS),
+        layers_to_transform=adapted_layers(model.config.num_hidden_layers, params.lora_layers),
+        task_type="CAUSAL_LM",
+    )
+    model = get_peft_model(model, config)
+    train, val = tokenize(tokenizer, splits["train"]), tokenize(tokenizer, splits["val"])
+    before = evaluate(model, val, params.batch_size, pad_id) if val else None
+    train_started = time.perf_counter()
+    curve = train_adapter(model, train, params, seed, pad_id)
+    train_seconds = time.perf_counter() - train_started
+    after = evaluate(model, val, params.batch_size, pad_id) if val else None
+    agent_manifest = {
+        "format": "peft-lora",
+        "base_model": {"file": base_path.name, "sha256": file_sha256(base_path)},
+        "chat_format": "chatml",
+        "prompt": manifest["prompt"],
+        "dataset": {"path": str(dataset_dir), "sha256": manifest["sha256"]},
+        "training": {**as_plain(params), "seed": seed},
+    }
+    _write_agent_folder(model, agent_manifest, out_dir)
+    tokens = curve[-1]["tokens"] if curve else 0
+    metrics = {
+        "train_episodes": len(train),
+        "val_episodes": len(val),
+        "steps": len(curve),
+        "train_tokens": tokens,
+        "tokens_per_s": tokens / train_seconds if train_seconds else 0.0,
+        "train_seconds": train_seconds,
+        "stage_seconds": time.perf_counter() - started,
+        "first_train_loss": curve[0]["train_loss"] if curve else None,
+        "last_train_loss": float(np.mean([row["train_loss"] for row in curve[-10:]])) if curve else None,
+        "val_loss_before": before["loss"] if before else None,
+        "val_loss": after["loss"] if after else None,
+        "val_token_accuracy": after["token_accuracy"] if after else None,
+        "trainable_parameters": sum(p.numel() for p in model.parameters() if p.requires_grad),
+    }
+    write_loss_plot(curve, plots_dir)
+    write_atomically(metrics_path, json.dumps(metrics, indent=2) + "\n")
+    return FinetuneResult(metrics, curve)
+
+
+def _write_agent_folder(model: Any, agent_manifest: dict[str, Any], out_dir: Path) -> None:
+    """Save adapter and agent.json under a temporary name, then replace `out_dir` (ours) with it."""
+    staging = out_dir.with_name(f".{out_dir.name}.partial")
+    if staging.exists():
+        shutil.rmtree(staging)
+    model.save_pretrained(str(staging))
+    (staging / AGENT_MANIFEST).write_text(json.dumps(agent_manifest, indent=2) + "\n", encoding="utf-8")
+    if out_dir.exists():
+        shutil.rmtree(out_dir)
+    staging.rename(out_dir)

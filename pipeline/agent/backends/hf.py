@@ -1,0 +1,136 @@
+"""`finetuned` / `hf:<dir>`: a local causal LM through `transformers`, decoded greedily (chat mode).
+
+A fine-tuned agent folder (`agent.json` + LoRA adapter, written by `matcha finetune`) is merged
+into its base model at load; any other folder is read with `from_pretrained`. One model per
+folder lives for the whole process. The key/value cache of the previous call is kept: a turn
+evaluates only the tokens after the longest common prefix with the last call (the conversation
+so far), so each turn costs about its new feedback line plus the answer.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import time
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+from pipeline.agent.backends.base import Completion, CompletionRequest, LLMBackendError
+
+
+def folder_digest(model_dir: Path) -> str:
+    """A short hash of a model folder's files (names and contents): the model's identity in caches."""
+    digest = hashlib.sha256()
+    for path in sorted(p for p in model_dir.rglob("*") if p.is_file()):
+        digest.update(str(path.relative_to(model_dir)).encode() + b"\0")
+        with path.open("rb") as handle:
+            for block in iter(lambda: handle.read(1 << 20), b""):
+                digest.update(block)
+    return digest.hexdigest()[:12]
+
+
+@lru_cache(maxsize=2)
+def _load(model_dir: str) -> tuple[Any, Any, dict[str, Any] | None]:
+    from finetune.model import AGENT_MANIFEST, load_agent_model
+
+    folder = Path(model_dir)
+    if (folder / AGENT_MANIFEST).is_file():
+        return load_agent_model(folder)
+    from transformers import AutoModelForCausalLM, AutoTokenizer
+
+    if not (folder / "config.json").is_file():
+        raise FileNotFoundError(
+            f"{folder} is neither a fine-tuned agent ({AGENT_MANIFEST}) nor a transformers model "
+            "(config.json)"
+        )
+    model = AutoModelForCausalLM.from_pretrained(folder)
+    model.eval()
+    return model, AutoTokenizer.from_pretrained(folder), None
+
+
+def common_prefix(a: list[int], b: list[int]) -> int:
+    """The length of the longest common prefix of two token lists."""
+    n = min(len(a), len(b))
+    for i in range(n):
+        if a[i] != b[i]:
+            return i
+    return n
+
+
+class HFBackend:
+    """Greedy chat-mode generation with one local transformers model."""
+
+    name = "hf"
+    mode = "chat"
+
+    def __init__(self, model_dir: str | Path, *, n_threads: int) -> None:
+        import torch
+
+        folder = Path(model_dir)
+        if not folder.is_dir():
+            raise FileNotFoundError(
+                f"model folder {folder} not found (run `matcha finetune` or pass hf:<dir>)"
+            )
+        torch.set_num_threads(int(n_threads))
+        self.folder = folder
+        self.model = f"{folder.name}@{folder_digest(folder)}"
+        self._model, self._tokenizer, self.manifest = _load(str(folder.resolve()))
+        self._fed: list[int] = []  # the tokens whose keys and values are in the cache
+        self._cache: Any = None
+
+    def reset(self) -> None:
+        """Nothing to rewind: the cached prefix is kept on purpose (it is re-checked every call)."""
+
+    def complete(self, request: CompletionRequest) -> Completion:
+        """The model's next assistant message after the chat messages of `request`."""
+        from finetune.chat import encode_prompt
+
+        if isinstance(request.prompt, str):
+            raise ValueError("the hf backend works in chat mode and needs chat messages")
+        if request.grammar is not None:
+            raise LLMBackendError("the hf backend cannot constrain decoding with a grammar (+grammar)")
+        if request.temperature > 0:
+            raise LLMBackendError(f"the hf backend decodes greedily; temperature {request.temperature} > 0")
+        started = time.perf_counter()
+        ids = encode_prompt(self._tokenizer, request.prompt)
+        generated = self._greedy(ids, request.max_tokens)
+        text = self._tokenizer.decode(generated, skip_special_tokens=True)
+        for stop in request.stop:
+            text = text.split(stop, 1)[0]
+        return Completion(
+            text=text,
+            latency_s=time.perf_counter() - started,
+            prompt_tokens=len(ids),
+            completion_tokens=len(generated),
+        )
+
+    def _greedy(self, ids: list[int], max_tokens: int) -> list[int]:
+        """Greedy tokens after `ids` until `<|im_end|>`, a newline or `max_tokens`, reusing the cache."""
+        import torch
+        from transformers import DynamicCache
+
+        from finetune.chat import end_token_id
+
+        end = end_token_id(self._tokenizer)
+        keep = min(common_prefix(self._fed, ids), len(ids) - 1)  # at least one token to evaluate
+        if self._cache is None or keep == 0:
+            self._cache, keep = DynamicCache(), 0
+        else:
+            self._cache.crop(keep)
+        self._fed = list(ids)
+        pending = ids[keep:]
+        generated: list[int] = []
+        with torch.inference_mode():
+            while True:
+                logits = self._model(
+                    input_ids=torch.tensor([pending]), past_key_values=self._cache, use_cache=True
+                ).logits
+                token = int(logits[0, -1].argmax())
+                if token == end or len(generated) >= max_tokens:
+                    break
+                generated.append(token)
+                if "\n" in self._tokenizer.decode([token]):
+                    break
+                self._fed.append(token)
+                pending = [token]
+        return generated

@@ -1,0 +1,1 @@
+"""Recorded episodes → chat-format training sets (`matcha export`)."""

@@ -1,0 +1,96 @@
+"""Subcommand `matcha export`: recorded episodes → a chat-format training set."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from pipeline.params import Params
+from pipeline.types import SoundMode
+
+DEFAULT_TEMPLATE = "finetuned"  # the short preamble the fine-tuned agent reads (no examples)
+
+
+def seed_range(text: str) -> tuple[int, int]:
+    """argparse type: `A-B` (inclusive), `A-` (from A) or `A` (one seed)."""
+    low, dash, high = text.partition("-")
+    try:
+        first = int(low)
+        last = int(high) if high else (-1 if dash else first)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected A-B, A- or A (seeds), got {text!r}") from None
+    if last != -1 and last < first:
+        raise argparse.ArgumentTypeError(f"seed range {text!r} ends before it starts")
+    return first, last
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add `export` to the `matcha` parser."""
+    export = sub.add_parser(
+        "export",
+        help="turn recorded episodes into a chat-format training set (JSON Lines + parquet)",
+        description="Read episode recordings (.mcap files, folders of them, or an episode index "
+        "parquet) and write DIR/{train,val}.jsonl (chat format), their parquet twins, DIR/dataset.json "
+        "and a dataset card DIR/README.md. Incomplete episodes are skipped and counted.",
+    )
+    export.add_argument("sources", nargs="+", type=Path, metavar="EPISODES")
+    export.add_argument("--out", type=Path, required=True, help="output folder (new, or an earlier export)")
+    export.add_argument("--setting", action="append", default=[], help="keep this setting (repeatable)")
+    export.add_argument("--agent", action="append", default=[], help="keep this agent spec (repeatable)")
+    export.add_argument("--protocol", action="append", default=[], help="keep this protocol (repeatable)")
+    export.add_argument(
+        "--sound-mode", action="append", default=[], choices=[str(m) for m in SoundMode], help="repeatable"
+    )
+    export.add_argument("--successful-only", action="store_true", help="keep only successful episodes")
+    export.add_argument("--seeds", type=seed_range, help="keep seeds in A-B (inclusive), A- or A")
+    export.add_argument(
+        "--val-fraction", type=float, default=0.1, help="share of the seeds held out for validation (0.1)"
+    )
+    export.add_argument(
+        "--prompt",
+        default=DEFAULT_TEMPLATE,
+        help=f"prompt template whose preamble is the system message (default: {DEFAULT_TEMPLATE})",
+    )
+    export.set_defaults(handler=run_export, needs_params=False)
+
+
+def run_export(args: argparse.Namespace, params: Params | None) -> int:
+    """Handler of `matcha export`: 1 when no episode was selected."""
+    from pipeline.agent.prompt import PromptTemplate
+    from pipeline.export.dataset import ExportFilter, collect, episode_files, split_by_seed, write_dataset
+
+    first, last = args.seeds if args.seeds else (None, None)
+    selection = ExportFilter(
+        settings=tuple(args.setting),
+        agents=tuple(args.agent),
+        protocols=tuple(args.protocol),
+        sound_modes=tuple(args.sound_mode),
+        successful_only=args.successful_only,
+        seed_min=first,
+        seed_max=None if last == -1 else last,
+    )
+    template = PromptTemplate.load(args.prompt)
+    conversations, incomplete = collect(episode_files(args.sources), template, selection)
+    if not conversations:
+        print(
+            f"matcha export: no episode of {', '.join(map(str, args.sources))} passes the filters",
+            file=sys.stderr,
+        )
+        return 1
+    splits = split_by_seed(conversations, args.val_fraction)
+    manifest = write_dataset(
+        args.out,
+        splits,
+        template=template,
+        selection=selection,
+        val_fraction=args.val_fraction,
+        sources=[str(source) for source in args.sources],
+        incomplete=incomplete,
+    )
+    counts = ", ".join(f"{name} {summary['episodes']}" for name, summary in manifest["splits"].items())
+    print(
+        f"matcha export: {counts} episode(s) into {args.out} ({incomplete} incomplete skipped)",
+        file=sys.stderr,
+    )
+    return 0

@@ -1,0 +1,253 @@
+"""Selecting recorded conversations and writing them as a training set.
+
+A training set is a folder with `train.jsonl` / `val.jsonl` (chat format: one
+`{"messages": [...]}` object a line, what fine-tuning tools and services read), their parquet
+twins `train.parquet` / `val.parquet` (the same messages plus each episode's identity and
+outcome), `dataset.json` (what was selected, counts and a hash of the data) and `README.md`
+(the dataset card). Episodes are sorted by setting and seed, so exporting the same recordings
+twice gives identical bytes.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import pandas as pd
+from tqdm import tqdm
+
+from pipeline.agent.prompt import PromptTemplate
+from pipeline.atomic import write_atomically
+from pipeline.export.conversation import Conversation, read_conversation
+
+MANIFEST = "dataset.json"
+SPLITS = ("train", "val")
+CARD = "README.md"
+
+
+@dataclass(frozen=True)
+class ExportFilter:
+    """Which episodes go into the training set (empty tuples select everything)."""
+
+    settings: tuple[str, ...] = ()
+    agents: tuple[str, ...] = ()
+    protocols: tuple[str, ...] = ()
+    sound_modes: tuple[str, ...] = ()
+    successful_only: bool = False
+    seed_min: int | None = None
+    seed_max: int | None = None  # inclusive
+
+    def accepts(self, conversation: Conversation) -> bool:
+        """Whether the episode passes every filter."""
+        checks = (
+            (self.settings, conversation.setting),
+            (self.agents, conversation.agent),
+            (self.protocols, conversation.protocol),
+            (self.sound_modes, conversation.sound_mode),
+        )
+        if any(allowed and value not in allowed for allowed, value in checks):
+            return False
+        if self.successful_only and not conversation.success:
+            return False
+        if self.seed_min is not None and conversation.seed < self.seed_min:
+            return False
+        return self.seed_max is None or conversation.seed <= self.seed_max
+
+
+def episode_files(sources: Sequence[Path]) -> list[Path]:
+    """The episode files named by `sources`: `.mcap` files, folders of them, or episode index parquets."""
+    files: set[Path] = set()
+    for source in sources:
+        if not source.exists():
+            raise FileNotFoundError(f"episode source {source} not found")
+        if source.is_dir():
+            files.update(source.rglob("*.mcap"))
+        elif source.suffix == ".parquet":
+            index = pd.read_parquet(source)
+            if "path" not in index.columns:
+                raise ValueError(f"{source}: not an episode index (it has no 'path' column)")
+            files.update(Path(path) for path in index["path"])
+        elif source.suffix == ".mcap":
+            files.add(source)
+        else:
+            raise ValueError(f"{source}: not an episode file, folder of episodes or episode index")
+    return sorted(files)
+
+
+def collect(
+    files: Iterable[Path], template: PromptTemplate, selection: ExportFilter, progress: bool = True
+) -> tuple[list[Conversation], int]:
+    """The selected conversations of the complete episodes in `files`, and how many were incomplete."""
+    selected: list[Conversation] = []
+    incomplete = 0
+    for path in tqdm(list(files), desc="export", unit="episode", disable=not progress or None):
+        if not path.is_file():
+            raise FileNotFoundError(f"episode file {path} not found")
+        try:
+            conversation = read_conversation(path, template)
+        except ValueError as error:
+            if "incomplete" not in str(error):
+                raise
+            incomplete += 1
+            continue
+        if selection.accepts(conversation):
+            selected.append(conversation)
+    selected.sort(key=lambda c: (c.setting, c.seed, c.episode_id))
+    return selected, incomplete
+
+
+def split_by_seed(conversations: list[Conversation], val_fraction: float) -> dict[str, list[Conversation]]:
+    """Train and validation sets by seed: the highest `val_fraction` of the distinct seeds go to val.
+
+    Splitting by seed keeps one scene (the same seed in another sound mode or setting) on one side.
+    """
+    if not 0.0 <= val_fraction < 1.0:
+        raise ValueError(f"the validation fraction must be in [0, 1), got {val_fraction}")
+    seeds = sorted({c.seed for c in conversations})
+    val_seeds = set(seeds[len(seeds) - math.ceil(val_fraction * len(seeds)) :]) if val_fraction else set()
+    return {
+        "train": [c for c in conversations if c.seed not in val_seeds],
+        "val": [c for c in conversations if c.seed in val_seeds],
+    }
+
+
+def jsonl_bytes(conversations: list[Conversation]) -> bytes:
+    """Chat-format JSON Lines: one `{"messages": [...]}` object a line."""
+    lines = [json.dumps({"messages": list(c.messages)}, ensure_ascii=False) for c in conversations]
+    return "".join(line + "\n" for line in lines).encode("utf-8")
+
+
+def parquet_bytes(conversations: list[Conversation]) -> bytes:
+    """The parquet twin: identity, outcome and the messages (as the same JSON) of every episode."""
+    rows = [
+        {**asdict(c), "messages": json.dumps(list(c.messages), ensure_ascii=False)} for c in conversations
+    ]
+    columns = [name for name in Conversation.__dataclass_fields__]
+    frame = pd.DataFrame(rows, columns=columns).astype({"seed": "int64", "success": "bool"})
+    buffer = io.BytesIO()
+    frame.to_parquet(buffer, index=False)
+    return buffer.getvalue()
+
+
+def read_jsonl(path: Path) -> list[list[dict[str, str]]]:
+    """The message lists of a chat-format JSON Lines file (bad lines are errors naming file and line)."""
+    conversations = []
+    for number, line in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1):
+        try:
+            messages = json.loads(line)["messages"]
+        except (ValueError, KeyError, TypeError) as error:
+            raise ValueError(f"{path}:{number}: not a chat-format line ({error})") from None
+        conversations.append(messages)
+    return conversations
+
+
+@dataclass
+class SplitSummary:
+    """Counts of one split, for the manifest and the card."""
+
+    episodes: int
+    successful: int
+    assistant_turns: int
+    settings: dict[str, int] = field(default_factory=dict)
+    seed_range: tuple[int, int] | None = None
+
+    @classmethod
+    def of(cls, conversations: list[Conversation]) -> SplitSummary:
+        settings: dict[str, int] = {}
+        for c in conversations:
+            settings[c.setting] = settings.get(c.setting, 0) + 1
+        seeds = [c.seed for c in conversations]
+        return cls(
+            episodes=len(conversations),
+            successful=sum(c.success for c in conversations),
+            assistant_turns=sum(c.assistant_turns for c in conversations),
+            settings=settings,
+            seed_range=(min(seeds), max(seeds)) if seeds else None,
+        )
+
+
+def write_dataset(
+    out_dir: Path,
+    splits: dict[str, list[Conversation]],
+    *,
+    template: PromptTemplate,
+    selection: ExportFilter,
+    val_fraction: float,
+    sources: Sequence[str],
+    incomplete: int,
+) -> dict:
+    """Write the training set into `out_dir` (each file atomically) and return its manifest.
+
+    `out_dir` must be new, empty or an earlier export (it holds `dataset.json`): nothing else is
+    overwritten.
+    """
+    if out_dir.exists() and any(out_dir.iterdir()) and not (out_dir / MANIFEST).is_file():
+        raise FileExistsError(
+            f"{out_dir} holds files that are not a training set written by `matcha export` "
+            f"(no {MANIFEST}); choose another --out"
+        )
+    files: dict[str, bytes] = {}
+    for name in SPLITS:
+        files[f"{name}.jsonl"] = jsonl_bytes(splits[name])
+        files[f"{name}.parquet"] = parquet_bytes(splits[name])
+    data_hash = hashlib.sha256()
+    for name in sorted(files):
+        data_hash.update(name.encode() + b"\0" + hashlib.sha256(files[name]).digest())
+    manifest = {
+        "format": "chat-jsonl",
+        "sha256": data_hash.hexdigest(),
+        "sources": list(sources),
+        "prompt": {"name": template.name, "sha256": template.sha256},
+        "filter": asdict(selection),
+        "val_fraction": val_fraction,
+        "incomplete_skipped": incomplete,
+        "splits": {name: asdict(SplitSummary.of(splits[name])) for name in SPLITS},
+    }
+    files[MANIFEST] = (json.dumps(manifest, indent=2, sort_keys=True) + "\n").encode()
+    files[CARD] = dataset_card(manifest, splits).encode()
+    for name, data in files.items():
+        write_atomically(out_dir / name, data)
+    return manifest
+
+
+def dataset_card(manifest: dict, splits: dict[str, list[Conversation]]) -> str:
+    """The dataset card: where the episodes come from, the protocol, counts and success rates."""
+    everything = [c for name in SPLITS for c in splits[name]]
+    protocols = sorted({c.protocol for c in everything})
+    modes = sorted({c.sound_mode for c in everything})
+    lines = [
+        "# Matcha episode conversations",
+        "",
+        'Chat-format conversations (`{"messages": [...]}` a line) of recorded Matcha episodes, as the',
+        "LLM agents see them: the instruction and scene, the commands, the feedback and the closing",
+        "explanation. Written by `matcha export`; the turn texts are exactly as recorded.",
+        "",
+        f"- Sources: {', '.join(manifest['sources'])}",
+        f"- System message: prompt template `{manifest['prompt']['name']}` "
+        f"(sha256 {manifest['prompt']['sha256'][:12]})",
+        f"- Protocol: {', '.join(protocols) or '-'}; sound modes: {', '.join(modes) or '-'}",
+        f"- Filter: {json.dumps(manifest['filter'], sort_keys=True)}",
+        f"- Split by seed: the highest {manifest['val_fraction']:.0%} of the seeds are validation",
+        f"- Incomplete episodes skipped: {manifest['incomplete_skipped']}",
+        f"- Data sha256: {manifest['sha256']}",
+        "",
+        "| Split | Setting | Episodes | Seeds | Successful | Assistant turns |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for name in SPLITS:
+        settings = sorted({c.setting for c in splits[name]})
+        for setting in settings:
+            rows = [c for c in splits[name] if c.setting == setting]
+            summary = SplitSummary.of(rows)
+            low, high = summary.seed_range or (0, 0)
+            rate = summary.successful / summary.episodes
+            lines.append(
+                f"| {name} | `{setting}` | {summary.episodes} | {low}-{high} | "
+                f"{summary.successful} ({rate:.1%}) | {summary.assistant_turns} |"
+            )
+    return "\n".join(lines) + "\n"
