@@ -76,6 +76,67 @@ stages:
     plots:
       - plots/perception_readings.png
 
+  # ---- the fine-tuned agent: demonstrations -> export -> finetune -------------------------------
+  demonstrations:
+    matrix:
+      sound_mode: ${generate.sound_modes}
+    cmd: >-
+      matcha generate --agent ${finetune.demo_agent} --sound-mode ${item.sound_mode}
+      --first-seed ${finetune.demo_first_seed} --episodes ${finetune.demo_episodes}
+      --out demonstrations/${item.sound_mode}
+    deps:
+      - models/sound.pt
+      - models/perception.json
+      - datasets/ycb_impact/clips.parquet
+      - datasets/ycb_impact/clips
+      - pipeline
+      - training
+    params:
+      - agent
+      - world
+      - finetune.demo_agent
+      - finetune.demo_episodes
+      - finetune.demo_first_seed
+    outs:
+      - demonstrations/${item.sound_mode}:
+          persist: true   # a re-run resumes, as generate does
+
+  export:
+    cmd: >-
+      matcha export demonstrations --out datasets/demonstrations --agent ${finetune.demo_agent}
+      --successful-only --val-fraction ${finetune.val_fraction} --prompt ${finetune.prompt}
+    deps:
+      - demonstrations    # every sound mode's folder (the demonstrations outs) lies inside it
+      - pipeline/export
+      - pipeline/agent/prompts
+    params:
+      - finetune.demo_agent
+      - finetune.val_fraction
+      - finetune.prompt
+    outs:
+      - datasets/demonstrations
+
+  finetune:
+    cmd: matcha finetune datasets/demonstrations --out models/agent
+    deps:
+      - datasets/demonstrations
+      - finetune
+      - pipeline/agent/backends/gguf.py   # where the base model file is found
+    params:
+      - seed
+      - finetune
+    outs:
+      - models/agent
+      - plots/finetune_loss.csv:
+          template: linear
+          x: step
+          y: train_loss
+          title: Fine-tune of the LLM agent (train loss per step)
+    metrics:
+      - metrics/finetune.json
+    plots:
+      - plots/finetune_loss.png
+
   # ---- helper E: generate (one stage per agent × sound mode), index, evaluate ----------------
   generate:
     matrix:
@@ -85,6 +146,7 @@ stages:
     deps:
       - models/sound.pt
       - models/perception.json
+      - models/agent      # the `finetuned` agent (only its fingerprint holds these files: others resume)
       - datasets/ycb_impact/clips.parquet
       - datasets/ycb_impact/clips
       - pipeline

@@ -92,7 +92,7 @@ agent:
     max_actions: 2           # 0..max_actions random explorations before a random pick
 
 generate:
-  agents: [bayes, sound_rule, random, gguf, gguf+grammar]
+  agents: [bayes, sound_rule, random, gguf, gguf+grammar, finetuned]   # finetuned: models/agent (stage finetune)
   sound_modes: [distinct, indistinct]
   episodes: 50
   first_seed: 1000

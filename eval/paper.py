@@ -15,6 +15,7 @@ CHANCE_ROW = "chance"
 _BASE_COUNTERPARTS = {
     "bayes": "text-davinci-003",  # the strong agent: the number to beat
     "gguf": "text-ada-001",  # a small local LLM against the paper's small LLM
+    "finetuned": "text-davinci-003",  # SmolLM2 fine-tuned on bayes demonstrations: the number to beat
     "sound_rule": SOUND_ONLY_ROW,
     "random": CHANCE_ROW,
 }

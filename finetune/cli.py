@@ -18,10 +18,10 @@ def run_finetune_command(args: argparse.Namespace, params: Params) -> int:
 
     result = run_finetune(args.dataset, args.out, args.metrics, args.plots, params.finetune, params.seed)
     m = result.metrics
+    losses = f"train loss {m['first_train_loss']:.3f} -> {m['last_train_loss']:.3f}, val loss {m['val_loss']}"
     print(
         f"finetune: {m['steps']} steps on {m['train_episodes']} episodes, {m['train_tokens']} tokens at "
-        f"{m['tokens_per_s']:.0f} tokens/s; val loss {m['val_loss_before']} -> {m['val_loss']}; "
-        f"agent written to {args.out}"
+        f"{m['tokens_per_s']:.0f} tokens/s; {losses}; agent written to {args.out}"
     )
     return 0
 

@@ -130,7 +130,7 @@ def run_finetune(
     from finetune.plots import write_loss_plot
 
     if out_dir.exists() and not (out_dir / AGENT_MANIFEST).is_file():
-        raise FileExistsError(f"{out_dir} exists and is not an agent folder written by `matcha finetune`")
+        raise ValueError(f"{out_dir} exists and is not an agent folder written by `matcha finetune`")
     started = time.perf_counter()
     manifest, splits = read_training_set(dataset_dir)
     torch.set_num_threads(params.threads)
@@ -148,7 +148,6 @@ def run_finetune(
     )
     model = get_peft_model(model, config)
     train, val = tokenize(tokenizer, splits["train"]), tokenize(tokenizer, splits["val"])
-    before = evaluate(model, val, params.batch_size, pad_id) if val else None
     train_started = time.perf_counter()
     curve = train_adapter(model, train, params, seed, pad_id)
     train_seconds = time.perf_counter() - train_started
@@ -173,7 +172,6 @@ def run_finetune(
         "stage_seconds": time.perf_counter() - started,
         "first_train_loss": curve[0]["train_loss"] if curve else None,
         "last_train_loss": float(np.mean([row["train_loss"] for row in curve[-10:]])) if curve else None,
-        "val_loss_before": before["loss"] if before else None,
         "val_loss": after["loss"] if after else None,
         "val_token_accuracy": after["token_accuracy"] if after else None,
         "trainable_parameters": sum(p.numel() for p in model.parameters() if p.requires_grad),

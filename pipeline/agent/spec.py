@@ -46,6 +46,15 @@ def parse_agent_spec(text: str) -> AgentSpec:
     return AgentSpec(text=text.strip(), kind=kind, argument=argument or None, grammar=grammar)
 
 
+def agent_model_files(text: str, agent_params: AgentParams) -> list[Path]:
+    """The model files of a `finetuned` or `hf:<dir>` agent (what its recordings depend on), else []."""
+    spec = parse_agent_spec(text)
+    if spec.kind not in ("hf", "finetuned"):
+        return []
+    folder = Path(spec.argument) if spec.argument else agent_params.hf.model_dir
+    return sorted(path for path in folder.rglob("*") if path.is_file())
+
+
 def build_agent(text: str, agent_params: AgentParams, *, likelihood_path: Path) -> Agent:
     """The agent for spec `text`, configured by the `agent` section of params.yaml."""
     spec = parse_agent_spec(text)

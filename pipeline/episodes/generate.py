@@ -8,6 +8,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from pipeline.agent.spec import agent_model_files
 from pipeline.atomic import write_atomically
 from pipeline.episodes.job import EpisodeWorkerFactory
 from pipeline.episodes.output import episode_path, fingerprint, prepare_output
@@ -32,10 +33,11 @@ class GeneratePlan:
     executor: str
 
 
-def input_fingerprint(params: Params) -> dict:
-    """What a setting's recordings depend on: episode parameters, model files, clip manifest, code."""
+def input_fingerprint(params: Params, agent_files: list[Path] | None = None) -> dict:
+    """What a setting's recordings depend on: episode parameters, model files, clip manifest, code
+    and the agent's own model files (`agent_files`: those of a fine-tuned agent)."""
     root = Path(__file__).resolve().parents[2]
-    inputs = [SOUND_MODEL, PERCEPTION_CALIBRATION, DATASET_DIR / "clips.parquet"]
+    inputs = [SOUND_MODEL, PERCEPTION_CALIBRATION, DATASET_DIR / "clips.parquet", *(agent_files or [])]
     episode_params = {name: as_plain(params.section(name)) for name in EPISODE_PARAM_SECTIONS}
     return fingerprint(episode_params, inputs, [root / name for name in FINGERPRINT_PACKAGES])
 
@@ -67,7 +69,9 @@ def record_episodes(
 
 def generate_setting(plan: GeneratePlan, params: Params, out_dir: Path, setting: str) -> int:
     """Record the planned episodes of one setting into `out_dir` (resuming); 1 when some are incomplete."""
-    done, notes = prepare_output(out_dir, [spec.episode_id for spec in plan.specs], input_fingerprint(params))
+    agent_files = agent_model_files(plan.specs[0].agent, params.agent) if plan.specs else []
+    current = input_fingerprint(params, agent_files)
+    done, notes = prepare_output(out_dir, [spec.episode_id for spec in plan.specs], current)
     for note in notes:
         print(f"matcha generate: {note}", file=sys.stderr)
     todo = [spec for spec in plan.specs if spec.episode_id not in done]

@@ -187,7 +187,7 @@ def write_dataset(
     overwritten.
     """
     if out_dir.exists() and any(out_dir.iterdir()) and not (out_dir / MANIFEST).is_file():
-        raise FileExistsError(
+        raise ValueError(
             f"{out_dir} holds files that are not a training set written by `matcha export` "
             f"(no {MANIFEST}); choose another --out"
         )

@@ -1,0 +1,120 @@
+"""Fine-tuned agent benchmark: success, invalid commands, epistemic actions and turn latency.
+
+Runs the `finetuned` agent (models/agent) and the `bayes` planner on the same evaluation seeds in
+both sound modes, then the fine-tuned agent on a held-out seed range it was not trained on.
+Targets (issue 13): success >= 95 % distinct and >= 90 % indistinct, invalid-command rate < 1 %,
+epistemic actions per episode <= bayes + 0.5, median agent turn <= 1 s (2 cores, response cache off).
+
+    .venv/bin/python -m benchmarks.finetune [--episodes 50] [--heldout-episodes 25] [--threads 1]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from dataclasses import dataclass, field, replace
+
+from tqdm import tqdm
+
+from benchmarks.agent import CallTimes, pin_to_two_cores
+from pipeline.episodes.episode import run_episode
+from pipeline.episodes.runtime import EpisodeRuntime
+from pipeline.episodes.spec import EpisodeSpec
+from pipeline.params import Params, load_params
+from pipeline.types import EXPLORING_SKILLS
+
+FINETUNED = "finetuned"
+
+
+@dataclass
+class Tally:
+    """Outcomes of one agent on one seed range and sound mode."""
+
+    episodes: int = 0
+    successes: int = 0
+    incomplete: int = 0
+    rounds: int = 0
+    invalid: int = 0
+    epistemic: int = 0
+    command_latencies: list[float] = field(default_factory=list)
+    all_latencies: list[float] = field(default_factory=list)
+
+    def line(self, label: str) -> str:
+        n = max(self.episodes, 1)
+        text = (
+            f"  {label:<34} success {100 * self.successes / n:6.2f}% ({self.successes}/{self.episodes}), "
+            f"invalid {100 * self.invalid / max(self.rounds, 1):5.2f}% of turns, "
+            f"epistemic {self.epistemic / n:4.2f}/episode, incomplete {self.incomplete}"
+        )
+        if self.command_latencies:
+            text += (
+                f", median turn {statistics.median(self.all_latencies):.2f} s "
+                f"(commands {statistics.median(self.command_latencies):.2f} s)"
+            )
+        return text
+
+
+def run_range(runtime: EpisodeRuntime, agent: str, mode: str, seeds: range) -> Tally:
+    """Run `agent` on `seeds` in sound mode `mode`."""
+    tally = Tally()
+    for seed in tqdm(seeds, desc=f"{agent}-{mode}", unit="episode", leave=False):
+        times = CallTimes()
+        outcome = run_episode(EpisodeSpec(agent, mode, seed), runtime, times)
+        tally.episodes += 1
+        tally.successes += outcome.success
+        tally.incomplete += not outcome.complete
+        tally.rounds += outcome.rounds
+        tally.invalid += outcome.invalid_commands
+        tally.epistemic += sum(outcome.actions.get(skill, 0) for skill in EXPLORING_SKILLS)
+        if times.latencies:
+            tally.command_latencies += times.latencies[:-1]  # the last call is the explanation
+            tally.all_latencies += times.latencies
+        if not outcome.complete and tally.incomplete == 1:
+            print(f"  {agent}-{mode} seed {seed}: {outcome.error}")
+    return tally
+
+
+def uncached(params: Params, threads: int) -> Params:
+    """The parameters with the response cache off (measure the model) and `threads` torch threads."""
+    agent = replace(params.agent, cache=False, hf=replace(params.agent.hf, n_threads=threads))
+    return replace(params, agent=agent)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--params", default="params.yaml")
+    parser.add_argument("--episodes", type=int, default=50, help="evaluation episodes per sound mode")
+    parser.add_argument("--first-seed", type=int, help="first evaluation seed (default: generate.first_seed)")
+    parser.add_argument("--heldout-episodes", type=int, default=25, help="held-out episodes per sound mode")
+    parser.add_argument("--heldout-first-seed", type=int, default=200000)
+    parser.add_argument("--threads", type=int, default=1, help="torch threads of the agent (default 1)")
+    parser.add_argument("--sound-modes", nargs="+", default=["distinct", "indistinct"])
+    args = parser.parse_args()
+    print(f"pinned to CPU cores {pin_to_two_cores()}")
+    params = uncached(load_params(args.params), args.threads)
+    first = params.generate.first_seed if args.first_seed is None else args.first_seed
+    runtime = EpisodeRuntime(params, render=False)
+    started = time.perf_counter()
+    runtime.agent(FINETUNED)
+    print(f"fine-tuned agent loaded in {time.perf_counter() - started:.1f} s ({args.threads} thread(s))")
+    evaluation = range(first, first + args.episodes)
+    heldout = range(args.heldout_first_seed, args.heldout_first_seed + args.heldout_episodes)
+    shown = {
+        name: f"{seeds.start}-{seeds.stop - 1}" for name, seeds in [("eval", evaluation), ("held", heldout)]
+    }
+    print(f"evaluation seeds {shown['eval']}; held-out seeds {shown['held']}")
+    for mode in args.sound_modes:
+        tuned = run_range(runtime, FINETUNED, mode, evaluation)
+        bayes = run_range(runtime, "bayes", mode, evaluation)
+        print(f"{mode}:", flush=True)
+        print(tuned.line("finetuned, evaluation seeds"), flush=True)
+        print(bayes.line("bayes, evaluation seeds"), flush=True)
+        margin = tuned.epistemic / max(tuned.episodes, 1) - bayes.epistemic / max(bayes.episodes, 1)
+        print(f"  epistemic actions vs bayes: {margin:+.2f}/episode (target <= +0.50)", flush=True)
+        if args.heldout_episodes:
+            print(run_range(runtime, FINETUNED, mode, heldout).line("finetuned, held-out seeds"), flush=True)
+
+
+if __name__ == "__main__":
+    main()

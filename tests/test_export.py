@@ -1,0 +1,105 @@
+"""`matcha export`: recorded episodes → chat-format training set (round trip, filters, determinism)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from pipeline.agent.prompt import PromptTemplate
+from pipeline.cli import main
+from pipeline.episodes.episode import run_episode
+from pipeline.episodes.runtime import EpisodeRuntime
+from pipeline.episodes.spec import EpisodeSpec
+from pipeline.export.conversation import conversation_lines, read_conversation, transcript_of
+from pipeline.export.dataset import ExportFilter, collect, episode_files, read_jsonl, split_by_seed
+from pipeline.params import load_params
+from pipeline.paths import PERCEPTION_CALIBRATION
+from pipeline.record.reader import read_episode
+from pipeline.record.writer import McapRecorder
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+SEEDS = (100000, 100001, 100002)
+
+
+@pytest.fixture(scope="module")
+def pipeline_root(request: pytest.FixtureRequest) -> Path:
+    """A folder with the trained sound model and calibration: this checkout's, else a calibrated copy."""
+    if (REPO_ROOT / PERCEPTION_CALIBRATION).is_file():
+        return REPO_ROOT
+    return request.getfixturevalue("calibrated_repo")
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory: pytest.TempPathFactory, pipeline_root: Path) -> Path:
+    """Real bayes episodes (MuJoCo, perception, recorder) in both sound modes, one folder per setting."""
+    folder = tmp_path_factory.mktemp("episodes")
+    runtime = EpisodeRuntime(load_params(pipeline_root / "params.yaml"), render=False, root=pipeline_root)
+    for mode in ("distinct", "indistinct"):
+        for seed in SEEDS:
+            spec = EpisodeSpec("bayes", mode, seed)
+            (folder / spec.setting).mkdir(exist_ok=True)
+            with McapRecorder(folder / spec.setting / f"{spec.episode_id}.mcap") as recorder:
+                assert run_episode(spec, runtime, recorder).complete
+    return folder
+
+
+def test_round_trip_gives_the_recorded_conversation(recorded: Path, tmp_path: Path) -> None:
+    out = tmp_path / "set"
+    assert main(["export", str(recorded), "--out", str(out), "--val-fraction", "0"]) == 0
+    exported = read_jsonl(out / "train.jsonl")
+    files = episode_files([recorded])
+    assert len(exported) == len(files) == 2 * len(SEEDS)
+    for path, messages in zip(files, exported, strict=True):  # sorted by setting and seed, like the files
+        recorded_lines = transcript_of(read_episode(path)).lines()
+        assert conversation_lines(messages) == recorded_lines
+        assert messages[0] == {"role": "system", "content": PromptTemplate.load("finetuned").text.strip()}
+        assert messages[-1]["role"] == "assistant"  # the explanation closes the conversation
+    twin = pd.read_parquet(out / "train.parquet")
+    assert [json.loads(m) for m in twin["messages"]] == exported
+    assert sorted(twin["sound_mode"].unique()) == ["distinct", "indistinct"]
+    card = (out / "README.md").read_text()
+    assert "bayes-distinct" in card and "100000-100002" in card and "extended" in card
+
+
+def test_filters_and_split_by_seed(recorded: Path) -> None:
+    template = PromptTemplate.load("finetuned")
+    files = episode_files([recorded])
+    distinct, _ = collect(files, template, ExportFilter(sound_modes=("distinct",)), progress=False)
+    assert {c.setting for c in distinct} == {"bayes-distinct"}
+    ranged, _ = collect(files, template, ExportFilter(seed_min=100001, seed_max=100001), progress=False)
+    assert sorted(c.seed for c in ranged) == [100001, 100001]
+    nobody, _ = collect(files, template, ExportFilter(agents=("random",)), progress=False)
+    assert nobody == []
+    everything, _ = collect(files, template, ExportFilter(), progress=False)
+    splits = split_by_seed(everything, 0.3)
+    assert {c.seed for c in splits["val"]} == {100002}  # both sound modes of a seed stay together
+    assert {c.seed for c in splits["train"]} == {100000, 100001}
+
+
+def test_exporting_twice_gives_identical_bytes(recorded: Path, tmp_path: Path) -> None:
+    first, second = tmp_path / "a", tmp_path / "b"
+    for out in (first, second):
+        assert main(["export", str(recorded), "--out", str(out), "--successful-only"]) == 0
+    names = sorted(p.name for p in first.iterdir())
+    assert names == ["README.md", "dataset.json", "train.jsonl", "train.parquet", "val.jsonl", "val.parquet"]
+    for name in names:
+        assert (first / name).read_bytes() == (second / name).read_bytes(), name
+
+
+def test_refuses_a_folder_it_did_not_write_and_skips_incomplete(recorded: Path, tmp_path: Path) -> None:
+    foreign = tmp_path / "foreign"
+    foreign.mkdir()
+    (foreign / "notes.txt").write_text("mine")
+    assert main(["export", str(recorded), "--out", str(foreign)]) == 2
+    assert (foreign / "notes.txt").read_text() == "mine" and len(list(foreign.iterdir())) == 1
+    cut = tmp_path / "cut"
+    cut.mkdir()
+    whole = next(recorded.rglob("*.mcap"))
+    (cut / whole.name).write_bytes(whole.read_bytes()[: len(whole.read_bytes()) // 2])
+    with pytest.raises(ValueError, match="incomplete"):
+        read_conversation(cut / whole.name, PromptTemplate.load("finetuned"))
+    assert main(["export", str(cut), "--out", str(tmp_path / "none")]) == 1
+    assert not (tmp_path / "none").exists()
