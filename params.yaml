@@ -82,6 +82,7 @@ agent:
                              # spin-wait, so oversubscribed threads collapse (2 workers x 2 threads: ~8 s/turn)
   hf:                        # the fine-tuned agent through transformers (`finetuned`, `hf:<dir>`)
     model_dir: models/agent  # what the `finetuned` spec loads (written by the finetune stage)
+    runtime: llama_cpp       # llama_cpp (its merged agent.gguf) | transformers (adapter merged at load)
     n_threads: 1             # torch threads per process (generate runs several workers on 2 cores)
   cache: true                # on-disk response cache for gguf/openai agents
   cache_dir: .cache/llm

@@ -17,14 +17,24 @@ from dataclasses import dataclass, field, replace
 
 from tqdm import tqdm
 
-from benchmarks.agent import CallTimes, pin_to_two_cores
+from pipeline.agent.observers import NullObserver
 from pipeline.episodes.episode import run_episode
 from pipeline.episodes.runtime import EpisodeRuntime
 from pipeline.episodes.spec import EpisodeSpec
 from pipeline.params import Params, load_params
-from pipeline.types import EXPLORING_SKILLS
+from pipeline.types import EXPLORING_SKILLS, LLMCall
 
 FINETUNED = "finetuned"
+
+
+class CallTimes(NullObserver):
+    """The latency of every LLM call of one episode (the last one answers the explanation question)."""
+
+    def __init__(self) -> None:
+        self.latencies: list[float] = []
+
+    def on_llm_call(self, call: LLMCall) -> None:
+        self.latencies.append(call.latency_s)
 
 
 @dataclass
@@ -91,7 +101,6 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=1, help="torch threads of the agent (default 1)")
     parser.add_argument("--sound-modes", nargs="+", default=["distinct", "indistinct"])
     args = parser.parse_args()
-    print(f"pinned to CPU cores {pin_to_two_cores()}")
     params = uncached(load_params(args.params), args.threads)
     first = params.generate.first_seed if args.first_seed is None else args.first_seed
     runtime = EpisodeRuntime(params, render=False)

@@ -15,13 +15,27 @@ IM_END = "<|im_end|>"
 IGNORE = -100  # label of tokens that carry no loss
 
 
+def header_text(role: str) -> str:
+    return f"{IM_START}{role}\n"
+
+
+def body_text(content: str) -> str:
+    return f"{content}{IM_END}\n"
+
+
+def prompt_text(messages: Sequence[dict[str, str]]) -> str:
+    """The same layout as text (for llama.cpp, which reads the special tokens in it)."""
+    parts = [header_text(m["role"]) + body_text(m["content"]) for m in messages]
+    return "".join(parts) + header_text("assistant")
+
+
 def _ids(tokenizer: Any, text: str) -> list[int]:
     return list(tokenizer(text, add_special_tokens=False).input_ids)
 
 
 def header_ids(tokenizer: Any, role: str) -> list[int]:
     """The tokens opening a message of `role`."""
-    return _ids(tokenizer, f"{IM_START}{role}\n")
+    return _ids(tokenizer, header_text(role))
 
 
 def encode_conversation(tokenizer: Any, messages: Sequence[dict[str, str]]) -> tuple[list[int], list[int]]:
@@ -30,7 +44,7 @@ def encode_conversation(tokenizer: Any, messages: Sequence[dict[str, str]]) -> t
     labels: list[int] = []
     for message in messages:
         header = header_ids(tokenizer, message["role"])
-        body = _ids(tokenizer, f"{message['content']}{IM_END}\n")
+        body = _ids(tokenizer, body_text(message["content"]))
         ids += header + body
         labels += [IGNORE] * len(header) + (body if message["role"] == "assistant" else [IGNORE] * len(body))
     return ids, labels

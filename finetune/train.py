@@ -22,7 +22,8 @@ from tqdm import tqdm
 
 from finetune.chat import IGNORE
 from finetune.data import Example, batches, collate, read_training_set, tokenize
-from finetune.model import AGENT_MANIFEST, LORA_TARGETS, file_sha256, load_base
+from finetune.gguf_export import merged_tensors, write_merged_gguf
+from finetune.model import AGENT_GGUF, AGENT_MANIFEST, LORA_TARGETS, file_sha256, load_base
 from pipeline.agent.backends.gguf import default_model_path
 from pipeline.atomic import write_atomically
 from pipeline.params import FinetuneParams, as_plain
@@ -182,11 +183,12 @@ def run_finetune(
 
 
 def _write_agent_folder(model: Any, agent_manifest: dict[str, Any], out_dir: Path) -> None:
-    """Save adapter and agent.json under a temporary name, then replace `out_dir` (ours) with it."""
+    """Save adapter, merged GGUF and agent.json under a temporary name, then replace `out_dir` (ours)."""
     staging = out_dir.with_name(f".{out_dir.name}.partial")
     if staging.exists():
         shutil.rmtree(staging)
     model.save_pretrained(str(staging))
+    write_merged_gguf(default_model_path(), merged_tensors(model), staging / AGENT_GGUF)
     (staging / AGENT_MANIFEST).write_text(json.dumps(agent_manifest, indent=2) + "\n", encoding="utf-8")
     if out_dir.exists():
         shutil.rmtree(out_dir)

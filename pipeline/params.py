@@ -295,6 +295,7 @@ class HFParams:
     """The fine-tuned agent through `transformers` (`finetuned`, `hf:<dir>`)."""
 
     model_dir: Path = Path("models/agent")  # what the `finetuned` spec loads
+    runtime: Literal["llama_cpp", "transformers"] = "llama_cpp"
     n_threads: int = 1
 
     def __post_init__(self) -> None:

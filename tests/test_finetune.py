@@ -18,22 +18,19 @@ from pipeline.cli import main
 from pipeline.params import AgentParams, FinetuneParams, HFParams
 from pipeline.paths import PERCEPTION_CALIBRATION
 
-# a few steps on the same two conversations: enough for the loss to fall, small enough for 2 cores
+# a few steps on a handful of conversations: enough to learn the commands, small enough for 2 cores
 TINY = FinetuneParams(
-    epochs=3, batch_size=2, learning_rate=0.005, warmup_steps=1, lora_rank=4, lora_layers=4, threads=2
+    epochs=2, batch_size=2, learning_rate=0.008, warmup_steps=1, lora_rank=8, lora_layers=6, threads=2
 )
-UNSEEN = ("purple block on the left", "purple block on the right", "white block")
+UNSEEN = ("blue block on the left", "blue block on the right", "green block")  # not a trained scene
 
 
 @pytest.fixture(scope="module")
 def trained(recorded: Path, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict]:  # noqa: F811
-    """An agent fine-tuned on the first seed's two episodes (distinct and indistinct)."""
+    """An agent fine-tuned on the recorded episodes (three seeds, both sound modes)."""
     folder = tmp_path_factory.mktemp("finetune")
     dataset = folder / "dataset"
-    assert (
-        main(["export", str(recorded), "--out", str(dataset), "--seeds", "100000", "--val-fraction", "0"])
-        == 0
-    )
+    assert main(["export", str(recorded), "--out", str(dataset), "--val-fraction", "0"]) == 0
     result = run_finetune(dataset, folder / "agent", folder / "finetune.json", folder / "plots", TINY, seed=7)
     return folder, result.metrics | {"curve": result.curve}
 
@@ -41,13 +38,13 @@ def trained(recorded: Path, tmp_path_factory: pytest.TempPathFactory) -> tuple[P
 def test_the_loss_falls_and_everything_is_written(trained: tuple[Path, dict]) -> None:
     folder, metrics = trained
     losses = [row["train_loss"] for row in metrics["curve"]]
-    assert len(losses) == 3 and losses[-1] < losses[0]
-    assert metrics["train_episodes"] == 2 and metrics["train_tokens"] > 0
+    assert len(losses) == 6 and losses[-1] < losses[0]
+    assert metrics["train_episodes"] == 6 and metrics["train_tokens"] > 0
     manifest = json.loads((folder / "agent" / AGENT_MANIFEST).read_text())
     dataset = json.loads((folder / "dataset" / "dataset.json").read_text())
     assert manifest["dataset"]["sha256"] == dataset["sha256"]
     assert len(manifest["base_model"]["sha256"]) == 64 and manifest["training"]["seed"] == 7
-    assert json.loads((folder / "finetune.json").read_text())["steps"] == 3
+    assert json.loads((folder / "finetune.json").read_text())["steps"] == 6
     assert (folder / "plots" / "finetune_loss.png").stat().st_size > 0
     assert (folder / "plots" / "finetune_loss.csv").read_text().startswith("step,epoch,train_loss")
 
@@ -56,16 +53,44 @@ def test_the_saved_agent_reloads_and_answers_a_command_for_an_unseen_scene(
     trained: tuple[Path, dict],
 ) -> None:
     folder, _ = trained
-    agent = build_agent(
-        f"hf:{folder / 'agent'}",
-        AgentParams(cache=False),
-        likelihood_path=folder / PERCEPTION_CALIBRATION,
-    )
-    assert agent.template.name == "finetuned"  # the template it was trained with, not agent.prompt
     transcript = Transcript(instruction="pick up the glass block", names=UNSEEN)
     transcript.add(0, "human", scene_line("pick up the glass block", UNSEEN), 0.0)
-    line = agent.next(transcript)
-    assert parse_command(line, UNSEEN).valid, line
+    answers = {}
+    for runtime in ("llama_cpp", "transformers"):
+        agent = build_agent(
+            f"hf:{folder / 'agent'}",
+            AgentParams(cache=False, hf=HFParams(runtime=runtime)),
+            likelihood_path=folder / PERCEPTION_CALIBRATION,
+        )
+        assert agent.template.name == "finetuned"  # the template it was trained with, not agent.prompt
+        answers[runtime] = agent.next(transcript)
+        assert parse_command(answers[runtime], UNSEEN).valid, answers
+    assert answers["llama_cpp"] == answers["transformers"]  # the merged GGUF is the same model
+
+
+def test_the_gguf_holds_the_merged_weights_in_llama_cpp_layout(trained: tuple[Path, dict]) -> None:
+    import gguf
+    from peft import PeftModel
+
+    from finetune.gguf_export import permute_for_gguf
+    from finetune.model import AGENT_GGUF, load_base
+    from pipeline.agent.backends.gguf import default_model_path
+
+    folder, _ = trained
+    base = {t.name: t for t in gguf.GGUFReader(str(default_model_path())).tensors}
+    merged = {t.name: t for t in gguf.GGUFReader(str(folder / "agent" / AGENT_GGUF)).tensors}
+    assert merged.keys() == base.keys()
+    untouched = "blk.0.attn_q.weight"  # below the adapted layers: copied byte for byte, still quantised
+    assert merged[untouched].tensor_type == base[untouched].tensor_type
+    assert bytes(merged[untouched].data) == bytes(base[untouched].data)
+    model, _ = load_base()
+    reference = PeftModel.from_pretrained(model, str(folder / "agent")).merge_and_unload().state_dict()
+    last = model.config.num_hidden_layers - 1
+    heads = model.config.num_key_value_heads
+    expected = permute_for_gguf(reference[f"model.layers.{last}.self_attn.k_proj.weight"].numpy(), heads)
+    written = merged[f"blk.{last}.attn_k.weight"]
+    assert written.tensor_type == gguf.GGMLQuantizationType.F32
+    assert abs(written.data.reshape(expected.shape) - expected).max() < 1e-6
 
 
 def test_specs() -> None:

@@ -4,9 +4,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from pipeline.agent.base import Agent
 from pipeline.params import AgentParams
+
+if TYPE_CHECKING:
+    from pipeline.agent.backends.base import Backend
+    from pipeline.agent.prompt import PromptTemplate
 
 PLANNERS = ("bayes", "sound_rule", "random")
 LLM_BACKENDS = ("gguf", "openai", "replay", "hf", "finetuned")  # finetuned: hf with agent.hf.model_dir
@@ -79,8 +84,34 @@ def build_agent(text: str, agent_params: AgentParams, *, likelihood_path: Path) 
     return _build_llm_agent(spec, agent_params)
 
 
+def _fine_tuned_backend(
+    spec: AgentSpec, agent_params: AgentParams, template: PromptTemplate
+) -> tuple[Backend, PromptTemplate]:
+    """The backend of a `finetuned` / `hf:<dir>` agent and the prompt template it reads.
+
+    A fine-tuned agent folder reads the template it was trained with (a changed one is an error).
+    """
+    from pipeline.agent.backends.hf import GGUFChatBackend, HFBackend
+    from pipeline.agent.prompt import PromptTemplate
+
+    hf = agent_params.hf
+    folder = Path(spec.argument) if spec.argument else hf.model_dir
+    if hf.runtime == "llama_cpp" and (folder / "agent.json").is_file():
+        backend = GGUFChatBackend(folder, n_ctx=agent_params.gguf.n_ctx, n_threads=hf.n_threads)
+    else:
+        backend = HFBackend(folder, n_threads=hf.n_threads)
+    if backend.manifest is None:
+        return backend, template
+    trained = PromptTemplate.load(backend.manifest["prompt"]["name"])
+    if trained.sha256 != backend.manifest["prompt"]["sha256"]:
+        raise ValueError(
+            f"{folder}: trained with prompt template {trained.name!r} sha256 "
+            f"{backend.manifest['prompt']['sha256'][:12]}, but that template has changed since"
+        )
+    return backend, trained
+
+
 def _build_llm_agent(spec: AgentSpec, agent_params: AgentParams) -> Agent:
-    from pipeline.agent.backends.base import Backend
     from pipeline.agent.backends.cache import CachedBackend
     from pipeline.agent.llm_agent import LLMAgent
     from pipeline.agent.prompt import PromptTemplate
@@ -88,16 +119,7 @@ def _build_llm_agent(spec: AgentSpec, agent_params: AgentParams) -> Agent:
     backend: Backend
     template = PromptTemplate.load(agent_params.prompt)
     if spec.kind in ("hf", "finetuned"):
-        from pipeline.agent.backends.hf import HFBackend
-
-        backend = HFBackend(spec.argument or agent_params.hf.model_dir, n_threads=agent_params.hf.n_threads)
-        if backend.manifest is not None:  # a fine-tuned agent reads the template it was trained on
-            template = PromptTemplate.load(backend.manifest["prompt"]["name"])
-            if template.sha256 != backend.manifest["prompt"]["sha256"]:
-                raise ValueError(
-                    f"{backend.folder}: trained with prompt template {template.name!r} sha256 "
-                    f"{backend.manifest['prompt']['sha256'][:12]}, but that template has changed since"
-                )
+        backend, template = _fine_tuned_backend(spec, agent_params, template)
     elif spec.kind == "replay":
         from pipeline.agent.backends.replay import ReplayBackend
 

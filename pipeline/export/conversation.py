@@ -7,6 +7,7 @@ feedback lines as user messages, consecutive ones merged. The turn texts are exa
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -28,6 +29,7 @@ class Conversation:
     agent: str
     protocol: str
     sound_mode: str
+    objects: int  # objects in the scene
     seed: int
     success: bool
     messages: tuple[Message, ...]
@@ -47,6 +49,7 @@ def read_conversation(path: Path, template: PromptTemplate) -> Conversation:
     """The conversation of one complete episode file; an incomplete or foreign file is an error."""
     record = read_episode(path, topics=(s.TOPIC_CHAT,))
     episode = record.metadata.get(s.META_EPISODE)
+    scene = record.metadata.get(s.META_SCENE, {})
     outcome = record.outcome
     if episode is None:
         raise ValueError(f"{path}: no '{s.META_EPISODE}' metadata record (not an episode file?)")
@@ -58,6 +61,7 @@ def read_conversation(path: Path, template: PromptTemplate) -> Conversation:
         agent=episode["agent"],
         protocol=episode.get("protocol", DEFAULT_PROTOCOL),
         sound_mode=episode["sound_mode"],
+        objects=len(json.loads(scene.get("names", "[]"))),
         seed=int(episode["seed"]),
         success=outcome.get("success") == "true",
         messages=tuple(template.chat(transcript_of(record))),

@@ -97,7 +97,7 @@ def collect(
             continue
         if selection.accepts(conversation):
             selected.append(conversation)
-    selected.sort(key=lambda c: (c.setting, c.seed, c.episode_id))
+    selected.sort(key=lambda c: (c.setting, c.objects, c.seed, c.episode_id))
     return selected, incomplete
 
 
@@ -128,7 +128,9 @@ def parquet_bytes(conversations: list[Conversation]) -> bytes:
         {**asdict(c), "messages": json.dumps(list(c.messages), ensure_ascii=False)} for c in conversations
     ]
     columns = [name for name in Conversation.__dataclass_fields__]
-    frame = pd.DataFrame(rows, columns=columns).astype({"seed": "int64", "success": "bool"})
+    frame = pd.DataFrame(rows, columns=columns).astype(
+        {"objects": "int64", "seed": "int64", "success": "bool"}
+    )
     buffer = io.BytesIO()
     frame.to_parquet(buffer, index=False)
     return buffer.getvalue()
@@ -236,18 +238,17 @@ def dataset_card(manifest: dict, splits: dict[str, list[Conversation]]) -> str:
         f"- Incomplete episodes skipped: {manifest['incomplete_skipped']}",
         f"- Data sha256: {manifest['sha256']}",
         "",
-        "| Split | Setting | Episodes | Seeds | Successful | Assistant turns |",
-        "| --- | --- | --- | --- | --- | --- |",
+        "| Split | Setting | Objects | Episodes | Seeds | Successful | Assistant turns |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
     ]
     for name in SPLITS:
-        settings = sorted({c.setting for c in splits[name]})
-        for setting in settings:
-            rows = [c for c in splits[name] if c.setting == setting]
+        for setting, objects in sorted({(c.setting, c.objects) for c in splits[name]}):
+            rows = [c for c in splits[name] if (c.setting, c.objects) == (setting, objects)]
             summary = SplitSummary.of(rows)
             low, high = summary.seed_range or (0, 0)
             rate = summary.successful / summary.episodes
             lines.append(
-                f"| {name} | `{setting}` | {summary.episodes} | {low}-{high} | "
+                f"| {name} | `{setting}` | {objects} | {summary.episodes} | {low}-{high} | "
                 f"{summary.successful} ({rate:.1%}) | {summary.assistant_turns} |"
             )
     return "\n".join(lines) + "\n"

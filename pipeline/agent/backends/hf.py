@@ -1,16 +1,20 @@
-"""`finetuned` / `hf:<dir>`: a local causal LM through `transformers`, decoded greedily (chat mode).
+"""`finetuned` / `hf:<dir>`: a local fine-tuned causal LM, decoded greedily in chat mode.
 
-A fine-tuned agent folder (`agent.json` + LoRA adapter, written by `matcha finetune`) is merged
-into its base model at load; any other folder is read with `from_pretrained`. One model per
-folder lives for the whole process. The key/value cache of the previous call is kept: a turn
-evaluates only the tokens after the longest common prefix with the last call (the conversation
-so far), so each turn costs about its new feedback line plus the answer.
+Two runtimes (`agent.hf.runtime`), the same model and the same tokens (the ChatML layout of
+`finetune/chat.py`):
+- `llama_cpp`: the agent folder's `agent.gguf` (the adapter merged into the base, written by
+  `matcha finetune`) through the gguf backend, the conversation rendered as ChatML text;
+- `transformers`: the LoRA adapter merged into the base model at load (or, for a folder that is
+  not a fine-tuned agent, any `from_pretrained` model). One model per folder lives for the whole
+  process, and the key/value cache of the previous call is kept: a turn evaluates only the tokens
+  after the longest common prefix with the last call.
 """
 
 from __future__ import annotations
 
 import hashlib
 import time
+from dataclasses import replace
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
@@ -55,6 +59,36 @@ def common_prefix(a: list[int], b: list[int]) -> int:
         if a[i] != b[i]:
             return i
     return n
+
+
+class GGUFChatBackend:
+    """Chat messages → ChatML text → the merged `agent.gguf` through llama.cpp (prefix reuse built in)."""
+
+    name = "gguf"
+    mode = "chat"
+
+    def __init__(self, model_dir: str | Path, *, n_ctx: int, n_threads: int) -> None:
+        from finetune.model import AGENT_GGUF, read_manifest
+        from pipeline.agent.backends.gguf import GGUFBackend
+
+        self.folder = Path(model_dir)
+        self.manifest = read_manifest(self.folder)
+        path = self.folder / AGENT_GGUF
+        if not path.is_file():
+            raise FileNotFoundError(f"{path} not found: re-run `matcha finetune`, or set agent.hf.runtime")
+        self._inner = GGUFBackend(path, n_ctx=n_ctx, n_threads=n_threads)
+        self.model = f"{self.folder.name}@{folder_digest(self.folder)}"
+
+    def reset(self) -> None:
+        self._inner.reset()
+
+    def complete(self, request: CompletionRequest) -> Completion:
+        """The model's next assistant message after the chat messages of `request`."""
+        from finetune.chat import prompt_text
+
+        if isinstance(request.prompt, str):
+            raise ValueError("the fine-tuned agent works in chat mode and needs chat messages")
+        return self._inner.complete(replace(request, prompt=prompt_text(request.prompt)))
 
 
 class HFBackend:
@@ -116,7 +150,7 @@ class HFBackend:
         if self._cache is None or keep == 0:
             self._cache, keep = DynamicCache(), 0
         else:
-            self._cache.crop(keep)
+            self._cache.crop(keep - self._cache.get_seq_length())  # a negative count: tokens removed
         self._fed = list(ids)
         pending = ids[keep:]
         generated: list[int] = []

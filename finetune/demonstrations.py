@@ -1,0 +1,38 @@
+"""The fine-tune's demonstrations: `finetune.demo_agent` episodes on seeds of their own.
+
+One setting folder per object count and sound mode (`<setting>-<n>obj`), each recorded like
+`matcha generate` records one (resumable, fingerprinted), under `finetune.demo_protocol`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+from pipeline.episodes.generate import GeneratePlan, generate_setting
+from pipeline.episodes.spec import EpisodeSpec, setting_name
+from pipeline.params import Params
+
+
+def demonstration_plans(params: Params) -> list[tuple[str, Params, GeneratePlan]]:
+    """(folder name, parameters with the object count, plan) of every demonstration setting."""
+    demo = params.finetune
+    plans = []
+    for objects in demo.demo_objects:
+        scoped = replace(params, world=replace(params.world, objects=objects))
+        for mode in params.generate.sound_modes:
+            specs = [
+                EpisodeSpec(demo.demo_agent, mode, demo.demo_first_seed + i, demo.demo_protocol)
+                for i in range(demo.demo_episodes)
+            ]
+            name = f"{setting_name(demo.demo_protocol, demo.demo_agent, mode)}-{objects}obj"
+            plans.append((name, scoped, GeneratePlan(specs, params.generate.workers, params.generate.executor)))
+    return plans
+
+
+def record_demonstrations(params: Params, out_root: Path) -> int:
+    """Record every demonstration setting into `out_root/<name>/`; 1 when some episode is incomplete."""
+    status = 0
+    for name, scoped, plan in demonstration_plans(params):
+        status = max(status, generate_setting(plan, scoped, out_root / name, name))
+    return status
