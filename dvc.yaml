@@ -36,7 +36,7 @@ stages:
       - datasets/ycb_impact/augmented
       - training
       - pipeline/audio
-      - pipeline/perception/vocabulary.py
+      - pipeline/stats.py  # the Wilson interval of the cross-validated accuracy
     params:
       - seed
       - audio.sample_rate
@@ -46,13 +46,13 @@ stages:
       - models/sound.pt
       - plots/sound_curves.csv   # drawn by the top-level plot "Sound classifier training curves"
     metrics:
-      - metrics/sound.json
+      - metrics/sound.json   # cv_accuracy, cv_ci_low, cv_ci_high first; no wall-clock times (those go to the log)
     plots:
       - plots/sound_confusion.csv:
           template: confusion
           x: predicted
           y: actual
-          title: Sound classifier confusion (test split)
+          title: Sound classifier confusion (cross-validation, pooled over folds and repeats)
       - plots/sound_curves.png
       - plots/sound_confusion.png
 
@@ -78,12 +78,7 @@ stages:
 
   # ---- the fine-tuned agent: demonstrations -> export -> finetune -------------------------------
   demonstrations:
-    matrix:
-      sound_mode: ${generate.sound_modes}
-    cmd: >-
-      matcha generate --agent ${finetune.demo_agent} --sound-mode ${item.sound_mode}
-      --first-seed ${finetune.demo_first_seed} --episodes ${finetune.demo_episodes}
-      --out demonstrations/${item.sound_mode}
+    cmd: matcha demonstrations --out demonstrations
     deps:
       - models/sound.pt
       - models/perception.json
@@ -94,12 +89,15 @@ stages:
     params:
       - agent
       - world
+      - generate.sound_modes
       - finetune.demo_agent
+      - finetune.demo_protocol
+      - finetune.demo_objects
       - finetune.demo_episodes
       - finetune.demo_first_seed
     outs:
-      - demonstrations/${item.sound_mode}:
-          persist: true   # a re-run resumes, as generate does
+      - demonstrations:
+          persist: true   # a re-run resumes, as generate does (one folder per object count and sound mode)
 
   export:
     cmd: >-
@@ -127,22 +125,23 @@ stages:
       - finetune
     outs:
       - models/agent
+    metrics:
+      - metrics/finetune.json
+    plots:
       - plots/finetune_loss.csv:
           template: linear
           x: step
           y: train_loss
           title: Fine-tune of the LLM agent (train loss per step)
-    metrics:
-      - metrics/finetune.json
-    plots:
       - plots/finetune_loss.png
 
-  # ---- helper E: generate (one stage per agent × sound mode), index, evaluate ----------------
-  generate:
+  # ---- generate: protocol × agent × sound mode, one matrix stage per protocol --------------------
+  # (generate.agents.<protocol> says which agents run under it; docs/protocols.md)
+  generate-paper:
     matrix:
-      agent: ${generate.agents}
+      agent: ${generate.agents.paper}
       sound_mode: ${generate.sound_modes}
-    cmd: matcha generate --agent "${item.agent}" --sound-mode ${item.sound_mode} --out "episodes/${item.agent}-${item.sound_mode}"
+    cmd: matcha generate --protocol paper --agent "${item.agent}" --sound-mode ${item.sound_mode} --out "episodes/paper-${item.agent}-${item.sound_mode}"
     deps:
       - models/sound.pt
       - models/perception.json
@@ -157,7 +156,29 @@ stages:
       - generate.episodes
       - generate.first_seed
     outs:
-      - episodes/${item.agent}-${item.sound_mode}:
+      - episodes/paper-${item.agent}-${item.sound_mode}:
+          persist: true   # a re-run resumes: complete episodes made from the same inputs are kept
+
+  generate-extended:
+    matrix:
+      agent: ${generate.agents.extended}
+      sound_mode: ${generate.sound_modes}
+    cmd: matcha generate --protocol extended --agent "${item.agent}" --sound-mode ${item.sound_mode} --out "episodes/extended-${item.agent}-${item.sound_mode}"
+    deps:
+      - models/sound.pt
+      - models/perception.json
+      - models/agent      # the `finetuned` agent (only its fingerprint holds these files: others resume)
+      - datasets/ycb_impact/clips.parquet
+      - datasets/ycb_impact/clips
+      - pipeline
+      - training
+    params:
+      - agent
+      - world
+      - generate.episodes
+      - generate.first_seed
+    outs:
+      - episodes/extended-${item.agent}-${item.sound_mode}:
           persist: true   # a re-run resumes: complete episodes made from the same inputs are kept
 
   index:
@@ -174,6 +195,7 @@ stages:
     deps:
       - index/episodes.parquet
       - metrics/sound.json
+      - models/perception.json   # the bits-per-action table comes from the calibration
       - eval
     params:
       - generate.agents

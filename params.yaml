@@ -7,13 +7,21 @@ audio:
   materials: [metal, glass, ceramic, plastic, fibre]   # names accepted as class folders
   skip_bad: false                             # true: log and record unreadable clips instead of failing
   silent_below_db: -60                        # a clip whose loudest 10 ms is quieter (dBFS) is rejected as all-silent
+  max_clip_seconds: 5.0                       # a longer file is a recording of several impacts: cut into one clip per
+                                              # impact (below), or rejected when no impact is found in it
+  onsets:                                     # impact detection in long recordings, on 10 ms frame levels (dBFS)
+    rise_db: 12                               # an impact: a frame this much louder than the quietest of ...
+    rise_frames: 3                            # ... this many frames before it (and not below silent_below_db)
+    min_gap_s: 0.5                            # at least this long after the previous impact (bounces are ignored)
+    pre_onset_s: 0.05                         # each clip starts this long before its impact ...
+    clip_seconds: 0.6                         # ... and lasts this long (shorter only at the end of the file)
 
 split:
   val_fraction: 0.15
   test_fraction: 0.25
 
 augment:
-  copies: 8               # augmented copies per train clip
+  copies: 8               # augmented copies per clip (every clip: each CV fold trains on its own clips' copies)
   time_shift: {p: 0.5, max_s: 0.05}
   random_crop: {p: 0.5, min_fraction: 0.4}
   noise: {p: 0.5, snr_db: [10, 40]}
@@ -27,14 +35,17 @@ train:
   pre_onset_s: 0.02       # the window starts this long before the loudest 10 ms (the impact)
   n_mels: 64
   n_fft: 1024
-  hop_length: 160
+  hop_length: 320         # 21 frames per 0.4 s window: half the training compute of hop 160
   channels: [16, 32, 64, 64]   # conv blocks of the CNN
   dropout: 0.3
-  epochs: 40
+  epochs: 30              # fixed (no early stopping), so that the cross-validation measures the same recipe
   batch_size: 32
   learning_rate: 0.002
   weight_decay: 0.0001
-  patience: 8             # early stopping: epochs without a better val loss
+  ensemble: 2             # member networks (seeds) whose softmax outputs are averaged
+  spec_augment: {p: 0.8, freq_masks: 2, max_bands: 8, time_masks: 2, max_frames: 6}   # log-mel masking (null: off)
+  mixup: {p: 0.5, alpha: 0.4}   # blend pairs of examples and labels, weight ~ Beta(alpha, alpha) (null: off)
+  cv: {folds: 5, repeats: 3}   # stratified, grouped k-fold over every clip: the headline accuracy
   gate_margin_db: 20      # "no clear impact" below the quietest train clip's level minus this
   threads: 1              # torch threads; on 2 shared cores a second thread made training 2-3x slower
 
@@ -58,12 +69,15 @@ world:
   settle_s: 0.3            # rest (s) before the weight is read
   weight_noise_g: 0.1      # wrist force/torque sensor noise (standard deviation, grams)
   thermal_noise_c: 0.2     # fingertip thermometer noise (standard deviation, °C)
+  objects: 3               # objects on the table: 2, 3 or 4 (the paper's scenes have 3)
 
 agent:
   max_rounds: 15
   max_invalid: 5
-  weight_mode: adjective     # adjective | numeric
-  prompt: matcha_5shot       # packaged template pipeline/agent/prompts/<name>.txt, or a path to a .txt file
+  weight_mode: adjective     # extended protocol: adjective | numeric (paper: Table 1 words and numbers)
+  prompts:                   # per protocol: packaged template pipeline/agent/prompts/<name>.txt, or a .txt path
+    paper: paper_5shot       # the paper's preamble and exemplar, four more exemplars in its format
+    extended: matcha_5shot   # the project's prompt
   temperature: 0.0
   max_tokens: 32
   explain_max_tokens: 64     # the closing explanation of the agent's choice
@@ -93,26 +107,34 @@ agent:
     max_actions: 2           # 0..max_actions random explorations before a random pick
 
 generate:
-  agents: [bayes, sound_rule, random, gguf, gguf+grammar, finetuned]   # finetuned: models/agent (stage finetune)
+  agents:                  # which agents run under which protocol (one generate stage per protocol), chosen
+                           # to keep the full `dvc repro` within ~20 min on 2 cores (LLM settings cost most)
+    paper: [bayes, sound_rule, random, gguf, gguf+grammar, finetuned]   # the paper's conditions (docs/protocols.md)
+    extended: [bayes, sound_rule, finetuned]   # the project's extension; add random, gguf, gguf+grammar for its
+                                    # LLM rows (+~10 min on 2 cores; random scores the same under both protocols)
+                           # finetuned: models/agent, written by the finetune stage (docs/finetune.md)
   sound_modes: [distinct, indistinct]
   episodes: 50
   first_seed: 1000
   workers: 2
   executor: local          # local | ray
+  stop_after_failures: 3   # stop a setting after this many episodes in a row found its LLM server down
 
 finetune:                  # demonstrations -> export -> LoRA fine-tune of SmolLM2-135M-Instruct (models/agent)
   demo_agent: bayes          # the agent whose episodes are the demonstrations
-  demo_episodes: 150         # demonstrations per sound mode
+  demo_protocol: paper       # ... under this protocol
+  demo_objects: [2, 3, 4]    # ... in scenes of each of these object counts
+  demo_episodes: 25          # ... per object count and sound mode
   demo_first_seed: 100000    # seeds demo_first_seed, +1, ... (disjoint from every evaluation seed)
   prompt: finetuned          # template whose preamble is the system message (pipeline/agent/prompts/)
   val_fraction: 0.1          # share of the demonstration seeds held out for the validation loss
-  lora_rank: 8               # LoRA on every attention and MLP projection ...
-  lora_alpha: 16
-  lora_layers: 10            # ... of the last 10 of the 30 decoder layers (backward stops below them)
-  epochs: 2
-  batch_size: 8
-  learning_rate: 0.002
-  warmup_steps: 10
+  lora_rank: 16              # LoRA on every attention and MLP projection ...
+  lora_alpha: 32
+  lora_layers: 12            # ... of the last 12 of the 30 decoder layers (backward stops below them)
+  epochs: 1
+  batch_size: 4
+  learning_rate: 0.004
+  warmup_steps: 3
   weight_decay: 0.0
   threads: 2                 # torch threads while training
 

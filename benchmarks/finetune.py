@@ -22,7 +22,7 @@ from pipeline.episodes.episode import run_episode
 from pipeline.episodes.runtime import EpisodeRuntime
 from pipeline.episodes.spec import EpisodeSpec
 from pipeline.params import Params, load_params
-from pipeline.types import EXPLORING_SKILLS, LLMCall
+from pipeline.types import EXPLORING_SKILLS, LLMCall, Protocol
 
 FINETUNED = "finetuned"
 
@@ -65,12 +65,12 @@ class Tally:
         return text
 
 
-def run_range(runtime: EpisodeRuntime, agent: str, mode: str, seeds: range) -> Tally:
-    """Run `agent` on `seeds` in sound mode `mode`."""
+def run_range(runtime: EpisodeRuntime, agent: str, mode: str, seeds: range, protocol: Protocol) -> Tally:
+    """Run `agent` on `seeds` in sound mode `mode` under `protocol`."""
     tally = Tally()
     for seed in tqdm(seeds, desc=f"{agent}-{mode}", unit="episode", leave=False):
         times = CallTimes()
-        outcome = run_episode(EpisodeSpec(agent, mode, seed), runtime, times)
+        outcome = run_episode(EpisodeSpec(agent, mode, seed, protocol), runtime, times)
         tally.episodes += 1
         tally.successes += outcome.success
         tally.incomplete += not outcome.complete
@@ -85,10 +85,13 @@ def run_range(runtime: EpisodeRuntime, agent: str, mode: str, seeds: range) -> T
     return tally
 
 
-def uncached(params: Params, threads: int) -> Params:
-    """The parameters with the response cache off (measure the model) and `threads` torch threads."""
-    agent = replace(params.agent, cache=False, hf=replace(params.agent.hf, n_threads=threads))
-    return replace(params, agent=agent)
+def benchmark_params(params: Params, threads: int, runtime: str, objects: int) -> Params:
+    """The parameters with the response cache off (measure the model), the agent's threads and
+    runtime, and `objects` objects per scene."""
+    hf = replace(params.agent.hf, n_threads=threads, runtime=runtime)
+    return replace(
+        params, agent=replace(params.agent, cache=False, hf=hf), world=replace(params.world, objects=objects)
+    )
 
 
 def main() -> None:
@@ -98,15 +101,26 @@ def main() -> None:
     parser.add_argument("--first-seed", type=int, help="first evaluation seed (default: generate.first_seed)")
     parser.add_argument("--heldout-episodes", type=int, default=25, help="held-out episodes per sound mode")
     parser.add_argument("--heldout-first-seed", type=int, default=200000)
-    parser.add_argument("--threads", type=int, default=1, help="torch threads of the agent (default 1)")
+    parser.add_argument("--threads", type=int, default=1, help="threads of the agent (default 1)")
+    parser.add_argument("--runtime", choices=["llama_cpp", "transformers"], default="llama_cpp")
+    parser.add_argument("--protocol", choices=[str(p) for p in Protocol], default="paper")
+    parser.add_argument("--objects", type=int, default=3, help="objects per evaluation scene (default 3)")
+    parser.add_argument(
+        "--heldout-objects", type=int, nargs="+", default=[2, 3, 4], help="object counts of held-out scenes"
+    )
     parser.add_argument("--sound-modes", nargs="+", default=["distinct", "indistinct"])
     args = parser.parse_args()
-    params = uncached(load_params(args.params), args.threads)
+    loaded = load_params(args.params)
+    protocol = Protocol(args.protocol)
+    params = benchmark_params(loaded, args.threads, args.runtime, args.objects)
     first = params.generate.first_seed if args.first_seed is None else args.first_seed
     runtime = EpisodeRuntime(params, render=False)
     started = time.perf_counter()
-    runtime.agent(FINETUNED)
-    print(f"fine-tuned agent loaded in {time.perf_counter() - started:.1f} s ({args.threads} thread(s))")
+    runtime.agent(FINETUNED, protocol)
+    print(
+        f"fine-tuned agent loaded in {time.perf_counter() - started:.1f} s ({args.runtime}, "
+        f"{args.threads} thread(s)); protocol {protocol}, {args.objects} objects"
+    )
     evaluation = range(first, first + args.episodes)
     heldout = range(args.heldout_first_seed, args.heldout_first_seed + args.heldout_episodes)
     shown = {
@@ -114,15 +128,19 @@ def main() -> None:
     }
     print(f"evaluation seeds {shown['eval']}; held-out seeds {shown['held']}")
     for mode in args.sound_modes:
-        tuned = run_range(runtime, FINETUNED, mode, evaluation)
-        bayes = run_range(runtime, "bayes", mode, evaluation)
+        tuned = run_range(runtime, FINETUNED, mode, evaluation, protocol)
+        bayes = run_range(runtime, "bayes", mode, evaluation, protocol)
         print(f"{mode}:", flush=True)
         print(tuned.line("finetuned, evaluation seeds"), flush=True)
         print(bayes.line("bayes, evaluation seeds"), flush=True)
         margin = tuned.epistemic / max(tuned.episodes, 1) - bayes.epistemic / max(bayes.episodes, 1)
         print(f"  epistemic actions vs bayes: {margin:+.2f}/episode (target <= +0.50)", flush=True)
-        if args.heldout_episodes:
-            print(run_range(runtime, FINETUNED, mode, heldout).line("finetuned, held-out seeds"), flush=True)
+        for objects in args.heldout_objects if args.heldout_episodes else []:
+            scoped = EpisodeRuntime(
+                benchmark_params(loaded, args.threads, args.runtime, objects), render=False
+            )
+            tally = run_range(scoped, FINETUNED, mode, heldout, protocol)
+            print(tally.line(f"finetuned, held-out seeds, {objects} objects"), flush=True)
 
 
 if __name__ == "__main__":

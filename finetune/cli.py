@@ -26,8 +26,30 @@ def run_finetune_command(args: argparse.Namespace, params: Params) -> int:
     return 0
 
 
+def run_demonstrations_command(args: argparse.Namespace, params: Params) -> int:
+    """Record the demonstrations the fine-tune learns from (see finetune/demonstrations.py)."""
+    from pipeline.executors.base import prepare_worker_environment
+
+    prepare_worker_environment()  # before anything imports numpy, mujoco or OpenGL
+
+    from finetune.demonstrations import record_demonstrations
+
+    return record_demonstrations(params, args.out)
+
+
 def register(sub: argparse._SubParsersAction) -> None:
-    """Add `finetune` to the `matcha` parser."""
+    """Add `demonstrations` and `finetune` to the `matcha` parser."""
+    demonstrations = sub.add_parser(
+        "demonstrations",
+        help="record the fine-tune's demonstrations (stage demonstrations)",
+        description="Record finetune.demo_episodes episodes of finetune.demo_agent under "
+        "finetune.demo_protocol from seed finetune.demo_first_seed, for every object count of "
+        "finetune.demo_objects and every sound mode of generate.sound_modes, into "
+        "OUT/<setting>-<n>obj/ (resumable, like `matcha generate`).",
+    )
+    demonstrations.add_argument("--out", type=Path, default=Path("demonstrations"), help="(demonstrations)")
+    demonstrations.set_defaults(handler=run_demonstrations_command)
+
     finetune = sub.add_parser(
         "finetune",
         help="fine-tune the local LLM agent on an exported training set (stage finetune)",

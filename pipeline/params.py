@@ -19,7 +19,7 @@ from typing import Any, Literal
 
 import yaml
 
-from pipeline.types import SoundMode, WeightMode
+from pipeline.types import Protocol, SoundMode, WeightMode
 
 DEFAULT_PARAMS = Path("params.yaml")
 
@@ -60,6 +60,34 @@ def _ordered_range(bounds: tuple[float, float], key: str) -> None:
 
 # ---- sections -------------------------------------------------------------------------------
 @dataclass(frozen=True)
+class OnsetParams:
+    """How a long recording is cut into one clip per impact (`audio.onsets`).
+
+    The recording's level is measured in 10 ms frames; an impact starts at a frame at least
+    `rise_db` louder than the quietest of the `rise_frames` frames before it (and not below
+    `audio.silent_below_db`), and at least `min_gap_s` after the previous impact. Each clip is a
+    fixed window of `clip_seconds` starting `pre_onset_s` before its impact.
+    """
+
+    rise_db: float = 12.0
+    rise_frames: int = 3
+    min_gap_s: float = 0.5
+    pre_onset_s: float = 0.05
+    clip_seconds: float = 0.6
+
+    def __post_init__(self) -> None:
+        _positive(self.rise_db, "rise_db")
+        _at_least(self.rise_frames, 1, "rise_frames")
+        _at_least(self.min_gap_s, 0.01, "min_gap_s")
+        _at_least(self.pre_onset_s, 0.0, "pre_onset_s")
+        _require(
+            self.clip_seconds > self.pre_onset_s,
+            "clip_seconds",
+            f"must be longer than pre_onset_s ({self.pre_onset_s}), got {self.clip_seconds}",
+        )
+
+
+@dataclass(frozen=True)
 class AudioParams:
     """Where the clips come from and how they are decoded (`audio`)."""
 
@@ -68,11 +96,18 @@ class AudioParams:
     materials: tuple[str, ...] = ("metal", "glass", "ceramic", "plastic", "fibre")
     skip_bad: bool = False
     silent_below_db: float = -60.0
+    max_clip_seconds: float = 5.0
+    onsets: OnsetParams = field(default_factory=OnsetParams)
 
     def __post_init__(self) -> None:
         _positive(self.sample_rate, "sample_rate")
         _require(len(self.materials) > 0, "materials", "must name at least one material")
         _require(len(set(self.materials)) == len(self.materials), "materials", "must not repeat a name")
+        _require(
+            self.max_clip_seconds >= self.onsets.clip_seconds,
+            "max_clip_seconds",
+            f"must be at least onsets.clip_seconds ({self.onsets.clip_seconds}), got {self.max_clip_seconds}",
+        )
 
 
 @dataclass(frozen=True)
@@ -169,7 +204,7 @@ class Speed:
 
 @dataclass(frozen=True)
 class AugmentParams:
-    """Augmented copies of the train clips; a transform left out (or null) is not applied."""
+    """Augmented copies of every labelled clip; a transform left out (or null) is not applied."""
 
     copies: int = 8
     time_shift: TimeShift | None = None
@@ -182,6 +217,46 @@ class AugmentParams:
 
     def __post_init__(self) -> None:
         _at_least(self.copies, 0, "copies")
+
+
+@dataclass(frozen=True)
+class SpecAugment:
+    """Masks on the log-mel input while training: bands of frequency and spans of time (SpecAugment)."""
+
+    p: float
+    freq_masks: int
+    max_bands: int
+    time_masks: int
+    max_frames: int
+
+    def __post_init__(self) -> None:
+        _probability(self.p, "p")
+        for name in ("freq_masks", "max_bands", "time_masks", "max_frames"):
+            _at_least(getattr(self, name), 0, name)
+
+
+@dataclass(frozen=True)
+class Mixup:
+    """Blend pairs of training examples and their labels with a weight drawn from Beta(alpha, alpha)."""
+
+    p: float
+    alpha: float
+
+    def __post_init__(self) -> None:
+        _probability(self.p, "p")
+        _positive(self.alpha, "alpha")
+
+
+@dataclass(frozen=True)
+class CrossValidation:
+    """Stratified, grouped k-fold over every labelled clip, repeated with other fold seeds."""
+
+    folds: int = 5
+    repeats: int = 3
+
+    def __post_init__(self) -> None:
+        _at_least(self.folds, 2, "folds")
+        _at_least(self.repeats, 1, "repeats")
 
 
 @dataclass(frozen=True)
@@ -199,7 +274,10 @@ class TrainParams:
     batch_size: int = 32
     learning_rate: float = 0.002
     weight_decay: float = 0.0001
-    patience: int = 8
+    ensemble: int = 1
+    spec_augment: SpecAugment | None = None
+    mixup: Mixup | None = None
+    cv: CrossValidation = field(default_factory=CrossValidation)
     gate_margin_db: float = 20.0
     threads: int = 1
 
@@ -210,7 +288,7 @@ class TrainParams:
         _require(self.pre_onset_s < self.clip_seconds, "pre_onset_s", "must be shorter than clip_seconds")
         _require(len(self.channels) > 0 and min(self.channels) > 0, "channels", "must be positive widths")
         _require(0.0 <= self.dropout < 1.0, "dropout", f"must be in [0, 1), got {self.dropout}")
-        for name in ("epochs", "batch_size", "patience", "threads"):
+        for name in ("epochs", "batch_size", "ensemble", "threads"):
             _at_least(getattr(self, name), 1, name)
         _at_least(self.weight_decay, 0.0, "weight_decay")
 
@@ -247,8 +325,10 @@ class WorldParams:
     settle_s: float = 0.3
     weight_noise_g: float = 0.1
     thermal_noise_c: float = 0.2
+    objects: int = 3  # objects on the table (the paper's scenes have 3)
 
     def __post_init__(self) -> None:
+        _require(self.objects in (2, 3, 4), "objects", f"must be 2, 3 or 4, got {self.objects}")
         _require(0 < self.timestep <= 0.01, "timestep", f"must be in (0, 0.01] s, got {self.timestep}")
         for name in ("control_every", "camera_width", "camera_height"):
             _at_least(getattr(self, name), 1, name)
@@ -321,13 +401,24 @@ class RandomParams:
 
 
 @dataclass(frozen=True)
+class PromptParams:
+    """The few-shot prompt of LLM agents under each protocol (packaged name or path to a .txt)."""
+
+    paper: str = "paper_5shot"
+    extended: str = "matcha_5shot"
+
+    def of(self, protocol: Protocol) -> str:
+        return str(getattr(self, Protocol(protocol).value))
+
+
+@dataclass(frozen=True)
 class AgentParams:
     """The chat loop and every agent backend (`agent`)."""
 
     max_rounds: int = 15
     max_invalid: int = 5
     weight_mode: WeightMode = WeightMode.ADJECTIVE
-    prompt: str = "matcha_5shot"
+    prompts: PromptParams = field(default_factory=PromptParams)
     temperature: float = 0.0
     max_tokens: int = 32
     explain_max_tokens: int = 64
@@ -346,21 +437,51 @@ class AgentParams:
         _at_least(self.temperature, 0.0, "temperature")
 
 
+ALL_AGENTS = ("bayes", "sound_rule", "random", "gguf", "gguf+grammar")
+
+
+@dataclass(frozen=True)
+class ProtocolAgents:
+    """Which agents `dvc repro` runs under each protocol (one generate stage per protocol)."""
+
+    paper: tuple[str, ...] = ALL_AGENTS
+    extended: tuple[str, ...] = ("bayes", "sound_rule")
+
+    def of(self, protocol: Protocol) -> tuple[str, ...]:
+        return tuple(getattr(self, Protocol(protocol).value))
+
+    def __post_init__(self) -> None:
+        for protocol in Protocol:
+            agents = self.of(protocol)
+            _require(len(set(agents)) == len(agents), protocol.value, "must not repeat an agent")
+
+
 @dataclass(frozen=True)
 class GenerateParams:
     """Which settings `dvc repro` records and how (`generate`)."""
 
-    agents: tuple[str, ...] = ("bayes", "sound_rule", "random", "gguf", "gguf+grammar")
+    agents: ProtocolAgents = field(default_factory=ProtocolAgents)
     sound_modes: tuple[SoundMode, ...] = (SoundMode.DISTINCT, SoundMode.INDISTINCT)
     episodes: int = 50
     first_seed: int = 1000
     workers: int = 2
     executor: Literal["local", "ray"] = "local"
+    stop_after_failures: int = 3  # episodes in a row whose LLM server never answered stop the setting
+
+    @property
+    def protocols(self) -> tuple[Protocol, ...]:
+        """The protocols that run at least one agent, in enum order."""
+        return tuple(protocol for protocol in Protocol if self.agents.of(protocol))
+
+    def settings(self) -> list[tuple[Protocol, str, SoundMode]]:
+        """Every (protocol, agent, sound mode) the generate stages record, in params order."""
+        return [(p, a, m) for p in self.protocols for a in self.agents.of(p) for m in self.sound_modes]
 
     def __post_init__(self) -> None:
         _at_least(self.episodes, 0, "episodes")
         _at_least(self.first_seed, 0, "first_seed")
         _at_least(self.workers, 1, "workers")
+        _at_least(self.stop_after_failures, 1, "stop_after_failures")
 
 
 @dataclass(frozen=True)
@@ -368,17 +489,19 @@ class FinetuneParams:
     """Demonstrations and the LoRA fine-tune of the local LLM agent (`finetune`)."""
 
     demo_agent: str = "bayes"
-    demo_episodes: int = 150  # per sound mode
+    demo_protocol: Protocol = Protocol.PAPER
+    demo_objects: tuple[int, ...] = (2, 3, 4)  # object counts of the demonstration scenes
+    demo_episodes: int = 25  # per object count and sound mode
     demo_first_seed: int = 100000  # far from every evaluation seed
     prompt: str = "finetuned"  # template whose preamble is the system message
     val_fraction: float = 0.1
-    lora_rank: int = 8
-    lora_alpha: float = 16.0
-    lora_layers: int = 10  # the last N decoder layers get adapters
-    epochs: int = 2
-    batch_size: int = 8
-    learning_rate: float = 0.002
-    warmup_steps: int = 10
+    lora_rank: int = 16
+    lora_alpha: float = 32.0
+    lora_layers: int = 12  # the last N decoder layers get adapters
+    epochs: int = 1
+    batch_size: int = 4
+    learning_rate: float = 0.004
+    warmup_steps: int = 3
     weight_decay: float = 0.0
     threads: int = 2
 
@@ -386,6 +509,11 @@ class FinetuneParams:
         for name in ("demo_episodes", "lora_rank", "lora_layers", "epochs", "batch_size", "threads"):
             _at_least(getattr(self, name), 1, name)
         _at_least(self.demo_first_seed, 0, "demo_first_seed")
+        _require(
+            len(self.demo_objects) > 0 and set(self.demo_objects) <= {2, 3, 4},
+            "demo_objects",
+            f"must list object counts among 2, 3, 4, got {list(self.demo_objects)}",
+        )
         _at_least(self.warmup_steps, 0, "warmup_steps")
         _at_least(self.weight_decay, 0.0, "weight_decay")
         _positive(self.learning_rate, "learning_rate")

@@ -7,16 +7,29 @@ World → Perception → Agent loop → Recorder all speak these types; keep the
 from __future__ import annotations
 
 import dataclasses
+import typing
 from dataclasses import dataclass, field
 from enum import StrEnum
-from typing import Any, Literal, NewType, Protocol
+from typing import Any, Literal, NewType, Self
 
 import numpy as np
 
 from pipeline.poses import relative_pose
 
 
-class Skill(StrEnum):
+class Choice(StrEnum):
+    """A closed set of names; `parse` turns text into a member or a clear error listing them."""
+
+    @classmethod
+    def parse(cls, value: str, what: str) -> Self:
+        """The member named `value`; otherwise ValueError naming `what` and the valid names."""
+        try:
+            return cls(value)
+        except ValueError:
+            raise ValueError(f"unknown {what} {value!r}; valid: {', '.join(cls)}") from None
+
+
+class Skill(Choice):
     """The robot's four skills, as the agent names them."""
 
     KNOCK_ON = "knock_on"
@@ -29,14 +42,26 @@ SKILLS: tuple[Skill, ...] = tuple(Skill)
 EXPLORING_SKILLS: tuple[Skill, ...] = (Skill.KNOCK_ON, Skill.TOUCH, Skill.WEIGH)
 
 
-class SoundMode(StrEnum):
+class SoundMode(Choice):
     """How a knock is described: the classifier's verdict, or Table 1 adjectives."""
 
     DISTINCT = "distinct"
     INDISTINCT = "indistinct"
 
 
-class WeightMode(StrEnum):
+class Protocol(Choice):
+    """Under which conditions an episode runs: the paper's, or the project's extension of them.
+
+    `paper`: Table 1 phrases assigned per object, the paper's sound sentences, prompt and lenient
+    handling of invalid commands. `extended`: sentences from the measured readings, our prompt,
+    strict rejection of invalid commands (docs/protocols.md).
+    """
+
+    PAPER = "paper"
+    EXTENDED = "extended"
+
+
+class WeightMode(Choice):
     """How a weighing is described: Table 1 words, or the measured grams."""
 
     ADJECTIVE = "adjective"
@@ -83,6 +108,7 @@ class Scene:
     objects: tuple[SceneObject, ...]
     mjcf: str  # the MJCF XML the world was built from
     robot: RobotDescription | None = None  # robot and objects as URDF, for recorders and viewers
+    frame: CameraFrame | None = None  # the camera frame the scene description was made from
 
     @property
     def names(self) -> list[str]:
@@ -299,7 +325,7 @@ class EpisodeOutcome:
         )
 
 
-class EpisodeObserver(Protocol):
+class EpisodeObserver(typing.Protocol):
     """Receives everything an episode does; the MCAP recorder implements it."""
 
     def on_scene(self, scene: Scene, metadata: dict[str, Any]) -> None: ...

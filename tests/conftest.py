@@ -5,19 +5,26 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from helpers_episodes import use_models_of
 from helpers_repo import copy_repo, run_dvc
 
 import pipeline.world.gl  # noqa: F401  (MUJOCO_GL=egl, and triton before any GL context: see there)
+from pipeline.params import load_params
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
-SHARED_CLIPS = (REPO_ROOT / ".." / "shared" / "data" / "ycb_impact_sounds").resolve()
+SHARED_CLIPS = (REPO_ROOT / load_params(REPO_ROOT / "params.yaml").audio.source).resolve()
 
 # Small but real: enough training and calibration for planners to behave as they do at full size.
 SMALL_PIPELINE = {
     "augment": {"copies": 2},
-    "train": {"epochs": 12, "patience": 4},
+    "train": {"epochs": 12, "cv": {"folds": 2, "repeats": 1}},
     "calibrate": {"objects_per_material": 6, "sentence_draws": 2},
-    "generate": {"agents": ["bayes", "sound_rule"], "sound_modes": ["distinct"], "episodes": 2, "workers": 1},
+    "generate": {
+        "agents": {"paper": ["bayes", "sound_rule"], "extended": []},
+        "sound_modes": ["distinct"],
+        "episodes": 2,
+        "workers": 1,
+    },
 }
 
 
@@ -28,7 +35,7 @@ def repo_root() -> Path:
 
 @pytest.fixture(scope="session")
 def shared_clips() -> Path:
-    """The real YCB impact clips beside the checkout (../shared/data/ycb_impact_sounds)."""
+    """The real YCB impact clips beside the checkout (the default `audio.source` of params.yaml)."""
     if not SHARED_CLIPS.is_dir():
         pytest.fail(f"real clips not found at {SHARED_CLIPS}")
     return SHARED_CLIPS
@@ -43,3 +50,10 @@ def calibrated_repo(tmp_path_factory: pytest.TempPathFactory, shared_clips: Path
     )
     run_dvc(repo, "repro", "calibrate")
     return repo
+
+
+@pytest.fixture(scope="session")
+def episode_models(calibrated_repo: Path) -> Path:
+    """Real episodes of `helpers_episodes` run with the calibrated copy's models."""
+    use_models_of(calibrated_repo)
+    return calibrated_repo

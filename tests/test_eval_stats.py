@@ -6,7 +6,8 @@ import math
 
 import pytest
 
-from eval.stats import CHANCE_SUCCESS, sound_only_success, wilson_interval
+from eval.stats import CHANCE_SUCCESS, sound_only_success
+from pipeline.stats import wilson_interval
 
 
 @pytest.mark.parametrize(

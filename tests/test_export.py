@@ -61,14 +61,16 @@ def test_round_trip_gives_the_recorded_conversation(recorded: Path, tmp_path: Pa
     assert [json.loads(m) for m in twin["messages"]] == exported
     assert sorted(twin["sound_mode"].unique()) == ["distinct", "indistinct"]
     card = (out / "README.md").read_text()
-    assert "bayes-distinct" in card and "100000-100002" in card and "extended" in card
+    assert "paper-bayes-distinct" in card and "100000-100002" in card and "Protocol: paper" in card
 
 
 def test_filters_and_split_by_seed(recorded: Path) -> None:
     template = PromptTemplate.load("finetuned")
     files = episode_files([recorded])
     distinct, _ = collect(files, template, ExportFilter(sound_modes=("distinct",)), progress=False)
-    assert {c.setting for c in distinct} == {"bayes-distinct"}
+    assert {c.setting for c in distinct} == {"paper-bayes-distinct"}
+    assert {c.protocol for c in distinct} == {"paper"} and {c.objects for c in distinct} == {3}
+    assert collect(files, template, ExportFilter(protocols=("extended",)), progress=False)[0] == []
     ranged, _ = collect(files, template, ExportFilter(seed_min=100001, seed_max=100001), progress=False)
     assert sorted(c.seed for c in ranged) == [100001, 100001]
     nobody, _ = collect(files, template, ExportFilter(agents=("random",)), progress=False)

@@ -17,10 +17,11 @@ from pipeline.agent.transcript import Transcript, scene_line
 from pipeline.cli import main
 from pipeline.params import AgentParams, FinetuneParams, HFParams
 from pipeline.paths import PERCEPTION_CALIBRATION
+from pipeline.types import Protocol
 
 # a few steps on a handful of conversations: enough to learn the commands, small enough for 2 cores
 TINY = FinetuneParams(
-    epochs=2, batch_size=2, learning_rate=0.008, warmup_steps=1, lora_rank=8, lora_layers=6, threads=2
+    epochs=3, batch_size=2, learning_rate=0.01, warmup_steps=1, lora_rank=8, lora_layers=6, threads=2
 )
 UNSEEN = ("blue block on the left", "blue block on the right", "green block")  # not a trained scene
 
@@ -38,13 +39,13 @@ def trained(recorded: Path, tmp_path_factory: pytest.TempPathFactory) -> tuple[P
 def test_the_loss_falls_and_everything_is_written(trained: tuple[Path, dict]) -> None:
     folder, metrics = trained
     losses = [row["train_loss"] for row in metrics["curve"]]
-    assert len(losses) == 6 and losses[-1] < losses[0]
+    assert len(losses) == 9 and losses[-1] < losses[0]
     assert metrics["train_episodes"] == 6 and metrics["train_tokens"] > 0
     manifest = json.loads((folder / "agent" / AGENT_MANIFEST).read_text())
     dataset = json.loads((folder / "dataset" / "dataset.json").read_text())
     assert manifest["dataset"]["sha256"] == dataset["sha256"]
     assert len(manifest["base_model"]["sha256"]) == 64 and manifest["training"]["seed"] == 7
-    assert json.loads((folder / "finetune.json").read_text())["steps"] == 6
+    assert json.loads((folder / "finetune.json").read_text())["steps"] == 9
     assert (folder / "plots" / "finetune_loss.png").stat().st_size > 0
     assert (folder / "plots" / "finetune_loss.csv").read_text().startswith("step,epoch,train_loss")
 
@@ -60,6 +61,7 @@ def test_the_saved_agent_reloads_and_answers_a_command_for_an_unseen_scene(
         agent = build_agent(
             f"hf:{folder / 'agent'}",
             AgentParams(cache=False, hf=HFParams(runtime=runtime)),
+            protocol=Protocol.PAPER,
             likelihood_path=folder / PERCEPTION_CALIBRATION,
         )
         assert agent.template.name == "finetuned"  # the template it was trained with, not agent.prompt
@@ -101,5 +103,8 @@ def test_specs() -> None:
             parse_agent_spec(bad)
     with pytest.raises(FileNotFoundError, match="matcha finetune"):
         build_agent(
-            "finetuned", AgentParams(hf=HFParams(model_dir=Path("no/such/agent"))), likelihood_path=Path()
+            "finetuned",
+            AgentParams(hf=HFParams(model_dir=Path("no/such/agent"))),
+            protocol=Protocol.PAPER,
+            likelihood_path=Path(),
         )

@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING
 
 from pipeline.agent.base import Agent
 from pipeline.params import AgentParams
+from pipeline.types import Protocol
 
 if TYPE_CHECKING:
     from pipeline.agent.backends.base import Backend
@@ -60,8 +61,9 @@ def agent_model_files(text: str, agent_params: AgentParams) -> list[Path]:
     return sorted(path for path in folder.rglob("*") if path.is_file())
 
 
-def build_agent(text: str, agent_params: AgentParams, *, likelihood_path: Path) -> Agent:
-    """The agent for spec `text`, configured by the `agent` section of params.yaml."""
+def build_agent(text: str, agent_params: AgentParams, *, protocol: Protocol, likelihood_path: Path) -> Agent:
+    """The agent for spec `text` under `protocol`, configured by the `agent` section of params.yaml
+    (bayes: the protocol's sentence likelihoods; LLMs: the protocol's prompt)."""
     spec = parse_agent_spec(text)
     if spec.kind == "random":
         from pipeline.agent.planners.random_planner import RandomPlanner
@@ -76,12 +78,12 @@ def build_agent(text: str, agent_params: AgentParams, *, likelihood_path: Path) 
         from pipeline.perception.likelihood import SentenceLikelihood
 
         return BayesPlanner(
-            SentenceLikelihood.load(likelihood_path),
+            SentenceLikelihood.load(likelihood_path, protocol),
             spec.text,
             confidence=agent_params.bayes.confidence,
             max_actions=agent_params.bayes.max_actions,
         )
-    return _build_llm_agent(spec, agent_params)
+    return _build_llm_agent(spec, agent_params, protocol)
 
 
 def _fine_tuned_backend(
@@ -111,13 +113,13 @@ def _fine_tuned_backend(
     return backend, trained
 
 
-def _build_llm_agent(spec: AgentSpec, agent_params: AgentParams) -> Agent:
+def _build_llm_agent(spec: AgentSpec, agent_params: AgentParams, protocol: Protocol) -> Agent:
     from pipeline.agent.backends.cache import CachedBackend
     from pipeline.agent.llm_agent import LLMAgent
     from pipeline.agent.prompt import PromptTemplate
 
     backend: Backend
-    template = PromptTemplate.load(agent_params.prompt)
+    template = PromptTemplate.load(agent_params.prompts.of(protocol))
     if spec.kind in ("hf", "finetuned"):
         backend, template = _fine_tuned_backend(spec, agent_params, template)
     elif spec.kind == "replay":

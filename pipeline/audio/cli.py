@@ -10,7 +10,8 @@ from pipeline.paths import DATASET_DIR
 
 
 def run_prepare(args: argparse.Namespace, params: Params) -> int:
-    """Decode, check and split the source clips; write the manifest, decoded clips and rejects."""
+    """Decode, check and split the source clips (long recordings cut per impact); write the manifest,
+    decoded clips and rejects."""
     from pipeline.audio.prepare import prepare_dataset
 
     source = Path(args.source) if args.source else params.audio.source
@@ -18,12 +19,17 @@ def run_prepare(args: argparse.Namespace, params: Params) -> int:
     result = prepare_dataset(source, Path(args.out), params.audio, params.split, params.seed, skip_bad)
     counts = result.manifest.groupby(["material", "split"]).size().unstack(fill_value=0)
     print(counts.to_string())
-    print(f"{len(result.manifest)} clips written to {args.out}; {len(result.rejects)} rejected")
+    manifest = result.manifest
+    cut = manifest[manifest["duration_s"] < manifest["source_duration_s"]]
+    print(
+        f"{len(manifest)} clips written to {args.out} ({len(cut)} cut from "
+        f"{cut['source_path'].nunique()} long recording(s)); {len(result.rejects)} rejected"
+    )
     return 0
 
 
 def run_augment(args: argparse.Namespace, params: Params) -> int:
-    """Write the seeded augmented copies of the train split."""
+    """Write the seeded augmented copies of every clip."""
     from pipeline.audio.augment import augment_dataset
     from pipeline.audio.manifest import MANIFEST_FILE, read_manifest
 
@@ -46,7 +52,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     prepare.set_defaults(handler=run_prepare)
 
-    augment = sub.add_parser("augment", help="write augmented copies of the train clips (stage augment)")
+    augment = sub.add_parser("augment", help="write augmented copies of every clip (stage augment)")
     augment.add_argument(
         "--dataset", default=str(DATASET_DIR), help=f"dataset folder (default: {DATASET_DIR})"
     )

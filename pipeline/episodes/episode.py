@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from pipeline.agent.base import Agent, EpisodeContext
+from pipeline.agent.commands import command_reader
 from pipeline.agent.loop import ActionReport, ChatLimits, run_chat
 from pipeline.agent.observers import NullObserver
 from pipeline.episodes.runtime import EpisodeRuntime
@@ -46,7 +47,8 @@ class WorldEnvironment:
         feedback = self.perceiver.describe(obj, result)
         self.actions[skill] += 1
         self.observer.on_skill(result, feedback)
-        in_container = (bool(result.in_container) and result.motion_ok) if skill is Skill.PICK_UP else None
+        picking = Skill(skill) is Skill.PICK_UP
+        in_container = (bool(result.in_container) and result.motion_ok) if picking else None
         return ActionReport(feedback.text, in_container)
 
 
@@ -71,28 +73,42 @@ def code_version() -> str:
     return f"{version}+g{commit}" if commit else version
 
 
-def episode_metadata(spec: EpisodeSpec, scene: Scene, agent: Agent, params: Params) -> dict[str, Any]:
-    """The 'episode' metadata record of a recording (the prompt and parameters go to their own)."""
+def episode_metadata(
+    spec: EpisodeSpec, scene: Scene, agent: Agent, params: Params, version: str | None = None
+) -> dict[str, Any]:
+    """The 'episode' metadata record of a recording (the prompt and parameters go to their own).
+
+    `llm_server` is where an LLM agent's answers came from (the effective server, after
+    OPENAI_BASE_URL); `version` is the driver's `code_version()` (computed here when not given).
+    """
     return {
         "episode_id": spec.episode_id,
         "seed": spec.seed,
         "setting": spec.setting,
+        "protocol": str(spec.protocol),
         "agent": spec.agent,
         "model": agent.model,
+        "llm_server": getattr(getattr(agent, "backend", None), "server", None),
         "sound_mode": str(spec.sound_mode),
         "weight_mode": str(params.agent.weight_mode),
         "instruction": scene.instruction,
         "prompt": agent.prompt_text,
         "prompt_hash": hashlib.sha256(agent.prompt_text.encode("utf-8")).hexdigest(),
         "params": as_plain(params),
-        "code_version": code_version(),
+        "code_version": version or code_version(),
     }
 
 
 def run_episode(
-    spec: EpisodeSpec, runtime: EpisodeRuntime, observer: EpisodeObserver | None = None
+    spec: EpisodeSpec,
+    runtime: EpisodeRuntime,
+    observer: EpisodeObserver | None = None,
+    version: str | None = None,
 ) -> EpisodeOutcome:
-    """Run one episode to its outcome; failures inside it become an incomplete outcome."""
+    """Run one episode to its outcome; failures inside it become an incomplete outcome.
+
+    `version` is the code version to record (`matcha generate` hands its driver's to every worker).
+    """
     observer = observer or NullObserver()
     started = time.perf_counter()
     scene: Scene | None = None
@@ -102,15 +118,16 @@ def run_episode(
         params = runtime.params
         world = runtime.world
         scene, _frame = observe_scene(world, spec.seed)
-        perceiver = runtime.perceiver(spec.sound_mode, spec.seed)
-        agent = runtime.agent(spec.agent)
-        observer.on_scene(scene, episode_metadata(spec, scene, agent, params))
+        perceiver = runtime.perceiver(spec.sound_mode, spec.seed, spec.protocol)
+        agent = runtime.agent(spec.agent, spec.protocol)
+        observer.on_scene(scene, episode_metadata(spec, scene, agent, params, version))
         environment = WorldEnvironment(world, perceiver, scene, observer)
         agent.start(
             EpisodeContext(
                 spec.seed,
                 spec.sound_mode,
                 params.agent.weight_mode,
+                spec.protocol,
                 observer.on_llm_call,
                 lambda: world.sim_time,
             )
@@ -129,6 +146,7 @@ def run_episode(
             target=target,
             limits=ChatLimits(params.agent.max_rounds, params.agent.max_invalid),
             emit=emit,
+            commands=command_reader(spec.protocol, spec.seed, params.agent.max_invalid),
         )
         outcome = EpisodeOutcome(
             success=chat.success,

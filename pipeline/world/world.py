@@ -7,7 +7,7 @@ import mujoco
 import numpy as np
 
 from pipeline.params import WorldParams
-from pipeline.types import CameraFrame, CameraView, ObjectPixels, Readings, Skill, SkillResult
+from pipeline.types import SKILLS, CameraFrame, CameraView, ObjectPixels, Readings, Skill, SkillResult
 from pipeline.world.camera import object_pixels
 from pipeline.world.mjcf import ARM_JOINTS, CAMERA, FINGER_JOINTS, LINKS, build_mjcf
 from pipeline.world.recording import StateRecorder
@@ -43,7 +43,7 @@ class World:
         """Sample the scenario of `seed`, build it and let it settle; the clock restarts at 0."""
         self.close()
         p = self.params
-        self.scenario = scenario = sample_scenario(seed, p.cylinder_fraction)
+        self.scenario = scenario = sample_scenario(seed, p.cylinder_fraction, p.objects)
         self.mjcf = build_mjcf(scenario, p.timestep, p.camera_width, p.camera_height)
         self.model = mujoco.MjModel.from_xml_string(self.mjcf)
         self.data = mujoco.MjData(self.model)
@@ -83,6 +83,8 @@ class World:
         """Run `skill` on the object `object_id` under physics; failures are reported, not raised."""
         if self.scenario is None:
             raise RuntimeError("World.execute called before World.reset")
+        if skill not in SKILLS:
+            raise ValueError(f"unknown skill {skill!r}; skills: {', '.join(SKILLS)}")
         skill = Skill(skill)
         spec = self._object(object_id)
         rng = np.random.default_rng([self.scenario.seed, 1, self._calls])  # noise per episode and call order
