@@ -13,7 +13,7 @@ from pathlib import Path
 
 from pipeline.agent.prompt import PromptTemplate
 from pipeline.agent.transcript import LINE_PREFIX, Transcript
-from pipeline.record import schemas as s
+from pipeline.record import topics as s
 from pipeline.record.reader import EpisodeRecord, read_episode
 
 Message = dict[str, str]
