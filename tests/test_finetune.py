@@ -60,7 +60,7 @@ def test_the_saved_agent_reloads_and_answers_a_command_for_an_unseen_scene(
     for runtime in ("llama_cpp", "transformers"):
         agent = build_agent(
             f"hf:{folder / 'agent'}",
-            AgentParams(cache=False, hf=HFParams(runtime=runtime)),
+            AgentParams(cache_dir=folder / f"cache-{runtime}", hf=HFParams(runtime=runtime)),
             protocol=Protocol.PAPER,
             likelihood_path=folder / PERCEPTION_CALIBRATION,
         )

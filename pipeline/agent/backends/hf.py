@@ -78,6 +78,8 @@ class GGUFChatBackend:
             raise FileNotFoundError(f"{path} not found: re-run `matcha finetune`, or set agent.hf.runtime")
         self._inner = GGUFBackend(path, n_ctx=n_ctx, n_threads=n_threads)
         self.model = f"{self.folder.name}@{folder_digest(self.folder)}"
+        self.server = self._inner.server  # the model file
+        self.request_settings: dict[str, Any] = {"runtime": "llama_cpp"}
 
     def reset(self) -> None:
         self._inner.reset()
@@ -108,6 +110,8 @@ class HFBackend:
         torch.set_num_threads(int(n_threads))
         self.folder = folder
         self.model = f"{folder.name}@{folder_digest(folder)}"
+        self.server = str(folder.resolve())  # the model folder
+        self.request_settings: dict[str, Any] = {"runtime": "transformers"}
         self._model, self._tokenizer, self.manifest = _load(str(folder.resolve()))
         self._fed: list[int] = []  # the tokens whose keys and values are in the cache
         self._cache: Any = None
