@@ -94,6 +94,10 @@ agent:
     n_ctx: 2048
     n_threads: 1             # per process: generate runs several workers on 2 cores, and llama.cpp threads
                              # spin-wait, so oversubscribed threads collapse (2 workers x 2 threads: ~8 s/turn)
+  hf:                        # the fine-tuned agent through transformers (`finetuned`, `hf:<dir>`)
+    model_dir: models/agent  # what the `finetuned` spec loads (written by the finetune stage)
+    runtime: llama_cpp       # llama_cpp (its merged agent.gguf) | transformers (adapter merged at load)
+    n_threads: 1             # torch threads per process (generate runs several workers on 2 cores)
   cache: true                # on-disk response cache for gguf/openai agents
   cache_dir: .cache/llm
   bayes:
@@ -105,15 +109,34 @@ agent:
 generate:
   agents:                  # which agents run under which protocol (one generate stage per protocol), chosen
                            # to keep the full `dvc repro` within ~20 min on 2 cores (LLM settings cost most)
-    paper: [bayes, sound_rule, random, gguf, gguf+grammar]      # the paper's conditions (docs/protocols.md)
-    extended: [bayes, sound_rule]   # the project's extension; add random, gguf, gguf+grammar for its LLM rows
-                                    # (+~10 min on 2 cores; random scores the same under both protocols)
+    paper: [bayes, sound_rule, random, gguf, gguf+grammar, finetuned]   # the paper's conditions (docs/protocols.md)
+    extended: [bayes, sound_rule, finetuned]   # the project's extension; add random, gguf, gguf+grammar for its
+                                    # LLM rows (+~10 min on 2 cores; random scores the same under both protocols)
+                           # finetuned: models/agent, written by the finetune stage (docs/finetune.md)
   sound_modes: [distinct, indistinct]
   episodes: 50
   first_seed: 1000
   workers: 2
   executor: local          # local | ray
   stop_after_failures: 3   # stop a setting after this many episodes in a row found its LLM server down
+
+finetune:                  # demonstrations -> export -> LoRA fine-tune of SmolLM2-135M-Instruct (models/agent)
+  demo_agent: bayes          # the agent whose episodes are the demonstrations
+  demo_protocol: paper       # ... under this protocol
+  demo_objects: [2, 3, 4]    # ... in scenes of each of these object counts
+  demo_episodes: 25          # ... per object count and sound mode
+  demo_first_seed: 100000    # seeds demo_first_seed, +1, ... (disjoint from every evaluation seed)
+  prompt: finetuned          # template whose preamble is the system message (pipeline/agent/prompts/)
+  val_fraction: 0.1          # share of the demonstration seeds held out for the validation loss
+  lora_rank: 16              # LoRA on every attention and MLP projection ...
+  lora_alpha: 32
+  lora_layers: 12            # ... of the last 12 of the 30 decoder layers (backward stops below them)
+  epochs: 1
+  batch_size: 4
+  learning_rate: 0.004
+  warmup_steps: 3
+  weight_decay: 0.0
+  threads: 2                 # torch threads while training
 
 ray:
   address: null            # null starts a local Ray; "auto" or ray://host:port joins a cluster

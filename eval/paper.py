@@ -56,4 +56,6 @@ def agent_label(agent: str) -> str:
         return f"LLM: {argument} (OpenAI-compatible server{grammar})"
     if kind == "replay":
         return f"replayed lines from {argument}"
+    if kind in ("finetuned", "hf"):
+        return f"LLM: {GGUF_DEFAULT_MODEL} fine-tuned on bayes demonstrations ({argument or 'models/agent'})"
     return agent

@@ -1,17 +1,23 @@
-"""Agent spec strings (`bayes`, `gguf+grammar`, `openai:<model>`, `replay:<file>` ...) → agents."""
+"""Agent spec strings (`bayes`, `gguf+grammar`, `openai:<model>`, `finetuned`, `hf:<dir>` ...) → agents."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from pipeline.agent.base import Agent
 from pipeline.params import AgentParams
 from pipeline.types import Protocol
 
+if TYPE_CHECKING:
+    from pipeline.agent.backends.base import Backend
+    from pipeline.agent.prompt import PromptTemplate
+
 PLANNERS = ("bayes", "sound_rule", "random")
-LLM_BACKENDS = ("gguf", "openai", "replay")
+LLM_BACKENDS = ("gguf", "openai", "replay", "hf", "finetuned")  # finetuned: hf with agent.hf.model_dir
 GRAMMAR_SUFFIX = "+grammar"
+ARGUMENT_NAMES = {"openai": "model", "replay": "file", "hf": "dir"}  # the backends that need one
 
 
 @dataclass(frozen=True)
@@ -30,18 +36,29 @@ def parse_agent_spec(text: str) -> AgentSpec:
     if body.endswith(GRAMMAR_SUFFIX):
         body, grammar = body[: -len(GRAMMAR_SUFFIX)], True
     kind, _, argument = body.partition(":")
-    valid = ", ".join([*PLANNERS, "gguf", "gguf:<path>", "openai:<model>", "replay:<file>"])
+    valid = ", ".join(
+        [*PLANNERS, "gguf", "gguf:<path>", "openai:<model>", "replay:<file>", "finetuned", "hf:<dir>"]
+    )
     if kind not in PLANNERS + LLM_BACKENDS:
         raise ValueError(f"unknown agent {text!r}; valid agents: {valid} (LLMs may add {GRAMMAR_SUFFIX})")
     if kind in PLANNERS and (argument or grammar):
         raise ValueError(f"agent {text!r}: the planner {kind!r} takes no argument and no {GRAMMAR_SUFFIX}")
-    if kind in ("openai", "replay") and not argument:
-        raise ValueError(
-            f"agent {text!r} needs an argument: {kind}:<{'model' if kind == 'openai' else 'file'}>"
-        )
-    if kind == "replay" and grammar:
-        raise ValueError(f"agent {text!r}: replay plays lines back and cannot be grammar-constrained")
+    if kind in ARGUMENT_NAMES and not argument:
+        raise ValueError(f"agent {text!r} needs an argument: {kind}:<{ARGUMENT_NAMES[kind]}>")
+    if kind == "finetuned" and argument:
+        raise ValueError(f"agent {text!r}: finetuned takes no argument (use hf:<dir> for another folder)")
+    if kind in ("replay", "hf", "finetuned") and grammar:
+        raise ValueError(f"agent {text!r}: {kind} cannot be grammar-constrained")
     return AgentSpec(text=text.strip(), kind=kind, argument=argument or None, grammar=grammar)
+
+
+def agent_model_files(text: str, agent_params: AgentParams) -> list[Path]:
+    """The model files of a `finetuned` or `hf:<dir>` agent (what its recordings depend on), else []."""
+    spec = parse_agent_spec(text)
+    if spec.kind not in ("hf", "finetuned"):
+        return []
+    folder = Path(spec.argument) if spec.argument else agent_params.hf.model_dir
+    return sorted(path for path in folder.rglob("*") if path.is_file())
 
 
 def build_agent(text: str, agent_params: AgentParams, *, protocol: Protocol, likelihood_path: Path) -> Agent:
@@ -69,14 +86,43 @@ def build_agent(text: str, agent_params: AgentParams, *, protocol: Protocol, lik
     return _build_llm_agent(spec, agent_params, protocol)
 
 
+def _fine_tuned_backend(
+    spec: AgentSpec, agent_params: AgentParams, template: PromptTemplate
+) -> tuple[Backend, PromptTemplate]:
+    """The backend of a `finetuned` / `hf:<dir>` agent and the prompt template it reads.
+
+    A fine-tuned agent folder reads the template it was trained with (a changed one is an error).
+    """
+    from pipeline.agent.backends.hf import GGUFChatBackend, HFBackend
+    from pipeline.agent.prompt import PromptTemplate
+
+    hf = agent_params.hf
+    folder = Path(spec.argument) if spec.argument else hf.model_dir
+    if hf.runtime == "llama_cpp" and (folder / "agent.json").is_file():
+        backend = GGUFChatBackend(folder, n_ctx=agent_params.gguf.n_ctx, n_threads=hf.n_threads)
+    else:
+        backend = HFBackend(folder, n_threads=hf.n_threads)
+    if backend.manifest is None:
+        return backend, template
+    trained = PromptTemplate.load(backend.manifest["prompt"]["name"])
+    if trained.sha256 != backend.manifest["prompt"]["sha256"]:
+        raise ValueError(
+            f"{folder}: trained with prompt template {trained.name!r} sha256 "
+            f"{backend.manifest['prompt']['sha256'][:12]}, but that template has changed since"
+        )
+    return backend, trained
+
+
 def _build_llm_agent(spec: AgentSpec, agent_params: AgentParams, protocol: Protocol) -> Agent:
-    from pipeline.agent.backends.base import Backend
     from pipeline.agent.backends.cache import CachedBackend
     from pipeline.agent.llm_agent import LLMAgent
     from pipeline.agent.prompt import PromptTemplate
 
     backend: Backend
-    if spec.kind == "replay":
+    template = PromptTemplate.load(agent_params.prompts.of(protocol))
+    if spec.kind in ("hf", "finetuned"):
+        backend, template = _fine_tuned_backend(spec, agent_params, template)
+    elif spec.kind == "replay":
         from pipeline.agent.backends.replay import ReplayBackend
 
         backend = ReplayBackend(str(spec.argument))
@@ -94,7 +140,7 @@ def _build_llm_agent(spec: AgentSpec, agent_params: AgentParams, protocol: Proto
     return LLMAgent(
         spec.text,
         backend,
-        PromptTemplate.load(agent_params.prompts.of(protocol)),
+        template,
         max_tokens=agent_params.max_tokens,
         explain_max_tokens=agent_params.explain_max_tokens,
         temperature=agent_params.temperature,

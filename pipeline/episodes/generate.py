@@ -13,6 +13,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from pipeline.agent.spec import agent_model_files
 from pipeline.atomic import write_atomically
 from pipeline.episodes.episode import code_version
 from pipeline.episodes.job import EpisodeWorkerFactory
@@ -48,10 +49,11 @@ class GeneratePlan:
     replace: bool = False  # move recordings that are not this setting's aside instead of refusing
 
 
-def input_fingerprint(params: Params, setting: str) -> dict:
-    """What a setting's recordings depend on: episode parameters, model files, clip manifest, code."""
+def input_fingerprint(params: Params, setting: str, agent_files: list[Path] | None = None) -> dict:
+    """What a setting's recordings depend on: episode parameters, model files, clip manifest, code
+    and the agent's own model files (`agent_files`: those of a fine-tuned agent)."""
     root = Path(__file__).resolve().parents[2]
-    inputs = [SOUND_MODEL, PERCEPTION_CALIBRATION, DATASET_DIR / "clips.parquet"]
+    inputs = [SOUND_MODEL, PERCEPTION_CALIBRATION, DATASET_DIR / "clips.parquet", *(agent_files or [])]
     episode_params = {name: as_plain(params.section(name)) for name in EPISODE_PARAM_SECTIONS}
     return fingerprint(setting, episode_params, inputs, [root / name for name in FINGERPRINT_PACKAGES])
 
@@ -106,12 +108,13 @@ def generate_setting(plan: GeneratePlan, params: Params, out_dir: Path, setting:
     Returns 0 when all are complete, 1 when some are incomplete or the setting stopped early,
     CONFLICT_STATUS when `out_dir` holds recordings that are not this setting's (nothing ran).
     """
+    agent_files = agent_model_files(plan.specs[0].agent, params.agent) if plan.specs else []
     try:
         done, notes = prepare_output(
             out_dir,
             setting,
             [spec.episode_id for spec in plan.specs],
-            input_fingerprint(params, setting),
+            input_fingerprint(params, setting, agent_files),
             replace=plan.replace,
         )
     except OutputConflict as conflict:
