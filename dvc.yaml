@@ -76,65 +76,6 @@ stages:
     plots:
       - plots/perception_readings.png
 
-  # ---- the fine-tuned agent: demonstrations -> export -> finetune -------------------------------
-  demonstrations:
-    cmd: matcha demonstrations --out demonstrations
-    deps:
-      - models/sound.pt
-      - models/perception.json
-      - datasets/ycb_impact/clips.parquet
-      - datasets/ycb_impact/clips
-      - pipeline
-      - training
-    params:
-      - agent
-      - world
-      - generate.sound_modes
-      - finetune.demo_agent
-      - finetune.demo_protocol
-      - finetune.demo_objects
-      - finetune.demo_episodes
-      - finetune.demo_first_seed
-    outs:
-      - demonstrations:
-          persist: true   # a re-run resumes, as generate does (one folder per object count and sound mode)
-
-  export:
-    cmd: >-
-      matcha export demonstrations --out datasets/demonstrations --agent ${finetune.demo_agent}
-      --successful-only --val-fraction ${finetune.val_fraction} --prompt ${finetune.prompt}
-    deps:
-      - demonstrations    # every sound mode's folder (the demonstrations outs) lies inside it
-      - pipeline/export
-      - pipeline/agent/prompts
-    params:
-      - finetune.demo_agent
-      - finetune.val_fraction
-      - finetune.prompt
-    outs:
-      - datasets/demonstrations
-
-  finetune:
-    cmd: matcha finetune datasets/demonstrations --out models/agent
-    deps:
-      - datasets/demonstrations
-      - finetune
-      - pipeline/agent/backends/gguf.py   # where the base model file is found
-    params:
-      - seed
-      - finetune
-    outs:
-      - models/agent
-    metrics:
-      - metrics/finetune.json
-    plots:
-      - plots/finetune_loss.csv:
-          template: linear
-          x: step
-          y: train_loss
-          title: Fine-tune of the LLM agent (train loss per step)
-      - plots/finetune_loss.png
-
   # ---- generate: protocol × agent × sound mode, one matrix stage per protocol --------------------
   # (generate.agents.<protocol> says which agents run under it; docs/protocols.md)
   generate-paper:
@@ -145,7 +86,6 @@ stages:
     deps:
       - models/sound.pt
       - models/perception.json
-      - models/agent      # the `finetuned` agent (only its fingerprint holds these files: others resume)
       - datasets/ycb_impact/clips.parquet
       - datasets/ycb_impact/clips
       - pipeline
@@ -167,7 +107,6 @@ stages:
     deps:
       - models/sound.pt
       - models/perception.json
-      - models/agent      # the `finetuned` agent (only its fingerprint holds these files: others resume)
       - datasets/ycb_impact/clips.parquet
       - datasets/ycb_impact/clips
       - pipeline

@@ -95,7 +95,7 @@ agent:
     n_threads: 1             # per process: generate runs several workers on 2 cores, and llama.cpp threads
                              # spin-wait, so oversubscribed threads collapse (2 workers x 2 threads: ~8 s/turn)
   hf:                        # the fine-tuned agent through transformers (`finetuned`, `hf:<dir>`)
-    model_dir: models/agent  # what the `finetuned` spec loads (written by the finetune stage)
+    model_dir: models/agent  # what the `finetuned` spec loads (written by `matcha finetune`)
     runtime: llama_cpp       # llama_cpp (its merged agent.gguf) | transformers (adapter merged at load)
     n_threads: 1             # torch threads per process (generate runs several workers on 2 cores)
   cache: true                # on-disk response cache for gguf/openai agents
@@ -109,10 +109,11 @@ agent:
 generate:
   agents:                  # which agents run under which protocol (one generate stage per protocol), chosen
                            # to keep the full `dvc repro` within ~20 min on 2 cores (LLM settings cost most)
-    paper: [bayes, sound_rule, random, gguf, gguf+grammar, finetuned]   # the paper's conditions (docs/protocols.md)
-    extended: [bayes, sound_rule, finetuned]   # the project's extension; add random, gguf, gguf+grammar for its
+    paper: [bayes, sound_rule, random, gguf, gguf+grammar]   # the paper's conditions (docs/protocols.md)
+    extended: [bayes, sound_rule]   # the project's extension; add random, gguf, gguf+grammar for its
                                     # LLM rows (+~10 min on 2 cores; random scores the same under both protocols)
-                           # finetuned: models/agent, written by the finetune stage (docs/finetune.md)
+                           # `finetuned` (models/agent, from `matcha finetune`: docs/finetune.md) is not a
+                           # default: it does not yet beat the paper's model (finetune/stages.yaml)
   sound_modes: [distinct, indistinct]
   episodes: 50
   first_seed: 1000

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from finetune.chat import IGNORE, encode_conversation
+from pipeline.agent.backends.chat_format import IGNORE, encode_conversation
 from pipeline.export.dataset import MANIFEST, read_jsonl
 
 

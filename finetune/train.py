@@ -20,11 +20,11 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from finetune.chat import IGNORE
 from finetune.data import Example, batches, collate, read_training_set, tokenize
 from finetune.gguf_export import merged_tensors, write_merged_gguf
-from finetune.model import AGENT_GGUF, AGENT_MANIFEST, LORA_TARGETS, file_sha256, load_base
+from pipeline.agent.backends.chat_format import IGNORE
 from pipeline.agent.backends.gguf import default_model_path
+from pipeline.agent.backends.hf_model import AGENT_GGUF, AGENT_MANIFEST, LORA_TARGETS, file_sha256, load_base
 from pipeline.atomic import write_atomically
 from pipeline.params import FinetuneParams, as_plain
 

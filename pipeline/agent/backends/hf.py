@@ -35,7 +35,7 @@ def folder_digest(model_dir: Path) -> str:
 
 @lru_cache(maxsize=2)
 def _load(model_dir: str) -> tuple[Any, Any, dict[str, Any] | None]:
-    from finetune.model import AGENT_MANIFEST, load_agent_model
+    from pipeline.agent.backends.hf_model import AGENT_MANIFEST, load_agent_model
 
     folder = Path(model_dir)
     if (folder / AGENT_MANIFEST).is_file():
@@ -68,8 +68,8 @@ class GGUFChatBackend:
     mode = "chat"
 
     def __init__(self, model_dir: str | Path, *, n_ctx: int, n_threads: int) -> None:
-        from finetune.model import AGENT_GGUF, read_manifest
         from pipeline.agent.backends.gguf import GGUFBackend
+        from pipeline.agent.backends.hf_model import AGENT_GGUF, read_manifest
 
         self.folder = Path(model_dir)
         self.manifest = read_manifest(self.folder)
@@ -86,7 +86,7 @@ class GGUFChatBackend:
 
     def complete(self, request: CompletionRequest) -> Completion:
         """The model's next assistant message after the chat messages of `request`."""
-        from finetune.chat import prompt_text
+        from pipeline.agent.backends.chat_format import prompt_text
 
         if isinstance(request.prompt, str):
             raise ValueError("the fine-tuned agent works in chat mode and needs chat messages")
@@ -121,7 +121,7 @@ class HFBackend:
 
     def complete(self, request: CompletionRequest) -> Completion:
         """The model's next assistant message after the chat messages of `request`."""
-        from finetune.chat import encode_prompt
+        from pipeline.agent.backends.chat_format import encode_prompt
 
         if isinstance(request.prompt, str):
             raise ValueError("the hf backend works in chat mode and needs chat messages")
@@ -147,7 +147,7 @@ class HFBackend:
         import torch
         from transformers import DynamicCache
 
-        from finetune.chat import end_token_id
+        from pipeline.agent.backends.chat_format import end_token_id
 
         end = end_token_id(self._tokenizer)
         keep = min(common_prefix(self._fed, ids), len(ids) - 1)  # at least one token to evaluate
