@@ -28,6 +28,9 @@ COMMANDS = {
     "episode": ["--agent", "bayes", "--sound-mode", "distinct", "--seed", "1"],
     "generate": ["--agent", "bayes", "--sound-mode", "distinct"],
     "evaluate": [],
+    "export": ["episodes", "--out", "exported"],
+    "demonstrations": [],
+    "finetune": ["dataset"],
 }
 
 
