@@ -81,3 +81,15 @@ def run_dvc(repo: Path, *args: str, timeout: float = 600) -> subprocess.Complete
             f"{completed.stdout}\n{completed.stderr}"
         )
     return completed
+
+
+def matcha(repo: Path, *args: str, env: dict[str, str] | None = None) -> subprocess.CompletedProcess[str]:
+    """Run `matcha <args>` in the repository copy."""
+    return subprocess.run(
+        ["matcha", *args],
+        cwd=repo,
+        env=env or tool_environment(),
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )

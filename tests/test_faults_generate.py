@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 import yaml
 from helpers_llm_server import completion_reply, scripted_server, unused_port
-from helpers_repo import merge, run_dvc, tool_environment
+from helpers_repo import matcha, merge, run_dvc, tool_environment
 
 from pipeline.episodes.episode import code_version
 from pipeline.episodes.output import FINGERPRINT_FILE, is_complete
@@ -26,18 +26,6 @@ from pipeline.record.reader import read_episode
 SETTING = "paper-bayes-indistinct"  # matcha generate runs the paper protocol by default
 PLANNER = ["--agent", "bayes", "--sound-mode", "indistinct", "--workers", "1"]
 OPENAI = ["--agent", "openai:tiny-model", "--sound-mode", "distinct", "--workers", "1"]
-
-
-def matcha(repo: Path, *args: str, env: dict[str, str] | None = None) -> subprocess.CompletedProcess[str]:
-    """Run `matcha <args>` in the repository copy."""
-    return subprocess.run(
-        ["matcha", *args],
-        cwd=repo,
-        env=env or tool_environment(),
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
 
 
 def params_file(repo: Path, folder: Path, updates: dict) -> Path:

@@ -7,6 +7,7 @@ import re
 
 import numpy as np
 import pytest
+from helpers_perception import BANDS
 
 from pipeline.perception.calibration import Calibration
 from pipeline.perception.information import mutual_information, word_model_table
@@ -32,13 +33,6 @@ from pipeline.types import (
 )
 from training.predict import SoundPrediction
 
-BANDS = [
-    {"material": "fibre", "upper_g": 18.0},
-    {"material": "plastic", "upper_g": 55.0},
-    {"material": "ceramic", "upper_g": 122.0},
-    {"material": "glass", "upper_g": 206.0},
-    {"material": "metal", "upper_g": None},
-]
 MASS_G = {"fibre": 10.0, "plastic": 30.0, "ceramic": 100.0, "glass": 150.0, "metal": 300.0}
 # touch features per material: (log10 stiffness, temperature drop °C, friction)
 TOUCH = {

@@ -6,6 +6,7 @@ import json
 
 import numpy as np
 import pytest
+from helpers_perception import BANDS
 
 from pipeline.perception.calibration import Calibration, fit_haptic_thresholds, fit_weight_bands
 from pipeline.perception.haptics import haptic_phrases, haptic_sentence, phrase_words
@@ -17,13 +18,6 @@ from pipeline.perception.weight import weight_band, weight_sentence
 from pipeline.types import Protocol, TouchReadings
 
 THRESHOLDS = {"soft": 4000.0, "flexible": 240.0, "rigid": 1.8e5, "cold": 6.2, "smooth": 0.35, "tough": 9.0e4}
-BANDS = [
-    {"material": "fibre", "upper_g": 18.0},
-    {"material": "plastic", "upper_g": 55.0},
-    {"material": "ceramic", "upper_g": 122.0},
-    {"material": "glass", "upper_g": 206.0},
-    {"material": "metal", "upper_g": None},
-]
 
 
 def readings(stiffness, cold, friction):

@@ -14,7 +14,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 import yaml
-from helpers_repo import run_dvc, tool_environment
+from helpers_repo import matcha, run_dvc, tool_environment
 from PIL import Image
 
 from pipeline.episodes.output import is_complete
@@ -25,18 +25,6 @@ SETTINGS = [
 ]  # LLM settings: tests/test_agent_* (slow on 2 cores)
 # columns that measure the machine (time, file names), not the episode
 MACHINE_COLUMNS = ["wall_duration_s", "llm_latency_s", "path", "file_size", "file_mtime_ns"]
-
-
-def matcha(repo: Path, *args: str, env: dict[str, str] | None = None) -> subprocess.CompletedProcess[str]:
-    """Run `matcha <args>` in the repository copy."""
-    return subprocess.run(
-        ["matcha", *args],
-        cwd=repo,
-        env=env or tool_environment(),
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
 
 
 def index_of(repo: Path, folder: Path, scratch: Path) -> tuple[pd.DataFrame, pd.DataFrame]:
