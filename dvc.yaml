@@ -76,6 +76,66 @@ stages:
     plots:
       - plots/perception_readings.png
 
+  # ---- the fine-tuned agent: demonstrations -> export -> finetune (docs/finetune.md) -------------
+  demonstrations:
+    cmd: matcha demonstrations --out demonstrations
+    deps:
+      - models/sound.pt
+      - models/perception.json
+      - datasets/ycb_impact/clips.parquet
+      - datasets/ycb_impact/clips
+      - pipeline
+      - training
+    params:
+      - agent
+      - world
+      - generate.sound_modes
+      - finetune.demo_agent
+      - finetune.demo_protocol
+      - finetune.demo_objects
+      - finetune.demo_episodes
+      - finetune.demo_first_seed
+      - finetune.demo_knows_sound_mode
+    outs:
+      - demonstrations:
+          persist: true   # a re-run resumes, as generate does (one folder per object count and sound mode)
+
+  export:
+    cmd: >-
+      matcha export demonstrations --out datasets/demonstrations --agent ${finetune.demo_agent}
+      --successful-only --val-fraction ${finetune.val_fraction} --prompt ${finetune.prompt}
+    deps:
+      - demonstrations    # every sound mode's folder (the demonstrations outs) lies inside it
+      - pipeline/export
+      - pipeline/agent/prompts
+    params:
+      - finetune.demo_agent
+      - finetune.val_fraction
+      - finetune.prompt
+    outs:
+      - datasets/demonstrations
+
+  finetune:
+    cmd: matcha finetune datasets/demonstrations --out models/agent
+    deps:
+      - datasets/demonstrations
+      - finetune
+      - pipeline/agent/backends/gguf.py   # where the base model file is found
+    params:
+      - seed
+      - finetune
+    outs:
+      - models/agent
+    metrics:
+      - metrics/finetune.json
+    plots:
+      - plots/finetune_loss.csv:
+          template: linear
+          x: step
+          y: train_loss
+          title: Fine-tune of the LLM agent (train loss per step)
+      - plots/finetune_loss.png
+
   # ---- generate: protocol × agent × sound mode, one matrix stage per protocol --------------------
   # (generate.agents.<protocol> says which agents run under it; docs/protocols.md)
   generate-paper:
@@ -88,6 +148,7 @@ stages:
       - models/perception.json
       - datasets/ycb_impact/clips.parquet
       - datasets/ycb_impact/clips
+      - models/agent   # the `finetuned` agent's model; only its own settings' recordings depend on it
       - pipeline
       - training
     params:
@@ -109,6 +170,7 @@ stages:
       - models/perception.json
       - datasets/ycb_impact/clips.parquet
       - datasets/ycb_impact/clips
+      - models/agent   # the `finetuned` agent's model; only its own settings' recordings depend on it
       - pipeline
       - training
     params:

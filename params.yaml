@@ -103,17 +103,18 @@ agent:
   bayes:
     confidence: 0.95         # pick up once P(this object is the target) reaches this
     max_actions: 8           # ... or after this many exploring actions
+    knows_sound_mode: true   # false: plan knocks as if either sound mode were possible (demonstrations)
   random:
     max_actions: 2           # 0..max_actions random explorations before a random pick
 
 generate:
   agents:                  # which agents run under which protocol (one generate stage per protocol), chosen
                            # to keep the full `dvc repro` within ~20 min on 2 cores (LLM settings cost most)
-    paper: [bayes, sound_rule, random, gguf, gguf+grammar]   # the paper's conditions (docs/protocols.md)
-    extended: [bayes, sound_rule]   # the project's extension; add random, gguf, gguf+grammar for its
-                                    # LLM rows (+~10 min on 2 cores; random scores the same under both protocols)
-                           # `finetuned` (models/agent, from `matcha finetune`: docs/finetune.md) is not a
-                           # default: it does not yet beat the paper's model (finetune/stages.yaml)
+    paper: [bayes, sound_rule, random, gguf, gguf+grammar, finetuned]   # the paper's conditions (docs/protocols.md)
+    extended: [bayes, sound_rule, finetuned]   # the project's extension; add random, gguf, gguf+grammar for
+                                    # its LLM rows (+~10 min on 2 cores; random scores the same under both protocols)
+                           # `finetuned`: SmolLM2-135M fine-tuned on bayes demonstrations (models/agent, made
+                           # by the demonstrations -> export -> finetune stages: docs/finetune.md)
   sound_modes: [distinct, indistinct]
   episodes: 50
   first_seed: 1000
@@ -125,8 +126,10 @@ finetune:                  # demonstrations -> export -> LoRA fine-tune of SmolL
   demo_agent: bayes          # the agent whose episodes are the demonstrations
   demo_protocol: paper       # ... under this protocol
   demo_objects: [2, 3, 4]    # ... in scenes of each of these object counts
-  demo_episodes: 25          # ... per object count and sound mode
+  demo_episodes: 150         # ... per object count and sound mode (900 in all, about 3 min on 2 cores)
   demo_first_seed: 100000    # seeds demo_first_seed, +1, ... (disjoint from every evaluation seed)
+  demo_knows_sound_mode: false  # agent.bayes.knows_sound_mode of the demonstrator: the student cannot know
+                                # the sound mode before its first knock, so the teacher does not use it either
   prompt: finetuned          # template whose preamble is the system message (pipeline/agent/prompts/)
   val_fraction: 0.1          # share of the demonstration seeds held out for the validation loss
   lora_rank: 16              # LoRA on every attention and MLP projection ...
@@ -135,7 +138,7 @@ finetune:                  # demonstrations -> export -> LoRA fine-tune of SmolL
   epochs: 1
   batch_size: 4
   learning_rate: 0.004
-  warmup_steps: 3
+  warmup_steps: 10
   weight_decay: 0.0
   threads: 2                 # torch threads while training
 

@@ -57,5 +57,6 @@ def agent_label(agent: str) -> str:
     if kind == "replay":
         return f"replayed lines from {argument}"
     if kind in ("finetuned", "hf"):
-        return f"LLM: {GGUF_DEFAULT_MODEL} fine-tuned on bayes demonstrations ({argument or 'models/agent'})"
+        source = argument or "models/agent"
+        return f"LLM: {GGUF_DEFAULT_MODEL} fine-tuned on our bayes demonstrations ({source}; an extension)"
     return agent

@@ -17,9 +17,9 @@ SOUND_ACCURACY_KEYS = ("cv_accuracy", "cv_ci_low", "cv_ci_high")  # written by `
 def load_episodes(source: Path) -> pd.DataFrame:
     """The episode index at `source`: a parquet file, or a folder of .mcap files indexed now."""
     if source.is_dir():
-        from pipeline.record.index import build_index
+        from pipeline.record.index import build_index, recording_files
 
-        if not any(source.rglob("*.mcap")):
+        if not recording_files(source):
             raise FileNotFoundError(f"no .mcap recordings under {source}")
         with tempfile.TemporaryDirectory(prefix="matcha-index-") as scratch:
             episodes, _turns = build_index(source, Path(scratch) / "episodes.parquet")

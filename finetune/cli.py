@@ -17,11 +17,12 @@ def run_finetune_command(args: argparse.Namespace, params: Params) -> int:
     from finetune.train import run_finetune
 
     result = run_finetune(args.dataset, args.out, args.metrics, args.plots, params.finetune, params.seed)
-    m = result.metrics
+    m, t = result.metrics, result.timing
     losses = f"train loss {m['first_train_loss']:.3f} -> {m['last_train_loss']:.3f}, val loss {m['val_loss']}"
     print(
         f"finetune: {m['steps']} steps on {m['train_episodes']} episodes, {m['train_tokens']} tokens at "
-        f"{m['tokens_per_s']:.0f} tokens/s; {losses}; agent written to {args.out}"
+        f"{t['tokens_per_s']:.0f} tokens/s ({t['train_seconds']:.0f} s training, {t['stage_seconds']:.0f} s "
+        f"in all); {losses}; agent written to {args.out}"
     )
     return 0
 

@@ -19,7 +19,10 @@ def demonstration_plans(params: Params) -> list[tuple[str, str, Params, Generate
     demo = params.finetune
     plans = []
     for objects in demo.demo_objects:
-        scoped = replace(params, world=replace(params.world, objects=objects))
+        bayes = replace(params.agent.bayes, knows_sound_mode=demo.demo_knows_sound_mode)
+        scoped = replace(
+            params, world=replace(params.world, objects=objects), agent=replace(params.agent, bayes=bayes)
+        )
         for mode in params.generate.sound_modes:
             specs = [
                 EpisodeSpec(demo.demo_agent, mode, demo.demo_first_seed + i, demo.demo_protocol)

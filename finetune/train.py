@@ -31,10 +31,15 @@ from pipeline.params import FinetuneParams, as_plain
 
 @dataclass
 class FinetuneResult:
-    """What a fine-tune produced: metrics and the per-step loss curve."""
+    """What a fine-tune produced: metrics, the per-step loss curve, and wall-clock timings.
+
+    The timings measure the machine, so they go to the log, never into an output file: the same
+    data and parameters write the same `metrics/finetune.json` on any machine.
+    """
 
     metrics: dict[str, Any]
     curve: list[dict[str, float]]
+    timing: dict[str, float]
 
 
 def assistant_loss(
@@ -168,9 +173,6 @@ def run_finetune(
         "val_episodes": len(val),
         "steps": len(curve),
         "train_tokens": tokens,
-        "tokens_per_s": tokens / train_seconds if train_seconds else 0.0,
-        "train_seconds": train_seconds,
-        "stage_seconds": time.perf_counter() - started,
         "first_train_loss": curve[0]["train_loss"] if curve else None,
         "last_train_loss": float(np.mean([row["train_loss"] for row in curve[-10:]])) if curve else None,
         "val_loss": after["loss"] if after else None,
@@ -179,7 +181,12 @@ def run_finetune(
     }
     write_loss_plot(curve, plots_dir)
     write_atomically(metrics_path, json.dumps(metrics, indent=2) + "\n")
-    return FinetuneResult(metrics, curve)
+    timing = {
+        "tokens_per_s": tokens / train_seconds if train_seconds else 0.0,
+        "train_seconds": train_seconds,
+        "stage_seconds": time.perf_counter() - started,
+    }
+    return FinetuneResult(metrics, curve, timing)
 
 
 def _write_agent_folder(model: Any, agent_manifest: dict[str, Any], out_dir: Path) -> None:

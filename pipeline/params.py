@@ -386,6 +386,7 @@ class HFParams:
 class BayesParams:
     confidence: float = 0.95
     max_actions: int = 8
+    knows_sound_mode: bool = True  # False: plan knocks over both sound modes (the fine-tune's demonstrations)
 
     def __post_init__(self) -> None:
         _require(0.0 < self.confidence <= 1.0, "confidence", f"must be in (0, 1], got {self.confidence}")
@@ -437,7 +438,7 @@ class AgentParams:
         _at_least(self.temperature, 0.0, "temperature")
 
 
-ALL_AGENTS = ("bayes", "sound_rule", "random", "gguf", "gguf+grammar")
+ALL_AGENTS = ("bayes", "sound_rule", "random", "gguf", "gguf+grammar", "finetuned")
 
 
 @dataclass(frozen=True)
@@ -445,7 +446,7 @@ class ProtocolAgents:
     """Which agents `dvc repro` runs under each protocol (one generate stage per protocol)."""
 
     paper: tuple[str, ...] = ALL_AGENTS
-    extended: tuple[str, ...] = ("bayes", "sound_rule")
+    extended: tuple[str, ...] = ("bayes", "sound_rule", "finetuned")
 
     def of(self, protocol: Protocol) -> tuple[str, ...]:
         return tuple(getattr(self, Protocol(protocol).value))
@@ -491,8 +492,9 @@ class FinetuneParams:
     demo_agent: str = "bayes"
     demo_protocol: Protocol = Protocol.PAPER
     demo_objects: tuple[int, ...] = (2, 3, 4)  # object counts of the demonstration scenes
-    demo_episodes: int = 25  # per object count and sound mode
+    demo_episodes: int = 150  # per object count and sound mode
     demo_first_seed: int = 100000  # far from every evaluation seed
+    demo_knows_sound_mode: bool = False  # the demonstrator plans as the student must: before any knock
     prompt: str = "finetuned"  # template whose preamble is the system message
     val_fraction: float = 0.1
     lora_rank: int = 16
@@ -501,7 +503,7 @@ class FinetuneParams:
     epochs: int = 1
     batch_size: int = 4
     learning_rate: float = 0.004
-    warmup_steps: int = 3
+    warmup_steps: int = 10
     weight_decay: float = 0.0
     threads: int = 2
 

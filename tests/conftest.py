@@ -25,6 +25,8 @@ SMALL_PIPELINE = {
         "episodes": 2,
         "workers": 1,
     },
+    # the fine-tuned agent's stages run too (generate depends on models/agent): a few steps on 4 episodes
+    "finetune": {"demo_objects": [2], "demo_episodes": 2, "lora_rank": 4, "lora_layers": 2, "batch_size": 2},
 }
 
 

@@ -20,6 +20,8 @@ VALID = [
     ("> robot.pick_up(blue block) done()", Command("pick_up", "blue block")),
     ('> robot.touch("green block on the right")', Command("touch", "green block on the right")),
     (">robot . weigh (yellow block)", Command("weigh", "yellow block")),
+    ("glass? no > robot.knock_on(blue block)", Command("knock_on", "blue block")),  # a note before the '>'
+    ("Let me check: > robot.weigh(yellow block)", Command("weigh", "yellow block")),
 ]
 
 INVALID = [
@@ -33,7 +35,8 @@ INVALID = [
     ("> robot.weigh(yellow block", "no command"),
     ("> robot.knock_on(green block)", "'green block' is not an object"),  # ambiguous: not guessed
     ("> robot.knock_on(the blue block)", "is not an object"),
-    ("Let me check: > robot.weigh(yellow block)", "no command"),
+    ("Let me check: robot.weigh(yellow block)", "no command"),  # a note ends at the command's '>'
+    ("glass? no > because > robot.weigh(yellow block)", "no command"),  # ... at its only '>'
     ("> robot.weigh(yellow block and blue block)", "is not an object"),
 ]
 

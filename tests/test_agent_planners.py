@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from pipeline.agent.base import EpisodeContext
+from pipeline.agent.grammar import parse_command
 from pipeline.agent.loop import ActionReport, ChatLimits, ChatResult, run_chat
 from pipeline.agent.planners.bayes import BayesPlanner
 from pipeline.agent.planners.outcomes import outcome_table, vocabulary_sentences
@@ -155,8 +156,12 @@ def test_outcome_table_drops_uninformative_sentences_and_normalises() -> None:
 def test_bayes_weighs_first_and_picks_when_confident() -> None:
     planner = BayesPlanner(TableLikelihood(), confidence=0.95)
     result = play(planner, seed=1)  # target glass: weighing identifies it
-    commands = [t.text for t in result.transcript.turns if t.speaker == "ai"]
-    assert commands[0].startswith("> robot.weigh(")
+    commands = [
+        parse_command(t.text, result.transcript.names).command
+        for t in result.transcript.turns
+        if t.speaker == "ai"
+    ]
+    assert commands[0].skill == "weigh"
     assert result.success and result.end_reason == "picked"
     assert planner.target_probability.max() >= 0.95
     assert "probability" in result.explanation
@@ -179,6 +184,27 @@ def test_bayes_and_sound_rule_handle_two_and_four_objects(objects: int) -> None:
         assert result.end_reason == "picked" and result.picked in COLOURS[:objects]
         assert len(result.transcript.names) == objects
     assert sum(r.success for r in bayes) >= 16
+
+
+def test_bayes_breaks_ties_in_scene_order_and_says_what_it_concluded() -> None:
+    """Equally informative knocks go to the first object not yet heard; before each command the
+    planner names the material it looks for, what the object it observed last may be made of and
+    whether that is the target."""
+    for seed in range(30):
+        result = play(BayesPlanner(TableLikelihood()), seed)
+        target = result.transcript.target_material
+        lines = [t.text for t in result.transcript.turns if t.speaker == "ai"]
+        commands = [parse_command(line, result.transcript.names).command for line in lines]
+        assert lines[0].startswith(f"{target}? > robot.") and commands[0].object_name == COLOURS[0]
+        for line, before in zip(lines[1:], result.transcript.observations, strict=False):
+            asked, concluded = line.split(" > ", 1)[0].split("? ", 1)
+            materials, verdict = concluded.split(": ")
+            assert asked == target and set(materials.split(" or ")) <= set(MATERIALS)
+            assert (verdict == "no") == (target not in materials.split(" or "))
+            if verdict == "yes":  # sure of the object it observed last: it picks that one
+                assert materials == target
+                assert line.endswith(f"> robot.pick_up({before.command.object_name})")
+        assert commands[-1].skill == "pick_up"
 
 
 def test_bayes_is_seeded() -> None:

@@ -105,3 +105,14 @@ def test_refuses_a_folder_it_did_not_write_and_skips_incomplete(recorded: Path, 
         read_conversation(cut / whole.name, PromptTemplate.load("finetuned"))
     assert main(["export", str(cut), "--out", str(tmp_path / "none")]) == 1
     assert not (tmp_path / "none").exists()
+
+
+def test_skips_recordings_generate_moved_aside_or_is_writing(recorded: Path, tmp_path: Path) -> None:
+    folder = tmp_path / "setting"
+    originals = sorted((recorded / "paper-bayes-distinct").glob("*.mcap"))
+    for hidden in (".superseded/20261215T000000Z", ".partial"):
+        (folder / hidden).mkdir(parents=True)
+        for path in originals:
+            (folder / hidden / path.name).write_bytes(path.read_bytes())
+    (folder / originals[0].name).write_bytes(originals[0].read_bytes())
+    assert episode_files([folder]) == [folder / originals[0].name]

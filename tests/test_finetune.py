@@ -45,7 +45,8 @@ def test_the_loss_falls_and_everything_is_written(trained: tuple[Path, dict]) ->
     dataset = json.loads((folder / "dataset" / "dataset.json").read_text())
     assert manifest["dataset"]["sha256"] == dataset["sha256"]
     assert len(manifest["base_model"]["sha256"]) == 64 and manifest["training"]["seed"] == 7
-    assert json.loads((folder / "finetune.json").read_text())["steps"] == 9
+    written = json.loads((folder / "finetune.json").read_text())
+    assert written["steps"] == 9 and not any("seconds" in key or "per_s" in key for key in written)
     assert (folder / "plots" / "finetune_loss.png").stat().st_size > 0
     assert (folder / "plots" / "finetune_loss.csv").read_text().startswith("step,epoch,train_loss")
 

@@ -1,9 +1,11 @@
 """The one command grammar of the chat loop: `> robot.<skill>(<object name>)`.
 
 Harmless variations are normalised (letter case, spacing, a missing '>', `knock on` for `knock_on`,
-text after the command). Nothing is guessed: an object that is not named exactly as in the scene,
-several objects, an unknown skill or a line without a command is invalid, and the message says what
-was wrong and what is valid. (What the loop then does depends on the protocol: pipeline.agent.commands.)
+text after the command). A short note may come before the command's '>' (`glass? no > robot.…`: the
+`bayes` planner says there what it concluded, and an agent fine-tuned on it does the same). Nothing
+is guessed: an object that is not named exactly as in the scene, several objects, an unknown skill
+or a line without a command is invalid, and the message says what was wrong and what is valid.
+(What the loop then does depends on the protocol: pipeline.agent.commands.)
 """
 
 from __future__ import annotations
@@ -14,7 +16,8 @@ from dataclasses import dataclass
 
 from pipeline.types import SKILLS
 
-_COMMAND = re.compile(r"^>?\s*robot\s*\.\s*(?P<skill>[a-z_\- ]+?)\s*\((?P<args>[^()]*)\)")
+# an optional note before the command ends at its '>' ("glass? no > robot.knock_on(red block)")
+_COMMAND = re.compile(r"^(?:[^>]*?>)?\s*robot\s*\.\s*(?P<skill>[a-z_\- ]+?)\s*\((?P<args>[^()]*)\)")
 _QUOTES = "\"'`"
 
 

@@ -82,6 +82,7 @@ def build_agent(text: str, agent_params: AgentParams, *, protocol: Protocol, lik
             spec.text,
             confidence=agent_params.bayes.confidence,
             max_actions=agent_params.bayes.max_actions,
+            knows_sound_mode=agent_params.bayes.knows_sound_mode,
         )
     return _build_llm_agent(spec, agent_params, protocol)
 

@@ -24,6 +24,7 @@ from tqdm import tqdm
 from pipeline.agent.prompt import PromptTemplate
 from pipeline.atomic import write_atomically
 from pipeline.export.conversation import Conversation, read_conversation
+from pipeline.record.index import recording_files
 
 MANIFEST = "dataset.json"
 SPLITS = ("train", "val")
@@ -66,7 +67,7 @@ def episode_files(sources: Sequence[Path]) -> list[Path]:
         if not source.exists():
             raise FileNotFoundError(f"episode source {source} not found")
         if source.is_dir():
-            files.update(source.rglob("*.mcap"))
+            files.update(recording_files(source))
         elif source.suffix == ".parquet":
             index = pd.read_parquet(source)
             if "path" not in index.columns:

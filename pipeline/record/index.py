@@ -173,6 +173,19 @@ def _previous(
     return rows, by_path
 
 
+def recording_files(folder: Path) -> list[Path]:
+    """The episode recordings under `folder`, sorted, outside hidden folders.
+
+    Hidden folders hold what `matcha generate` moved aside (`.superseded`) or is still writing
+    (`.partial`): neither is an episode of the folder's setting.
+    """
+    return sorted(
+        path
+        for path in Path(folder).rglob("*.mcap")
+        if not any(part.startswith(".") for part in path.relative_to(folder).parts)
+    )
+
+
 def build_index(
     episode_dir: Path, out: Path, turns_out: Path | None = None, progress: bool = True
 ) -> tuple[pd.DataFrame, pd.DataFrame]:
@@ -186,12 +199,7 @@ def build_index(
     cached_rows, cached_turns = _previous(out, turns_out)
     rows: list[dict[str, Any]] = []
     turn_rows: list[dict[str, Any]] = []
-    # hidden folders hold what `matcha generate` moved aside (.superseded) or is still writing (.partial)
-    files = sorted(
-        path
-        for path in episode_dir.rglob("*.mcap")
-        if not any(part.startswith(".") for part in path.relative_to(episode_dir).parts)
-    )
+    files = recording_files(episode_dir)
     for path in tqdm(files, desc="index", unit="episode", disable=not progress or None):
         stat = path.stat()
         cached = cached_rows.get(str(path))

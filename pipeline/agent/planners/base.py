@@ -29,5 +29,7 @@ class Planner:
         return options[int(self.rng.integers(len(options)))]
 
     @staticmethod
-    def say(skill: str, object_name: str) -> str:
-        return Command(skill, object_name).text
+    def say(skill: str, object_name: str, note: str = "") -> str:
+        """The command line, after a short `note` if there is one (`glass? no > robot.…`)."""
+        command = Command(skill, object_name).text
+        return f"{note} {command}" if note else command

@@ -4,8 +4,9 @@ Hypotheses: which object is the target (it has the instructed material) and the 
 others (uniform, with replacement, over the remaining materials), for any number of objects. Each
 feedback sentence updates the posterior with P(sentence | material) of the episode's protocol from
 `models/perception.json`. The next command is the skill and object with the highest expected
-information gain about which object is the target; the planner picks up the most probable target
-once it is confident enough, when nothing more can be learnt, or when its action budget is spent.
+information gain about which object is the target (ties go to the first object in the scene's
+list); the planner picks up the most probable target once it is confident enough, when nothing more
+can be learnt, or when its action budget is spent.
 """
 
 from __future__ import annotations
@@ -16,11 +17,27 @@ import numpy as np
 
 from pipeline.agent.base import EpisodeContext
 from pipeline.agent.planners.base import Planner
-from pipeline.agent.planners.outcomes import Likelihood, OutcomeTable, candidate_sentences, outcome_table
-from pipeline.agent.transcript import Transcript
-from pipeline.types import EXPLORING_SKILLS, Protocol
+from pipeline.agent.planners.outcomes import (
+    Likelihood,
+    OutcomeTable,
+    candidate_sentences,
+    mixture,
+    outcome_table,
+)
+from pipeline.agent.transcript import Observation, Transcript
+from pipeline.types import EXPLORING_SKILLS, Protocol, SoundMode
 
 REPEATABLE_SKILLS = ("knock_on",)  # a new clip each time; touch and weigh read the same again
+
+
+def first_best(gains: np.ndarray, tolerance: float = 1e-9) -> int:
+    """The first index whose gain is the highest up to rounding: ties go to the earlier option.
+
+    Options run in scene order (object by object, skills in table order), so among equally
+    informative actions the planner takes the first object of the scene's list: a policy that is
+    a function of what the transcript shows, which a fine-tuned model can imitate.
+    """
+    return int(np.flatnonzero(gains >= gains.max() - tolerance)[0])
 
 
 def _entropy(p: np.ndarray, axis: int = -1) -> np.ndarray:
@@ -39,6 +56,7 @@ class BayesPlanner(Planner):
         confidence: float = 0.95,
         max_actions: int = 8,
         min_gain: float = 1e-3,
+        knows_sound_mode: bool = True,
     ) -> None:
         super().__init__(spec)
         self.likelihood = likelihood
@@ -46,6 +64,7 @@ class BayesPlanner(Planner):
         self.confidence = float(confidence)
         self.max_actions = int(max_actions)
         self.min_gain = float(min_gain)
+        self.knows_sound_mode = bool(knows_sound_mode)
         self._tables_by_mode: dict[tuple[str, str], dict[str, OutcomeTable]] = {}
         self.tables: dict[str, OutcomeTable] = {}
         self.target_probability = np.zeros(0)
@@ -57,19 +76,31 @@ class BayesPlanner(Planner):
         self.target_probability = np.zeros(0)
         # the paper's weigh sentences are Table 1 words and numbers whatever the weight mode
         weight_mode = context.weight_mode if context.protocol is Protocol.EXTENDED else None
-        self.tables = self._outcome_tables(context.sound_mode, weight_mode)
+        sound_mode = context.sound_mode if self.knows_sound_mode else None
+        self.tables = self._outcome_tables(sound_mode, weight_mode)
 
-    def _outcome_tables(self, sound_mode: str, weight_mode: str | None) -> dict[str, OutcomeTable]:
-        """The informative skills' outcome tables for these description modes (computed once)."""
-        key = (sound_mode, str(weight_mode))
+    def _outcome_tables(self, sound_mode: str | None, weight_mode: str | None) -> dict[str, OutcomeTable]:
+        """The informative skills' outcome tables for these description modes (computed once).
+
+        Without a sound mode (`knows_sound_mode: false`) a knock is planned as if either mode were
+        as likely: its table mixes both modes' sentences, as an agent that has not heard a knock yet
+        must (the feedback sentences name the mode, so the posterior is the same either way).
+        """
+        key = (str(sound_mode), str(weight_mode))
         if key not in self._tables_by_mode:
-            modes = {"knock_on": sound_mode, "touch": None, "weigh": weight_mode}
+            sound_modes = [sound_mode] if sound_mode else list(SoundMode)
+            modes = {"touch": [None], "weigh": [weight_mode], "knock_on": sound_modes}
             tables = {
-                skill: outcome_table(
-                    self.likelihood,
-                    skill,
-                    self.materials,
-                    candidate_sentences(self.likelihood, skill, modes[skill]),
+                skill: mixture(
+                    [
+                        outcome_table(
+                            self.likelihood,
+                            skill,
+                            self.materials,
+                            candidate_sentences(self.likelihood, skill, mode),
+                        )
+                        for mode in modes[skill]
+                    ]
                 )
                 for skill in EXPLORING_SKILLS
             }
@@ -131,26 +162,45 @@ class BayesPlanner(Planner):
         best = int(np.argmax(self.target_probability))
         explored = [o for o in transcript.observations if o.command.skill in EXPLORING_SKILLS]
         done = {(o.command.skill, o.command.object_name) for o in explored}
+        note = self.note(transcript, explored, post, configs)
         if self.target_probability[best] >= self.confidence:
             self._picked_reason = "confident"
-            return self.say("pick_up", names[best])
+            return self.say("pick_up", names[best], note)
         if len(explored) >= self.max_actions:
             self._picked_reason = "out of budget"
-            return self.say("pick_up", names[best])
+            return self.say("pick_up", names[best], note)
         options = [
             (skill, i)
-            for skill in self.tables
             for i in range(len(names))
+            for skill in self.tables
             if skill in REPEATABLE_SKILLS or (skill, names[i]) not in done
         ]
-        shuffled = [options[k] for k in self.rng.permutation(len(options))]  # random tie-breaking
-        gains = [self.expected_gain(post, configs, targets, skill, obj) for skill, obj in shuffled]
-        top = int(np.argmax(gains))
-        if gains[top] < self.min_gain:
+        gains = np.array([self.expected_gain(post, configs, targets, skill, obj) for skill, obj in options])
+        if gains.max() < self.min_gain:
             self._picked_reason = "nothing more to learn"
-            return self.say("pick_up", names[best])
-        skill, obj = shuffled[top]
-        return self.say(skill, names[obj])
+            return self.say("pick_up", names[best], note)
+        skill, obj = options[first_best(gains)]
+        return self.say(skill, names[obj], note)
+
+    def note(
+        self, transcript: Transcript, explored: list[Observation], post: np.ndarray, configs: np.ndarray
+    ) -> str:
+        """What the planner concluded, said before its command: the material it looks for, then what
+        the object it observed last may be made of and whether that is the target
+        (`glass?`, `glass? plastic: no`, `glass? glass or ceramic: maybe`, `glass? glass: yes`)."""
+        asked = f"{transcript.target_material}?"
+        if not explored:
+            return asked
+        obj = transcript.names.index(explored[-1].command.object_name)
+        material = np.bincount(configs[:, obj], weights=post, minlength=len(self.materials))
+        likely = [
+            self.materials[m]
+            for m in np.argsort(-material, kind="stable")
+            if material[m] > 1 - self.confidence
+        ]
+        p = self.target_probability[obj]
+        verdict = "yes" if p >= self.confidence else "no" if p <= 1 - self.confidence else "maybe"
+        return f"{asked} {' or '.join(likely)}: {verdict}"
 
     def explain(self, transcript: Transcript) -> str:
         if not len(self.target_probability):

@@ -89,3 +89,16 @@ def outcome_table(
         return OutcomeTable((), np.zeros((0, len(materials))))
     matrix = np.array([row for _, row in rows])
     return OutcomeTable(tuple(s for s, _ in rows), matrix / matrix.sum(axis=0, keepdims=True))
+
+
+def mixture(tables: list[OutcomeTable]) -> OutcomeTable:
+    """The outcome table of a skill whose description mode is one of `tables`' at equal odds.
+
+    The modes' sentences are told apart (a sentence of two modes is counted once per mode).
+    """
+    informative = [table for table in tables if table.sentences]
+    if len(informative) <= 1:
+        return informative[0] if informative else tables[0]
+    sentences = tuple(sentence for table in informative for sentence in table.sentences)
+    probability = np.concatenate([table.probability for table in informative]) / len(informative)
+    return OutcomeTable(sentences, probability)
