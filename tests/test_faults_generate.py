@@ -135,7 +135,7 @@ def test_stale_recordings_are_moved_aside_not_deleted(calibrated_repo, recorded,
 
 def test_hidden_folders_in_a_generate_out_leave_dvc_up_to_date(calibrated_repo):
     stage = "generate-paper@bayes-distinct"
-    run_dvc(calibrated_repo, "repro", "--single-item", stage)
+    run_dvc(calibrated_repo, "repro", stage)  # with the stages it depends on (the fine-tune's, tiny)
     out = calibrated_repo / "episodes" / "paper-bayes-distinct"
     for hidden in (".superseded/2026-01-01T00-00-00Z", ".partial"):
         (out / hidden).mkdir(parents=True, exist_ok=True)

@@ -1,5 +1,5 @@
 """The `finetune` stage on a handful of real episodes: the loss falls, the saved agent reloads and
-answers executable commands in a scene it never saw; the `finetuned` / `hf:<dir>` specs."""
+answers an executable command in a scene it never saw; the `finetuned` / `hf:<dir>` specs."""
 
 from __future__ import annotations
 
@@ -51,12 +51,13 @@ def test_the_loss_falls_and_everything_is_written(trained: tuple[Path, dict]) ->
     assert (folder / "plots" / "finetune_loss.csv").read_text().startswith("step,epoch,train_loss")
 
 
-def test_the_saved_agent_reloads_and_answers_a_command_for_an_unseen_scene(
+def test_the_saved_agent_reloads_and_answers_an_executable_command_for_an_unseen_scene(
     trained: tuple[Path, dict],
 ) -> None:
-    """Both runtimes reload the agent and answer the same well-formed command. Whether the object
-    it names is in the scene is not asserted: a few steps on six conversations teach the format,
-    not reliably the copying of new names (the full-size figures are in benchmarks/finetune.py)."""
+    """Both runtimes reload the agent and answer the same executable command in a scene it never
+    saw. Every demonstration opens on the first object of its scene (bayes breaks ties in scene
+    order), which a few steps on six conversations already teach; success rates at full size are
+    in benchmarks/finetune.py."""
     folder, _ = trained
     transcript = Transcript(instruction="pick up the glass block", names=UNSEEN)
     transcript.add(0, "human", scene_line("pick up the glass block", UNSEEN), 0.0)
@@ -70,8 +71,8 @@ def test_the_saved_agent_reloads_and_answers_a_command_for_an_unseen_scene(
         )
         assert agent.template.name == "finetuned"  # the template it was trained with, not agent.prompt
         answers[runtime] = agent.next(transcript)
-        error = parse_command(answers[runtime], UNSEEN).error or ""
-        assert "is not an object in the scene" in error or not error, answers  # a command of the grammar
+        command = parse_command(answers[runtime], UNSEEN).command
+        assert command is not None and command.object_name in UNSEEN, answers
     assert answers["llama_cpp"] == answers["transformers"]  # the merged GGUF is the same model
 
 
