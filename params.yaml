@@ -72,15 +72,6 @@ world:
   objects: 3               # objects on the table: 2, 3 or 4 (the paper's scenes have 3)
 
 agent:
-  max_rounds: 15
-  max_invalid: 5
-  weight_mode: adjective     # extended protocol: adjective | numeric (paper: Table 1 words and numbers)
-  prompts:                   # per protocol: packaged template pipeline/agent/prompts/<name>.txt, or a .txt path
-    paper: paper_5shot       # the paper's preamble and exemplar, four more exemplars in its format
-    extended: matcha_5shot   # the project's prompt
-  temperature: 0.0
-  max_tokens: 32
-  explain_max_tokens: 64     # the closing explanation of the agent's choice
   grammar: false             # true constrains every LLM agent (the `+grammar` spec suffix does it per agent)
   openai:
     base_url: http://127.0.0.1:8000/v1   # overridden by OPENAI_BASE_URL; the key comes from OPENAI_API_KEY
@@ -106,6 +97,22 @@ agent:
     knows_sound_mode: true   # false: plan knocks as if either sound mode were possible (demonstrations)
   random:
     max_actions: 2           # 0..max_actions random explorations before a random pick
+
+protocols:                   # the rules an episode runs under (docs/protocols.md)
+  paper:                     # the authors' code (github.com/xf-zhao/Matcha-agent), rule by rule: 15 rounds,
+                             # 5 invalid targets, 16/128 tokens, temperature 0 (int(0.7)), Table 1 phrases
+                             # of the true material, one clip per object; only these choices are left:
+    prompt: official         # the official prompts.txt verbatim; another template makes its rows "own prompt"
+    sound_words: official    # official: Sound/sound_module.py's adjectives | table1: the paper's Table 1
+                             # (glass and ceramic share "tinkling and brittle"), a labelled option
+  extended:                  # the project's extension
+    prompt: matcha_5shot
+    max_rounds: 15
+    max_invalid: 5           # rejected commands before the episode ends
+    weight_mode: adjective   # adjective | numeric
+    temperature: 0.0
+    max_tokens: 32
+    explain_max_tokens: 64   # the closing explanation of the agent's choice
 
 generate:
   agents:                  # which agents run under which protocol (one generate stage per protocol), chosen

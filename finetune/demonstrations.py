@@ -1,7 +1,9 @@
 """The fine-tune's demonstrations: `finetune.demo_agent` episodes on seeds of their own.
 
 One folder per object count and sound mode (`<setting>-<n>obj`), each recorded as `matcha generate`
-records a setting (resumable, fingerprinted), under `finetune.demo_protocol`.
+records a setting (resumable, fingerprinted), under `finetune.demo_protocol`. The knocks play the
+held-out clips (every split but test) through the out-of-fold sound models: the fine-tuned agent
+never hears an evaluation clip, and sees the classifier as it behaves on clips it did not train on.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ from pathlib import Path
 from pipeline.episodes.generate import GeneratePlan, generate_setting
 from pipeline.episodes.spec import EpisodeSpec, setting_name
 from pipeline.params import Params
+from pipeline.types import ClipPool
 
 
 def demonstration_plans(params: Params) -> list[tuple[str, str, Params, GeneratePlan]]:
@@ -29,7 +32,9 @@ def demonstration_plans(params: Params) -> list[tuple[str, str, Params, Generate
                 for i in range(demo.demo_episodes)
             ]
             setting = setting_name(demo.demo_protocol, demo.demo_agent, mode)
-            plan = GeneratePlan(specs, params.generate.workers, params.generate.executor)
+            plan = GeneratePlan(
+                specs, params.generate.workers, params.generate.executor, pool=ClipPool.HELD_OUT
+            )
             plans.append((f"{setting}-{objects}obj", setting, scoped, plan))
     return plans
 

@@ -19,7 +19,8 @@ from pipeline.params import DEFAULT_PARAMS, ParamsError, load_params
 COMMAND_MODULES = (
     "pipeline.audio.cli",  # prepare, augment
     "training.cli",  # train
-    "pipeline.perception.cli",  # calibrate, predict, world demo
+    "pipeline.perception.cli",  # predict, world demo
+    "pipeline.protocols.cli",  # calibrate
     "pipeline.record.cli",  # browse, show, index
     "pipeline.episodes.cli",  # episode, generate
     "eval.cli",  # evaluate

@@ -3,7 +3,7 @@
 `load_params(path)` reads the file once (at the CLI) and returns a `Params` value that is passed
 down; nothing below reads the file or falls back to defaults of its own. Every default is written
 here once. Unknown keys, wrong types and values out of range are a `ParamsError` naming the file
-and the dotted key (`params.yaml: agent.max_roundz is not a parameter; ...`).
+and the dotted key (`params.yaml: agent.cach is not a parameter; ...`).
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from typing import Any, Literal
 
 import yaml
 
-from pipeline.types import Protocol, SoundMode, WeightMode
+from pipeline.types import PaperSoundWords, Protocol, SoundMode, WeightMode
 
 DEFAULT_PARAMS = Path("params.yaml")
 
@@ -402,27 +402,9 @@ class RandomParams:
 
 
 @dataclass(frozen=True)
-class PromptParams:
-    """The few-shot prompt of LLM agents under each protocol (packaged name or path to a .txt)."""
-
-    paper: str = "paper_5shot"
-    extended: str = "matcha_5shot"
-
-    def of(self, protocol: Protocol) -> str:
-        return str(getattr(self, Protocol(protocol).value))
-
-
-@dataclass(frozen=True)
 class AgentParams:
-    """The chat loop and every agent backend (`agent`)."""
+    """The agents and their backends (`agent`); the conversation's rules are the protocol's."""
 
-    max_rounds: int = 15
-    max_invalid: int = 5
-    weight_mode: WeightMode = WeightMode.ADJECTIVE
-    prompts: PromptParams = field(default_factory=PromptParams)
-    temperature: float = 0.0
-    max_tokens: int = 32
-    explain_max_tokens: int = 64
     grammar: bool = False
     openai: OpenAIParams = field(default_factory=OpenAIParams)
     gguf: GGUFParams = field(default_factory=GGUFParams)
@@ -432,10 +414,40 @@ class AgentParams:
     bayes: BayesParams = field(default_factory=BayesParams)
     random: RandomParams = field(default_factory=RandomParams)
 
+
+@dataclass(frozen=True)
+class PaperProtocolParams:
+    """The paper protocol (`protocols.paper`): the official code's rules, with the few choices it
+    leaves (anything else differing from the code is the extended protocol's business)."""
+
+    prompt: str = "official"  # packaged template name or .txt path; "official" is prompts.txt verbatim
+    sound_words: PaperSoundWords = PaperSoundWords.OFFICIAL
+
+
+@dataclass(frozen=True)
+class ExtendedProtocolParams:
+    """The project's extended protocol (`protocols.extended`)."""
+
+    prompt: str = "matcha_5shot"
+    max_rounds: int = 15
+    max_invalid: int = 5
+    weight_mode: WeightMode = WeightMode.ADJECTIVE
+    temperature: float = 0.0
+    max_tokens: int = 32
+    explain_max_tokens: int = 64
+
     def __post_init__(self) -> None:
         for name in ("max_rounds", "max_invalid", "max_tokens", "explain_max_tokens"):
             _at_least(getattr(self, name), 1, name)
         _at_least(self.temperature, 0.0, "temperature")
+
+
+@dataclass(frozen=True)
+class ProtocolsParams:
+    """The settings of each protocol (`protocols`; docs/protocols.md)."""
+
+    paper: PaperProtocolParams = field(default_factory=PaperProtocolParams)
+    extended: ExtendedProtocolParams = field(default_factory=ExtendedProtocolParams)
 
 
 ALL_AGENTS = ("bayes", "sound_rule", "random", "gguf", "gguf+grammar", "finetuned")
@@ -549,6 +561,7 @@ class Params:
     calibrate: CalibrateParams = field(default_factory=CalibrateParams)
     world: WorldParams = field(default_factory=WorldParams)
     agent: AgentParams = field(default_factory=AgentParams)
+    protocols: ProtocolsParams = field(default_factory=ProtocolsParams)
     generate: GenerateParams = field(default_factory=GenerateParams)
     finetune: FinetuneParams = field(default_factory=FinetuneParams)
     ray: RayParams = field(default_factory=RayParams)

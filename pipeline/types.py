@@ -61,11 +61,56 @@ class Protocol(Choice):
     EXTENDED = "extended"
 
 
+class PaperSoundWords(Choice):
+    """Which adjectives the paper protocol's indistinct knocks use.
+
+    `official`: those of the authors' code (`Sound/sound_module.py`: glass "tinkling", ceramic
+    "clinking and rattling" / "rattling"); `table1`: the paper's Table 1, where glass and ceramic
+    share "tinkling and brittle" (a labelled option: not what the code ran).
+    """
+
+    OFFICIAL = "official"
+    TABLE1 = "table1"
+
+
 class WeightMode(Choice):
-    """How a weighing is described: Table 1 words, or the measured grams."""
+    """How a weighing is described under the extended protocol: Table 1 words, or the measured grams."""
 
     ADJECTIVE = "adjective"
     NUMERIC = "numeric"
+
+
+class ClipPool(Choice):
+    """Which recorded clips knocks play, and which sound model hears them.
+
+    `evaluation`: the test split through the final model (what episodes are scored on);
+    `held_out`: the other splits, each clip through the cross-validation model that did not train
+    on it (calibration and demonstrations: nothing fitted hears an evaluation clip).
+    """
+
+    EVALUATION = "evaluation"
+    HELD_OUT = "held_out"
+
+
+class EndReason(Choice):
+    """Why an episode ended."""
+
+    PICKED = "picked"  # the agent picked an object up
+    FORCED_PICK = "forced_pick"  # paper: a pick_up forced after too many invalid commands
+    MAX_ROUNDS = "max_rounds"  # the round limit was reached
+    MAX_INVALID = "max_invalid"  # extended: too many rejected commands
+    ERROR = "error"  # the episode crashed (EpisodeOutcome.incomplete)
+    TRUNCATED = "truncated"  # the recording ends before its outcome (the writer was killed)
+
+
+class FailureKind(Choice):
+    """Why a skill's motion failed, as the world knows it."""
+
+    UNREACHABLE = "unreachable"  # no joint configuration reaches the object
+    NO_CONTACT = "no_contact"  # the fingertip never touched the object
+    NOT_PRESSED = "not_pressed"  # the fingertip could not press the object to the touch force
+    SLIPPED = "slipped"  # the object slipped out of the grasp
+    DROPPED = "dropped"  # the object was dropped on the way to the container
 
 
 WORLD_FRAME = "world"  # the root frame of every transform tree
@@ -235,14 +280,19 @@ class SkillResult:
 
     skill: Skill
     object_id: str
-    motion_ok: bool  # the motion ran as planned (no slip, drop, unreachable target)
-    failure: str | None  # why the motion failed, if it did
+    failure_kind: FailureKind | None  # why the motion failed (None: it ran as planned)
+    failure: str | None  # the world's words for the failure, if any
     readings: Readings | None  # None when the motion failed before anything was measured
     trajectory: Trajectory
     frames: list[CameraFrame] = field(default_factory=list)
     in_container: bool | None = None  # pick_up only: the object rests inside the container
     t_start: float = 0.0
     t_end: float = 0.0
+
+    @property
+    def motion_ok(self) -> bool:
+        """The motion ran as planned (no slip, drop, unreachable target)."""
+        return self.failure_kind is None
 
 
 @dataclass
@@ -291,7 +341,7 @@ class EpisodeOutcome:
     actions: dict[str, int]
     target: str  # target object's display name
     picked: str | None  # display name of the picked object, if any
-    end_reason: str  # 'picked', 'max_rounds', 'max_invalid', 'error'
+    end_reason: EndReason
     explanation: str | None = None
     error: str | None = None
     sim_duration_s: float = 0.0
@@ -318,7 +368,7 @@ class EpisodeOutcome:
             actions=dict(actions) if actions is not None else dict.fromkeys(SKILLS, 0),
             target=target,
             picked=None,
-            end_reason="error",
+            end_reason=EndReason.ERROR,
             error=error,
             sim_duration_s=sim_duration_s,
             wall_duration_s=wall_duration_s,

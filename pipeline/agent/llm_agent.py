@@ -6,12 +6,14 @@ from pipeline.agent.backends.base import Backend, CompletionRequest
 from pipeline.agent.base import EpisodeContext
 from pipeline.agent.grammar import command_gbnf
 from pipeline.agent.prompt import PromptTemplate
+from pipeline.agent.rules import ChatRules, chat_turns
 from pipeline.agent.transcript import Transcript
 from pipeline.types import LLMCall
 
 
 class LLMAgent:
-    """Renders the transcript for `backend` (completion text or chat messages) and returns its line.
+    """Renders the transcript for `backend` as the protocol writes it (completion text) or as chat
+    messages, and answers the line the protocol reads from the completion.
 
     With `grammar=True` every command turn is constrained to the scene's executable commands
     (GBNF); the explanation is never constrained.
@@ -22,20 +24,16 @@ class LLMAgent:
         spec: str,
         backend: Backend,
         template: PromptTemplate,
+        rules: ChatRules,
         *,
-        max_tokens: int = 32,
-        explain_max_tokens: int = 64,
-        temperature: float = 0.0,
         grammar: bool = False,
     ) -> None:
         self.spec = spec
         self.backend = backend
         self.template = template
+        self.rules = rules
         self.model = backend.model
         self.prompt_text = template.text
-        self.max_tokens = int(max_tokens)
-        self.explain_max_tokens = int(explain_max_tokens)
-        self.temperature = float(temperature)
         self.grammar = grammar
         self._context = EpisodeContext(seed=0, sound_mode="")
 
@@ -45,14 +43,15 @@ class LLMAgent:
 
     def _render(self, transcript: Transcript) -> str | list[dict[str, str]]:
         if self.backend.mode == "chat":
-            return self.template.chat(transcript)
-        return self.template.completion(transcript)
+            return self.template.chat(chat_turns(self.rules, transcript))
+        return self.rules.completion_prompt(self.template.text, transcript)
 
-    def _ask(self, transcript: Transcript, max_tokens: int, grammar: str | None) -> str:
+    def _ask(self, transcript: Transcript, explaining: bool, grammar: str | None) -> str:
+        decoding = self.rules.decoding(transcript, explaining)
         request = CompletionRequest(
             prompt=self._render(transcript),
-            max_tokens=max_tokens,
-            temperature=self.temperature,
+            max_tokens=decoding.max_tokens,
+            temperature=decoding.temperature,
             seed=self._context.seed,
             grammar=grammar,
         )
@@ -71,12 +70,11 @@ class LLMAgent:
                 sim_time=self._context.sim_time(),
             )
         )
-        lines = completion.text.strip().splitlines()
-        return lines[0].strip() if lines else ""
+        return self.rules.answer_line(completion.text)
 
     def next(self, transcript: Transcript) -> str:
         grammar = command_gbnf(transcript.names) if self.grammar else None
-        return self._ask(transcript, self.max_tokens, grammar)
+        return self._ask(transcript, False, grammar)
 
     def explain(self, transcript: Transcript) -> str:
-        return self._ask(transcript, self.explain_max_tokens, None)
+        return self._ask(transcript, True, None)

@@ -1,7 +1,9 @@
 """The Matcha chat loop: the agent answers a line, the world executes it, feedback goes back.
 
-What happens to a line that is not one executable command depends on the protocol
-(pipeline.agent.commands): rejected (extended) or replaced as the paper's code does (paper).
+`ChatSession` is one conversation, advanced one agent line at a time (`step`), so that an agent
+driving it from outside (`pipeline.gym_env`) and `run_chat`, which asks an `Agent`, share every rule.
+What a line leads to, how turns are written and when the episode gives up are the protocol's
+(`pipeline.agent.rules.ChatRules`).
 """
 
 from __future__ import annotations
@@ -11,17 +13,9 @@ from dataclasses import dataclass
 from typing import Protocol
 
 from pipeline.agent.base import Agent
-from pipeline.agent.commands import CommandReader, StrictCommands
-from pipeline.agent.transcript import Observation, Transcript, scene_line
-from pipeline.types import SKILLS, Turn
-
-
-@dataclass(frozen=True)
-class ChatLimits:
-    """When an episode gives up: after `max_rounds` agent turns or `max_invalid` invalid commands."""
-
-    max_rounds: int
-    max_invalid: int
+from pipeline.agent.rules import ChatRules
+from pipeline.agent.transcript import Observation, Transcript
+from pipeline.types import SKILLS, EndReason, Skill, Speaker, Turn
 
 
 @dataclass(frozen=True)
@@ -38,7 +32,7 @@ class Environment(Protocol):
     @property
     def sim_time(self) -> float: ...
 
-    def act(self, skill: str, object_name: str) -> ActionReport: ...
+    def act(self, skill: Skill, object_name: str) -> ActionReport: ...
 
 
 @dataclass(frozen=True)
@@ -50,70 +44,113 @@ class ChatResult:
     invalid_commands: int
     actions: dict[str, int]
     picked: str | None
-    end_reason: str  # 'picked', 'forced_pick' (paper: after max_invalid), 'max_rounds', 'max_invalid'
-    explanation: str
+    end_reason: EndReason
+    explanation: str | None
     transcript: Transcript
 
 
-def explanation_question(picked: str | None) -> str:
-    """What the human asks once the episode is over."""
-    if picked is None:
-        return "You did not pick up any object. Explain in one sentence what you found out."
-    return f"Explain in one sentence why you picked up the {picked}."
+class ChatSession:
+    """One conversation under `rules`: `open` says the scene, each `step` takes one agent line.
 
-
-def run_chat(
-    agent: Agent,
-    environment: Environment,
-    *,
-    instruction: str,
-    names: tuple[str, ...],
-    target: str,
-    limits: ChatLimits,
-    emit: Callable[[Turn], None],
-    commands: CommandReader | None = None,
-) -> ChatResult:
-    """Run one conversation to its end; every turn goes to `emit` as it happens.
-
-    `commands` decides what a line leads to (default: strict rejection, the extended protocol).
+    The counts (rounds, invalid commands, actions) live here, so they survive a crash half-way.
     """
-    commands = commands or StrictCommands()
-    transcript = Transcript(instruction=instruction, names=names)
 
-    def say(round_: int, speaker: str, text: str) -> None:
-        emit(transcript.add(round_, speaker, text, environment.sim_time))  # type: ignore[arg-type]
+    def __init__(
+        self,
+        rules: ChatRules,
+        environment: Environment,
+        *,
+        instruction: str,
+        names: tuple[str, ...],
+        target: str,
+        seed: int,
+        emit: Callable[[Turn], None],
+    ) -> None:
+        self.rules = rules
+        self.environment = environment
+        self.target = target
+        self.transcript = Transcript(instruction=instruction, names=names)
+        self.commands = rules.commands(seed)
+        self.emit = emit
+        self.rounds = 0
+        self.invalid = 0
+        self.actions = dict.fromkeys(SKILLS, 0)
+        self.picked: str | None = None
+        self.success = False
+        self.end_reason: EndReason | None = None
+        self.explanation: str | None = None
 
-    say(0, "human", scene_line(instruction, names))
-    rounds = invalid = 0
-    actions = dict.fromkeys(SKILLS, 0)
-    picked: str | None = None
-    success = False
-    end_reason = ""
-    while not end_reason:
-        if rounds >= limits.max_rounds:
-            end_reason = "max_rounds"
-            break
-        rounds += 1
-        line = agent.next(transcript)
-        say(rounds, "ai", line.strip())
-        resolution = commands.resolve(line, names, invalid)
-        invalid += resolution.invalid
+    @property
+    def over(self) -> bool:
+        return self.end_reason is not None
+
+    def say(self, speaker: Speaker, text: str) -> Turn:
+        """Add a turn of this round to the transcript and emit it."""
+        turn = self.transcript.add(self.rounds, speaker, text, self.environment.sim_time)
+        self.emit(turn)
+        return turn
+
+    def open(self) -> Turn:
+        """The human's first turn: the instruction and the scene's objects."""
+        return self.say("human", self.rules.scene_text(self.transcript.instruction, self.transcript.names))
+
+    def step(self, line: str) -> Turn:
+        """One agent line: resolve it, execute what it leads to, say the reply; returns that reply."""
+        if self.over:
+            raise RuntimeError(f"the episode is over ({self.end_reason}); no more lines are taken")
+        self.rounds += 1
+        self.say("ai", line)
+        resolution = self.commands.resolve(line, self.transcript.names, self.invalid)
+        self.invalid += resolution.invalid
         command = resolution.command
         if command is None:
-            say(rounds, "system", str(resolution.message))
-            if invalid >= limits.max_invalid:
-                end_reason = "max_invalid"
-            continue
-        report = environment.act(command.skill, command.object_name)
-        actions[command.skill] += 1
-        transcript.observations.append(Observation(command, report.feedback))
-        note = f"{resolution.message} " if resolution.message else ""
-        say(rounds, "feedback", note + report.feedback)
-        if command.skill == "pick_up":
-            picked = command.object_name
-            success = picked == target and report.in_container is not False
-            end_reason = "forced_pick" if resolution.forced else "picked"
-    say(rounds, "human", explanation_question(picked))
-    explanation = agent.explain(transcript).strip()
-    say(rounds, "explanation", explanation)
-    return ChatResult(success, rounds, invalid, actions, picked, end_reason, explanation, transcript)
+            reply = self.say(resolution.reply_speaker, str(resolution.reply))
+            if resolution.invalid and self.invalid >= self.rules.limits.max_invalid:
+                self.end_reason = EndReason.MAX_INVALID
+        else:
+            skill = Skill(command.skill)
+            report = self.environment.act(skill, command.object_name)
+            self.actions[skill] += 1
+            self.transcript.observations.append(Observation(command, report.feedback))
+            note = f"{resolution.note} " if resolution.note else ""
+            reply = self.say("feedback", note + report.feedback)
+            if skill is Skill.PICK_UP:
+                self.picked = command.object_name
+                self.success = self.picked == self.target and report.in_container is True
+                self.end_reason = EndReason.FORCED_PICK if resolution.forced else EndReason.PICKED
+        if not self.over and self.rounds >= self.rules.limits.max_rounds:
+            self.end_reason = EndReason.MAX_ROUNDS
+        return reply
+
+    def ask_explanation(self) -> Turn | None:
+        """The protocol's closing question, once the episode is over (None when it asks none)."""
+        question = self.rules.closing_question(self.picked)
+        return None if question is None else self.say("human", question)
+
+    def finish(self, explanation: str) -> ChatResult:
+        """Record the agent's explanation and the result."""
+        self.explanation = explanation
+        self.say("explanation", explanation)
+        return self.result()
+
+    def result(self) -> ChatResult:
+        """How the conversation stands (complete once `over`)."""
+        return ChatResult(
+            success=self.success,
+            rounds=self.rounds,
+            invalid_commands=self.invalid,
+            actions=dict(self.actions),
+            picked=self.picked,
+            end_reason=self.end_reason or EndReason.ERROR,
+            explanation=self.explanation,
+            transcript=self.transcript,
+        )
+
+
+def run_chat(agent: Agent, session: ChatSession) -> ChatResult:
+    """Run one conversation to its end, asking `agent` for every line and the explanation."""
+    session.open()
+    while not session.over:
+        session.step(agent.next(session.transcript))
+    session.ask_explanation()
+    return session.finish(agent.explain(session.transcript))

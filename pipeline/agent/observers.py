@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import sys
+from collections.abc import Callable
 from typing import Any, TextIO
 
-from pipeline.agent.transcript import LINE_PREFIX
+from pipeline.agent.transcript import SPEAKER_PREFIX
 from pipeline.types import EpisodeObserver, EpisodeOutcome, Feedback, LLMCall, Scene, SkillResult, Turn
 
 
@@ -23,14 +24,20 @@ class NullObserver:
     def on_end(self, outcome: EpisodeOutcome) -> None: ...
 
 
-class TranscriptPrinter(NullObserver):
-    """Prints each chat turn as it happens, in the prompt's `Human:` / `AI:` / `Feedback:` form."""
+def speaker_line(turn: Turn) -> str:
+    """A turn with its speaker's prefix (`Human:` / `AI:` / `Feedback:`)."""
+    return f"{SPEAKER_PREFIX[turn.speaker]} {turn.text}".rstrip()
 
-    def __init__(self, stream: TextIO | None = None) -> None:
+
+class TranscriptPrinter(NullObserver):
+    """Prints each chat turn as it happens, as `turn_line` writes it (the protocol's lines)."""
+
+    def __init__(self, stream: TextIO | None = None, turn_line: Callable[[Turn], str] = speaker_line) -> None:
         self.stream = stream or sys.stdout
+        self.turn_line = turn_line
 
     def on_turn(self, turn: Turn) -> None:
-        print(f"{LINE_PREFIX[turn.speaker]} {turn.text}", file=self.stream, flush=True)
+        print(self.turn_line(turn), file=self.stream, flush=True)
 
 
 class FanOut:

@@ -1,24 +1,26 @@
-"""The few-shot prompt: a swappable template file rendered as completion text or chat messages."""
+"""The few-shot prompt: a swappable template file, sent before the episode's turns (completion text,
+written by the protocol: `ChatRules.completion_prompt`) or turned into chat messages."""
 
 from __future__ import annotations
 
 import hashlib
+from collections.abc import Sequence
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
-from pipeline.agent.transcript import LINE_PREFIX, Transcript
+from pipeline.agent.transcript import SPEAKER_PREFIX
 
 DEFAULT_TEMPLATE = "matcha_5shot"
-_AI = LINE_PREFIX["ai"]
+_AI = SPEAKER_PREFIX["ai"]
 
 
 @dataclass(frozen=True)
 class PromptTemplate:
-    """A preamble plus example conversations, written exactly as the transcript is.
+    """A preamble plus example conversations, in the `Human:` / `AI:` line form.
 
-    The completion rendering is the template text, a blank line, the episode's lines and a final
-    `AI:` for the model to complete; the chat rendering turns the same text into messages.
+    Completion prompts are the protocol's (the template text, then the episode); the chat rendering
+    turns the preamble into the system message and the examples into messages.
     """
 
     name: str
@@ -44,37 +46,31 @@ class PromptTemplate:
     def sha256(self) -> str:
         return hashlib.sha256(self.text.encode("utf-8")).hexdigest()
 
-    @property
-    def prefix(self) -> str:
-        """The part shared by every prompt of every episode (evaluated once by local backends)."""
-        return self.text.rstrip() + "\n\n"
+    def chat(self, conversation: Sequence[tuple[str, str]]) -> list[dict[str, str]]:
+        """The template and an episode's (role, content) turns as chat messages, for servers that
+        only offer chat completions (`pipeline.agent.rules.chat_turns` gives the turns).
 
-    def completion(self, transcript: Transcript) -> str:
-        """The completion-style prompt for the agent's next line."""
-        return self.prefix + "\n".join([*transcript.lines(), _AI])
-
-    def chat(self, transcript: Transcript) -> list[dict[str, str]]:
-        """The same conversation as chat messages, for servers that only offer chat completions.
-
-        The preamble is the system message; every `AI:` line is an assistant message (a `done()`
-        line belongs to the AI's turn); human and feedback lines are user messages, merged when
-        consecutive.
+        The preamble is the system message; in the examples every `AI:` line is an assistant
+        message (a `done()` line belongs to the AI's turn) and other lines are user messages;
+        consecutive messages of one role are merged.
         """
         preamble, examples = _split_preamble(self.text)
         messages: list[dict[str, str]] = [{"role": "system", "content": preamble}]
-        for line in examples + transcript.lines():
+        for line in examples:
             if line.startswith(_AI):
                 _append(messages, "assistant", line[len(_AI) :].strip())
             elif line.strip() == "done()" and messages[-1]["role"] == "assistant":
                 _append(messages, "assistant", line.strip())
             elif line.strip():
                 _append(messages, "user", line.strip())
+        for role, content in conversation:
+            _append(messages, role, content.strip())
         return messages
 
 
 def _split_preamble(text: str) -> tuple[str, list[str]]:
     lines = text.splitlines()
-    human = LINE_PREFIX["human"]
+    human = SPEAKER_PREFIX["human"]
     first = next((i for i, line in enumerate(lines) if line.startswith(human)), len(lines))
     return "\n".join(lines[:first]).strip(), lines[first:]
 

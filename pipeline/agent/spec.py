@@ -1,149 +1,206 @@
-"""Agent spec strings (`bayes`, `gguf+grammar`, `openai:<model>`, `finetuned`, `hf:<dir>` ...) → agents."""
+"""Agent spec strings (`bayes`, `gguf+grammar`, `openai:<model>`, `finetuned`, `hf:<dir>` ...) → agents.
+
+`AGENT_KINDS` is the one registry of agent kinds: each kind's builder, its argument and whether it
+takes `+grammar`. Parsing, the help text and the error messages are derived from it, so adding an
+agent is adding one entry.
+"""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from pipeline.agent.base import Agent
+from pipeline.agent.prompt import PromptTemplate
+from pipeline.agent.rules import ChatRules
 from pipeline.params import AgentParams
-from pipeline.types import Protocol
 
 if TYPE_CHECKING:
     from pipeline.agent.backends.base import Backend
-    from pipeline.agent.prompt import PromptTemplate
+    from pipeline.agent.planners.outcomes import Likelihood
 
-PLANNERS = ("bayes", "sound_rule", "random")
-LLM_BACKENDS = ("gguf", "openai", "replay", "hf", "finetuned")  # finetuned: hf with agent.hf.model_dir
 GRAMMAR_SUFFIX = "+grammar"
-ARGUMENT_NAMES = {"openai": "model", "replay": "file", "hf": "dir"}  # the backends that need one
 
 
 @dataclass(frozen=True)
 class AgentSpec:
-    """A parsed spec: the kind, its argument (model or file) and whether decoding is constrained."""
+    """A parsed spec: the kind, its argument (model, file or folder) and whether decoding is constrained."""
 
     text: str
     kind: str
     argument: str | None
     grammar: bool
 
+    def __str__(self) -> str:
+        return self.text
+
+
+@dataclass(frozen=True)
+class AgentSetup:
+    """What agents are built from: the `agent` section of params.yaml and their protocol's parts."""
+
+    params: AgentParams
+    rules: ChatRules  # the protocol's conversation rules (LLM agents render and read by them)
+    prompt: PromptTemplate  # the protocol's few-shot prompt
+    likelihood: Callable[[], Likelihood]  # the protocol's sentence likelihoods (loaded for bayes only)
+    materials_heard: Callable[[str], set[str]]  # what a knock sentence says (sound_rule)
+
+
+@dataclass(frozen=True)
+class AgentKind:
+    """One kind of agent: how to build it and what its spec may carry."""
+
+    build: Callable[[AgentSpec, AgentSetup], Agent]
+    argument: str | None = None  # name of the argument after ':' (None: takes none)
+    argument_required: bool = False
+    grammar: bool = False  # may be constrained with +grammar
+
+    def usage(self, name: str) -> str:
+        if self.argument is None:
+            return name
+        return f"{name}:<{self.argument}>" if self.argument_required else f"{name}[:<{self.argument}>]"
+
+
+def _random(spec: AgentSpec, setup: AgentSetup) -> Agent:
+    from pipeline.agent.planners.random_planner import RandomPlanner
+
+    return RandomPlanner(spec.text, max_actions=setup.params.random.max_actions)
+
+
+def _sound_rule(spec: AgentSpec, setup: AgentSetup) -> Agent:
+    from pipeline.agent.planners.sound_rule import SoundRulePlanner
+
+    return SoundRulePlanner(setup.materials_heard, spec.text)
+
+
+def _bayes(spec: AgentSpec, setup: AgentSetup) -> Agent:
+    from pipeline.agent.planners.bayes import BayesPlanner
+
+    bayes = setup.params.bayes
+    return BayesPlanner(
+        setup.likelihood(),
+        spec.text,
+        confidence=bayes.confidence,
+        max_actions=bayes.max_actions,
+        knows_sound_mode=bayes.knows_sound_mode,
+    )
+
+
+def _llm(backend: Callable[[AgentSpec, AgentParams], Backend], cached: bool = True):
+    """The builder of an LLM agent whose backend `backend` makes (wrapped in the response cache)."""
+
+    def build(spec: AgentSpec, setup: AgentSetup) -> Agent:
+        from pipeline.agent.backends.cache import CachedBackend
+        from pipeline.agent.llm_agent import LLMAgent
+
+        inner = backend(spec, setup.params)
+        wrapped = CachedBackend(inner, setup.params.cache_dir) if cached and setup.params.cache else inner
+        return LLMAgent(
+            spec.text, wrapped, setup.prompt, setup.rules, grammar=spec.grammar or setup.params.grammar
+        )
+
+    return build
+
+
+def _gguf(spec: AgentSpec, params: AgentParams) -> Backend:
+    from pipeline.agent.backends.gguf import GGUFBackend
+
+    return GGUFBackend(
+        spec.argument or params.gguf.model, n_ctx=params.gguf.n_ctx, n_threads=params.gguf.n_threads
+    )
+
+
+def _openai(spec: AgentSpec, params: AgentParams) -> Backend:
+    from pipeline.agent.backends.openai_server import OpenAIBackend
+
+    return OpenAIBackend.from_params(str(spec.argument), params.openai)
+
+
+def _replay(spec: AgentSpec, params: AgentParams) -> Backend:
+    from pipeline.agent.backends.replay import ReplayBackend
+
+    return ReplayBackend(str(spec.argument))
+
+
+def fine_tuned_folder(spec: AgentSpec, params: AgentParams) -> Path:
+    """The model folder of a `finetuned` (agent.hf.model_dir) or `hf:<dir>` agent."""
+    return Path(spec.argument) if spec.argument else params.hf.model_dir
+
+
+def _fine_tuned(spec: AgentSpec, setup: AgentSetup) -> Agent:
+    """A fine-tuned agent folder, reading the prompt template it was trained with (a template
+    changed since is an error)."""
+    from pipeline.agent.backends.cache import CachedBackend
+    from pipeline.agent.backends.hf import GGUFChatBackend, HFBackend
+    from pipeline.agent.llm_agent import LLMAgent
+
+    params = setup.params
+    folder = fine_tuned_folder(spec, params)
+    backend: Backend
+    if params.hf.runtime == "llama_cpp" and (folder / "agent.json").is_file():
+        backend = GGUFChatBackend(folder, n_ctx=params.gguf.n_ctx, n_threads=params.hf.n_threads)
+    else:
+        backend = HFBackend(folder, n_threads=params.hf.n_threads)
+    template = setup.prompt
+    if backend.manifest is not None:
+        template = PromptTemplate.load(backend.manifest["prompt"]["name"])
+        if template.sha256 != backend.manifest["prompt"]["sha256"]:
+            raise ValueError(
+                f"{folder}: trained with prompt template {template.name!r} sha256 "
+                f"{backend.manifest['prompt']['sha256'][:12]}, but that template has changed since"
+            )
+    if params.cache:
+        backend = CachedBackend(backend, params.cache_dir)
+    return LLMAgent(spec.text, backend, template, setup.rules)
+
+
+AGENT_KINDS: dict[str, AgentKind] = {
+    "bayes": AgentKind(_bayes),
+    "sound_rule": AgentKind(_sound_rule),
+    "random": AgentKind(_random),
+    "gguf": AgentKind(_llm(_gguf), argument="path", grammar=True),
+    "openai": AgentKind(_llm(_openai), argument="model", argument_required=True, grammar=True),
+    "replay": AgentKind(_llm(_replay, cached=False), argument="file", argument_required=True),
+    "finetuned": AgentKind(_fine_tuned),  # agent.hf.model_dir
+    "hf": AgentKind(_fine_tuned, argument="dir", argument_required=True),
+}
+PLANNER_KINDS = ("bayes", "sound_rule", "random")  # the agents that are not language models
+
+
+def valid_agents() -> str:
+    """Every kind's usage, for help texts and errors."""
+    return ", ".join(kind.usage(name) for name, kind in AGENT_KINDS.items())
+
 
 def parse_agent_spec(text: str) -> AgentSpec:
-    """Read `<kind>[:<argument>][+grammar]`; an unknown kind is an error listing the valid ones."""
+    """Read `<kind>[:<argument>][+grammar]`; an invalid spec is an error saying what is valid."""
     body, grammar = text.strip(), False
     if body.endswith(GRAMMAR_SUFFIX):
         body, grammar = body[: -len(GRAMMAR_SUFFIX)], True
-    kind, _, argument = body.partition(":")
-    valid = ", ".join(
-        [*PLANNERS, "gguf", "gguf:<path>", "openai:<model>", "replay:<file>", "finetuned", "hf:<dir>"]
-    )
-    if kind not in PLANNERS + LLM_BACKENDS:
-        raise ValueError(f"unknown agent {text!r}; valid agents: {valid} (LLMs may add {GRAMMAR_SUFFIX})")
-    if kind in PLANNERS and (argument or grammar):
-        raise ValueError(f"agent {text!r}: the planner {kind!r} takes no argument and no {GRAMMAR_SUFFIX}")
-    if kind in ARGUMENT_NAMES and not argument:
-        raise ValueError(f"agent {text!r} needs an argument: {kind}:<{ARGUMENT_NAMES[kind]}>")
-    if kind == "finetuned" and argument:
-        raise ValueError(f"agent {text!r}: finetuned takes no argument (use hf:<dir> for another folder)")
-    if kind in ("replay", "hf", "finetuned") and grammar:
-        raise ValueError(f"agent {text!r}: {kind} cannot be grammar-constrained")
-    return AgentSpec(text=text.strip(), kind=kind, argument=argument or None, grammar=grammar)
-
-
-def agent_model_files(text: str, agent_params: AgentParams) -> list[Path]:
-    """The model files of a `finetuned` or `hf:<dir>` agent (what its recordings depend on), else []."""
-    spec = parse_agent_spec(text)
-    if spec.kind not in ("hf", "finetuned"):
-        return []
-    folder = Path(spec.argument) if spec.argument else agent_params.hf.model_dir
-    return sorted(path for path in folder.rglob("*") if path.is_file())
-
-
-def build_agent(text: str, agent_params: AgentParams, *, protocol: Protocol, likelihood_path: Path) -> Agent:
-    """The agent for spec `text` under `protocol`, configured by the `agent` section of params.yaml
-    (bayes: the protocol's sentence likelihoods; LLMs: the protocol's prompt)."""
-    spec = parse_agent_spec(text)
-    if spec.kind == "random":
-        from pipeline.agent.planners.random_planner import RandomPlanner
-
-        return RandomPlanner(spec.text, max_actions=agent_params.random.max_actions)
-    if spec.kind == "sound_rule":
-        from pipeline.agent.planners.sound_rule import SoundRulePlanner
-
-        return SoundRulePlanner(spec.text)
-    if spec.kind == "bayes":
-        from pipeline.agent.planners.bayes import BayesPlanner
-        from pipeline.perception.likelihood import SentenceLikelihood
-
-        return BayesPlanner(
-            SentenceLikelihood.load(likelihood_path, protocol),
-            spec.text,
-            confidence=agent_params.bayes.confidence,
-            max_actions=agent_params.bayes.max_actions,
-            knows_sound_mode=agent_params.bayes.knows_sound_mode,
-        )
-    return _build_llm_agent(spec, agent_params, protocol)
-
-
-def _fine_tuned_backend(
-    spec: AgentSpec, agent_params: AgentParams, template: PromptTemplate
-) -> tuple[Backend, PromptTemplate]:
-    """The backend of a `finetuned` / `hf:<dir>` agent and the prompt template it reads.
-
-    A fine-tuned agent folder reads the template it was trained with (a changed one is an error).
-    """
-    from pipeline.agent.backends.hf import GGUFChatBackend, HFBackend
-    from pipeline.agent.prompt import PromptTemplate
-
-    hf = agent_params.hf
-    folder = Path(spec.argument) if spec.argument else hf.model_dir
-    if hf.runtime == "llama_cpp" and (folder / "agent.json").is_file():
-        backend = GGUFChatBackend(folder, n_ctx=agent_params.gguf.n_ctx, n_threads=hf.n_threads)
-    else:
-        backend = HFBackend(folder, n_threads=hf.n_threads)
-    if backend.manifest is None:
-        return backend, template
-    trained = PromptTemplate.load(backend.manifest["prompt"]["name"])
-    if trained.sha256 != backend.manifest["prompt"]["sha256"]:
+    name, _, argument = body.partition(":")
+    kind = AGENT_KINDS.get(name)
+    if kind is None:
         raise ValueError(
-            f"{folder}: trained with prompt template {trained.name!r} sha256 "
-            f"{backend.manifest['prompt']['sha256'][:12]}, but that template has changed since"
+            f"unknown agent {text!r}; valid agents: {valid_agents()} (some may add {GRAMMAR_SUFFIX})"
         )
-    return backend, trained
+    if argument and kind.argument is None:
+        raise ValueError(f"agent {text!r}: {name} takes no argument")
+    if kind.argument_required and not argument:
+        raise ValueError(f"agent {text!r} needs an argument: {kind.usage(name)}")
+    if grammar and not kind.grammar:
+        raise ValueError(f"agent {text!r}: {name} cannot be grammar-constrained ({GRAMMAR_SUFFIX})")
+    return AgentSpec(text=text.strip(), kind=name, argument=argument or None, grammar=grammar)
 
 
-def _build_llm_agent(spec: AgentSpec, agent_params: AgentParams, protocol: Protocol) -> Agent:
-    from pipeline.agent.backends.cache import CachedBackend
-    from pipeline.agent.llm_agent import LLMAgent
-    from pipeline.agent.prompt import PromptTemplate
+def agent_model_files(spec: AgentSpec, params: AgentParams) -> list[Path]:
+    """The model files of a `finetuned` or `hf:<dir>` agent (what its recordings depend on), else []."""
+    if AGENT_KINDS[spec.kind].build is not _fine_tuned:
+        return []
+    return sorted(path for path in fine_tuned_folder(spec, params).rglob("*") if path.is_file())
 
-    backend: Backend
-    template = PromptTemplate.load(agent_params.prompts.of(protocol))
-    if spec.kind in ("hf", "finetuned"):
-        backend, template = _fine_tuned_backend(spec, agent_params, template)
-    elif spec.kind == "replay":
-        from pipeline.agent.backends.replay import ReplayBackend
 
-        backend = ReplayBackend(str(spec.argument))
-    elif spec.kind == "gguf":
-        from pipeline.agent.backends.gguf import GGUFBackend
-
-        gguf = agent_params.gguf
-        backend = GGUFBackend(spec.argument or gguf.model, n_ctx=gguf.n_ctx, n_threads=gguf.n_threads)
-    else:
-        from pipeline.agent.backends.openai_server import OpenAIBackend
-
-        backend = OpenAIBackend.from_params(str(spec.argument), agent_params.openai)
-    if spec.kind != "replay" and agent_params.cache:
-        backend = CachedBackend(backend, agent_params.cache_dir)
-    return LLMAgent(
-        spec.text,
-        backend,
-        template,
-        max_tokens=agent_params.max_tokens,
-        explain_max_tokens=agent_params.explain_max_tokens,
-        temperature=agent_params.temperature,
-        grammar=spec.grammar or agent_params.grammar,
-    )
+def build_agent(spec: AgentSpec, setup: AgentSetup) -> Agent:
+    """The agent for `spec`, built from `setup` (its protocol's rules, prompt and likelihoods)."""
+    return AGENT_KINDS[spec.kind].build(spec, setup)

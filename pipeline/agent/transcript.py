@@ -8,8 +8,8 @@ from dataclasses import dataclass, field
 from pipeline.agent.grammar import Command
 from pipeline.types import Speaker, Turn
 
-# How each speaker's turn is written in the completion-style prompt.
-LINE_PREFIX: dict[str, str] = {
+# Each speaker's prefix where turns are shown to people (the extended protocol writes its prompt so).
+SPEAKER_PREFIX: dict[str, str] = {
     "human": "Human:",
     "ai": "AI:",
     "feedback": "Feedback:",
@@ -18,11 +18,6 @@ LINE_PREFIX: dict[str, str] = {
 }
 
 _INSTRUCTION = re.compile(r"pick up the (?P<material>\w+) (?P<shape>\w+)")
-
-
-def scene_line(instruction: str, names: tuple[str, ...] | list[str]) -> str:
-    """The human's first line: `"pick up the glass block" in the scene contains [a, b, c]`."""
-    return f'"{instruction}" in the scene contains [{", ".join(names)}]'
 
 
 def instructed_material(instruction: str) -> str:
@@ -59,7 +54,3 @@ class Transcript:
         turn = Turn(round=round_, speaker=speaker, text=text, sim_time=sim_time)
         self.turns.append(turn)
         return turn
-
-    def lines(self) -> list[str]:
-        """The turns as completion-prompt lines (`Human: ...`, `AI: ...`, `Feedback: ...`)."""
-        return [f"{LINE_PREFIX[turn.speaker]} {turn.text}".rstrip() for turn in self.turns]

@@ -11,10 +11,6 @@ from pipeline.params import Params
 from pipeline.paths import EPISODES_DIR
 from pipeline.types import EpisodeOutcome, Protocol, SoundMode
 
-AGENT_HELP = (
-    "agent spec: bayes, sound_rule, random, gguf[:PATH], openai:MODEL, replay:FILE (LLMs may add +grammar)"
-)
-
 
 def non_negative(text: str) -> int:
     """argparse type: an integer >= 0 (the message names the option)."""
@@ -34,18 +30,21 @@ def positive(text: str) -> int:
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add `episode` and `generate` to the `matcha` parser."""
+    from pipeline.agent.spec import GRAMMAR_SUFFIX, valid_agents
+
+    agent_help = f"agent spec: {valid_agents()} (gguf and openai may add {GRAMMAR_SUFFIX})"
     modes = [str(mode) for mode in SoundMode]
     protocols = [str(protocol) for protocol in Protocol]
     protocol_help = (
-        "paper: the paper's sentence model, prompt and invalid-command handling; extended: the project's "
-        "measured sentences, prompt and strict rejection (default: paper)"
+        "paper: the authors' code, rule by rule (prompt, lines, sentences, lenient invalid commands); "
+        "extended: the project's measured sentences, prompt and strict rejection (default: paper)"
     )
     episode = sub.add_parser(
         "episode",
         help="run one episode (world x perception x agent) and print its transcript",
         description="Run one episode, print the chat as it unfolds, end with one JSON line of results.",
     )
-    episode.add_argument("--agent", required=True, help=AGENT_HELP)
+    episode.add_argument("--agent", required=True, help=agent_help)
     episode.add_argument("--sound-mode", required=True, choices=modes)
     episode.add_argument("--seed", type=non_negative, required=True)
     episode.add_argument("--protocol", choices=protocols, default=str(Protocol.PAPER), help=protocol_help)
@@ -61,7 +60,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "kept (a re-run resumes); an episode that fails is recorded as incomplete and the others go on. "
         "Defaults come from the `generate` and `ray` sections of the parameters.",
     )
-    generate.add_argument("--agent", required=True, help=AGENT_HELP)
+    generate.add_argument("--agent", required=True, help=agent_help)
     generate.add_argument("--sound-mode", required=True, choices=modes)
     generate.add_argument("--protocol", choices=protocols, default=str(Protocol.PAPER), help=protocol_help)
     generate.add_argument(
@@ -99,15 +98,14 @@ def run_episode_command(args: argparse.Namespace, params: Params) -> int:
     from pipeline.episodes.spec import EpisodeSpec
     from pipeline.record.writer import McapRecorder
 
-    parse_agent_spec(args.agent)  # a bad spec is a usage error, before anything is built
     spec = EpisodeSpec(
-        agent=args.agent,
+        agent=parse_agent_spec(args.agent),  # a bad spec is a usage error, before anything is built
         sound_mode=SoundMode(args.sound_mode),
         seed=args.seed,
         protocol=Protocol(args.protocol),
     )
     runtime = EpisodeRuntime(params, render=args.out is not None)
-    printer = TranscriptPrinter()
+    printer = TranscriptPrinter(turn_line=runtime.protocol(spec.protocol).chat.turn_line)
     if args.out is None:
         outcome = run_episode(spec, runtime, printer)
     else:
@@ -127,19 +125,19 @@ def run_generate(args: argparse.Namespace, params: Params) -> int:
     from pipeline.episodes.generate import GeneratePlan, generate_setting
     from pipeline.episodes.spec import EpisodeSpec, setting_name
 
-    parse_agent_spec(args.agent)
+    agent = parse_agent_spec(args.agent)
     defaults = params.generate
     episodes = defaults.episodes if args.episodes is None else args.episodes
     first_seed = defaults.first_seed if args.first_seed is None else args.first_seed
     mode, protocol = SoundMode(args.sound_mode), Protocol(args.protocol)
     plan = GeneratePlan(
-        specs=[EpisodeSpec(args.agent, mode, first_seed + i, protocol) for i in range(episodes)],
+        specs=[EpisodeSpec(agent, mode, first_seed + i, protocol) for i in range(episodes)],
         workers=args.workers or defaults.workers,
         executor=args.executor or defaults.executor,
         stop_after_failures=defaults.stop_after_failures,
         replace=args.replace,
     )
-    setting = setting_name(protocol, args.agent, mode)
+    setting = setting_name(protocol, agent, mode)
     status = generate_setting(plan, params, args.out or EPISODES_DIR / setting, setting)
     sys.stderr.flush()
     return status

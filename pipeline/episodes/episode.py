@@ -15,15 +15,15 @@ from pathlib import Path
 from typing import Any
 
 from pipeline.agent.base import Agent, EpisodeContext
-from pipeline.agent.commands import command_reader
-from pipeline.agent.loop import ActionReport, ChatLimits, run_chat
+from pipeline.agent.loop import ActionReport, ChatSession, run_chat
 from pipeline.agent.observers import NullObserver
 from pipeline.episodes.runtime import EpisodeRuntime
 from pipeline.episodes.spec import EpisodeSpec
 from pipeline.params import Params, as_plain
 from pipeline.perception.perceiver import Perceiver
 from pipeline.perception.scene import observe_scene
-from pipeline.types import SKILLS, EpisodeObserver, EpisodeOutcome, Scene, Skill, Turn
+from pipeline.protocols import ProtocolRules
+from pipeline.types import ClipPool, EpisodeObserver, EpisodeOutcome, Scene, Skill
 from pipeline.world.world import World
 
 
@@ -35,7 +35,6 @@ class WorldEnvironment:
         self.perceiver = perceiver
         self.scene = scene
         self.observer = observer
-        self.actions = dict.fromkeys(SKILLS, 0)
 
     @property
     def sim_time(self) -> float:
@@ -45,7 +44,6 @@ class WorldEnvironment:
         obj = self.scene.by_name(object_name)
         result = self.world.execute(skill, obj.object_id)
         feedback = self.perceiver.describe(obj, result)
-        self.actions[skill] += 1
         self.observer.on_skill(result, feedback)
         picking = Skill(skill) is Skill.PICK_UP
         in_container = (bool(result.in_container) and result.motion_ok) if picking else None
@@ -74,23 +72,32 @@ def code_version() -> str:
 
 
 def episode_metadata(
-    spec: EpisodeSpec, scene: Scene, agent: Agent, params: Params, version: str | None = None
+    spec: EpisodeSpec,
+    scene: Scene,
+    agent: Agent,
+    params: Params,
+    protocol: ProtocolRules,
+    pool: ClipPool,
+    version: str | None = None,
 ) -> dict[str, Any]:
     """The 'episode' metadata record of a recording (the prompt and parameters go to their own).
 
     `llm_server` is where an LLM agent's answers came from (the effective server, after
-    OPENAI_BASE_URL); `version` is the driver's `code_version()` (computed here when not given).
+    OPENAI_BASE_URL); `weight_mode` (and under `paper` `sound_words`) what the protocol's sentences
+    were; `clip_pool` which clips knocks played; `version` is the driver's `code_version()`
+    (computed here when not given).
     """
     return {
         "episode_id": spec.episode_id,
         "seed": spec.seed,
         "setting": spec.setting,
-        "protocol": str(spec.protocol),
-        "agent": spec.agent,
+        **protocol.metadata(),
+        "agent": str(spec.agent),
         "model": agent.model,
         "llm_server": getattr(getattr(agent, "backend", None), "server", None),
         "sound_mode": str(spec.sound_mode),
-        "weight_mode": str(params.agent.weight_mode),
+        "clip_pool": str(pool),
+        "objects": len(scene.objects),
         "instruction": scene.instruction,
         "prompt": agent.prompt_text,
         "prompt_hash": hashlib.sha256(agent.prompt_text.encode("utf-8")).hexdigest(),
@@ -113,41 +120,38 @@ def run_episode(
     started = time.perf_counter()
     scene: Scene | None = None
     environment: WorldEnvironment | None = None
-    turns: list[Turn] = []
+    session: ChatSession | None = None
     try:
-        params = runtime.params
         world = runtime.world
+        protocol = runtime.protocol(spec.protocol)
         scene, _frame = observe_scene(world, spec.seed)
-        perceiver = runtime.perceiver(spec.sound_mode, spec.seed, spec.protocol)
-        agent = runtime.agent(spec.agent, spec.protocol)
-        observer.on_scene(scene, episode_metadata(spec, scene, agent, params, version))
+        perceiver = runtime.perceiver(protocol, spec.sound_mode, spec.seed)
+        agent = runtime.agent(spec.agent, protocol)
+        observer.on_scene(
+            scene, episode_metadata(spec, scene, agent, runtime.params, protocol, runtime.pool, version)
+        )
         environment = WorldEnvironment(world, perceiver, scene, observer)
         agent.start(
             EpisodeContext(
                 spec.seed,
                 spec.sound_mode,
-                params.agent.weight_mode,
+                protocol.weight_mode,
                 spec.protocol,
                 observer.on_llm_call,
                 lambda: world.sim_time,
             )
         )
-
-        def emit(turn: Turn) -> None:
-            turns.append(turn)
-            observer.on_turn(turn)
-
         target = scene.by_id(scene.target_id).name
-        chat = run_chat(
-            agent,
+        session = ChatSession(
+            protocol.chat,
             environment,
             instruction=scene.instruction,
             names=tuple(scene.names),
             target=target,
-            limits=ChatLimits(params.agent.max_rounds, params.agent.max_invalid),
-            emit=emit,
-            commands=command_reader(spec.protocol, spec.seed, params.agent.max_invalid),
+            seed=spec.seed,
+            emit=observer.on_turn,
         )
+        chat = run_chat(agent, session)
         outcome = EpisodeOutcome(
             success=chat.success,
             complete=True,
@@ -165,9 +169,9 @@ def run_episode(
         outcome = EpisodeOutcome.incomplete(
             f"{type(error).__name__}: {error}",
             target=scene.by_id(scene.target_id).name if scene else "",
-            rounds=max((t.round for t in turns), default=0),
-            invalid_commands=sum(1 for t in turns if t.speaker == "system"),
-            actions=environment.actions if environment else None,
+            rounds=session.rounds if session else 0,
+            invalid_commands=session.invalid if session else 0,
+            actions=session.actions if session else None,
             sim_duration_s=environment.sim_time if environment else 0.0,
             wall_duration_s=time.perf_counter() - started,
         )

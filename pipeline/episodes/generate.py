@@ -28,11 +28,13 @@ from pipeline.episodes.output import (
 from pipeline.episodes.spec import EpisodeSpec
 from pipeline.executors import make_executor
 from pipeline.params import Params, as_plain
-from pipeline.paths import DATASET_DIR, PERCEPTION_CALIBRATION, SOUND_MODEL
+from pipeline.paths import DATASET_DIR, PERCEPTION_CALIBRATION, SOUND_FOLDS, SOUND_MODEL
+from pipeline.types import ClipPool
 
 # what episodes are made from (the generate stage's deps in dvc.yaml list the same): a change
 # makes a setting's recordings stale, so a re-run regenerates instead of resuming
-EPISODE_PARAM_SECTIONS = ("agent", "world")
+EPISODE_PARAM_SECTIONS = ("agent", "protocols", "world")
+POOL_MODELS = {ClipPool.EVALUATION: SOUND_MODEL, ClipPool.HELD_OUT: SOUND_FOLDS}
 FINGERPRINT_PACKAGES = ("pipeline", "training")
 SHOWN_ERRORS = 5
 CONFLICT_STATUS = 2  # the output folder is not ours: nothing ran
@@ -47,13 +49,17 @@ class GeneratePlan:
     executor: str
     stop_after_failures: int = 3  # LLM-server-down episodes in a row that stop the setting
     replace: bool = False  # move recordings that are not this setting's aside instead of refusing
+    pool: ClipPool = ClipPool.EVALUATION  # the clips knocks play (demonstrations: the held-out ones)
 
 
-def input_fingerprint(params: Params, setting: str, agent_files: list[Path] | None = None) -> dict:
-    """What a setting's recordings depend on: episode parameters, model files, clip manifest, code
-    and the agent's own model files (`agent_files`: those of a fine-tuned agent)."""
+def input_fingerprint(
+    params: Params, setting: str, agent_files: list[Path] | None = None, pool: ClipPool = ClipPool.EVALUATION
+) -> dict:
+    """What a setting's recordings depend on: episode parameters, the sound model of the clip pool,
+    calibration, clip manifest, code and the agent's own model files (`agent_files`: those of a
+    fine-tuned agent)."""
     root = Path(__file__).resolve().parents[2]
-    inputs = [SOUND_MODEL, PERCEPTION_CALIBRATION, DATASET_DIR / "clips.parquet", *(agent_files or [])]
+    inputs = [POOL_MODELS[pool], PERCEPTION_CALIBRATION, DATASET_DIR / "clips.parquet", *(agent_files or [])]
     episode_params = {name: as_plain(params.section(name)) for name in EPISODE_PARAM_SECTIONS}
     return fingerprint(setting, episode_params, inputs, [root / name for name in FINGERPRINT_PACKAGES])
 
@@ -79,7 +85,7 @@ def record_episodes(
     """
     batch = BatchResult()
     down_in_a_row = 0
-    factory = EpisodeWorkerFactory(params, partial_folder(out_dir.resolve()), code_version())
+    factory = EpisodeWorkerFactory(params, partial_folder(out_dir.resolve()), code_version(), plan.pool)
     with (
         make_executor(plan.executor, plan.workers, params.ray) as executor,
         tqdm(total=len(todo), desc=setting, unit="episode", dynamic_ncols=True, file=sys.stderr) as progress,
@@ -114,7 +120,7 @@ def generate_setting(plan: GeneratePlan, params: Params, out_dir: Path, setting:
             out_dir,
             setting,
             [spec.episode_id for spec in plan.specs],
-            input_fingerprint(params, setting, agent_files),
+            input_fingerprint(params, setting, agent_files, plan.pool),
             replace=plan.replace,
         )
     except OutputConflict as conflict:

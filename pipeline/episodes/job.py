@@ -20,7 +20,7 @@ from pipeline.episodes.runtime import EpisodeRuntime
 from pipeline.episodes.spec import EpisodeSpec
 from pipeline.params import Params
 from pipeline.record.writer import McapRecorder
-from pipeline.types import EpisodeId, EpisodeOutcome
+from pipeline.types import ClipPool, EpisodeId, EpisodeOutcome
 
 TORCH_THREADS = 1  # the same in every worker, so results do not depend on the worker count
 
@@ -50,11 +50,11 @@ def server_was_down(outcome: EpisodeOutcome) -> bool:
 class EpisodeWorker:
     """Runs episodes in one process with one runtime; call it with an EpisodeSpec."""
 
-    def __init__(self, params: Params, partial_dir: Path, version: str) -> None:
+    def __init__(self, params: Params, partial_dir: Path, version: str, pool: ClipPool) -> None:
         import torch
 
         torch.set_num_threads(TORCH_THREADS)
-        self.runtime = EpisodeRuntime(params)
+        self.runtime = EpisodeRuntime(params, pool=pool)
         self.partial_dir = partial_dir
         self.version = version
 
@@ -86,12 +86,13 @@ class EpisodeWorkerFactory:
     """Job factory for the executors: builds one EpisodeWorker per worker process (picklable).
 
     `partial_dir` is where workers record before the driver writes the final file; `version` is the
-    driver's code version, recorded in every episode.
+    driver's code version, recorded in every episode; `pool` which clips the knocks play.
     """
 
     params: Params
     partial_dir: Path
     version: str
+    pool: ClipPool = ClipPool.EVALUATION
 
     def __call__(self) -> EpisodeWorker:
-        return EpisodeWorker(self.params, self.partial_dir, self.version)
+        return EpisodeWorker(self.params, self.partial_dir, self.version, self.pool)

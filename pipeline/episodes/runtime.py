@@ -1,63 +1,65 @@
-"""What one process keeps alive across episodes: the world, the perception models and the agents."""
+"""What one process keeps alive across episodes: the world, the perception models, the protocols
+and the agents."""
 
 from __future__ import annotations
 
+from functools import cached_property
 from pathlib import Path
 
 from pipeline.agent.base import Agent
-from pipeline.agent.spec import build_agent
+from pipeline.agent.spec import AgentSpec, build_agent
 from pipeline.params import Params
-from pipeline.paths import DATASET_DIR, PERCEPTION_CALIBRATION, SOUND_MODEL
-from pipeline.perception.perceiver import Perceiver
-from pipeline.types import Protocol, SoundMode
+from pipeline.paths import PERCEPTION_CALIBRATION
+from pipeline.perception.perceiver import Perceiver, PerceptionModels
+from pipeline.protocols import ProtocolRules, protocol_rules
+from pipeline.types import ClipPool, Protocol, SoundMode
 from pipeline.world.world import World
 
 
 class EpisodeRuntime:
-    """Builds the expensive parts once (MuJoCo world, calibration, sound model, clips, agents)."""
+    """Builds the expensive parts once: the MuJoCo world, the perception models of clip `pool`, each
+    protocol and each agent (all on first use, so a process loads only what its episodes need)."""
 
-    def __init__(self, params: Params, *, render: bool = True, root: str | Path = ".") -> None:
+    def __init__(
+        self,
+        params: Params,
+        *,
+        render: bool = True,
+        root: str | Path = ".",
+        pool: ClipPool = ClipPool.EVALUATION,
+    ) -> None:
         self.params = params
         self.render = render
         self.root = Path(root)
-        self._world: World | None = None
-        self._perceiver: Perceiver | None = None
-        self._agents: dict[tuple[str, Protocol], Agent] = {}
+        self.pool = ClipPool(pool)
+        self._protocols: dict[Protocol, ProtocolRules] = {}
+        self._agents: dict[tuple[AgentSpec, Protocol], Agent] = {}
 
-    @property
+    @cached_property
     def world(self) -> World:
-        """The MuJoCo world (built on first use)."""
-        if self._world is None:
-            self._world = World(self.params.world, render=self.render)
-        return self._world
+        """The MuJoCo world."""
+        return World(self.params.world, render=self.render)
 
-    def perceiver(self, sound_mode: SoundMode, seed: int, protocol: Protocol) -> Perceiver:
-        """A perceiver for this protocol, description mode and episode seed; the calibration, the
-        sound model and the clips are loaded once and shared."""
-        weight_mode = self.params.agent.weight_mode
-        if self._perceiver is None:
-            self._perceiver = Perceiver(
-                self.root / PERCEPTION_CALIBRATION,
-                self.root / SOUND_MODEL,
-                self.root / DATASET_DIR,
-                sound_mode=sound_mode,
-                weight_mode=weight_mode,
-                seed=seed,
-                protocol=protocol,
-            )
-        loaded = self._perceiver
-        return Perceiver.from_parts(
-            loaded.calibration, loaded.classifier, loaded.sounds, sound_mode, weight_mode, seed, protocol
-        )
+    @cached_property
+    def models(self) -> PerceptionModels:
+        """The calibration, the sound model and the clips of this runtime's pool."""
+        return PerceptionModels.load(self.root, self.pool)
 
-    def agent(self, spec: str, protocol: Protocol) -> Agent:
+    def protocol(self, name: Protocol) -> ProtocolRules:
+        """The protocol `name` with this run's parameters."""
+        name = Protocol(name)
+        if name not in self._protocols:
+            self._protocols[name] = protocol_rules(name, self.params.protocols)
+        return self._protocols[name]
+
+    def perceiver(self, protocol: ProtocolRules, sound_mode: SoundMode, seed: int) -> Perceiver:
+        """The perceiver of one episode (cheap: the models are shared)."""
+        return Perceiver(self.models, protocol.sentences, protocol.description_context(seed, sound_mode))
+
+    def agent(self, spec: AgentSpec, protocol: ProtocolRules) -> Agent:
         """The agent for `spec` under `protocol` (built once; `start` resets it per episode)."""
-        key = (spec, Protocol(protocol))
+        key = (spec, protocol.name)
         if key not in self._agents:
-            self._agents[key] = build_agent(
-                spec,
-                self.params.agent,
-                protocol=key[1],
-                likelihood_path=self.root / PERCEPTION_CALIBRATION,
-            )
+            setup = protocol.agent_setup(self.params.agent, self.root / PERCEPTION_CALIBRATION)
+            self._agents[key] = build_agent(spec, setup)
         return self._agents[key]

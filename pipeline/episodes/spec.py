@@ -5,6 +5,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
+from pipeline.agent.spec import AgentSpec, parse_agent_spec
 from pipeline.types import EpisodeId, Protocol, SoundMode
 
 _UNSAFE = re.compile(r"[^A-Za-z0-9._+-]")
@@ -19,9 +20,9 @@ def safe_name(agent: str) -> str:
     return _UNSAFE.sub("_", agent.strip())
 
 
-def setting_name(protocol: Protocol | str, agent: str, sound_mode: SoundMode | str) -> str:
+def setting_name(protocol: Protocol | str, agent: AgentSpec | str, sound_mode: SoundMode | str) -> str:
     """The name of a setting (protocol × agent × sound mode): its folder and its rows in the report."""
-    return f"{Protocol(protocol)}-{safe_name(agent)}-{SoundMode(sound_mode)}"
+    return f"{Protocol(protocol)}-{safe_name(str(agent))}-{SoundMode(sound_mode)}"
 
 
 def episode_id(setting: str, seed: int) -> EpisodeId:
@@ -31,14 +32,17 @@ def episode_id(setting: str, seed: int) -> EpisodeId:
 
 @dataclass(frozen=True)
 class EpisodeSpec:
-    """Which episode to run: agent spec, sound description mode, seed and protocol."""
+    """Which episode to run: agent (a spec string is parsed here, once), sound description mode,
+    seed and protocol."""
 
-    agent: str
+    agent: AgentSpec
     sound_mode: SoundMode
     seed: int
     protocol: Protocol = Protocol.PAPER
 
     def __post_init__(self) -> None:
+        if not isinstance(self.agent, AgentSpec):
+            object.__setattr__(self, "agent", parse_agent_spec(str(self.agent)))
         object.__setattr__(self, "sound_mode", SoundMode(self.sound_mode))
         object.__setattr__(self, "protocol", Protocol(self.protocol))
         if self.seed < 0:

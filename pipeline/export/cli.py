@@ -59,6 +59,8 @@ def run_export(args: argparse.Namespace, params: Params | None) -> int:
     """Handler of `matcha export`: 1 when no episode was selected."""
     from pipeline.agent.prompt import PromptTemplate
     from pipeline.export.dataset import ExportFilter, collect, episode_files, split_by_seed, write_dataset
+    from pipeline.params import ProtocolsParams
+    from pipeline.protocols import protocol_rules
 
     first, last = args.seeds if args.seeds else (None, None)
     selection = ExportFilter(
@@ -71,7 +73,10 @@ def run_export(args: argparse.Namespace, params: Params | None) -> int:
         seed_max=None if last == -1 else last,
     )
     template = PromptTemplate.load(args.prompt)
-    conversations, incomplete = collect(episode_files(args.sources), template, selection)
+    protocols = params.protocols if params is not None else ProtocolsParams()
+    conversations, incomplete = collect(
+        episode_files(args.sources), template, selection, lambda name: protocol_rules(name, protocols).chat
+    )
     if not conversations:
         print(
             f"matcha export: no episode of {', '.join(map(str, args.sources))} passes the filters",

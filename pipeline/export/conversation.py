@@ -1,18 +1,21 @@
-"""One recorded episode as the chat conversation an LLM agent sees, and back to transcript lines.
+"""One recorded episode as the chat conversation an LLM agent sees.
 
 The messages are those `PromptTemplate.chat` renders for the LLM agents: the template's preamble
-as the system message, every `AI:` line (and the explanation) as an assistant message, human and
-feedback lines as user messages, consecutive ones merged. The turn texts are exactly as recorded.
+as the system message, every agent line (and the explanation) as an assistant message, the other
+turns as user messages written as the recording's protocol writes them, consecutive ones merged.
+The turn texts are exactly as recorded.
 """
 
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 from pipeline.agent.prompt import PromptTemplate
-from pipeline.agent.transcript import LINE_PREFIX, Transcript
+from pipeline.agent.rules import ChatRules, chat_turns
+from pipeline.agent.transcript import Transcript
 from pipeline.record import topics as s
 from pipeline.record.reader import EpisodeRecord, read_episode
 
@@ -45,8 +48,11 @@ def transcript_of(record: EpisodeRecord) -> Transcript:
     return Transcript(instruction=episode.get("instruction", ""), names=(), turns=record.turns)
 
 
-def read_conversation(path: Path, template: PromptTemplate) -> Conversation:
-    """The conversation of one complete episode file; an incomplete or foreign file is an error."""
+def read_conversation(
+    path: Path, template: PromptTemplate, chat_rules: Callable[[str], ChatRules]
+) -> Conversation:
+    """The conversation of one complete episode file (`chat_rules`: a protocol name's conversation
+    rules); an incomplete or foreign file is an error."""
     record = read_episode(path, topics=(s.TOPIC_CHAT,))
     episode = record.metadata.get(s.META_EPISODE)
     scene = record.metadata.get(s.META_SCENE, {})
@@ -55,33 +61,15 @@ def read_conversation(path: Path, template: PromptTemplate) -> Conversation:
         raise ValueError(f"{path}: no '{s.META_EPISODE}' metadata record (not an episode file?)")
     if record.truncated or outcome is None or outcome.get("complete") != "true":
         raise ValueError(f"{path}: the episode is incomplete (no complete outcome record)")
+    protocol = episode.get("protocol", DEFAULT_PROTOCOL)
     return Conversation(
         episode_id=episode["episode_id"],
         setting=episode["setting"],
         agent=episode["agent"],
-        protocol=episode.get("protocol", DEFAULT_PROTOCOL),
+        protocol=protocol,
         sound_mode=episode["sound_mode"],
         objects=len(json.loads(scene.get("names", "[]"))),
         seed=int(episode["seed"]),
         success=outcome.get("success") == "true",
-        messages=tuple(template.chat(transcript_of(record))),
+        messages=tuple(template.chat(chat_turns(chat_rules(protocol), transcript_of(record)))),
     )
-
-
-def conversation_lines(messages: list[Message] | tuple[Message, ...]) -> list[str]:
-    """The transcript lines (`Human: ...`, `AI: ...`, `Feedback: ...`) the messages were made from.
-
-    The inverse of the chat rendering for the conversation part (the system message is dropped):
-    user messages split back into their lines, assistant messages get their `AI:` prefix again
-    (a `done()` line stays as it was written).
-    """
-    lines: list[str] = []
-    for message in messages:
-        if message["role"] == "system":
-            continue
-        for line in message["content"].split("\n"):
-            if message["role"] == "assistant" and line != "done()":
-                lines.append(f"{LINE_PREFIX['ai']} {line}".rstrip())
-            else:
-                lines.append(line)
-    return lines

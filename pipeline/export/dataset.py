@@ -14,7 +14,7 @@ import hashlib
 import io
 import json
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -22,6 +22,7 @@ import pandas as pd
 from tqdm import tqdm
 
 from pipeline.agent.prompt import PromptTemplate
+from pipeline.agent.rules import ChatRules
 from pipeline.atomic import write_atomically
 from pipeline.export.conversation import Conversation, read_conversation
 from pipeline.record.index import recording_files
@@ -81,16 +82,21 @@ def episode_files(sources: Sequence[Path]) -> list[Path]:
 
 
 def collect(
-    files: Iterable[Path], template: PromptTemplate, selection: ExportFilter, progress: bool = True
+    files: Iterable[Path],
+    template: PromptTemplate,
+    selection: ExportFilter,
+    chat_rules: Callable[[str], ChatRules],
+    progress: bool = True,
 ) -> tuple[list[Conversation], int]:
-    """The selected conversations of the complete episodes in `files`, and how many were incomplete."""
+    """The selected conversations of the complete episodes in `files` (`chat_rules`: the conversation
+    rules of a protocol name), and how many were incomplete."""
     selected: list[Conversation] = []
     incomplete = 0
     for path in tqdm(list(files), desc="export", unit="episode", disable=not progress or None):
         if not path.is_file():
             raise FileNotFoundError(f"episode file {path} not found")
         try:
-            conversation = read_conversation(path, template)
+            conversation = read_conversation(path, template, chat_rules)
         except ValueError as error:
             if "incomplete" not in str(error):
                 raise

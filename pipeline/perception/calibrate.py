@@ -1,9 +1,15 @@
 """Stage `calibrate`: sample many objects per material, run each skill on them in the MuJoCo world,
-fit the perception thresholds and count each sentence per material → models/perception.json."""
+fit the perception thresholds and count each protocol's sentences per material → models/perception.json.
+
+The knocks play the held-out clip pool (every split but test), each clip classified by the
+cross-validation model that did not train on it: nothing fitted here hears an evaluation clip, and
+the classifier behaves as it does on the evaluation clips, which the final model never trained on.
+"""
 
 from __future__ import annotations
 
 import hashlib
+from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -22,10 +28,11 @@ from pipeline.perception.calibration import (
     weight_density,
 )
 from pipeline.perception.likelihood import canonical_sentence
-from pipeline.perception.perceiver import Perceiver
+from pipeline.perception.perceiver import POOL_SPLITS, ClipClassifier, Perceiver, PerceptionModels
 from pipeline.perception.scene import observe_scene
+from pipeline.perception.sentences import DescriptionContext, SentenceRules
 from pipeline.perception.sound import ImpactSounds
-from pipeline.types import EXPLORING_SKILLS, Protocol, SceneObject, SkillResult, Trajectory
+from pipeline.types import EXPLORING_SKILLS, ClipPool, SceneObject, SkillResult, SoundMode, Trajectory
 from pipeline.world.materials import MATERIALS
 from pipeline.world.world import World
 
@@ -102,80 +109,70 @@ def readings_table(measured: list[Measured]) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-# (skill, table name, sound mode, weight mode) of every sentence table the calibration counts per
-# protocol (the paper's weigh sentences do not depend on the weight mode: Table 1 words and numbers).
-SENTENCE_TABLES: dict[Protocol, tuple[tuple[str, str, str, str], ...]] = {
-    Protocol.PAPER: (
-        ("knock_on", "distinct", "distinct", "adjective"),
-        ("knock_on", "indistinct", "indistinct", "adjective"),
-        ("touch", "touch", "distinct", "adjective"),
-        ("weigh", "table1", "distinct", "adjective"),
-    ),
-    Protocol.EXTENDED: (
-        ("knock_on", "distinct", "distinct", "adjective"),
-        ("knock_on", "indistinct", "indistinct", "adjective"),
-        ("touch", "touch", "distinct", "adjective"),
-        ("weigh", "adjective", "distinct", "adjective"),
-    ),
-}
-
-
 class CachedClassifier:
     """A sound classifier that remembers its prediction for audio it has heard before.
 
-    Calibration plays the same test clips at the same gains many times (both sound modes, every draw).
+    Calibration plays the same clips at the same gains many times (both sound modes, every draw).
     """
 
-    def __init__(self, classifier):
+    def __init__(self, classifier: ClipClassifier):
         self.classifier = classifier
-        self.classes, self.sample_rate = classifier.classes, classifier.sample_rate
-        self._seen: dict[bytes, object] = {}
+        self.sample_rate = classifier.sample_rate
+        self._seen: dict[tuple[str | None, bytes], object] = {}
 
-    def predict(self, audio: np.ndarray):
-        key = hashlib.blake2b(np.ascontiguousarray(audio).tobytes(), digest_size=16).digest()
+    def predict(self, audio: np.ndarray, clip_id: str | None = None):
+        key = (clip_id, hashlib.blake2b(np.ascontiguousarray(audio).tobytes(), digest_size=16).digest())
         if key not in self._seen:
-            self._seen[key] = self.classifier.predict(audio)
+            self._seen[key] = self.classifier.predict(audio, clip_id)
         return self._seen[key]
 
 
 def count_sentences(
     measured: list[Measured],
-    calibration: Calibration,
-    classifier,
-    sounds: ImpactSounds,
+    models: PerceptionModels,
+    rules: SentenceRules,
     draws: int,
     seed: int,
-    protocol: Protocol,
+    label: str,
 ) -> dict[str, dict[str, dict[str, dict[str, int]]]]:
-    """skill -> table -> canonical sentence -> material -> how often it was said under `protocol`,
-    over `draws` per object (each draw is a new episode seed: new clips and new assigned phrases)."""
+    """skill -> table -> canonical sentence -> material -> how often the sentence model `rules` said
+    it, over `draws` per object (each draw is a new episode seed: new clips and assigned phrases)."""
     counts: dict[str, dict[str, dict[str, dict[str, int]]]] = {}
-    for draw in tqdm(range(draws), desc=f"calibrate: {protocol} sentences", unit="draw"):
-        for skill, table_name, sound_mode, weight_mode in SENTENCE_TABLES[protocol]:
-            perceiver = Perceiver.from_parts(
-                calibration, classifier, sounds, sound_mode, weight_mode, seed + draw, protocol
+    for draw in tqdm(range(draws), desc=f"calibrate: {label} sentences", unit="draw"):
+        for table_spec in rules.counted_tables:
+            context = DescriptionContext(
+                seed + draw, SoundMode(table_spec.sound_mode), table_spec.weight_mode
             )
-            table = counts.setdefault(skill, {}).setdefault(table_name, {})
+            perceiver = Perceiver(models, rules, context)
+            table = counts.setdefault(table_spec.skill, {}).setdefault(table_spec.name, {})
             for item in measured:
-                text = canonical_sentence(perceiver.describe(item.obj, item.results[skill]).text)
+                text = canonical_sentence(perceiver.describe(item.obj, item.results[table_spec.skill]).text)
                 by_material = table.setdefault(text, {})
                 by_material[item.obj.truth.material] = by_material.get(item.obj.truth.material, 0) + 1
     return counts
 
 
 def run_calibration(
-    params: Params, sound_model_path: Path, dataset_dir: Path, out_path: Path, plot_path: Path | None
+    params: Params,
+    sound_folds_path: Path,
+    dataset_dir: Path,
+    out_path: Path,
+    plot_path: Path | None,
+    sentence_models: Mapping[str, SentenceRules],
 ) -> Calibration:
-    """The whole stage: measure, fit, count sentences, write the calibration (and its plot)."""
+    """The whole stage: measure, fit, count each protocol's sentences (`sentence_models`: protocol
+    name → its sentence model), write the calibration (and its plot)."""
     import torch
 
-    from training.predict import SoundClassifier
+    from training.predict import OutOfFoldClassifier
 
     torch.set_num_threads(1)  # many small predictions: threads only contend on 2 cores
     settings = params.calibrate
     seed = params.seed
-    classifier = SoundClassifier.load(sound_model_path, expect={"sample_rate": params.audio.sample_rate})
-    sounds = ImpactSounds(dataset_dir, classifier.sample_rate, settings.thud_level_db)
+    classifier = OutOfFoldClassifier.load(sound_folds_path, expect={"sample_rate": params.audio.sample_rate})
+    sounds = ImpactSounds(
+        dataset_dir, POOL_SPLITS[ClipPool.HELD_OUT], classifier.sample_rate, settings.thud_level_db
+    )
     measured, failures = measure_objects(
         params.world, settings.objects_per_material, settings.first_scene_seed
     )
@@ -193,12 +190,11 @@ def run_calibration(
         objects=len(table),
         seed=seed,
     )
-    cached = CachedClassifier(classifier)
+    models = PerceptionModels(calibration, CachedClassifier(classifier), sounds, ClipPool.HELD_OUT)
     calibration.sentences = {
-        protocol: count_sentences(
-            measured, calibration, cached, sounds, settings.sentence_draws, seed, protocol
-        )
-        for protocol in Protocol
+        name: count_sentences(measured, models, rules, settings.sentence_draws, seed, name)
+        for name, rules in sentence_models.items()
+        if rules.counted_tables
     }
     calibration.save(out_path)
     if plot_path is not None:

@@ -12,8 +12,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from pipeline.perception.haptics import ADJECTIVES, OPPOSITES, material_uses
-from pipeline.perception.paper_words import touch_features
+from pipeline.perception.haptics import ADJECTIVES, OPPOSITES, material_uses, touch_features
 from pipeline.perception.thresholds import best_split
 
 FORMAT = "matcha-perception-calibration/2"
@@ -114,7 +113,8 @@ def weight_density(table: pd.DataFrame) -> dict[str, dict[str, float]]:
 
 
 def touch_density(table: pd.DataFrame) -> dict[str, dict[str, dict[str, float]]]:
-    """Mean and spread of each touch feature per material (the paper protocol's touch evidence)."""
+    """Mean and spread of each touch feature per material: which material a touch's readings indicate
+    (recorded beside every touch sentence, so that sentence and readings can be compared)."""
     out: dict[str, dict[str, dict[str, float]]] = {}
     for material, group in table.groupby("material"):
         rows = group[["stiffness", "temperature_drop_c", "friction"]].to_dict("records")

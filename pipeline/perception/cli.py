@@ -1,4 +1,5 @@
-"""Subcommands of the perception part: `matcha calibrate`, `matcha predict`, `matcha world demo`."""
+"""Subcommands of the perception part: `matcha predict`, `matcha world demo` (`matcha calibrate`,
+which counts every protocol's sentences, is registered by `pipeline.protocols.cli`)."""
 
 from __future__ import annotations
 
@@ -8,29 +9,7 @@ from pathlib import Path
 
 from pipeline.params import Params
 from pipeline.paths import DATASET_DIR, PERCEPTION_CALIBRATION, SOUND_MODEL
-from pipeline.types import SKILLS, Protocol, SoundMode
-
-
-def run_calibrate(args: argparse.Namespace, params: Params) -> int:
-    """Measure sampled objects in the world and write models/perception.json (+ plot)."""
-    from pipeline.perception.calibrate import run_calibration
-
-    calibration = run_calibration(
-        params,
-        Path(args.sound_model),
-        Path(args.dataset),
-        Path(args.out),
-        Path(args.plot) if args.plot else None,
-    )
-    thresholds = ", ".join(f"{word} {value:.3g}" for word, value in calibration.haptic_thresholds.items())
-    bands = ", ".join(
-        f"{b['material']} < {b['upper_g']:.1f} g" if b["upper_g"] is not None else b["material"]
-        for b in calibration.weight_bands
-    )
-    print(f"calibrate: {calibration.objects} objects → {args.out}")
-    print(f"  haptic thresholds: {thresholds}")
-    print(f"  weight bands: {bands}")
-    return 0
+from pipeline.types import SKILLS, ClipPool, SoundMode
 
 
 def run_predict(args: argparse.Namespace, params: Params | None) -> int:
@@ -86,23 +65,22 @@ def run_predict(args: argparse.Namespace, params: Params | None) -> int:
 
 
 def _demo_perceivers(args: argparse.Namespace, params: Params) -> dict[SoundMode, object] | None:
-    """Perceivers for both sound modes, or None (with a note) when calibration or sound model is missing."""
-    from pipeline.perception.perceiver import Perceiver
+    """Perceivers of the extended protocol's sentences for both sound modes, or None (with a note)
+    when calibration or sound model is missing."""
+    from pipeline.perception.measured import MeasuredSentences
+    from pipeline.perception.perceiver import Perceiver, PerceptionModels
+    from pipeline.perception.sentences import DescriptionContext
 
     missing = [str(p) for p in (args.calibration, args.sound_model) if not Path(p).is_file()]
     if missing:
         print(f"note: {', '.join(missing)} not found: showing readings only (run `dvc repro calibrate`)")
         return None
+    models = PerceptionModels.from_files(
+        Path(args.calibration), Path(args.sound_model), Path(args.dataset), ClipPool.EVALUATION
+    )
+    weight_mode = str(params.protocols.extended.weight_mode)
     return {
-        mode: Perceiver(
-            Path(args.calibration),
-            Path(args.sound_model),
-            Path(args.dataset),
-            mode,
-            params.agent.weight_mode,
-            args.seed,
-            Protocol.EXTENDED,
-        )
+        mode: Perceiver(models, MeasuredSentences(), DescriptionContext(args.seed, mode, weight_mode))
         for mode in SoundMode
     }
 
@@ -151,16 +129,7 @@ def run_world_demo(args: argparse.Namespace, params: Params) -> int:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    """Add `calibrate`, `predict` and `world demo` to the `matcha` parser."""
-    parser = sub.add_parser(
-        "calibrate", help="fit perception thresholds and sentence frequencies in the world"
-    )
-    parser.add_argument("--sound-model", default=str(SOUND_MODEL), help="trained sound classifier")
-    parser.add_argument("--dataset", default=str(DATASET_DIR), help="folder of clips.parquet and clips/")
-    parser.add_argument("--out", default=str(PERCEPTION_CALIBRATION), help="calibration file to write")
-    parser.add_argument("--plot", default="plots/perception_readings.png", help="PNG plot ('' for none)")
-    parser.set_defaults(handler=run_calibrate)
-
+    """Add `predict` and `world demo` to the `matcha` parser."""
     predict = sub.add_parser(
         "predict",
         help="name the material of impact-sound files (a file that fails is reported, the rest go on)",

@@ -8,7 +8,9 @@ needs the object to be hard).
 
 from __future__ import annotations
 
+import math
 import re
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -83,3 +85,35 @@ def haptic_sentence(readings: TouchReadings, thresholds: dict[str, float], rng: 
     most = max(len(set(required_words(p))) for p in holding)
     best = [p for p in holding if len(set(required_words(p))) == most]
     return f"It feels {best[int(rng.integers(len(best)))]}."
+
+
+MIN_STD = 1e-3  # floor of a touch density's spread (a material whose readings never vary)
+
+
+def touch_features(stiffness: float, temperature_drop_c: float, friction: float) -> dict[str, float]:
+    """The touch readings the haptic densities are fitted on (stiffness on a log scale)."""
+    return {
+        "log10_stiffness": math.log10(max(stiffness, 1e-9)),
+        "temperature_drop_c": temperature_drop_c,
+        "friction": friction,
+    }
+
+
+def touch_material(readings: TouchReadings, density: Mapping[str, Mapping[str, Mapping[str, float]]]) -> str:
+    """The material whose calibrated touch-reading densities (independent normals) explain `readings`
+    best; a reading that is not finite (no stroke samples) is left out."""
+    features = touch_features(readings.stiffness, readings.temperature_drop_c, readings.friction)
+    if not density:
+        raise ValueError("the calibration has no touch densities; re-run `matcha calibrate`")
+
+    def log_likelihood(material: str) -> float:
+        total = 0.0
+        for name, value in features.items():
+            stats = density[material].get(name)
+            if stats is None or not math.isfinite(value):
+                continue
+            std = max(stats["std"], MIN_STD)
+            total += -0.5 * ((value - stats["mean"]) / std) ** 2 - math.log(std)
+        return total
+
+    return max(density, key=log_likelihood)

@@ -1,13 +1,16 @@
-"""P(sentence | material) from the calibration's sentence counts of one protocol, for the planners."""
+"""P(sentence | material) of one protocol, for the planners: counted per material by the calibration,
+or fixed by the protocol's rules (`SentenceRules.exact_tables`)."""
 
 from __future__ import annotations
 
 import math
 import re
+from collections.abc import Mapping
 from pathlib import Path
 
 from pipeline.perception.calibration import Calibration
-from pipeline.types import Protocol
+from pipeline.perception.sentences import SentenceRules, SentenceTable
+from pipeline.types import Protocol, Skill
 
 _TWO_WAY = re.compile(r"^(.*?)It could be (.+?) with a \d+% chance, or (.+?) with a \d+% chance\.$")
 _NUMERIC_WEIGHT = re.compile(r"^It weighs (\d+(?:\.\d+)?)\s*g\.$")
@@ -23,39 +26,84 @@ def canonical_sentence(sentence: str) -> str:
 
 
 class SentenceLikelihood:
-    """Smoothed per-material sentence frequencies of every skill and description mode of one protocol."""
+    """Per-material sentence probabilities of every skill and table of one protocol.
 
-    def __init__(self, calibration: Calibration, protocol: Protocol, smoothing: float = SMOOTHING):
-        self.protocol = Protocol(protocol)
-        if self.protocol not in calibration.sentences:
-            raise ValueError(
-                f"the calibration counts no sentences of protocol {str(self.protocol)!r}; re-run calibrate"
-            )
-        self.materials = list(calibration.materials)
-        self.tables = calibration.sentences[self.protocol]
-        self.density = calibration.weight_density
+    `counted` tables (sentence → material → count, from the calibration) are smoothed; `exact`
+    tables (sentence → material → probability) are the protocol's own rules and used as they are.
+    A numeric weight ("It weighs 148g.") is scored against the calibrated mass densities.
+    """
+
+    def __init__(
+        self,
+        materials: list[str],
+        counted: Mapping[str, Mapping[str, SentenceTable]],
+        exact: Mapping[str, Mapping[str, SentenceTable]],
+        weight_density: Mapping[str, Mapping[str, float]],
+        repeatable: frozenset[Skill],
+        smoothing: float = SMOOTHING,
+    ) -> None:
+        self.materials = list(materials)
+        self.counted = counted
+        self.exact = exact
+        self.density = weight_density
+        self.repeatable = repeatable
         self.smoothing = float(smoothing)
 
     @classmethod
-    def load(cls, path: Path, protocol: Protocol) -> SentenceLikelihood:
+    def of_protocol(
+        cls, calibration: Calibration, protocol: Protocol, rules: SentenceRules
+    ) -> SentenceLikelihood:
+        """The likelihood of `protocol` (whose sentence model is `rules`) from a calibration."""
+        if rules.counted_tables and str(protocol) not in calibration.sentences:
+            raise ValueError(
+                f"the calibration counts no sentences of protocol {str(protocol)!r}; re-run calibrate"
+            )
+        return cls(
+            calibration.materials,
+            calibration.sentences.get(str(protocol), {}),
+            rules.exact_tables(),
+            calibration.weight_density,
+            rules.repeatable,
+        )
+
+    @classmethod
+    def load(cls, path: Path, protocol: Protocol, rules: SentenceRules) -> SentenceLikelihood:
         """From models/perception.json (written by `matcha calibrate`)."""
-        return cls(Calibration.load(path), protocol)
+        return cls.of_protocol(Calibration.load(path), protocol, rules)
+
+    @property
+    def tables(self) -> dict[str, dict[str, SentenceTable]]:
+        """skill → table → sentences with their counts or probabilities (every table of the protocol)."""
+        merged: dict[str, dict[str, SentenceTable]] = {}
+        for source in (self.counted, self.exact):
+            for skill, tables in source.items():
+                merged.setdefault(skill, {}).update(tables)
+        return merged
 
     def uniform(self) -> dict[str, float]:
         return dict.fromkeys(self.materials, 1.0 / len(self.materials))
 
     def likelihood(self, skill: str, sentence: str) -> dict[str, float]:
-        """P(sentence | material) for every material, smoothed (> 0); an unknown sentence gives uniform."""
+        """P(sentence | material) for every material; a sentence no table knows gives uniform."""
         text = canonical_sentence(sentence)
-        numeric = self.protocol is Protocol.EXTENDED and skill == "weigh"
-        if numeric and (match := _NUMERIC_WEIGHT.match(text)):
-            return self._numeric_weight(float(match.group(1)))
-        for table in self.tables.get(skill, {}).values():
+        for table in self.exact.get(skill, {}).values():
+            if text in table:
+                return {m: float(table[text].get(m, 0.0)) for m in self.materials}
+        for table in self.counted.get(skill, {}).values():
             if text in table:
                 return self._from_counts(table, text)
+        if skill == Skill.WEIGH and (match := _NUMERIC_WEIGHT.match(text)):
+            return self._numeric_weight(float(match.group(1)))
         return self.uniform()
 
-    def _from_counts(self, table: dict[str, dict[str, int]], text: str) -> dict[str, float]:
+    def probabilities(self, skill: str, table: str) -> dict[str, dict[str, float]]:
+        """One table as sentence → material → P(sentence | material) (counts smoothed)."""
+        if table in self.exact.get(skill, {}):
+            return {s: dict(row) for s, row in self.exact[skill][table].items()}
+        counts = self.counted.get(skill, {}).get(table, {})
+        return {s: self._from_counts(counts, s) for s in counts}
+
+    def _from_counts(self, table: SentenceTable, text: str) -> dict[str, float]:
         vocabulary = len(table) + 1  # +1: room for sentences never seen in calibration
         out = {}
         for material in self.materials:

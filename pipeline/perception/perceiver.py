@@ -1,166 +1,144 @@
 """The perceiver: one skill's raw readings → the sentence the agent is told (pipeline.types.Feedback).
 
-The protocol picks the sentence model: `extended` says what the readings measure (the most specific
-Table 1 phrase that holds, the weight band's words or grams, the extended sound sentences);
-`paper` assigns each object Table 1 phrases of the material its readings indicate and phrases
-knocks as the paper does (pipeline.perception.paper_words).
+The models (calibration, sound classifier, recorded clips) are loaded once (`PerceptionModels.load`);
+a perceiver is cheap to build from them for every episode. What the sentences are is the protocol's
+sentence model (`pipeline.perception.sentences.SentenceRules`); the perceiver runs it and records the
+evidence each sentence was based on.
 """
 
 from __future__ import annotations
 
 import zlib
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, Protocol
 
 import numpy as np
 
+from pipeline.paths import DATASET_DIR, PERCEPTION_CALIBRATION, SOUND_FOLDS, SOUND_MODEL
 from pipeline.perception.calibration import Calibration
-from pipeline.perception.haptics import ADJECTIVES, adjective_holds, haptic_sentence
-from pipeline.perception.paper_words import (
-    paper_sound_sentence,
-    paper_touch_sentence,
-    paper_weight_sentence,
-    touch_material,
-)
-from pipeline.perception.sound import ImpactClip, ImpactSounds, impact_gain, sound_sentence
-from pipeline.perception.weight import weight_band, weight_sentence
+from pipeline.perception.haptics import ADJECTIVES, adjective_holds, touch_material
+from pipeline.perception.sentences import DescriptionContext, SentenceRules
+from pipeline.perception.sound import ImpactSounds
+from pipeline.perception.weight import weight_band
 from pipeline.types import (
+    ClipPool,
     Feedback,
     KnockReadings,
-    Protocol,
     SceneObject,
+    Skill,
     SkillResult,
-    SoundMode,
     TouchReadings,
     WeighReadings,
-    WeightMode,
 )
+from training.predict import SoundPrediction
+
+POOL_SPLITS: dict[ClipPool, tuple[str, ...]] = {
+    ClipPool.EVALUATION: ("test",),
+    ClipPool.HELD_OUT: ("train", "val"),
+}
 
 
-def failure_sentence(result: SkillResult) -> str:
-    """What the agent hears when a motion failed, or when a pick did not end in the container."""
-    if result.motion_ok:
-        return "It is not in the container."
-    reason = result.failure or ""
-    if "out of reach" in reason:
-        return "The robot cannot reach it."
-    if result.skill == "pick_up":
-        return "The grasp failed."
-    if "slipped" in reason:
-        return "It slipped out of the grasp."
-    return f"The robot failed to {result.skill.replace('_', ' ')} it."
+class ClipClassifier(Protocol):
+    """A sound model that names the material of a recorded clip (`clip_id`: which recording it is)."""
+
+    sample_rate: int
+
+    def predict(self, audio: np.ndarray, clip_id: str | None = None) -> SoundPrediction: ...
+
+
+@dataclass(frozen=True)
+class PerceptionModels:
+    """What every perceiver of a process shares: calibration, sound model and the clip pool."""
+
+    calibration: Calibration
+    classifier: ClipClassifier
+    sounds: ImpactSounds
+    pool: ClipPool
+
+    @classmethod
+    def load(cls, root: Path, pool: ClipPool) -> PerceptionModels:
+        """The models of a checkout at `root` for clip `pool` (evaluation: the test clips and the
+        final model; held out: the other clips and the out-of-fold models)."""
+        root = Path(root)
+        model = SOUND_MODEL if pool is ClipPool.EVALUATION else SOUND_FOLDS
+        return cls.from_files(root / PERCEPTION_CALIBRATION, root / model, root / DATASET_DIR, pool)
+
+    @classmethod
+    def from_files(
+        cls, calibration_path: Path, sound_model_path: Path, dataset_dir: Path, pool: ClipPool
+    ) -> PerceptionModels:
+        """The models from their files (`sound_model_path`: the final model for the evaluation pool,
+        the out-of-fold models for the held-out pool)."""
+        from training.predict import OutOfFoldClassifier, SoundClassifier
+
+        calibration = Calibration.load(calibration_path)
+        expect = {"sample_rate": calibration.sample_rate}
+        classifier: ClipClassifier
+        if pool is ClipPool.EVALUATION:
+            classifier = SoundClassifier.load(sound_model_path, expect=expect)
+        else:
+            classifier = OutOfFoldClassifier.load(sound_model_path, expect=expect)
+        sounds = ImpactSounds(
+            dataset_dir, POOL_SPLITS[pool], classifier.sample_rate, calibration.thud_level_db
+        )
+        return cls(calibration, classifier, sounds, pool)
 
 
 class Perceiver:
-    """Turns SkillResults into Feedback with the calibrated thresholds and the trained sound model."""
+    """Describes one episode's skill results with `models` under a protocol's `rules`."""
 
-    def __init__(
-        self,
-        calibration_path: Path,
-        sound_model_path: Path,
-        dataset_dir: Path,
-        sound_mode: str,
-        weight_mode: str,
-        seed: int,
-        protocol: Protocol,
-    ):
-        from training.predict import SoundClassifier
-
-        calibration = Calibration.load(calibration_path)
-        classifier = SoundClassifier.load(sound_model_path, expect={"sample_rate": calibration.sample_rate})
-        sounds = ImpactSounds(dataset_dir, classifier.sample_rate, calibration.thud_level_db)
-        self._setup(calibration, classifier, sounds, sound_mode, weight_mode, seed, protocol)
-
-    @classmethod
-    def from_parts(
-        cls,
-        calibration: Calibration,
-        classifier,
-        sounds: ImpactSounds,
-        sound_mode: str,
-        weight_mode: str,
-        seed: int,
-        protocol: Protocol,
-    ) -> Perceiver:
-        """A perceiver from objects already in memory (used by `matcha calibrate` and tests)."""
-        perceiver = cls.__new__(cls)
-        perceiver._setup(calibration, classifier, sounds, sound_mode, weight_mode, seed, protocol)
-        return perceiver
-
-    def _setup(self, calibration, classifier, sounds, sound_mode, weight_mode, seed, protocol) -> None:
-        sound_mode = SoundMode.parse(sound_mode, "sound mode")
-        weight_mode = WeightMode.parse(weight_mode, "weight mode")
-        self.calibration, self.classifier, self.sounds = calibration, classifier, sounds
-        self.sound_mode, self.weight_mode, self.seed = sound_mode, weight_mode, int(seed)
-        self.protocol = Protocol(protocol)
-
-    @staticmethod
-    def object_key(obj: SceneObject) -> str:
-        """Names an object within its episode (and apart from other scenes' objects of the same id)."""
-        return f"{obj.object_id}|{obj.truth.mass_kg:.9f}"
+    def __init__(self, models: PerceptionModels, rules: SentenceRules, context: DescriptionContext) -> None:
+        self.models = models
+        self.rules = rules
+        self.context = context
 
     def rng_for(self, obj: SceneObject, result: SkillResult) -> np.random.Generator:
-        """Random stream of one description: fixed by the perceiver seed, the object and the skill's time."""
+        """Random stream of one description: fixed by the episode seed, the object and the skill's time."""
         key = f"{obj.object_id}|{result.skill}|{result.t_start:.6f}|{obj.truth.mass_kg:.9f}".encode()
-        return np.random.default_rng([self.seed, zlib.crc32(key)])
-
-    def hear(self, material: str, readings: KnockReadings, rng: np.random.Generator):
-        """The clip a knock plays and the classifier's prediction for it."""
-        gain = impact_gain(readings.impulse, self.calibration.reference_impulse.get(material, 0.0))
-        clip: ImpactClip = self.sounds.play(material, gain, rng)
-        return clip, self.classifier.predict(clip.audio)
+        return np.random.default_rng([self.context.seed, zlib.crc32(key)])
 
     def describe(self, obj: SceneObject, result: SkillResult) -> Feedback:
         """The sentence for `result` of a skill on `obj`, with the evidence it was based on."""
         rng = self.rng_for(obj, result)
-        evidence: dict = {
+        evidence: dict[str, Any] = {
             "readings": result.readings.as_dict() if result.readings is not None else {},
             "motion_ok": result.motion_ok,
             "failure": result.failure,
+            "failure_kind": result.failure_kind,
         }
-        if result.skill == "pick_up":
-            text = "It is in the container." if result.in_container else failure_sentence(result)
-            return Feedback(
-                text=text, modality="action", evidence={**evidence, "in_container": result.in_container}
-            )
+        if result.skill is Skill.PICK_UP:
+            evidence["in_container"] = result.in_container
+            return Feedback(text=self.rules.pick(result), modality="action", evidence=evidence)
         if not result.motion_ok:
-            return Feedback(text=failure_sentence(result), modality="action", evidence=evidence)
+            return Feedback(text=self.rules.failure(result), modality="action", evidence=evidence)
         readings = result.readings
-        paper = self.protocol is Protocol.PAPER
+        calibration, context = self.models.calibration, self.context
         if isinstance(readings, KnockReadings):
-            clip, prediction = self.hear(obj.truth.material, readings, rng)
-            if not paper:
-                text = sound_sentence(prediction.probabilities, prediction.material, self.sound_mode, rng)
-            elif clip.clip_id is None:  # no recording of this material: the paper knows it for certain
-                text = paper_sound_sentence({obj.truth.material: 1.0}, self.sound_mode, rng)
-            else:
-                text = paper_sound_sentence(prediction.probabilities, self.sound_mode, rng)
+            clip = self.rules.clip(obj, readings, self.models.sounds, calibration, context, rng)
+            prediction = self.models.classifier.predict(clip.audio, clip.clip_id)
             evidence.update(
-                protocol=self.protocol,
-                sound_mode=self.sound_mode,
+                sound_mode=context.sound_mode,
                 clip_id=clip.clip_id,
+                clip_pool=self.models.pool,
                 gain=clip.gain,
                 predicted=prediction.material,
                 probabilities=dict(prediction.probabilities),
             )
+            text = self.rules.sound(obj, clip, prediction, context, rng)
             return Feedback(
                 text=text, modality="sound", evidence=evidence, audio=clip.audio, audio_rate=clip.sample_rate
             )
         if isinstance(readings, TouchReadings):
-            thresholds = self.calibration.haptic_thresholds
+            thresholds = calibration.haptic_thresholds
             evidence["adjectives"] = [w for w in ADJECTIVES if adjective_holds(w, readings, thresholds)]
-            if paper:
-                material = touch_material(readings, self.calibration.touch_density)
-                evidence["indicated_material"] = material
-                text = paper_touch_sentence(material, self.seed, self.object_key(obj))
-            else:
-                text = haptic_sentence(readings, thresholds, rng)
+            evidence["indicated_material"] = touch_material(readings, calibration.touch_density)
+            text = self.rules.touch(obj, readings, calibration, context, rng)
             return Feedback(text=text, modality="haptics", evidence=evidence)
         if isinstance(readings, WeighReadings):
-            mass, bands = readings.mass_g, self.calibration.weight_bands
-            evidence.update(weight_mode=self.weight_mode, band=weight_band(mass, bands))
-            if paper:
-                text = paper_weight_sentence(mass, bands, self.seed, self.object_key(obj))
-            else:
-                text = weight_sentence(mass, self.weight_mode, bands, rng)
+            evidence.update(
+                weight_mode=context.weight_mode, band=weight_band(readings.mass_g, calibration.weight_bands)
+            )
+            text = self.rules.weight(obj, readings, calibration, context, rng)
             return Feedback(text=text, modality="weight", evidence=evidence)
         raise ValueError(f"no sentence for the readings of skill {result.skill!r}: {readings!r}")

@@ -1,10 +1,11 @@
-"""Sound: what a knock sounds like, and what the trained classifier makes of it.
+"""Sound: the recorded impacts a knock can play, and the extended protocol's knock sentences.
 
-A knock plays a recorded impact of the object's material from the *test* split of the clip manifest,
-scaled by how hard the arm actually hit (impulse relative to the calibrated typical impulse of that
-material). A material without recordings (fibre) gives a near-silent, low thud synthesised from
-the impact. The classifier (training.predict.SoundClassifier) turns the clip into the distinct or
-indistinct sentence of vocabulary.py.
+The clips come from one pool of the clip manifest's splits: the *test* split for evaluation episodes,
+the other splits for calibration and demonstrations (what was fitted never hears an evaluation
+clip). Which clip a knock plays is the protocol's (`SentenceRules.clip`): under the extended
+protocol a new clip each knock, scaled by how hard the arm actually hit (impulse relative to the
+calibrated typical impulse of that material). A material without recordings (fibre) gives a
+near-silent, low thud synthesised from the impact.
 """
 
 from __future__ import annotations
@@ -51,33 +52,41 @@ def thud(sample_rate: int, level_db: float, gain: float, rng: np.random.Generato
 
 
 class ImpactSounds:
-    """Test-split recordings per material, ready to be played when an object is knocked."""
+    """The recordings of some splits of the clip manifest, per material, ready to be played."""
 
-    def __init__(self, dataset_dir: Path, sample_rate: int, thud_level_db: float):
+    def __init__(self, dataset_dir: Path, splits: tuple[str, ...], sample_rate: int, thud_level_db: float):
         self.dataset_dir = Path(dataset_dir)
+        self.splits = tuple(splits)
         manifest = read_manifest(self.dataset_dir / MANIFEST_FILE)
-        test = manifest[manifest["split"] == "test"]
+        pool = manifest[manifest["split"].isin(self.splits)]
         self.clip_ids: dict[str, list[str]] = {
-            material: sorted(group["clip_id"]) for material, group in test.groupby("material")
+            material: sorted(group["clip_id"]) for material, group in pool.groupby("material")
         }
         self.sample_rate = int(sample_rate)
         self.thud_level_db = float(thud_level_db)
         self._cache: dict[str, np.ndarray] = {}
 
-    def _decoded(self, clip_id: str) -> np.ndarray:
+    def recordings(self, material: str) -> list[str]:
+        """The clip ids of `material` in the pool (sorted; empty for a material without recordings)."""
+        return self.clip_ids.get(material, [])
+
+    def audio(self, clip_id: str) -> np.ndarray:
+        """One decoded clip (mono float32 at `sample_rate`), decoded once."""
         if clip_id not in self._cache:
             self._cache[clip_id] = load_decoded(self.dataset_dir, clip_id)
         return self._cache[clip_id]
 
+    def thud(self, gain: float, rng: np.random.Generator) -> ImpactClip:
+        """The knock on a material without recordings: a synthesised thud."""
+        return ImpactClip(thud(self.sample_rate, self.thud_level_db, gain, rng), self.sample_rate, None, gain)
+
     def play(self, material: str, gain: float, rng: np.random.Generator) -> ImpactClip:
-        """The sound of knocking an object of `material` (a random test clip, or a thud)."""
-        clip_ids = self.clip_ids.get(material)
+        """A random recording of `material` scaled by `gain` (or a thud when there is none)."""
+        clip_ids = self.recordings(material)
         if not clip_ids:
-            return ImpactClip(
-                thud(self.sample_rate, self.thud_level_db, gain, rng), self.sample_rate, None, gain
-            )
+            return self.thud(gain, rng)
         clip_id = clip_ids[int(rng.integers(len(clip_ids)))]
-        audio = np.clip(self._decoded(clip_id) * gain, -1.0, 1.0).astype(np.float32)
+        audio = np.clip(self.audio(clip_id) * gain, -1.0, 1.0).astype(np.float32)
         return ImpactClip(audio, self.sample_rate, clip_id, gain)
 
 

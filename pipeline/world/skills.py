@@ -7,7 +7,7 @@ import mujoco
 import numpy as np
 
 from pipeline.params import WorldParams
-from pipeline.types import KnockReadings, PickReadings, TouchReadings, WeighReadings
+from pipeline.types import FailureKind, KnockReadings, PickReadings, TouchReadings, WeighReadings
 from pipeline.world.mjcf import CONTAINER_INNER_HALF, CONTAINER_POS, CONTAINER_WALL_HEIGHT, GRIPPER_OPEN
 from pipeline.world.robot import Arm
 
@@ -23,7 +23,11 @@ SENSOR_TIME_CONSTANT_S = 0.15  # first-order response of the fingertip thermomet
 
 
 class SkillFailure(RuntimeError):
-    """The motion could not be completed (slip, drop); the message says how."""
+    """The motion could not be completed; `kind` says how, the message in words."""
+
+    def __init__(self, kind: FailureKind, message: str) -> None:
+        super().__init__(message)
+        self.kind = kind
 
 
 class Skills:
@@ -100,7 +104,7 @@ class Skills:
         force = np.array(forces)
         touching = force > CONTACT_N
         if not touching.any():
-            raise SkillFailure("the fingertip never touched the object")
+            raise SkillFailure(FailureKind.NO_CONTACT, "the fingertip never touched the object")
         first = int(np.argmax(touching))
         last = first + int(np.argmin(touching[first:])) if not touching[first:].all() else len(force)
         z = np.array(heights)
@@ -133,7 +137,7 @@ class Skills:
             probe=probe,
         )
         if not pressed:
-            raise SkillFailure(f"could not press the object to {p.touch_force} N")
+            raise SkillFailure(FailureKind.NOT_PRESSED, f"could not press the object to {p.touch_force} N")
         arm.wait(0.1, probe)
         force, height = np.array(samples).T
         touching = force > CONTACT_N
@@ -197,7 +201,7 @@ class Skills:
         arm.wait(p.settle_s)
         loaded = self._mean_wrench(0.2)
         if not self._held(object_id, lifted[2]):
-            raise SkillFailure("the object slipped out of the grasp")
+            raise SkillFailure(FailureKind.SLIPPED, "the object slipped out of the grasp")
         mass_g = abs(loaded[2] - tare[2]) / GRAVITY * 1000.0 + float(rng.normal(0.0, p.weight_noise_g))
         arm.move(centre + np.array([0.0, 0.0, 0.002]), 0.6)
         arm.set_gripper(GRIPPER_OPEN, 0.2)
@@ -213,11 +217,11 @@ class Skills:
         arm.set_gripper(0.0, 0.25)
         arm.move(self._over(centre, CARRY_HEIGHT), 0.6)
         if not self._held(object_id, CARRY_HEIGHT):
-            raise SkillFailure("the object slipped out of the grasp while lifting")
+            raise SkillFailure(FailureKind.SLIPPED, "the object slipped out of the grasp while lifting")
         arm.move(self._over(drop, CARRY_HEIGHT), 1.0)
         arm.move(drop, 0.4)
         if not self._held(object_id, RELEASE_HEIGHT):
-            raise SkillFailure("the object was dropped on the way to the container")
+            raise SkillFailure(FailureKind.DROPPED, "the object was dropped on the way to the container")
         arm.set_gripper(GRIPPER_OPEN, 0.3)
         arm.move(self._over(drop, CARRY_HEIGHT + 0.03), 0.4)
         arm.wait(0.2)

@@ -7,7 +7,16 @@ import mujoco
 import numpy as np
 
 from pipeline.params import WorldParams
-from pipeline.types import SKILLS, CameraFrame, CameraView, ObjectPixels, Readings, Skill, SkillResult
+from pipeline.types import (
+    SKILLS,
+    CameraFrame,
+    CameraView,
+    FailureKind,
+    ObjectPixels,
+    Readings,
+    Skill,
+    SkillResult,
+)
 from pipeline.world.camera import object_pixels
 from pipeline.world.mjcf import ARM_JOINTS, CAMERA, FINGER_JOINTS, LINKS, build_mjcf
 from pipeline.world.recording import StateRecorder
@@ -92,7 +101,7 @@ class World:
         t_start = self.sim_time
         readings: Readings | None = None
         in_container: bool | None = None
-        failure = None
+        failure: tuple[FailureKind, str] | None = None
         try:
             if skill is Skill.KNOCK_ON:
                 readings = self._skills.knock_on(object_id)
@@ -102,16 +111,18 @@ class World:
                 readings = self._skills.weigh(object_id, rng)
             else:
                 readings, in_container = self._skills.pick_up(object_id)
-        except (Unreachable, SkillFailure) as error:
-            failure = str(error)
-            if skill is Skill.PICK_UP:
-                in_container = False
+        except Unreachable as error:
+            failure = (FailureKind.UNREACHABLE, str(error))
+        except SkillFailure as error:
+            failure = (error.kind, str(error))
+        if failure is not None and skill is Skill.PICK_UP:
+            in_container = False
         frames = [self.render()] if self.render_frames else []
         return SkillResult(
             skill=skill,
             object_id=object_id,
-            motion_ok=failure is None,
-            failure=failure,
+            failure_kind=failure[0] if failure else None,
+            failure=failure[1] if failure else None,
             readings=readings,
             trajectory=self._recorder.take(),
             frames=frames,

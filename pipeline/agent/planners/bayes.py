@@ -2,11 +2,13 @@
 
 Hypotheses: which object is the target (it has the instructed material) and the materials of the
 others (uniform, with replacement, over the remaining materials), for any number of objects. Each
-feedback sentence updates the posterior with P(sentence | material) of the episode's protocol from
-`models/perception.json`. The next command is the skill and object with the highest expected
-information gain about which object is the target (ties go to the first object in the scene's
-list); the planner picks up the most probable target once it is confident enough, when nothing more
-can be learnt, or when its action budget is spent.
+feedback sentence updates the posterior with P(sentence | material) of the episode's protocol (the
+calibration's counts in `models/perception.json`, or the protocol's own rules). A repeated action
+counts as new evidence only where the protocol's sentence model says so (under `paper` a knock
+replays the object's one clip: nothing is repeated). The next command is the skill and object with
+the highest expected information gain about which object is the target (ties go to the first
+object in the scene's list); the planner picks up the most probable target once it is confident
+enough, when nothing more can be learnt, or when its action budget is spent.
 """
 
 from __future__ import annotations
@@ -25,9 +27,7 @@ from pipeline.agent.planners.outcomes import (
     outcome_table,
 )
 from pipeline.agent.transcript import Observation, Transcript
-from pipeline.types import EXPLORING_SKILLS, Protocol, SoundMode
-
-REPEATABLE_SKILLS = ("knock_on",)  # a new clip each time; touch and weigh read the same again
+from pipeline.types import EXPLORING_SKILLS, SoundMode
 
 
 def first_best(gains: np.ndarray, tolerance: float = 1e-9) -> int:
@@ -74,10 +74,8 @@ class BayesPlanner(Planner):
         super().start(context)
         self._picked_reason = ""
         self.target_probability = np.zeros(0)
-        # the paper's weigh sentences are Table 1 words and numbers whatever the weight mode
-        weight_mode = context.weight_mode if context.protocol is Protocol.EXTENDED else None
         sound_mode = context.sound_mode if self.knows_sound_mode else None
-        self.tables = self._outcome_tables(sound_mode, weight_mode)
+        self.tables = self._outcome_tables(sound_mode, context.weight_mode)
 
     def _outcome_tables(self, sound_mode: str | None, weight_mode: str | None) -> dict[str, OutcomeTable]:
         """The informative skills' outcome tables for these description modes (computed once).
@@ -130,14 +128,27 @@ class BayesPlanner(Planner):
         """Posterior weights of the hypotheses given every observation, with the hypotheses."""
         configs, targets = self.hypotheses(transcript.target_material, len(transcript.names))
         log_post = np.zeros(len(configs))
-        for obs in transcript.observations:
-            if obs.command.skill not in EXPLORING_SKILLS:
-                continue
+        for obs in self.evidence(transcript):
             scores = self.likelihood.likelihood(obs.command.skill, obs.feedback)
             per_material = np.log(np.array([max(float(scores[m]), 1e-300) for m in self.materials]))
             log_post += per_material[configs[:, transcript.names.index(obs.command.object_name)]]
         post = np.exp(log_post - log_post.max())
         return post / post.sum(), configs, targets
+
+    def evidence(self, transcript: Transcript) -> list[Observation]:
+        """The exploring observations that are evidence: all of them, except repeats of an action
+        whose repeat the protocol does not make new evidence."""
+        seen: set[tuple[str, str]] = set()
+        evidence = []
+        for obs in transcript.observations:
+            key = (obs.command.skill, obs.command.object_name)
+            if obs.command.skill not in EXPLORING_SKILLS or (
+                key in seen and obs.command.skill not in self.likelihood.repeatable
+            ):
+                continue
+            seen.add(key)
+            evidence.append(obs)
+        return evidence
 
     def _target_marginal(self, post: np.ndarray, targets: np.ndarray, n: int) -> np.ndarray:
         return np.bincount(targets, weights=post, minlength=n)
@@ -173,7 +184,7 @@ class BayesPlanner(Planner):
             (skill, i)
             for i in range(len(names))
             for skill in self.tables
-            if skill in REPEATABLE_SKILLS or (skill, names[i]) not in done
+            if skill in self.likelihood.repeatable or (skill, names[i]) not in done
         ]
         gains = np.array([self.expected_gain(post, configs, targets, skill, obj) for skill, obj in options])
         if gains.max() < self.min_gain:

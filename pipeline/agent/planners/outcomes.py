@@ -26,6 +26,7 @@ class Likelihood(Protocol):
     """The part of `pipeline.perception.likelihood.SentenceLikelihood` the planner needs."""
 
     materials: list[str]
+    repeatable: frozenset[str]  # skills whose repeat on the same object is new evidence
 
     def likelihood(self, skill: str, sentence: str) -> dict[str, float]: ...
 

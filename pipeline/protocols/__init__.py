@@ -1,0 +1,67 @@
+"""The protocols an episode runs under, one object each (docs/protocols.md).
+
+`protocol_rules(name, params)` builds the `ProtocolRules` of a protocol from the `protocols`
+section of params.yaml; `paper` is the authors' code rule by rule (`pipeline.protocols.paper`),
+`extended` the project's extension (`pipeline.protocols.extended`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from pipeline.params import ProtocolsParams
+from pipeline.perception.measured import MeasuredSentences
+from pipeline.protocols.base import ProtocolRules
+from pipeline.protocols.extended import ExtendedChat
+from pipeline.protocols.paper import PaperChat, PaperSentences
+from pipeline.types import PaperSoundWords, Protocol
+
+PAPER_TITLE = "Paper protocol: the authors' code, rule by rule"
+EXTENDED_TITLE = "Extended protocol: the project's extension (not comparable with the paper's rows)"
+
+
+def paper_protocol(params: ProtocolsParams) -> ProtocolRules:
+    words = params.paper.sound_words
+    sound = "" if words is PaperSoundWords.OFFICIAL else " Knock adjectives: the paper's Table 1 (an option)."
+    return ProtocolRules(
+        name=Protocol.PAPER,
+        title=PAPER_TITLE,
+        summary=(
+            "The rules of the authors' code: its prompt verbatim, its `Human:` / `AI:` lines and 16/128-token"
+            " answers; each object gets one Table 1 phrase per modality of its material and one recorded"
+            " clip; knocks are phrased as the code does; a line without a command is answered"
+            ' "go on.", an unknown target is replaced by a random object, and after 5 of those a'
+            f" pick_up is forced.{sound}"
+        ),
+        chat=PaperChat(),
+        sentences=PaperSentences(words),
+        prompt_name=params.paper.prompt,
+        weight_mode="table1",
+        sound_words=str(words),
+    )
+
+
+def extended_protocol(params: ProtocolsParams) -> ProtocolRules:
+    return ProtocolRules(
+        name=Protocol.EXTENDED,
+        title=EXTENDED_TITLE,
+        summary=(
+            "Sentences say what the readings measure (the most specific Table 1 phrase that holds), our"
+            " prompt, and invalid commands are rejected: an episode can end without a pick."
+        ),
+        chat=ExtendedChat(params.extended),
+        sentences=MeasuredSentences(),
+        prompt_name=params.extended.prompt,
+        weight_mode=str(params.extended.weight_mode),
+    )
+
+
+PROTOCOLS: dict[Protocol, Callable[[ProtocolsParams], ProtocolRules]] = {
+    Protocol.PAPER: paper_protocol,
+    Protocol.EXTENDED: extended_protocol,
+}
+
+
+def protocol_rules(name: Protocol | str, params: ProtocolsParams) -> ProtocolRules:
+    """The protocol `name` with the settings of params.yaml's `protocols` section."""
+    return PROTOCOLS[Protocol.parse(str(name), "protocol")](params)
