@@ -62,9 +62,10 @@ stages:
     deps:
       - pipeline/world
       - pipeline/perception
+      - pipeline/protocols   # every protocol's sentence model
       - pipeline/audio/manifest.py
       - training/predict.py
-      - models/sound.pt
+      - models/sound_folds.pt   # the held-out clips' classifiers: calibration never hears a test clip
       - datasets/ycb_impact/clips.parquet
       - datasets/ycb_impact/clips
     params:
@@ -72,6 +73,7 @@ stages:
       - audio.sample_rate
       - world
       - calibrate
+      - protocols
     outs:
       - models/perception.json
     plots:
@@ -81,7 +83,7 @@ stages:
   demonstrations:
     cmd: matcha demonstrations --out demonstrations
     deps:
-      - models/sound.pt
+      - models/sound_folds.pt   # demonstrations knock the held-out clips, never a test clip
       - models/perception.json
       - datasets/ycb_impact/clips.parquet
       - datasets/ycb_impact/clips
@@ -89,6 +91,7 @@ stages:
       - training
     params:
       - agent
+      - protocols
       - world
       - generate.sound_modes
       - finetune.demo_agent
@@ -154,6 +157,7 @@ stages:
       - training
     params:
       - agent
+      - protocols
       - world
       - generate.episodes
       - generate.first_seed
@@ -176,6 +180,7 @@ stages:
       - training
     params:
       - agent
+      - protocols
       - world
       - generate.episodes
       - generate.first_seed

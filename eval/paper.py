@@ -1,8 +1,10 @@
 """The numbers the paper reports (its Table 2), as rows of their own, and what each of our agents is.
 
-The paper says "50 randomly generated scenarios for each setting", but its rates imply other counts
-of episodes (90.57% = 48/53, 56.67% = 17/30, 28.57% = 6/21, 19.05% = 4/21); the rows carry those
-implied counts so that they get Wilson intervals like ours.
+The paper says "50 randomly generated scenarios for each setting", but prints rates, not counts, and
+its rates do not fit 50 episodes (90.57% needs 53). The counts are therefore inferred: every k/n
+with IMPLIED_EPISODES[0] <= n <= IMPLIED_EPISODES[1] whose rate prints as the paper's. Where one
+count fits (90.57% = 48/53) the row gets its Wilson interval; where several do (28.57% = 6/21,
+8/28, ..., 16/56) the row shows the interval of the fewest episodes, the widest, and says so.
 """
 
 from __future__ import annotations
@@ -10,22 +12,33 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 PAPER_EPISODES_PER_SETTING = 50
+IMPLIED_EPISODES = (20, 60)  # the episode counts an inferred count may have (the code's default run: 30)
 PAPER_SOUND_ACCURACY = 14 / 15  # 93.33% on the paper's 15 test clips
 PAPER_SOUND_ONLY = 0.8918  # 1/3·p + 2/3·p² at p = 93.33%, distinct sound only
 PAPER_CHANCE = 1.0 / 3.0
 
 
+def implied_counts(percent: float, episodes: tuple[int, int] = IMPLIED_EPISODES) -> list[tuple[int, int]]:
+    """Every (successes, episodes) within `episodes` whose rate, to two decimals, is `percent`."""
+    low, high = episodes
+    return [(k, n) for n in range(low, high + 1) for k in range(n + 1) if round(100 * k / n, 2) == percent]
+
+
 @dataclass(frozen=True)
 class PaperRow:
-    """One LLM row of the paper's Table 2: successes / implied episodes per sound mode."""
+    """One LLM row of the paper's Table 2: the printed success rate (percent) per sound mode."""
 
     model: str
-    counts: dict[str, tuple[int, int]]  # sound mode → (successes, implied episodes)
+    rates: dict[str, float]  # sound mode → the rate as printed, in percent
+
+    def counts(self, mode: str) -> list[tuple[int, int]]:
+        """The (successes, episodes) the printed rate of `mode` may come from, fewest episodes first."""
+        return implied_counts(self.rates[mode]) if mode in self.rates else []
 
 
 PAPER_ROWS: tuple[PaperRow, ...] = (
-    PaperRow("text-davinci-003", {"distinct": (48, 53), "indistinct": (17, 30)}),
-    PaperRow("text-ada-001", {"distinct": (6, 21), "indistinct": (4, 21)}),
+    PaperRow("text-davinci-003", {"distinct": 90.57, "indistinct": 56.67}),
+    PaperRow("text-ada-001", {"distinct": 28.57, "indistinct": 19.05}),
 )
 SOUND_ONLY_ROW = "sound-only baseline"
 CHANCE_ROW = "chance"
@@ -58,5 +71,8 @@ def agent_label(agent: str) -> str:
         return f"replayed lines from {argument}"
     if kind in ("finetuned", "hf"):
         source = argument or "models/agent"
-        return f"LLM: {GGUF_DEFAULT_MODEL} fine-tuned on our bayes demonstrations ({source}; an extension)"
+        return (
+            f"LLM: {GGUF_DEFAULT_MODEL} fine-tuned on our bayes demonstrations ({source}): trained on our"
+            " logs; own chat prompt"
+        )
     return agent

@@ -9,7 +9,7 @@ from pathlib import Path
 import pandas as pd
 
 from eval.paper import PAPER_ROWS, base_agent
-from eval.report import Baselines
+from eval.report import Baselines, reads_own_prompt
 from eval.scores import SettingScore
 from pipeline.atomic import write_atomically
 from pipeline.stats import wilson_interval
@@ -23,12 +23,21 @@ def _percent(value: float | None) -> float | None:
     return None if value is None or math.isnan(value) else 100 * value
 
 
+def source_of(score: SettingScore) -> str:
+    """Where a row of ours stands beside the paper's."""
+    if base_agent(score.agent) == "bayes":
+        return "information limit"
+    return "ours, own prompt" if reads_own_prompt(score) else "ours"
+
+
 def success_frame(scores: list[SettingScore]) -> pd.DataFrame:
     """One row per setting (success rate and Wilson interval in percent), and the paper's reported
-    rows as rows of their own (protocol `paper`, source 'paper (reported)', implied episode counts)."""
+    rows as rows of their own (protocol `paper`, source 'paper (reported)', at the fewest episodes
+    their printed rate implies: the widest interval)."""
     rows = []
     for paper in PAPER_ROWS:
-        for mode, (successes, trials) in paper.counts.items():
+        for mode in paper.rates:
+            successes, trials = paper.counts(mode)[0]
             low, high = wilson_interval(successes, trials)
             rows.append(
                 {
@@ -46,7 +55,7 @@ def success_frame(scores: list[SettingScore]) -> pd.DataFrame:
             {
                 "setting": s.setting,
                 "protocol": s.protocol,
-                "source": "information limit" if base_agent(s.agent) == "bayes" else "ours",
+                "source": source_of(s),
                 "success_rate": _percent(s.success_rate),
                 "ci_low": _percent(s.ci_low),
                 "ci_high": _percent(s.ci_high),

@@ -3,6 +3,7 @@ bits per action) and `metrics/episodes.json`."""
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 from dataclasses import dataclass
@@ -13,6 +14,7 @@ import pandas as pd
 
 from eval.paper import (
     CHANCE_ROW,
+    IMPLIED_EPISODES,
     PAPER_CHANCE,
     PAPER_EPISODES_PER_SETTING,
     PAPER_ROWS,
@@ -23,29 +25,26 @@ from eval.paper import (
 )
 from eval.scores import SettingScore
 from eval.stats import CHANCE_SUCCESS, SoundAccuracy
+from pipeline.agent.prompt import PromptTemplate
 from pipeline.atomic import write_atomically
+from pipeline.params import ProtocolsParams
 from pipeline.perception.calibration import Calibration
-from pipeline.perception.information import ACTION_ROWS, mutual_information, table_bits, word_model_table
+from pipeline.perception.information import ACTION_ROWS, mutual_information, word_model_table
+from pipeline.perception.likelihood import SentenceLikelihood
 from pipeline.perception.vocabulary import DESCRIPTIONS
+from pipeline.protocols import protocol_rules
+from pipeline.protocols.paper import OFFICIAL_PROMPT
 from pipeline.stats import wilson_interval
-from pipeline.types import SKILLS, Protocol, SoundMode
+from pipeline.types import SKILLS, PaperSoundWords, Protocol, SoundMode
 
-PROTOCOL_TITLES = {
-    Protocol.PAPER: "Paper protocol: a reproduction under the paper's conditions",
-    Protocol.EXTENDED: "Extended protocol: the project's extension (not comparable with the paper's rows)",
-}
-PROTOCOL_NOTES = {
-    Protocol.PAPER: (
-        "Each object is given one Table 1 phrase per modality (weight numbers included) of the material"
-        " its measured readings indicate; knocks are phrased as the paper's code does; invalid commands"
-        " are replaced, not rejected. The paper's own rows are marked *paper (reported)*, with the"
-        " episode counts their rates imply."
-    ),
-    Protocol.EXTENDED: (
-        "Sentences say what the readings measure (the most specific Table 1 phrase that holds), our"
-        " prompt, and invalid commands are rejected: an episode can end without a pick."
-    ),
-}
+NO_PROMPT = hashlib.sha256(b"").hexdigest()  # what a planner (which reads no prompt) records
+OWN_PROMPT_TITLE = "Under the paper's environment rules, with an agent of our own (an extension)"
+OWN_PROMPT_NOTE = (
+    "These agents run under the paper protocol's rules (lines, command handling, sentences, clips) but"
+    " do not read the official prompt: a fine-tuned agent reads the one-line system message it was"
+    " trained with, in ChatML, and was trained on our own logs (successful `bayes` demonstrations)."
+    " They are not a reproduction of the paper's rows."
+)
 
 
 @dataclass(frozen=True)
@@ -102,14 +101,23 @@ def _protocols(scores: list[SettingScore]) -> list[str]:
     return [str(p) for p in Protocol if p in present] + sorted(present - {str(p) for p in Protocol})
 
 
+def _implied(counts: list[tuple[int, int]]) -> str:
+    """A printed rate with the interval of the fewest episodes that give it, and its other counts."""
+    if not counts:
+        return "—"
+    (successes, trials), *others = counts
+    low, high = wilson_interval(successes, trials)
+    also = f"; also {', '.join(f'{k}/{n}' for k, n in others)}" if others else ""
+    interval = f"[{100 * low:.1f}, {100 * high:.1f}]"
+    return f"{_percent(successes / trials)} {interval} ({successes}/{trials} inferred{also})"
+
+
 def paper_rows(modes: list[str]) -> list[list[str]]:
-    """The paper's Table 2 as rows of their own: LLMs with implied counts, the sound-only theory, chance."""
+    """The paper's Table 2 as rows of their own: LLMs with inferred counts, the sound-only theory, chance."""
     rows = []
     for paper in PAPER_ROWS:
         cells = [f"paper: {paper.model}", "paper (reported)", "LLM (OpenAI), as the paper ran it"]
-        for mode in modes:
-            counts = paper.counts.get(mode)
-            cells.append(_with_interval(*counts) if counts else "—")
+        cells += [_implied(paper.counts(mode)) for mode in modes]
         rows.append(cells)
     theory = f"1/3·p + 2/3·p² at the paper's p = {_percent(PAPER_SOUND_ACCURACY)}"
     rows.append(
@@ -120,20 +128,56 @@ def paper_rows(modes: list[str]) -> list[list[str]]:
     return rows
 
 
+def official_prompt_hash() -> str:
+    """The sha256 the paper protocol's official prompt (prompts.txt verbatim) is recorded with."""
+    return PromptTemplate.load(OFFICIAL_PROMPT).sha256
+
+
+def reads_own_prompt(score: SettingScore) -> bool:
+    """A paper-protocol agent that read a prompt other than the official one (planners read none)."""
+    return score.protocol == Protocol.PAPER and score.prompt_hash not in (
+        "",
+        NO_PROMPT,
+        official_prompt_hash(),
+    )
+
+
+def _header(modes: list[str]) -> list[str]:
+    header = ["Row", "Source", "What it is", *(f"{mode} (95% CI, successes/n)" for mode in modes)]
+    return [_row(header), _row(["---"] * len(header))]
+
+
+def _agent_rows(ours: list[SettingScore], source: str, modes: list[str]) -> list[str]:
+    by_key = {(s.agent, s.sound_mode): s for s in ours}
+    lines = []
+    for agent in dict.fromkeys(s.agent for s in ours):
+        label = agent_label(agent)
+        if any(s.sound_words == PaperSoundWords.TABLE1 for s in ours if s.agent == agent):
+            label += "; knock adjectives of the paper's Table 1 (an option, not the code's)"
+        lines.append(
+            _row([f"`{agent}`", source, label] + [_ours(by_key.get((agent, mode))) for mode in modes])
+        )
+    return lines
+
+
+def own_prompt_table(scores: list[SettingScore], modes: list[str]) -> list[str]:
+    """The paper protocol's agents that read a prompt of their own, in a table of their own."""
+    ours = [s for s in scores if reads_own_prompt(s)]
+    if not ours:
+        return []
+    return _header(modes) + _agent_rows(ours, "ours, paper environment rules, own prompt", modes)
+
+
 def protocol_table(
     protocol: str, scores: list[SettingScore], baselines: Baselines, modes: list[str]
 ) -> list[str]:
-    """One protocol's success table: our agents (and, for the paper protocol, the paper's rows)."""
-    header = ["Row", "Source", "What it is", *(f"{mode} (95% CI, successes/n)" for mode in modes)]
-    lines = [_row(header), _row(["---"] * len(header))]
+    """One protocol's success table: our agents (and, for the paper protocol, the paper's rows; its
+    agents with a prompt of their own are left to `own_prompt_table`)."""
+    lines = _header(modes)
     if protocol == Protocol.PAPER:
         lines += [_row(cells) for cells in paper_rows(modes)]
-    ours = [s for s in scores if s.protocol == protocol]
-    by_key = {(s.agent, s.sound_mode): s for s in ours}
-    source = f"ours, {protocol} protocol"
-    for agent in dict.fromkeys(s.agent for s in ours):
-        cells = [f"`{agent}`", source, agent_label(agent)]
-        lines.append(_row(cells + [_ours(by_key.get((agent, mode))) for mode in modes]))
+    ours = [s for s in scores if s.protocol == protocol and not reads_own_prompt(s)]
+    lines += _agent_rows(ours, f"ours, {protocol} protocol", modes)
     accuracy = baselines.sound_accuracy
     if accuracy is None:
         p_text, theory = "unknown p", _percent(None)
@@ -154,15 +198,40 @@ def protocol_table(
     return lines
 
 
+def _likelihoods(calibration: Calibration | None) -> dict[str, SentenceLikelihood | None]:
+    """Each protocol's sentence likelihood from the calibration (None where it counts none)."""
+    found: dict[str, SentenceLikelihood | None] = {}
+    for protocol in Protocol:
+        rules = protocol_rules(protocol, ProtocolsParams())
+        try:
+            found[str(protocol)] = (
+                None
+                if calibration is None
+                else SentenceLikelihood.of_protocol(calibration, protocol, rules.sentences)
+            )
+        except ValueError:  # a calibration made before the protocol existed
+            found[str(protocol)] = None
+    return found
+
+
+def _table_bits(likelihood: SentenceLikelihood | None, skill: str, table: str | None) -> float | None:
+    """Bits of one skill's table (`table` None: the skill's only table); None when there is none."""
+    if likelihood is None:
+        return None
+    tables = likelihood.tables.get(skill, {})
+    chosen = tables.get(table) if table else (next(iter(tables.values())) if len(tables) == 1 else None)
+    return None if chosen is None else mutual_information(chosen, likelihood.materials)
+
+
 def bits_rows(calibration: Calibration | None) -> list[BitsRow]:
-    """Bits per action for each skill (and knock mode), per protocol, from the calibration's counts
-    (None: no calibration, only the paper's word model)."""
-    sentences = calibration.sentences if calibration is not None else {}
-    materials = calibration.materials if calibration is not None else list(DESCRIPTIONS)
+    """Bits per action for each skill (and knock mode), per protocol: from the calibration's counts,
+    or the protocol's own rules where it fixes the sentences (None: no calibration, only the paper's
+    word model)."""
+    likelihoods = _likelihoods(calibration)
     rows = []
     for skill, table, modality in ACTION_ROWS:
         label = f"{skill} ({table})" if table else skill
-        measured = {str(p): table_bits(sentences.get(str(p), {}), materials, skill, table) for p in Protocol}
+        measured = {name: _table_bits(likelihood, skill, table) for name, likelihood in likelihoods.items()}
         theory = (
             None if modality is None else mutual_information(word_model_table(modality), list(DESCRIPTIONS))
         )
@@ -227,15 +296,26 @@ def render_report(
         "",
         f"Scored from `{source}`. Success rates count complete episodes; intervals are Wilson 95%.",
         f"The paper ran {PAPER_EPISODES_PER_SETTING} scenarios per setting with text-davinci-003 and"
-        " text-ada-001; its rates imply the counts shown. Every row says what it is: the paper's"
-        " reported rows, our agents under the paper's protocol, and our agents under the project's"
-        " extended protocol (docs/protocols.md).",
+        " text-ada-001. Every row says what it is: the paper's reported rows, our agents under the"
+        " paper protocol (the authors' code, rule by rule), agents of our own under its environment"
+        " rules, and our agents under the project's extended protocol (docs/protocols.md).",
         "",
     ]
     for protocol in _protocols(scores):
-        parts += [f"## {PROTOCOL_TITLES.get(Protocol(protocol), protocol)}", ""]
-        parts += [PROTOCOL_NOTES[Protocol(protocol)], ""]
+        rules = protocol_rules(protocol, ProtocolsParams())
+        parts += [f"## {rules.title}", "", rules.summary, ""]
         parts += [*protocol_table(protocol, scores, baselines, modes), ""]
+        if protocol == Protocol.PAPER:
+            parts += [
+                "The paper prints rates, not counts: the counts of its rows are inferred (every k/n with"
+                f" {IMPLIED_EPISODES[0]} to {IMPLIED_EPISODES[1]} episodes that gives the printed rate; the"
+                " interval is that of the fewest episodes, the widest). 48/53 exceeds the"
+                f" {PAPER_EPISODES_PER_SETTING} scenarios per setting the paper says it ran.",
+                "",
+            ]
+            own = own_prompt_table(scores, modes)
+            if own:
+                parts += [f"### {OWN_PROMPT_TITLE}", "", OWN_PROMPT_NOTE, "", *own, ""]
     parts += [
         "## Bits per action",
         "",

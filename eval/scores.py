@@ -49,6 +49,8 @@ class SettingScore:
     invalid_commands: int
     commands: int  # valid skill calls + invalid commands
     end_reasons: dict[str, int]
+    prompt_hash: str = ""  # sha256 of the prompt the agent read ("" when the index predates it)
+    sound_words: str = ""  # the paper protocol's knock adjectives (official | table1)
 
     @property
     def incomplete(self) -> int:
@@ -94,6 +96,8 @@ def score_setting(rows: pd.DataFrame) -> SettingScore:
         invalid_commands=invalid,
         commands=valid + invalid,
         end_reasons={str(k): int(v) for k, v in rows["end_reason"].value_counts().sort_index().items()},
+        prompt_hash=str(first.get("prompt_hash", "") or ""),
+        sound_words=str(first.get("sound_words", "") or ""),
     )
 
 

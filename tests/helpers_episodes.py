@@ -139,10 +139,10 @@ def scripted_episode(seed: int) -> EpisodeEvents:
     scene, _ = observe_scene(runtime().world, seed)
     names = scene.names
     lines = [
-        f"robot.knock_on({names[0]})",
-        f"robot.touch({names[1]})",
-        f"robot.weigh({names[2]})",
-        f"robot.pick_up({scene.by_id(scene.target_id).name})",
+        f"> robot.knock_on({names[0]})",
+        f"> robot.touch({names[1]})",
+        f"> robot.weigh({names[2]})",
+        f"> robot.pick_up({scene.by_id(scene.target_id).name})",
         "The knock sounded like the material I was asked for.",
     ]
     script = Path(_SCRIPTS.name) / f"seed{seed}.txt"

@@ -11,7 +11,8 @@ from pipeline.agent.backends.cache import CachedBackend, cache_key
 from pipeline.agent.backends.openai_server import OpenAIBackend
 from pipeline.agent.backends.replay import ReplayBackend
 from pipeline.agent.spec import build_agent, parse_agent_spec
-from pipeline.params import AgentParams
+from pipeline.params import AgentParams, ProtocolsParams
+from pipeline.protocols import protocol_rules
 from pipeline.types import Protocol
 
 
@@ -106,7 +107,8 @@ def test_agent_specs_parse(text: str, kind: str, argument: str | None, grammar: 
     [
         ("davinci", "unknown agent 'davinci'; valid agents: bayes"),
         ("openai", "needs an argument: openai:<model>"),
-        ("bayes+grammar", "takes no argument"),
+        ("bayes+grammar", "cannot be grammar-constrained"),
+        ("bayes:x", "takes no argument"),
         ("replay:x.txt+grammar", "cannot be grammar-constrained"),
     ],
 )
@@ -119,11 +121,11 @@ def test_replay_spec_builds_an_uncached_llm_agent(tmp_path: Path) -> None:
     lines = tmp_path / "lines.txt"
     lines.write_text("> robot.pick_up(blue block)\n")
     agent_params = AgentParams(cache_dir=tmp_path / "c")
+    paper = protocol_rules(Protocol.PAPER, ProtocolsParams())
     agent = build_agent(
-        f"replay:{lines}", agent_params, protocol=Protocol.PAPER, likelihood_path=tmp_path / "none"
+        parse_agent_spec(f"replay:{lines}"), paper.agent_setup(agent_params, tmp_path / "none")
     )
     assert agent.model == "lines.txt" and "robot.knock_on()" in agent.prompt_text
+    assert not isinstance(agent.backend, CachedBackend)
     with pytest.raises(FileNotFoundError, match="replay file"):
-        build_agent(
-            "replay:/nonexistent.txt", AgentParams(), protocol=Protocol.PAPER, likelihood_path=tmp_path
-        )
+        build_agent(parse_agent_spec("replay:/nonexistent.txt"), paper.agent_setup(AgentParams(), tmp_path))

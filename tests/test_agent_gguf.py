@@ -10,9 +10,16 @@ from pipeline.agent.backends.base import CompletionRequest, LLMBackendError
 from pipeline.agent.backends.gguf import GGUFBackend, default_model_path
 from pipeline.agent.grammar import command_gbnf, parse_command
 from pipeline.agent.prompt import PromptTemplate
-from pipeline.agent.transcript import Transcript, scene_line
+from pipeline.agent.transcript import Transcript
+from pipeline.params import ExtendedProtocolParams
+from pipeline.protocols.extended import ExtendedChat
 
 NAMES = ("yellow block", "blue block", "green block")
+EXTENDED = ExtendedChat(ExtendedProtocolParams())
+
+
+def extended_prompt(transcript: Transcript) -> str:
+    return EXTENDED.completion_prompt(PromptTemplate.load().text, transcript)
 
 
 @pytest.fixture(scope="module")
@@ -20,13 +27,13 @@ def smollm() -> GGUFBackend:
     return GGUFBackend(None, n_ctx=2048, n_threads=1)
 
 
-def paper_prompt(feedback: list[tuple[str, str]] = ()) -> str:
+def matcha_prompt(feedback: list[tuple[str, str]] = ()) -> str:
     transcript = Transcript("pick up the glass block", NAMES)
-    transcript.add(0, "human", scene_line("pick up the glass block", NAMES), 0.0)
+    transcript.add(0, "human", EXTENDED.scene_text("pick up the glass block", NAMES), 0.0)
     for i, (ai, said) in enumerate(feedback, start=1):
         transcript.add(i, "ai", ai, 0.0)
         transcript.add(i, "feedback", said, 0.0)
-    return PromptTemplate.load().completion(transcript)
+    return extended_prompt(transcript)
 
 
 def test_default_model_is_the_packaged_smollm2() -> None:
@@ -34,8 +41,8 @@ def test_default_model_is_the_packaged_smollm2() -> None:
     assert path.suffix == ".gguf" and "SmolLM2-135M" in path.name and path.stat().st_size > 50_000_000
 
 
-def test_smollm2_answers_the_paper_prompt_with_a_command(smollm: GGUFBackend) -> None:
-    answer = smollm.complete(CompletionRequest(prompt=paper_prompt(), max_tokens=32, seed=1))
+def test_smollm2_answers_the_matcha_prompt_with_a_command(smollm: GGUFBackend) -> None:
+    answer = smollm.complete(CompletionRequest(prompt=matcha_prompt(), max_tokens=32, seed=1))
     assert "\n" not in answer.text  # stopped at the end of the line
     parsed = parse_command(answer.text, NAMES)
     assert parsed.valid, (answer.text, parsed.error)
@@ -43,19 +50,19 @@ def test_smollm2_answers_the_paper_prompt_with_a_command(smollm: GGUFBackend) ->
     # greedy decoding: the same prompt gives the same line, also after the prefix was reused
     later = smollm.complete(
         CompletionRequest(
-            prompt=paper_prompt([(answer.text.strip(), "It weighs light.")]), max_tokens=32, seed=1
+            prompt=matcha_prompt([(answer.text.strip(), "It weighs light.")]), max_tokens=32, seed=1
         )
     )
-    again = smollm.complete(CompletionRequest(prompt=paper_prompt(), max_tokens=32, seed=1))
+    again = smollm.complete(CompletionRequest(prompt=matcha_prompt(), max_tokens=32, seed=1))
     assert again.text == answer.text and later.completion_tokens
 
 
 def test_grammar_constrained_answer_is_always_executable(smollm: GGUFBackend) -> None:
     odd_names = ("purple cylinder", "orange block on the left", "orange block on the right")
     transcript = Transcript("pick up the ceramic block", odd_names)
-    transcript.add(0, "human", scene_line("pick up the ceramic block", odd_names), 0.0)
+    transcript.add(0, "human", EXTENDED.scene_text("pick up the ceramic block", odd_names), 0.0)
     request = CompletionRequest(
-        prompt=PromptTemplate.load().completion(transcript), max_tokens=32, grammar=command_gbnf(odd_names)
+        prompt=extended_prompt(transcript), max_tokens=32, grammar=command_gbnf(odd_names)
     )
     answer = smollm.complete(request)
     assert parse_command(answer.text, odd_names).valid, answer.text

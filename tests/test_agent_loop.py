@@ -9,15 +9,19 @@ import pytest
 
 from pipeline.agent.backends.replay import ReplayBackend
 from pipeline.agent.base import EpisodeContext
-from pipeline.agent.commands import PaperCommands, StrictCommands, command_reader
+from pipeline.agent.commands import StrictCommands
 from pipeline.agent.llm_agent import LLMAgent
-from pipeline.agent.loop import ActionReport, ChatLimits, run_chat
+from pipeline.agent.loop import ActionReport, ChatSession, run_chat
 from pipeline.agent.prompt import PromptTemplate
+from pipeline.agent.rules import ChatRules, chat_turns
 from pipeline.agent.transcript import Transcript, instructed_material
-from pipeline.types import LLMCall, Protocol, Turn
+from pipeline.params import ExtendedProtocolParams
+from pipeline.protocols.extended import ExtendedChat
+from pipeline.types import EndReason, LLMCall, Skill, Turn
 
 NAMES = ("yellow block", "blue block", "green block")
 FEEDBACK = {"weigh": "It weighs light.", "knock_on": "It sounds tinkling.", "touch": "It feels hard."}
+EXTENDED = ExtendedChat(ExtendedProtocolParams())
 
 
 class FakeEnvironment:
@@ -27,36 +31,41 @@ class FakeEnvironment:
         self.sim_time = 0.0
         self.executed: list[tuple[str, str]] = []
 
-    def act(self, skill: str, object_name: str) -> ActionReport:
-        self.executed.append((skill, object_name))
+    def act(self, skill: Skill, object_name: str) -> ActionReport:
+        self.executed.append((str(skill), object_name))
         self.sim_time += 1.5
         if skill == "pick_up":
             return ActionReport("It is in the container.", in_container=True)
         return ActionReport(FEEDBACK[skill])
 
 
-def replay_agent(tmp_path: Path, lines: list[str]) -> tuple[LLMAgent, list[LLMCall]]:
+def replay_agent(
+    tmp_path: Path, lines: list[str], rules: ChatRules = EXTENDED
+) -> tuple[LLMAgent, list[LLMCall]]:
     path = tmp_path / "agent.txt"
     path.write_text("\n".join(lines) + "\n")
-    agent = LLMAgent("replay", ReplayBackend(path), PromptTemplate.load())
+    agent = LLMAgent("replay", ReplayBackend(path), PromptTemplate.load(), rules)
     calls: list[LLMCall] = []
     agent.start(EpisodeContext(seed=7, sound_mode="distinct", on_llm_call=calls.append))
     return agent, calls
 
 
-def play(agent: LLMAgent, env: FakeEnvironment, limits: ChatLimits | None = None, commands=None) -> tuple:
+def play(agent: LLMAgent, env: FakeEnvironment, rules: ChatRules = EXTENDED, seed: int = 7) -> tuple:
     turns: list[Turn] = []
-    result = run_chat(
-        agent,
+    session = ChatSession(
+        rules,
         env,
         instruction="pick up the glass block",
         names=NAMES,
         target="blue block",
-        limits=limits or ChatLimits(max_rounds=15, max_invalid=5),
+        seed=seed,
         emit=turns.append,
-        commands=commands,
     )
-    return result, turns
+    return run_chat(agent, session), turns
+
+
+def extended_with(**limits: int) -> ExtendedChat:
+    return ExtendedChat(ExtendedProtocolParams(**limits))
 
 
 def test_paper_example_episode_succeeds_and_asks_for_an_explanation(tmp_path: Path) -> None:
@@ -71,7 +80,7 @@ def test_paper_example_episode_succeeds_and_asks_for_an_explanation(tmp_path: Pa
     )
     env = FakeEnvironment()
     result, turns = play(agent, env)
-    assert result.success and result.end_reason == "picked" and result.picked == "blue block"
+    assert result.success and result.end_reason is EndReason.PICKED and result.picked == "blue block"
     assert result.rounds == 3 and result.invalid_commands == 0
     assert result.actions == {"knock_on": 1, "touch": 0, "weigh": 1, "pick_up": 1}
     assert env.executed == [("weigh", "yellow block"), ("knock_on", "blue block"), ("pick_up", "blue block")]
@@ -117,8 +126,8 @@ def test_invalid_commands_are_explained_counted_and_end_the_episode(tmp_path: Pa
     ]
     agent, _ = replay_agent(tmp_path, lines)
     env = FakeEnvironment()
-    result, turns = play(agent, env, ChatLimits(max_rounds=15, max_invalid=5))
-    assert result.end_reason == "max_invalid" and not result.success
+    result, turns = play(agent, env)
+    assert result.end_reason is EndReason.MAX_INVALID and not result.success
     assert result.invalid_commands == 5 and result.rounds == 5 and env.executed == []
     messages = [t.text for t in turns if t.speaker == "system"]
     assert "'metal block' is not an object in the scene" in messages[0]
@@ -127,102 +136,17 @@ def test_invalid_commands_are_explained_counted_and_end_the_episode(tmp_path: Pa
     assert "did not pick up" in [t.text for t in turns if t.speaker == "human"][-1]
 
 
-INVALID_LINES = [
-    "> robot.knock_on(metal block)",  # unknown object
-    "> robot.weigh(yellow block, blue block)",  # two objects
-    "> robot.lift(blue block)",  # unknown skill, known object
-    "hello",  # no command at all
-    "> robot.touch()",  # no object: the 5th invalid line forces a pick
-    "explanation",
-]
-
-
-def test_paper_protocol_replaces_invalid_commands_and_forces_a_pick(tmp_path: Path) -> None:
-    agent, _ = replay_agent(tmp_path, INVALID_LINES)
-    env = FakeEnvironment()
-    commands = command_reader(Protocol.PAPER, seed=11, max_invalid=5)
-    result, turns = play(agent, env, commands=commands)
-    assert isinstance(commands, PaperCommands)
-    assert result.invalid_commands == 5 and result.rounds == 5
-    assert result.end_reason == "forced_pick" and result.picked is not None
-    skills = [skill for skill, _ in env.executed]
-    # unknown object → random object (same skill); unknown skill → knock_on; forced pick_up last
-    assert skills == ["knock_on", "weigh", "knock_on", "knock_on", "pick_up"]
-    assert env.executed[2] == ("knock_on", "blue block")  # the object was valid: kept
-    assert all(name in NAMES for _, name in env.executed)
-    feedback = [t.text for t in turns if t.speaker == "feedback"]
-    knocked = env.executed[0][1]
-    assert feedback[0] == f"Invalid target. Randomly knock on the {knocked} instead. It sounds tinkling."
-    assert feedback[1].startswith("Invalid target. Randomly weigh the ") and feedback[1].endswith("light.")
-    assert feedback[2] == "It sounds tinkling."  # lift → knock_on without a note: the target was valid
-    assert feedback[4].startswith(
-        f"Too many invalid commands. Randomly pick up the {env.executed[4][1]} instead."
-    )
-    assert not [t for t in turns if t.speaker == "system"]  # nothing is rejected
-    assert result.success == (env.executed[4][1] == "blue block")
-
-
-def test_paper_substitutions_are_seeded(tmp_path: Path) -> None:
-    def executed(seed: int) -> list[tuple[str, str]]:
-        agent, _ = replay_agent(tmp_path, INVALID_LINES)
-        env = FakeEnvironment()
-        play(agent, env, commands=command_reader(Protocol.PAPER, seed=seed, max_invalid=5))
-        return env.executed
-
-    assert executed(3) == executed(3)
-    assert len({tuple(executed(seed)) for seed in range(8)}) > 1
-
-
 def test_extended_protocol_rejects_strictly() -> None:
-    assert isinstance(command_reader(Protocol.EXTENDED, seed=1, max_invalid=5), StrictCommands)
+    assert isinstance(EXTENDED.commands(seed=1), StrictCommands)
     resolution = StrictCommands().resolve("> robot.knock_on(metal block)", NAMES, 0)
-    assert resolution.command is None and resolution.invalid and "not an object" in str(resolution.message)
-
-
-PAPER_PREAMBLE = """The followings are conversations with an AI to complete tasks that require active information gathering from multimodalities. Otherwise, the materials of objects are unknown, and it will be ambiguous for an AI to choose the right object.
-AI has the following skills to help complete a task:
-1. "robot.knock_on()": to knock on any object and hear the sound to determine the material it consists of. Most of the materials can be determined by this skill.
-2. "robot.touch()": to touch with haptics sensors. It is useful for some of the materials.
-3. "robot.weigh()": to weigh objects if the knocking method is not proper.
-4. "robot.pick_up()": to pick up the targeted object. After this skill is performed, the episode will terminate with the result.
-Note that the tasks are always set to be accomplishable, and the selected skill should start with a ">" symbol."""  # noqa: E501
-
-PAPER_EXEMPLAR = """Human: "pick up the glass block" in the scene contains [yellow block, blue block, green block]
-AI: > robot.weigh(yellow block)
-Feedback: It weighs light.
-AI: > robot.weigh(blue block)
-Feedback: It weighs a little bit heavy.
-AI: > robot.knock_on(blue block)
-Feedback: It sounds tinkling.
-AI: > robot.pick_up(blue block)
-done()"""  # noqa: E501
-
-
-def test_paper_prompt_has_the_papers_preamble_and_exemplar_verbatim_and_four_more() -> None:
-    template = PromptTemplate.load("paper_5shot")
-    assert template.text.startswith(PAPER_PREAMBLE + "\n\n" + PAPER_EXEMPLAR + "\n")
-    scenes = [line for line in template.text.splitlines() if line.startswith("Human:")]
-    assert len(scenes) == 5
-    sizes = {line.count(",") + 1 for line in scenes}
-    assert {2, 3, 4} <= sizes  # scenes of 2, 3 and 4 objects, as the paper's code has
-    for line in template.text.splitlines():
-        if line.startswith("AI:"):
-            assert line.startswith("AI: > robot.") and line.endswith(")")
-    # every example command is executable in its own scene
-    from pipeline.agent.grammar import parse_command
-
-    names: list[str] = []
-    for line in template.text.splitlines():
-        if line.startswith("Human:"):
-            names = line.split("[", 1)[1].rstrip("]").split(", ")
-        elif line.startswith("AI:"):
-            assert parse_command(line[len("AI:") :], names).valid, line
+    assert resolution.command is None and resolution.invalid and "not an object" in str(resolution.reply)
 
 
 def test_round_limit_ends_the_episode(tmp_path: Path) -> None:
-    agent, _ = replay_agent(tmp_path, ["> robot.touch(yellow block)"] * 3 + ["I ran out of time."])
-    result, _ = play(agent, FakeEnvironment(), ChatLimits(max_rounds=3, max_invalid=5))
-    assert result.end_reason == "max_rounds" and result.rounds == 3 and result.actions["touch"] == 3
+    rules = extended_with(max_rounds=3)
+    agent, _ = replay_agent(tmp_path, ["> robot.touch(yellow block)"] * 3 + ["I ran out of time."], rules)
+    result, _ = play(agent, FakeEnvironment(), rules)
+    assert result.end_reason is EndReason.MAX_ROUNDS and result.rounds == 3 and result.actions["touch"] == 3
     assert result.explanation == "I ran out of time."
 
 
@@ -253,11 +177,11 @@ def test_prompt_template_has_five_examples_and_chat_rendering_matches(tmp_path: 
     )
     transcript.add(1, "ai", "> robot.weigh(yellow block)", 0)
     transcript.add(1, "feedback", "It weighs light.", 1)
-    completion = template.completion(transcript)
+    completion = EXTENDED.completion_prompt(template.text, transcript)
     assert completion.startswith(template.text.rstrip()) and completion.endswith(
         "Feedback: It weighs light.\nAI:"
     )
-    messages = template.chat(transcript)
+    messages = template.chat(chat_turns(EXTENDED, transcript))
     assert messages[0]["role"] == "system" and "robot.knock_on()" in messages[0]["content"]
     assert messages[-1] == {"role": "user", "content": "Feedback: It weighs light."}
     assert messages[-2] == {"role": "assistant", "content": "> robot.weigh(yellow block)"}
@@ -266,7 +190,8 @@ def test_prompt_template_has_five_examples_and_chat_rendering_matches(tmp_path: 
     assert all(a != b for a, b in itertools.pairwise(roles))  # user and assistant alternate
     swapped = tmp_path / "mine.txt"
     swapped.write_text("Preamble only.\n")
-    assert PromptTemplate.load(swapped).completion(transcript).startswith("Preamble only.\n\nHuman:")
+    swapped_text = PromptTemplate.load(swapped).text
+    assert EXTENDED.completion_prompt(swapped_text, transcript).startswith("Preamble only.\n\nHuman:")
     with pytest.raises(FileNotFoundError, match=r"missing\.txt"):
         PromptTemplate.load(tmp_path / "missing.txt")
 
@@ -275,3 +200,24 @@ def test_instruction_material_is_read_or_refused() -> None:
     assert instructed_material("pick up the fibre block") == "fibre"
     with pytest.raises(ValueError, match="not of the form"):
         instructed_material("bring me a coffee")
+
+
+def test_a_session_takes_no_line_once_over_and_keeps_its_counts(tmp_path: Path) -> None:
+    env = FakeEnvironment()
+    session = ChatSession(
+        EXTENDED,
+        env,
+        instruction="pick up the glass block",
+        names=NAMES,
+        target="blue block",
+        seed=1,
+        emit=lambda turn: None,
+    )
+    session.open()
+    session.step("> robot.knock_on(metal block)")
+    session.step("> robot.weigh(yellow block)")
+    assert (session.rounds, session.invalid, session.actions["weigh"]) == (2, 1, 1) and not session.over
+    reply = session.step("> robot.pick_up(blue block)")
+    assert reply.text == "It is in the container." and session.over and session.success
+    with pytest.raises(RuntimeError, match="the episode is over"):
+        session.step("> robot.touch(blue block)")

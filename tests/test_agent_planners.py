@@ -7,18 +7,22 @@ import pytest
 
 from pipeline.agent.base import EpisodeContext
 from pipeline.agent.grammar import parse_command
-from pipeline.agent.loop import ActionReport, ChatLimits, ChatResult, run_chat
+from pipeline.agent.loop import ActionReport, ChatResult, ChatSession, run_chat
 from pipeline.agent.planners.bayes import BayesPlanner
 from pipeline.agent.planners.outcomes import outcome_table, vocabulary_sentences
 from pipeline.agent.planners.random_planner import RandomPlanner
-from pipeline.agent.planners.sound_rule import SoundRulePlanner, heard_materials
-from pipeline.perception.paper_words import paper_sound_sentence
+from pipeline.agent.planners.sound_rule import SoundRulePlanner
+from pipeline.params import ExtendedProtocolParams
+from pipeline.perception.measured import MeasuredSentences
 from pipeline.perception.vocabulary import (
-    DESCRIPTIONS,
     NO_CLEAR_IMPACT,
     distinct_sound_sentence,
     indistinct_sound_sentence,
 )
+from pipeline.protocols.extended import ExtendedChat
+from pipeline.protocols.paper import PaperSentences, percent, ranked_classes
+from pipeline.types import SoundMode
+from training.predict import SoundPrediction
 
 MATERIALS = ["metal", "glass", "ceramic", "plastic", "fibre"]
 WEIGHT = {
@@ -35,6 +39,7 @@ class TableLikelihood:
     """P(sentence | material): knocks right with KNOCK_ACCURACY, weighing tells plastic from fibre poorly."""
 
     materials = MATERIALS
+    repeatable = frozenset({"knock_on"})
 
     def likelihood(self, skill: str, sentence: str) -> dict[str, float]:
         for heard in MATERIALS:
@@ -85,62 +90,81 @@ def play(planner: object, seed: int, objects: int = 3) -> ChatResult:
     env = SimulatedTable(materials, rng)
     names = tuple(env.materials)
     planner.start(EpisodeContext(seed=seed, sound_mode="distinct"))
-    result = run_chat(
-        planner,
+    session = ChatSession(
+        ExtendedChat(ExtendedProtocolParams()),
         env,
         instruction=f"pick up the {target} block",
         names=names,
         target=names[position],
-        limits=ChatLimits(max_rounds=15, max_invalid=5),
+        seed=seed,
         emit=lambda turn: None,
     )
-    return result
+    return run_chat(planner, session)
+
+
+def sound_rule() -> SoundRulePlanner:
+    return SoundRulePlanner(MeasuredSentences().materials_heard)
 
 
 def test_sound_sentences_point_to_materials() -> None:
-    assert heard_materials("It is probably made of glass.") == {"glass"}
-    assert heard_materials("It could be plastic with a 47% chance, or ceramic with a 35% chance.") == {
-        "plastic"
-    }
-    assert heard_materials("It sounds tinkling and brittle.") == {"glass", "ceramic"}
-    assert heard_materials("It sounds muted.") == {"fibre"}
-    assert heard_materials("There is no obvious impact sound.") == {"fibre"}
-    assert heard_materials("It is made of metal.") == {"metal"}
-    assert heard_materials("It sounds dull mostly and also a little bit rattling.") == {"plastic"}
-    assert heard_materials(
-        "Invalid target. Randomly knock on the red block instead. It is made of glass."
-    ) == {"glass"}
-    assert heard_materials("It feels hard.") == set()
+    extended, paper = MeasuredSentences().materials_heard, PaperSentences().materials_heard
+    assert extended("It is probably made of glass.") == {"glass"}
+    assert extended("It could be plastic with a 47% chance, or ceramic with a 35% chance.") == {"plastic"}
+    assert extended("It sounds tinkling and brittle.") == {"glass", "ceramic"}
+    assert extended("It sounds muted.") == {"fibre"}
+    assert extended("There is no obvious impact sound.") == {"fibre"}
+    assert extended("It feels hard.") == set()
+    assert paper("It is made of metal.") == {"metal"}
+    assert paper("It sounds dull mostly and also a little bit rattling.") == {"plastic"}
+    assert paper("It is made of unknown material becasue there is no obvious impact sound.") == {"fibre"}
+    assert paper(
+        "The material cannot be certainly confirmed according to the impact sound. "
+        "It could be plastic with a 47% chance, or ceramic with a 35% chance."
+    ) == {"plastic"}
+    assert paper("It feels hard.") == set()
 
 
-def every_knock_sentence(material: str) -> set[str]:
-    """Every sentence either protocol says of a knock the classifier hears as `material` (for fibre,
-    which has no recordings, also a silent knock), in both sound modes."""
-    second, third = [m for m in MATERIALS if m != material][:2]
+def every_knock_sentence(material: str) -> tuple[set[str], set[str]]:
+    """Every sentence the extended and the paper protocol say of a knock the classifier hears as
+    `material` (for fibre, a silent knock), in both sound modes."""
+    second, third = [m for m in MATERIALS if m not in (material, "fibre")][:2]
     heard = [
         {material: p, second: 0.6 * (1 - p), third: 0.4 * (1 - p), NO_CLEAR_IMPACT: 0.0}
         for p in (0.95, 0.7, 0.45)
     ]
     if material == "fibre":
-        heard.append({"metal": 0.0, NO_CLEAR_IMPACT: 1.0})
-    sentences = set()
+        heard = [{"metal": 0.0, "glass": 0.0, NO_CLEAR_IMPACT: 1.0}]
+    extended, paper = set(), set()
+    sentences = PaperSentences()
     for probabilities in heard:
         silent = probabilities[NO_CLEAR_IMPACT] == 1.0
-        sentences.add(distinct_sound_sentence(probabilities))
+        extended.add(distinct_sound_sentence(probabilities))
+        (first, p0), (other, p1) = ranked_classes(SoundPrediction(material, probabilities))[:2]
+        name = "unknown material becasue there is no obvious impact sound" if silent else first
         for seed in range(40):
             rng = np.random.default_rng(seed)
-            sentences.add(indistinct_sound_sentence(None if silent else material, rng))
-            sentences.add(paper_sound_sentence(probabilities, "distinct", rng))
-            sentences.add(paper_sound_sentence(probabilities, "indistinct", rng))
-    return sentences
+            extended.add(indistinct_sound_sentence(None if silent else material, rng))
+            for mode in SoundMode:
+                words = [
+                    sentences.adjectives(m)[int(rng.integers(len(sentences.adjectives(m))))]
+                    for m in (first, other)
+                ]
+                paper.add(
+                    sentences.sound_sentence(
+                        mode, (name, percent(p0), words[0]), (other, percent(p1), words[1])
+                    )
+                )
+    return extended, paper
 
 
 @pytest.mark.parametrize("material", MATERIALS)
-def test_sound_rule_understands_every_knock_sentence_of_both_protocols(material: str) -> None:
-    sentences = every_knock_sentence(material)
-    assert len(sentences) >= len(DESCRIPTIONS[material].sound) + 3  # both modes, both protocols
-    for sentence in sentences:
-        assert material in heard_materials(sentence), sentence
+def test_each_protocol_reads_every_knock_sentence_it_says(material: str) -> None:
+    extended, paper = every_knock_sentence(material)
+    assert len(extended) >= 2 and len(paper) >= 2
+    for sentence in extended:
+        assert material in MeasuredSentences().materials_heard(sentence), sentence
+    for sentence in paper:
+        assert material in PaperSentences().materials_heard(sentence), sentence
 
 
 def test_outcome_table_drops_uninformative_sentences_and_normalises() -> None:
@@ -179,7 +203,7 @@ def test_bayes_refuses_likelihoods_that_tell_nothing() -> None:
 @pytest.mark.parametrize("objects", [2, 4])
 def test_bayes_and_sound_rule_handle_two_and_four_objects(objects: int) -> None:
     bayes = [play(BayesPlanner(TableLikelihood()), seed, objects) for seed in range(20)]
-    rule = [play(SoundRulePlanner(), seed, objects) for seed in range(20)]
+    rule = [play(sound_rule(), seed, objects) for seed in range(20)]
     for result in bayes + rule:
         assert result.end_reason == "picked" and result.picked in COLOURS[:objects]
         assert len(result.transcript.names) == objects
@@ -208,12 +232,14 @@ def test_bayes_breaks_ties_in_scene_order_and_says_what_it_concluded() -> None:
 
 
 def test_bayes_is_seeded() -> None:
-    first = [play(BayesPlanner(TableLikelihood()), seed).transcript.lines() for seed in (3, 3)]
+    first = [
+        [t.text for t in play(BayesPlanner(TableLikelihood()), seed).transcript.turns] for seed in (3, 3)
+    ]
     assert first[0] == first[1]
 
 
 def test_bayes_beats_sound_rule_and_spends_fewer_actions_per_success() -> None:
-    bayes, rule = BayesPlanner(TableLikelihood()), SoundRulePlanner()
+    bayes, rule = BayesPlanner(TableLikelihood()), sound_rule()
     seeds = range(60)
     bayes_results = [play(bayes, s) for s in seeds]
     rule_results = [play(rule, s) for s in seeds]
@@ -227,7 +253,7 @@ def test_bayes_beats_sound_rule_and_spends_fewer_actions_per_success() -> None:
 
 
 def test_sound_rule_knocks_until_the_target_sounds_right() -> None:
-    result = play(SoundRulePlanner(), seed=11)
+    result = play(sound_rule(), seed=11)
     skills = [t.text.split(".")[1].split("(")[0] for t in result.transcript.turns if t.speaker == "ai"]
     assert skills[-1] == "pick_up" and set(skills[:-1]) == {"knock_on"} and len(skills) <= 4
     knocked = [t.text for t in result.transcript.turns if t.speaker == "ai"][:-1]

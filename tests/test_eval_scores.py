@@ -114,8 +114,9 @@ def calibration() -> Calibration:
         weight_density={},
         touch_density={},
         sentences={
-            # paper: touch says "hard" of three materials; extended: every material its own phrase
-            "paper": {"touch": {"touch": {"It feels hard.": {"glass": 4, "ceramic": 4, "plastic": 4}}}},
+            # paper: knocks only (its touch and weight words are fixed by rule); extended: every
+            # material its own touch phrase
+            "paper": {"knock_on": {"distinct": {f"It is made of {m}.": {m: 4} for m in materials}}},
             "extended": {"touch": {"touch": {f"It feels {m}.": {m: 4} for m in materials}}},
         },
     )
@@ -139,11 +140,18 @@ def test_report_has_one_table_per_protocol_and_the_papers_rows_with_implied_coun
     paper = section(report, "Paper protocol")
     extended = section(report, "Extended protocol")
     davinci = next(line for line in paper.splitlines() if line.startswith("| paper: text-davinci-003 |"))
-    assert "paper (reported)" in davinci and "(48/53)" in davinci and "(17/30)" in davinci
+    assert "paper (reported)" in davinci and "(48/53 inferred)" in davinci
+    assert "(17/30 inferred; also 34/60)" in davinci  # ambiguous: the interval of the fewest episodes
     low, high = wilson_interval(48, 53)
     assert f"90.57% [{100 * low:.1f}, {100 * high:.1f}]" in davinci
     ada = next(line for line in paper.splitlines() if line.startswith("| paper: text-ada-001 |"))
-    assert "(6/21)" in ada and "(4/21)" in ada
+    assert (
+        "(6/21 inferred; also 8/28, 10/35, 12/42, 14/49, 16/56)" in ada
+        and "(4/21 inferred; also 8/42)" in ada
+    )
+    low, high = wilson_interval(6, 21)
+    assert f"28.57% [{100 * low:.1f}, {100 * high:.1f}]" in ada
+    assert "48/53 exceeds the 50 scenarios" in paper
     bayes = next(line for line in paper.splitlines() if line.startswith("| `bayes` |"))
     assert "ours, paper protocol" in bayes and "information limit" in bayes and "not an LLM" in bayes
     assert "66.67% [20.8, 93.9] (2/3)" in bayes and "text-davinci" not in bayes
@@ -167,18 +175,40 @@ def test_llm_rows_are_labelled_by_model(index):
     assert "LLM: SmolLM2-135M-Instruct" in line and "grammar-constrained" in line
 
 
-def test_bits_per_action_come_from_the_calibration_for_both_protocols():
+def test_bits_per_action_come_from_the_calibration_or_the_protocols_rules():
     rows = {row.label: row for row in bits_rows(calibration())}
     touch = rows["touch"]
-    assert touch.by_protocol["paper"] == pytest.approx(0.0)  # one sentence for every material that has it
+    assert touch.by_protocol["paper"] == pytest.approx(1.71, abs=0.005)  # the code's phrases, by rule
     assert touch.by_protocol["extended"] == pytest.approx(np.log2(5))
     assert touch.word_model == pytest.approx(1.71, abs=0.005)
-    assert (
-        rows["weigh"].word_model == pytest.approx(np.log2(5)) and rows["weigh"].by_protocol["paper"] is None
-    )
+    assert rows["weigh"].word_model == pytest.approx(np.log2(5))
+    assert rows["weigh"].by_protocol == {"paper": pytest.approx(np.log2(5)), "extended": None}
     assert rows["knock_on (distinct)"].word_model is None
+    assert rows["knock_on (distinct)"].by_protocol["paper"] == pytest.approx(np.log2(5))
     report = render_report([], pd.DataFrame(), Baselines(None), "x", list(rows.values()))
-    assert "| touch | 0.00 | 2.32 | 1.71 |" in report
+    assert "| touch | 1.71 | 2.32 | 1.71 |" in report
+
+
+def test_agents_with_a_prompt_of_their_own_get_a_table_of_their_own(index):
+    from eval.report import official_prompt_hash
+
+    rows = [
+        {**_row("paper-gguf-distinct", 1, success=True), "prompt_hash": official_prompt_hash()},
+        {**_row("paper-finetuned-distinct", 1, success=True), "prompt_hash": "f" * 64},
+    ]
+    frame = pd.DataFrame(rows)
+    report = render_report(
+        score_settings(frame), failure_confusion(frame), Baselines(None), "x", bits_rows(None)
+    )
+    paper = section(report, "Paper protocol")
+    main, own = paper.split("### Under the paper's environment rules, with an agent of our own")
+    assert "| `gguf` |" in main and "| `finetuned` |" not in main
+    finetuned = next(line for line in own.splitlines() if line.startswith("| `finetuned` |"))
+    assert "paper environment rules, own prompt" in finetuned and "trained on our logs" in finetuned
+    assert "not a reproduction of the paper's rows" in own
+    assert success_frame(score_settings(frame)).set_index("setting").loc[
+        "paper-finetuned-distinct", "source"
+    ] == ("ours, own prompt")
 
 
 def test_success_plot_data_has_the_papers_rows_of_their_own(index):

@@ -13,15 +13,21 @@ from pipeline.cli import main
 from pipeline.episodes.episode import run_episode
 from pipeline.episodes.runtime import EpisodeRuntime
 from pipeline.episodes.spec import EpisodeSpec
-from pipeline.export.conversation import conversation_lines, read_conversation, transcript_of
+from pipeline.export.conversation import read_conversation, transcript_of
 from pipeline.export.dataset import ExportFilter, collect, episode_files, read_jsonl, split_by_seed
-from pipeline.params import load_params
+from pipeline.params import ProtocolsParams, load_params
 from pipeline.paths import PERCEPTION_CALIBRATION
 from pipeline.record.reader import read_episode
 from pipeline.record.writer import McapRecorder
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 SEEDS = (100000, 100001, 100002)
+
+
+def chat_rules(name: str):
+    from pipeline.protocols import protocol_rules
+
+    return protocol_rules(name, ProtocolsParams()).chat
 
 
 @pytest.fixture(scope="module")
@@ -53,8 +59,11 @@ def test_round_trip_gives_the_recorded_conversation(recorded: Path, tmp_path: Pa
     files = episode_files([recorded])
     assert len(exported) == len(files) == 2 * len(SEEDS)
     for path, messages in zip(files, exported, strict=True):  # sorted by setting and seed, like the files
-        recorded_lines = transcript_of(read_episode(path)).lines()
-        assert conversation_lines(messages) == recorded_lines
+        turns = transcript_of(read_episode(path)).turns
+        said = [m["content"] for m in messages if m["role"] == "assistant"]
+        assert said == [t.text for t in turns if t.speaker in ("ai", "explanation")]  # as recorded
+        heard = [line for m in messages if m["role"] == "user" for line in m["content"].split("\n")]
+        assert heard == [f"Human: {t.text}" for t in turns if t.speaker not in ("ai", "explanation")]
         assert messages[0] == {"role": "system", "content": PromptTemplate.load("finetuned").text.strip()}
         assert messages[-1]["role"] == "assistant"  # the explanation closes the conversation
     twin = pd.read_parquet(out / "train.parquet")
@@ -67,15 +76,21 @@ def test_round_trip_gives_the_recorded_conversation(recorded: Path, tmp_path: Pa
 def test_filters_and_split_by_seed(recorded: Path) -> None:
     template = PromptTemplate.load("finetuned")
     files = episode_files([recorded])
-    distinct, _ = collect(files, template, ExportFilter(sound_modes=("distinct",)), progress=False)
+    distinct, _ = collect(
+        files, template, ExportFilter(sound_modes=("distinct",)), chat_rules, progress=False
+    )
     assert {c.setting for c in distinct} == {"paper-bayes-distinct"}
     assert {c.protocol for c in distinct} == {"paper"} and {c.objects for c in distinct} == {3}
-    assert collect(files, template, ExportFilter(protocols=("extended",)), progress=False)[0] == []
-    ranged, _ = collect(files, template, ExportFilter(seed_min=100001, seed_max=100001), progress=False)
+    assert (
+        collect(files, template, ExportFilter(protocols=("extended",)), chat_rules, progress=False)[0] == []
+    )
+    ranged, _ = collect(
+        files, template, ExportFilter(seed_min=100001, seed_max=100001), chat_rules, progress=False
+    )
     assert sorted(c.seed for c in ranged) == [100001, 100001]
-    nobody, _ = collect(files, template, ExportFilter(agents=("random",)), progress=False)
+    nobody, _ = collect(files, template, chat_rules, ExportFilter(agents=("random",)), progress=False)
     assert nobody == []
-    everything, _ = collect(files, template, ExportFilter(), progress=False)
+    everything, _ = collect(files, template, ExportFilter(), chat_rules, progress=False)
     splits = split_by_seed(everything, 0.3)
     assert {c.seed for c in splits["val"]} == {100002}  # both sound modes of a seed stay together
     assert {c.seed for c in splits["train"]} == {100000, 100001}
@@ -102,7 +117,7 @@ def test_refuses_a_folder_it_did_not_write_and_skips_incomplete(recorded: Path, 
     whole = next(recorded.rglob("*.mcap"))
     (cut / whole.name).write_bytes(whole.read_bytes()[: len(whole.read_bytes()) // 2])
     with pytest.raises(ValueError, match="incomplete"):
-        read_conversation(cut / whole.name, PromptTemplate.load("finetuned"))
+        read_conversation(cut / whole.name, PromptTemplate.load("finetuned"), chat_rules)
     assert main(["export", str(cut), "--out", str(tmp_path / "none")]) == 1
     assert not (tmp_path / "none").exists()
 

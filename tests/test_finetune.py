@@ -13,11 +13,14 @@ from finetune.train import run_finetune
 from pipeline.agent.backends.hf_model import AGENT_MANIFEST
 from pipeline.agent.grammar import parse_command
 from pipeline.agent.spec import build_agent, parse_agent_spec
-from pipeline.agent.transcript import Transcript, scene_line
+from pipeline.agent.transcript import Transcript
 from pipeline.cli import main
-from pipeline.params import AgentParams, FinetuneParams, HFParams
+from pipeline.params import AgentParams, FinetuneParams, HFParams, ProtocolsParams
 from pipeline.paths import PERCEPTION_CALIBRATION
+from pipeline.protocols import protocol_rules
 from pipeline.types import Protocol
+
+PAPER = protocol_rules(Protocol.PAPER, ProtocolsParams())
 
 # a few steps on a handful of conversations: enough to learn the commands, small enough for 2 cores
 TINY = FinetuneParams(
@@ -60,14 +63,13 @@ def test_the_saved_agent_reloads_and_answers_an_executable_command_for_an_unseen
     in benchmarks/finetune.py."""
     folder, _ = trained
     transcript = Transcript(instruction="pick up the glass block", names=UNSEEN)
-    transcript.add(0, "human", scene_line("pick up the glass block", UNSEEN), 0.0)
+    transcript.add(0, "human", PAPER.chat.scene_text("pick up the glass block", UNSEEN), 0.0)
     answers = {}
     for runtime in ("llama_cpp", "transformers"):
+        params = AgentParams(cache_dir=folder / f"cache-{runtime}", hf=HFParams(runtime=runtime))
         agent = build_agent(
-            f"hf:{folder / 'agent'}",
-            AgentParams(cache_dir=folder / f"cache-{runtime}", hf=HFParams(runtime=runtime)),
-            protocol=Protocol.PAPER,
-            likelihood_path=folder / PERCEPTION_CALIBRATION,
+            parse_agent_spec(f"hf:{folder / 'agent'}"),
+            PAPER.agent_setup(params, folder / PERCEPTION_CALIBRATION),
         )
         assert agent.template.name == "finetuned"  # the template it was trained with, not agent.prompt
         answers[runtime] = agent.next(transcript)
@@ -108,9 +110,5 @@ def test_specs() -> None:
         with pytest.raises(ValueError, match="agent"):
             parse_agent_spec(bad)
     with pytest.raises(FileNotFoundError, match="matcha finetune"):
-        build_agent(
-            "finetuned",
-            AgentParams(hf=HFParams(model_dir=Path("no/such/agent"))),
-            protocol=Protocol.PAPER,
-            likelihood_path=Path(),
-        )
+        params = AgentParams(hf=HFParams(model_dir=Path("no/such/agent")))
+        build_agent(parse_agent_spec("finetuned"), PAPER.agent_setup(params, Path()))

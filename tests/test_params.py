@@ -47,7 +47,7 @@ def write(tmp_path: Path, doc: dict) -> Path:
 def test_the_repository_parameters_load_as_typed_values() -> None:
     params = load_params(REPO_PARAMS)
     assert isinstance(params, Params)
-    assert isinstance(params.agent.weight_mode, WeightMode)
+    assert isinstance(params.protocols.extended.weight_mode, WeightMode)
     assert all(isinstance(mode, SoundMode) for mode in params.generate.sound_modes)
     assert params.train.channels == tuple(document()["train"]["channels"])
 
@@ -62,11 +62,11 @@ def test_a_typo_in_params_fails_every_command_naming_the_key(
     command: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     doc = document()
-    doc["agent"]["max_roundz"] = doc["agent"].pop("max_rounds")
+    doc["protocols"]["extended"]["max_roundz"] = doc["protocols"]["extended"].pop("max_rounds")
     path = write(tmp_path, doc)
     assert main(["--params", str(path), command, *COMMANDS[command]]) == 2
     error = capsys.readouterr().err
-    assert "agent.max_roundz is not a parameter" in error and str(path) in error
+    assert "protocols.extended.max_roundz is not a parameter" in error and str(path) in error
 
 
 @pytest.mark.parametrize(
@@ -74,8 +74,19 @@ def test_a_typo_in_params_fails_every_command_naming_the_key(
     [
         ("world", "timestep", 0, "world.timestep must be in (0, 0.01]"),
         ("seed", None, -1, "seed must be at least 0"),
-        ("agent", "max_tokens", "many", "agent.max_tokens must be an integer"),
-        ("agent", "weight_mode", "grams", "agent.weight_mode must be one of adjective, numeric"),
+        ("protocols", "extended", {"max_tokens": "many"}, "protocols.extended.max_tokens must be an integer"),
+        (
+            "protocols",
+            "extended",
+            {"weight_mode": "grams"},
+            "protocols.extended.weight_mode must be one of adjective, numeric",
+        ),
+        (
+            "protocols",
+            "paper",
+            {"sound_words": "mine"},
+            "protocols.paper.sound_words must be one of official, table1",
+        ),
         ("generate", "executor", "slurm", "generate.executor must be one of local, ray"),
         ("split", "test_fraction", 0.9, "split.test_fraction plus val_fraction must leave clips"),
         ("augment", "noise", {"p": 0.5, "snr_db": [40, 10]}, "augment.noise.snr_db must be [low, high]"),

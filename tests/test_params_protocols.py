@@ -41,6 +41,11 @@ def test_bad_protocol_agent_lists_name_the_key():
 
 def test_each_protocol_has_its_prompt(repo_root):
     params = load_params(repo_root / "params.yaml")
-    assert params.agent.prompts.of(Protocol.PAPER) == "paper_5shot"
-    assert params.agent.prompts.of(Protocol.EXTENDED) == "matcha_5shot"
+    assert params.protocols.paper.prompt == "official"  # prompts.txt verbatim
+    assert params.protocols.extended.prompt == "matcha_5shot"
     assert params.world.objects == 3
+
+
+def test_the_paper_protocol_has_no_limits_to_set():
+    with pytest.raises(ParamsError, match=r"protocols\.paper\.max_rounds is not a parameter"):
+        params_from_mapping({**BASE, "protocols": {"paper": {"max_rounds": 20}}})

@@ -12,15 +12,20 @@ import yaml
 
 from pipeline.audio.prepare import prepare_dataset
 from pipeline.cli import main
-from pipeline.params import as_plain, load_params
-from pipeline.perception.likelihood import SentenceLikelihood
-from pipeline.perception.perceiver import Perceiver
+from pipeline.params import ProtocolsParams, as_plain, load_params
+from pipeline.perception.measured import MeasuredSentences
+from pipeline.perception.perceiver import Perceiver, PerceptionModels
 from pipeline.perception.scene import observe_scene
-from pipeline.types import Protocol
+from pipeline.perception.sentences import DescriptionContext
+from pipeline.protocols import protocol_rules
+from pipeline.types import ClipPool, Protocol, SoundMode
 from pipeline.world.materials import MATERIALS
 from pipeline.world.world import World
-from training.checkpoint import save_checkpoint
-from training.train import build_checkpoint, train_classifier
+from training.checkpoint import FOLDS_FORMAT, save_checkpoint
+from training.data import class_order, load_clip_set
+from training.features import FeatureConfig
+from training.outoffold import train_out_of_fold
+from training.train import build_checkpoint, build_folds_checkpoint, train_classifier
 
 SMALL_MODEL = {"epochs": 4, "channels": (8, 16), "batch_size": 16}
 
@@ -47,6 +52,13 @@ def calibrated(tmp_path_factory, shared_clips, repo_root):
         use_augmented=False,
     )
     save_checkpoint(root / "sound.pt", build_checkpoint(result, params.train, manifest))
+    classes = class_order(manifest, list(params.audio.materials))
+    features = FeatureConfig.from_params(params.audio.sample_rate, params.train)
+    data = load_clip_set(manifest, dataset, classes, features, use_augmented=False)
+    folds = train_out_of_fold(data, classes, features, params.train, params.seed)
+    save_checkpoint(
+        root / "sound_folds.pt", build_folds_checkpoint(folds, params.train, manifest), FOLDS_FORMAT
+    )
     params_path = root / "params.yaml"
     params_path.write_text(yaml.safe_dump(as_plain(params)))
     code = main(
@@ -54,8 +66,8 @@ def calibrated(tmp_path_factory, shared_clips, repo_root):
             "--params",
             str(params_path),
             "calibrate",
-            "--sound-model",
-            str(root / "sound.pt"),
+            "--sound-folds",
+            str(root / "sound_folds.pt"),
             "--dataset",
             str(dataset),
             "--out",
@@ -94,7 +106,25 @@ def test_calibration_file_holds_thresholds_and_sentence_counts(calibrated):
     # fibre has no recordings: its knock is a near-silent thud, heard as no clear impact
     extended = content["sentences"]["extended"]["knock_on"]["distinct"]
     assert extended["There is no obvious impact sound."]["fibre"] == 6
+    # the paper protocol: only knocks are counted (its touch and weight words are fixed by rule)
+    paper = content["sentences"]["paper"]
+    assert set(paper) == {"knock_on"} and set(paper["knock_on"]) == {"distinct", "indistinct"}
+    assert paper["knock_on"]["distinct"]["It is made of fibre."]["fibre"] == 6
     assert (calibrated["root"] / "cal.png").stat().st_size > 10_000
+
+
+def test_calibration_knocks_only_clips_outside_the_test_split(calibrated):
+    """The calibration hears the held-out pool through the out-of-fold models: a test clip would be
+    refused by them, so counting sentences at all shows no test clip was played."""
+    from pipeline.audio.manifest import MANIFEST_FILE, read_manifest
+    from training.predict import OutOfFoldClassifier
+
+    manifest = read_manifest(calibrated["dataset"] / MANIFEST_FILE)
+    folds = OutOfFoldClassifier.load(calibrated["root"] / "sound_folds.pt")
+    test_clips = set(manifest.loc[manifest["split"] == "test", "clip_id"])
+    assert test_clips and not test_clips & folds.clip_ids
+    with pytest.raises(ValueError, match="no fold model that held out"):
+        folds.predict(np.zeros(16000, np.float32), sorted(test_clips)[0])
 
 
 @pytest.fixture(scope="module")
@@ -111,17 +141,16 @@ def scene_results(calibrated):
     return scene, results
 
 
-def _perceiver(calibrated, sound_mode="distinct", weight_mode="adjective", seed=0):
+def _models(calibrated) -> PerceptionModels:
     root = calibrated["root"]
-    return Perceiver(
-        root / "perception.json",
-        root / "sound.pt",
-        calibrated["dataset"],
-        sound_mode,
-        weight_mode,
-        seed,
-        Protocol.EXTENDED,
+    return PerceptionModels.from_files(
+        root / "perception.json", root / "sound.pt", calibrated["dataset"], ClipPool.EVALUATION
     )
+
+
+def _perceiver(calibrated, sound_mode="distinct", weight_mode="adjective", seed=0):
+    context = DescriptionContext(seed, SoundMode(sound_mode), weight_mode)
+    return Perceiver(_models(calibrated), MeasuredSentences(), context)
 
 
 def test_perceiver_describes_every_skill(calibrated, scene_results):
@@ -169,7 +198,8 @@ def test_perceiver_is_deterministic_and_indistinct_uses_table_1_words(calibrated
 
 
 def test_likelihood_of_the_written_file_points_to_the_right_material(calibrated):
-    likelihood = SentenceLikelihood.load(calibrated["root"] / "perception.json", Protocol.EXTENDED)
+    extended = protocol_rules(Protocol.EXTENDED, ProtocolsParams())
+    likelihood = extended.likelihood(calibrated["root"] / "perception.json")
     heavy = likelihood.likelihood("weigh", "It weighs heavy.")
     assert max(heavy, key=heavy.get) == "metal"
     silent = likelihood.likelihood("knock_on", "There is no obvious impact sound.")
@@ -178,29 +208,21 @@ def test_likelihood_of_the_written_file_points_to_the_right_material(calibrated)
     assert max(grams, key=grams.get) == "fibre"
 
 
-def test_perceiver_refuses_bad_modes_and_missing_files(calibrated, tmp_path):
-    with pytest.raises(ValueError, match="unknown sound mode 'loud'"):
-        _perceiver(calibrated, sound_mode="loud")
+def test_perception_models_refuse_missing_files(calibrated, tmp_path):
     root = calibrated["root"]
     with pytest.raises(FileNotFoundError, match=r"perception\.json"):
-        Perceiver(
-            tmp_path / "perception.json",
-            root / "sound.pt",
-            calibrated["dataset"],
-            "distinct",
-            "numeric",
-            0,
-            Protocol.EXTENDED,
+        PerceptionModels.from_files(
+            tmp_path / "perception.json", root / "sound.pt", calibrated["dataset"], ClipPool.EVALUATION
         )
 
 
-def test_calibrate_command_names_a_missing_sound_model(tmp_path, capsys, repo_root):
+def test_calibrate_command_names_missing_sound_folds(tmp_path, capsys, repo_root):
     code = main(
         [
             "--params",
             str(repo_root / "params.yaml"),
             "calibrate",
-            "--sound-model",
+            "--sound-folds",
             str(tmp_path / "x.pt"),
             "--out",
             str(tmp_path / "p.json"),

@@ -11,10 +11,12 @@ from helpers_perception import BANDS
 from pipeline.perception.calibration import Calibration, fit_haptic_thresholds, fit_weight_bands
 from pipeline.perception.haptics import haptic_phrases, haptic_sentence, phrase_words
 from pipeline.perception.likelihood import SentenceLikelihood, canonical_sentence
+from pipeline.perception.measured import MeasuredSentences
 from pipeline.perception.sound import impact_gain, sound_sentence, thud
 from pipeline.perception.thresholds import best_split
 from pipeline.perception.vocabulary import DESCRIPTIONS, NO_CLEAR_IMPACT
 from pipeline.perception.weight import weight_band, weight_sentence
+from pipeline.protocols.paper import PaperSentences
 from pipeline.types import Protocol, TouchReadings
 
 THRESHOLDS = {"soft": 4000.0, "flexible": 240.0, "rigid": 1.8e5, "cold": 6.2, "smooth": 0.35, "tough": 9.0e4}
@@ -208,7 +210,7 @@ def _calibration():
 def test_sentence_likelihood_from_counts(tmp_path):
     path = tmp_path / "perception.json"
     _calibration().save(path)
-    likelihood = SentenceLikelihood.load(path, Protocol.EXTENDED)
+    likelihood = SentenceLikelihood.load(path, Protocol.EXTENDED, MeasuredSentences())
     p = likelihood.likelihood("knock_on", "It is probably made of glass.")
     assert set(p) == set(likelihood.materials) and all(v > 0 for v in p.values())
     assert max(p, key=p.get) == "glass" and p["fibre"] < p["ceramic"] < p["glass"]
@@ -229,11 +231,17 @@ def test_sentence_likelihood_from_counts(tmp_path):
 def test_paper_likelihood_reads_the_paper_tables_and_never_the_numeric_density(tmp_path):
     path = tmp_path / "perception.json"
     _calibration().save(path)
-    paper = SentenceLikelihood.load(path, Protocol.PAPER)
-    # "150g" is a Table 1 weight word under the paper protocol: counted, not a measured mass
-    p = paper.likelihood("weigh", "It weighs 150g.")
-    assert max(p, key=p.get) == "glass" and p["glass"] > 10 * p["metal"]
-    assert paper.likelihood("weigh", "It weighs heavy.") == paper.uniform()  # only the extended table has it
+    paper = SentenceLikelihood.load(path, Protocol.PAPER, PaperSentences())
+    # "150g" is a Table 1 weight word under the paper protocol, fixed by its rules, not a measured mass
+    assert paper.likelihood("weigh", "It weighs 150g.") == {
+        "metal": 0.0,
+        "glass": 0.5,
+        "ceramic": 0.0,
+        "plastic": 0.0,
+        "fibre": 0.0,
+    }
+    assert paper.likelihood("weigh", "It weighs heavy.")["metal"] == 0.5  # Table 1, not the counts
+    assert paper.likelihood("touch", "It feels tough.")["ceramic"] == 0.5
     uncertain = paper.likelihood(
         "knock_on",
         "The material cannot be certainly confirmed according to the impact sound. "
@@ -245,7 +253,7 @@ def test_paper_likelihood_reads_the_paper_tables_and_never_the_numeric_density(t
     calibration.sentences.pop("paper")
     calibration.save(path)
     with pytest.raises(ValueError, match="protocol 'paper'"):
-        SentenceLikelihood.load(path, Protocol.PAPER)
+        SentenceLikelihood.load(path, Protocol.PAPER, PaperSentences())
 
 
 def test_calibration_file_errors_name_the_file(tmp_path):

@@ -159,7 +159,9 @@ def test_metadata_and_attachments(recorded: Path, episode: EpisodeEvents) -> Non
     assert "prompt" not in recorded_episode and "params" not in recorded_episode
     assert int(recorded_episode[START_TIME_KEY]) == record.start_time_ns > 1.6e18  # a wall clock
     params = metadata["params"]
-    assert record.metadata[t.META_PARAMETERS]["agent.max_rounds"] == str(params["agent"]["max_rounds"])
+    assert record.metadata[t.META_PARAMETERS]["protocols.extended.max_rounds"] == str(
+        params["protocols"]["extended"]["max_rounds"]
+    )
     recorded_scene = record.metadata[t.META_SCENE]
     assert json.loads(recorded_scene["names"]) == scene.names
     assert recorded_scene["target"] == scene.by_id(scene.target_id).name

@@ -127,8 +127,12 @@ class OutOfFoldClassifier:
         folds = [SoundClassifier.from_state(content, state) for state in content["folds"]]
         return cls(folds, content["fold_of"], Path(path))
 
-    def fold(self, clip_id: str) -> int:
-        """The fold that held `clip_id` out; a clip no fold held out is a ValueError."""
+    def fold(self, clip_id: str | None) -> int:
+        """The fold that held `clip_id` out; a clip no fold held out is a ValueError. A sound that is
+        no recording (`None`: the thud of a material without recordings) was heard by no fold: the
+        first answers."""
+        if clip_id is None:
+            return 0
         if clip_id not in self.fold_of:
             raise ValueError(
                 f"{self.path} has no fold model that held out clip {clip_id!r}: it classifies only the "
@@ -137,7 +141,7 @@ class OutOfFoldClassifier:
             )
         return self.fold_of[clip_id]
 
-    def predict_many(self, clips: list[np.ndarray], clip_ids: list[str]) -> list[SoundPrediction]:
+    def predict_many(self, clips: list[np.ndarray], clip_ids: list[str | None]) -> list[SoundPrediction]:
         """Each clip classified by the fold model that held its clip id out, one batch per fold."""
         if len(clips) != len(clip_ids):
             raise ValueError(f"got {len(clips)} clips but {len(clip_ids)} clip ids")
@@ -151,6 +155,6 @@ class OutOfFoldClassifier:
                 predictions[row] = prediction
         return [p for p in predictions if p is not None]
 
-    def predict(self, audio: np.ndarray, clip_id: str) -> SoundPrediction:
+    def predict(self, audio: np.ndarray, clip_id: str | None) -> SoundPrediction:
         """The material heard in one clip, by the fold model that held `clip_id` out."""
         return self.predict_many([audio], [clip_id])[0]

@@ -113,7 +113,9 @@ class ChatSession:
             self.actions[skill] += 1
             self.transcript.observations.append(Observation(command, report.feedback))
             note = f"{resolution.note} " if resolution.note else ""
-            reply = self.say("feedback", note + report.feedback)
+            # a line that counted invalid is answered by the loop ("system"), in every protocol, so
+            # that a recording cut short still shows how many there were
+            reply = self.say("system" if resolution.invalid else "feedback", note + report.feedback)
             if skill is Skill.PICK_UP:
                 self.picked = command.object_name
                 self.success = self.picked == self.target and report.in_container is True

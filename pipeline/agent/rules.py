@@ -29,7 +29,7 @@ class Resolution:
     command: Command | None  # what is executed; None: nothing, `reply` is said instead
     invalid: bool  # the line counts as an invalid command
     reply: str | None = None  # said instead of executing (a rejection, or the paper's "go on.")
-    reply_speaker: Speaker = "system"
+    reply_speaker: Speaker = "system"  # "system": the loop's own message about an invalid line
     note: str | None = None  # said before the feedback of the executed command
     forced: bool = False  # the paper's forced pick_up after too many invalid lines
 

@@ -1,5 +1,5 @@
 """Bits per action: the mutual information between an object's material and the sentence a skill
-says about it, from the calibration's sentence counts (uniform prior over materials)."""
+says about it (uniform prior over materials), from sentence counts or probabilities."""
 
 from __future__ import annotations
 
@@ -45,19 +45,3 @@ ACTION_ROWS: tuple[tuple[str, str | None, str | None], ...] = (
     ("touch", None, "haptics"),
     ("weigh", None, "weight"),
 )
-
-
-def table_bits(
-    sentences: Mapping[str, Mapping[str, Mapping[str, Mapping[str, float]]]],
-    materials: Sequence[str],
-    skill: str,
-    table: str | None,
-) -> float | None:
-    """Bits of one skill's sentences of one protocol (`sentences`: skill → table → counts); `table`
-    None: the skill's only table. None when the calibration has no such table."""
-    tables = sentences.get(skill, {})
-    if table is None:
-        chosen = next(iter(tables.values())) if len(tables) == 1 else None
-    else:
-        chosen = tables.get(table)
-    return None if chosen is None else mutual_information(chosen, materials)

@@ -17,7 +17,7 @@ from pipeline.atomic import write_atomically
 from pipeline.record import topics as t
 from pipeline.record.metadata import json_field
 from pipeline.record.reader import EpisodeRecord, read_episode
-from pipeline.types import SKILLS, Protocol
+from pipeline.types import SKILLS, EndReason, Protocol
 
 EPISODE_COLUMNS = [
     "episode_id",
@@ -27,6 +27,9 @@ EPISODE_COLUMNS = [
     "model",
     "sound_mode",
     "weight_mode",
+    "sound_words",
+    "clip_pool",
+    "prompt_hash",
     "seed",
     "instruction",
     "target",
@@ -111,7 +114,7 @@ def episode_row(record: EpisodeRecord) -> tuple[dict[str, Any], list[dict[str, A
             "success": False,
             "rounds": max((turn.round for turn in turns), default=0),
             "invalid_commands": sum(turn.speaker == "system" for turn in turns),
-            "end_reason": "truncated",
+            "end_reason": str(EndReason.TRUNCATED),
             "sim_duration_s": record.sim_end_ns / 1e9,
             "wall_duration_s": float("nan"),
             "complete": False,
@@ -125,6 +128,9 @@ def episode_row(record: EpisodeRecord) -> tuple[dict[str, Any], list[dict[str, A
         "model": episode.get("model", ""),
         "sound_mode": episode.get("sound_mode", ""),
         "weight_mode": episode.get("weight_mode", ""),
+        "sound_words": episode.get("sound_words", ""),  # the paper protocol's knock adjectives
+        "clip_pool": episode.get("clip_pool", "evaluation"),  # recorded before pools: the test clips
+        "prompt_hash": episode.get("prompt_hash", ""),
         "seed": int(episode.get("seed", scene.get("seed", -1))),
         "instruction": episode.get("instruction", scene.get("instruction", "")),
         "target": scene.get("target", outcome.get("target", "") if outcome else ""),

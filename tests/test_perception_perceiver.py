@@ -1,5 +1,5 @@
-"""The paper protocol's sentence model: assigned Table 1 phrases, the paper's sound sentences, and the
-perceiver choosing its sentence model by protocol."""
+"""The perceiver running each protocol's sentence model, which material touch readings indicate, and
+the paper's word model."""
 
 from __future__ import annotations
 
@@ -9,24 +9,22 @@ import numpy as np
 import pytest
 from helpers_perception import BANDS
 
+from pipeline.params import ProtocolsParams
 from pipeline.perception.calibration import Calibration
+from pipeline.perception.haptics import touch_material
 from pipeline.perception.information import mutual_information, word_model_table
-from pipeline.perception.paper_words import (
-    UNCERTAIN_PREFIX,
-    paper_sound_sentence,
-    paper_touch_sentence,
-    paper_weight_sentence,
-    touch_material,
-)
-from pipeline.perception.perceiver import Perceiver
+from pipeline.perception.perceiver import Perceiver, PerceptionModels
 from pipeline.perception.sound import ImpactClip
 from pipeline.perception.vocabulary import DESCRIPTIONS, NO_CLEAR_IMPACT
+from pipeline.protocols import protocol_rules
 from pipeline.types import (
+    ClipPool,
     GroundTruth,
     KnockReadings,
     Protocol,
     SceneObject,
     SkillResult,
+    SoundMode,
     TouchReadings,
     Trajectory,
     WeighReadings,
@@ -66,16 +64,8 @@ def phrase(sentence: str, verb: str) -> str:
 
 
 @pytest.mark.parametrize("material", list(DESCRIPTIONS))
-def test_touch_and_weight_phrases_come_from_the_indicated_materials_table_1_list(material):
+def test_touch_readings_indicate_the_material_whose_densities_explain_them(material):
     assert touch_material(touch_readings(material), DENSITY) == material
-    felt = {phrase(paper_touch_sentence(material, seed, "obj0|0.1"), "feels") for seed in range(60)}
-    weighed = {
-        phrase(paper_weight_sentence(MASS_G[material], BANDS, seed, "obj0|0.1"), "weighs")
-        for seed in range(60)
-    }
-    assert felt == set(DESCRIPTIONS[material].haptics)  # every phrase of the list, and only those
-    assert weighed == set(DESCRIPTIONS[material].paper_weight)
-    assert DESCRIPTIONS[material].weight_number in weighed  # the numbers are drawn like the words
 
 
 def test_touch_material_leaves_out_readings_that_are_not_finite():
@@ -84,48 +74,6 @@ def test_touch_material_leaves_out_readings_that_are_not_finite():
     assert touch_material(no_stroke, DENSITY) == "glass"
     with pytest.raises(ValueError, match="touch densities"):
         touch_material(glass, {})
-
-
-def test_assigned_phrases_repeat_for_the_same_object_and_episode_and_vary_across_them():
-    same = {paper_touch_sentence("glass", 7, "obj1|0.15") for _ in range(5)}
-    assert len(same) == 1
-    across_objects = {paper_touch_sentence("glass", 7, f"obj1|0.{i}") for i in range(40)}
-    assert len(across_objects) == len(DESCRIPTIONS["glass"].haptics)
-
-
-def test_paper_distinct_sound_sentences_follow_the_85_and_50_percent_thresholds():
-    def said(p_top, p_second=None):
-        rest = 1.0 - p_top if p_second is None else p_second
-        probabilities = {"glass": p_top, "ceramic": rest, NO_CLEAR_IMPACT: 0.0}
-        return paper_sound_sentence(probabilities, "distinct", np.random.default_rng(0))
-
-    assert said(0.86) == "It is made of glass."
-    assert said(0.85) == "It is probably made of glass."
-    assert said(0.51) == "It is probably made of glass."
-    assert said(0.50, 0.30) == (
-        f"{UNCERTAIN_PREFIX} It could be glass with a 50% chance, or ceramic with a 30% chance."
-    )
-    silent = {"glass": 0.0, "metal": 0.0, NO_CLEAR_IMPACT: 1.0}
-    assert paper_sound_sentence(silent, "distinct", np.random.default_rng(0)) == "It is made of fibre."
-    with pytest.raises(ValueError, match="unknown sound mode"):
-        paper_sound_sentence(silent, "loud", np.random.default_rng(0))
-
-
-def test_paper_indistinct_sound_sentences_name_one_or_two_classes():
-    confident = {"metal": 0.7, "glass": 0.3}
-    one = {paper_sound_sentence(confident, "indistinct", np.random.default_rng(i)) for i in range(30)}
-    assert one == {f"It sounds {w}." for w in DESCRIPTIONS["metal"].sound}
-    unsure = {"plastic": 0.5, "ceramic": 0.4, "glass": 0.1}
-    two = {paper_sound_sentence(unsure, "indistinct", np.random.default_rng(i)) for i in range(60)}
-    expected = {
-        f"It sounds {a} mostly and also a little bit {b}."
-        for a in DESCRIPTIONS["plastic"].sound
-        for b in DESCRIPTIONS["ceramic"].sound
-    }
-    assert two == expected
-    silent = {"metal": 0.0, NO_CLEAR_IMPACT: 1.0}
-    fibre = {paper_sound_sentence(silent, "indistinct", np.random.default_rng(i)) for i in range(30)}
-    assert fibre == {f"It sounds {w}." for w in DESCRIPTIONS["fibre"].sound}
 
 
 def test_the_paper_word_model_carries_the_papers_bits_per_action():
@@ -138,26 +86,42 @@ def test_the_paper_word_model_carries_the_papers_bits_per_action():
 
 # ---- the perceiver picks the sentence model by protocol ---------------------------------------
 class FixedClassifier:
-    """A test double of training.predict.SoundClassifier: always the same prediction."""
+    """A test double of training.predict.SoundClassifier: always the same prediction; it keeps
+    what it was asked to classify."""
 
     sample_rate = 16000
     classes = ("metal", "glass", "ceramic", "plastic")
 
     def __init__(self, probabilities: dict[str, float]):
         self.probabilities = probabilities
+        self.heard: list[tuple[str | None, int]] = []
 
-    def predict(self, audio: np.ndarray) -> SoundPrediction:
+    def predict(self, audio: np.ndarray, clip_id: str | None = None) -> SoundPrediction:
+        self.heard.append((clip_id, audio.size))
         return SoundPrediction(
             material=max(self.probabilities, key=self.probabilities.get), probabilities=self.probabilities
         )
 
 
-class OneClipSounds:
-    """A test double of ImpactSounds: a recording for every material but fibre."""
+class ThreeClipSounds:
+    """A test double of ImpactSounds: three 0.5 s recordings of every material but fibre."""
+
+    sample_rate = 16000
+
+    def recordings(self, material: str) -> list[str]:
+        return [] if material == "fibre" else [f"{material}/Clip_{i}" for i in (1, 2, 3)]
+
+    def audio(self, clip_id: str) -> np.ndarray:
+        return np.linspace(0.0, 1.0, 8000, dtype=np.float32)
+
+    def thud(self, gain: float, rng: np.random.Generator) -> ImpactClip:
+        return ImpactClip(np.zeros(160, np.float32), self.sample_rate, None, gain)
 
     def play(self, material: str, gain: float, rng: np.random.Generator) -> ImpactClip:
-        clip_id = None if material == "fibre" else f"{material}/Clip_1"
-        return ImpactClip(np.zeros(160, np.float32), 16000, clip_id, gain)
+        clips = self.recordings(material)
+        if not clips:
+            return self.thud(gain, rng)
+        return ImpactClip(self.audio(clips[0]), self.sample_rate, clips[int(rng.integers(3))], gain)
 
 
 def calibration() -> Calibration:
@@ -193,14 +157,14 @@ def scene_object(material: str) -> SceneObject:
 
 
 def result(skill: str, readings, t_start: float = 0.0) -> SkillResult:
-    return SkillResult(skill, "obj0", True, None, readings, empty_trajectory(), t_start=t_start)
+    return SkillResult(skill, "obj0", None, None, readings, empty_trajectory(), t_start=t_start)
 
 
 def perceiver(protocol: Protocol, sound_mode: str = "distinct", seed: int = 3) -> Perceiver:
     classifier = FixedClassifier({"glass": 0.9, "ceramic": 0.1, NO_CLEAR_IMPACT: 0.0})
-    return Perceiver.from_parts(
-        calibration(), classifier, OneClipSounds(), sound_mode, "adjective", seed, protocol
-    )
+    models = PerceptionModels(calibration(), classifier, ThreeClipSounds(), ClipPool.EVALUATION)
+    rules = protocol_rules(protocol, ProtocolsParams())
+    return Perceiver(models, rules.sentences, rules.description_context(seed, SoundMode(sound_mode)))
 
 
 def test_perceiver_uses_the_paper_model_under_the_paper_protocol_and_repeats_itself():
@@ -213,6 +177,10 @@ def test_perceiver_uses_the_paper_model_under_the_paper_protocol_and_repeats_its
     weighed = {paper.describe(glass, result("weigh", weigh, t)).text for t in (1.0, 2.5)}
     assert len(weighed) == 1 and phrase(weighed.pop(), "weighs") in DESCRIPTIONS["glass"].paper_weight
     assert extended.describe(glass, result("weigh", weigh)).text == "It weighs a little bit heavy."
+    # the paper's phrase is the true material's even where the readings indicate another
+    metal_touch = paper.describe(glass, result("touch", touch_readings("metal")))
+    assert metal_touch.evidence["indicated_material"] == "metal"
+    assert phrase(metal_touch.text, "feels") in DESCRIPTIONS["glass"].haptics
     knock = KnockReadings(impact_speed=0.3, peak_force=5.0, contact_time=0.001, impulse=0.01, impact_time=0.1)
     assert paper.describe(glass, result("knock_on", knock)).text == "It is made of glass."
     assert extended.describe(glass, result("knock_on", knock)).text == "It is probably made of glass."
@@ -221,3 +189,21 @@ def test_perceiver_uses_the_paper_model_under_the_paper_protocol_and_repeats_its
     fibre_words = {f"It sounds {w}." for w in DESCRIPTIONS["fibre"].sound}
     indistinct = perceiver(Protocol.PAPER, "indistinct")
     assert indistinct.describe(scene_object("fibre"), result("knock_on", knock)).text in fibre_words
+
+
+def test_paper_knocks_replay_one_clip_per_object_cropped_to_one_second_from_its_first_tenth():
+    paper = perceiver(Protocol.PAPER, seed=5)
+    knock = KnockReadings(impact_speed=0.3, peak_force=5.0, contact_time=0.001, impulse=0.01, impact_time=0.1)
+    glass = scene_object("glass")
+    played = [paper.describe(glass, result("knock_on", knock, t)) for t in (1.0, 2.0, 3.0, 4.0)]
+    assert len({feedback.evidence["clip_id"] for feedback in played}) == 1  # the object's one clip
+    recording = ThreeClipSounds().audio("glass/Clip_1")
+    for feedback in played:
+        assert feedback.audio.size == 16000 and feedback.evidence["gain"] == 1.0  # one second, as recorded
+        start = int(np.flatnonzero(recording == feedback.audio[0])[0])
+        assert 0 <= start <= recording.size // 10  # a random start within the first tenth
+        assert np.array_equal(feedback.audio[: recording.size - start], recording[start:])
+    assert len({feedback.audio[0] for feedback in played}) > 1  # a new crop each knock
+    extended = perceiver(Protocol.EXTENDED, seed=5)
+    clips = {extended.describe(glass, result("knock_on", knock, t)).evidence["clip_id"] for t in range(12)}
+    assert len(clips) > 1  # the extended protocol plays a new recording each knock
