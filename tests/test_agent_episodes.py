@@ -156,10 +156,10 @@ def test_replayed_episode_emits_every_event_in_time_order(
         "ai",
         "feedback",
         "ai",
-        "feedback" if paper else "system",
+        "system",  # paper: the note and the random object's feedback; extended: the rejection
         "ai",
-        "feedback",
-        "human",
+        "feedback",  # paper: "Explain why."
+        *([] if paper else ["human"]),  # extended: the explanation question
         "explanation",
     ]
     assert turns[2].text == skills[0][1].text and turns[2].text.startswith("It sounds")

@@ -21,7 +21,7 @@ from pipeline.record.reader import read_episode
 from pipeline.record.writer import McapRecorder
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
-SEEDS = (100000, 100001, 100002)
+SEEDS = tuple(range(100000, 100006))  # enough scenes for test_finetune's tiny fine-tune to learn commands
 
 
 def chat_rules(name: str):
@@ -70,7 +70,7 @@ def test_round_trip_gives_the_recorded_conversation(recorded: Path, tmp_path: Pa
     assert [json.loads(m) for m in twin["messages"]] == exported
     assert sorted(twin["sound_mode"].unique()) == ["distinct", "indistinct"]
     card = (out / "README.md").read_text()
-    assert "paper-bayes-distinct" in card and "100000-100002" in card and "Protocol: paper" in card
+    assert "paper-bayes-distinct" in card and "100000-100005" in card and "Protocol: paper" in card
 
 
 def test_filters_and_split_by_seed(recorded: Path) -> None:
@@ -88,12 +88,12 @@ def test_filters_and_split_by_seed(recorded: Path) -> None:
         files, template, ExportFilter(seed_min=100001, seed_max=100001), chat_rules, progress=False
     )
     assert sorted(c.seed for c in ranged) == [100001, 100001]
-    nobody, _ = collect(files, template, chat_rules, ExportFilter(agents=("random",)), progress=False)
+    nobody, _ = collect(files, template, ExportFilter(agents=("random",)), chat_rules, progress=False)
     assert nobody == []
     everything, _ = collect(files, template, ExportFilter(), chat_rules, progress=False)
     splits = split_by_seed(everything, 0.3)
-    assert {c.seed for c in splits["val"]} == {100002}  # both sound modes of a seed stay together
-    assert {c.seed for c in splits["train"]} == {100000, 100001}
+    assert {c.seed for c in splits["val"]} == {100004, 100005}  # both sound modes of a seed stay together
+    assert {c.seed for c in splits["train"]} == {100000, 100001, 100002, 100003}
 
 
 def test_exporting_twice_gives_identical_bytes(recorded: Path, tmp_path: Path) -> None:

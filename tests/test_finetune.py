@@ -31,7 +31,7 @@ UNSEEN = ("blue block on the left", "blue block on the right", "green block")  #
 
 @pytest.fixture(scope="module")
 def trained(recorded: Path, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict]:  # noqa: F811
-    """An agent fine-tuned on the recorded episodes (three seeds, both sound modes)."""
+    """An agent fine-tuned on the recorded episodes (six seeds, both sound modes)."""
     folder = tmp_path_factory.mktemp("finetune")
     dataset = folder / "dataset"
     assert main(["export", str(recorded), "--out", str(dataset), "--val-fraction", "0"]) == 0
@@ -42,14 +42,14 @@ def trained(recorded: Path, tmp_path_factory: pytest.TempPathFactory) -> tuple[P
 def test_the_loss_falls_and_everything_is_written(trained: tuple[Path, dict]) -> None:
     folder, metrics = trained
     losses = [row["train_loss"] for row in metrics["curve"]]
-    assert len(losses) == 9 and losses[-1] < losses[0]
-    assert metrics["train_episodes"] == 6 and metrics["train_tokens"] > 0
+    assert len(losses) == 18 and losses[-1] < losses[0]
+    assert metrics["train_episodes"] == 12 and metrics["train_tokens"] > 0
     manifest = json.loads((folder / "agent" / AGENT_MANIFEST).read_text())
     dataset = json.loads((folder / "dataset" / "dataset.json").read_text())
     assert manifest["dataset"]["sha256"] == dataset["sha256"]
     assert len(manifest["base_model"]["sha256"]) == 64 and manifest["training"]["seed"] == 7
     written = json.loads((folder / "finetune.json").read_text())
-    assert written["steps"] == 9 and not any("seconds" in key or "per_s" in key for key in written)
+    assert written["steps"] == 18 and not any("seconds" in key or "per_s" in key for key in written)
     assert (folder / "plots" / "finetune_loss.png").stat().st_size > 0
     assert (folder / "plots" / "finetune_loss.csv").read_text().startswith("step,epoch,train_loss")
 
@@ -59,7 +59,7 @@ def test_the_saved_agent_reloads_and_answers_an_executable_command_for_an_unseen
 ) -> None:
     """Both runtimes reload the agent and answer the same executable command in a scene it never
     saw. Every demonstration opens on the first object of its scene (bayes breaks ties in scene
-    order), which a few steps on six conversations already teach; success rates at full size are
+    order), which a few steps on twelve conversations already teach; success rates at full size are
     in benchmarks/finetune.py."""
     folder, _ = trained
     transcript = Transcript(instruction="pick up the glass block", names=UNSEEN)

@@ -26,6 +26,9 @@ BRIEF_COLUMNS = [
     "model",
     "sound_mode",
     "weight_mode",
+    "sound_words",
+    "clip_pool",
+    "prompt_hash",
     "seed",
     "instruction",
     "target",
@@ -119,7 +122,7 @@ def test_index_columns_and_values(episode_dir: Path) -> None:
     assert early["seed"] == 4 and not early["complete"] and "world could not be built" in early["error"]
     cut = rows["paper-bayes-distinct-s3"]
     assert not cut["complete"] and not cut["success"] and cut["end_reason"] == "truncated"
-    assert cut["error"] == TRUNCATED_ERROR and cut["actions_knock_on"] >= 1
+    assert cut["error"] == TRUNCATED_ERROR and sum(_actions(cut).values()) >= 1
     assert 0 < cut["sim_duration_s"] < outcome.sim_duration_s
     assert set(turns.columns) >= {"episode_id", "round", "speaker", "text", "sim_time"}
     ok_turns = turns[turns["path"] == ok["path"]]
