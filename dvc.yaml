@@ -44,6 +44,7 @@ stages:
       - train
     outs:
       - models/sound.pt
+      - models/sound_folds.pt   # out-of-fold models over the train + val clips (calibration, demonstrations)
       - plots/sound_curves.csv   # drawn by the top-level plot "Sound classifier training curves"
     metrics:
       - metrics/sound.json   # cv_accuracy, cv_ci_low, cv_ci_high first; no wall-clock times (those go to the log)
@@ -61,9 +62,10 @@ stages:
     deps:
       - pipeline/world
       - pipeline/perception
+      - pipeline/protocols   # every protocol's sentence model
       - pipeline/audio/manifest.py
       - training/predict.py
-      - models/sound.pt
+      - models/sound_folds.pt   # the held-out clips' classifiers: calibration never hears a test clip
       - datasets/ycb_impact/clips.parquet
       - datasets/ycb_impact/clips
     params:
@@ -71,6 +73,7 @@ stages:
       - audio.sample_rate
       - world
       - calibrate
+      - protocols
     outs:
       - models/perception.json
     plots:
@@ -80,7 +83,7 @@ stages:
   demonstrations:
     cmd: matcha demonstrations --out demonstrations
     deps:
-      - models/sound.pt
+      - models/sound_folds.pt   # demonstrations knock the held-out clips, never a test clip
       - models/perception.json
       - datasets/ycb_impact/clips.parquet
       - datasets/ycb_impact/clips
@@ -88,6 +91,7 @@ stages:
       - training
     params:
       - agent
+      - protocols
       - world
       - generate.sound_modes
       - finetune.demo_agent
@@ -153,6 +157,7 @@ stages:
       - training
     params:
       - agent
+      - protocols
       - world
       - generate.episodes
       - generate.first_seed
@@ -175,6 +180,7 @@ stages:
       - training
     params:
       - agent
+      - protocols
       - world
       - generate.episodes
       - generate.first_seed
