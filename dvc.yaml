@@ -1,8 +1,18 @@
 stages:
+  # audio.source lies outside the repository and may not exist (then the release's clips are fetched
+  # into the user cache), so DVC cannot depend on it: this cheap stage runs every time and lists the
+  # files prepare reads with their sha256; prepare re-runs only when that listing changes.
+  source:
+    cmd: matcha source
+    always_changed: true
+    outs:
+      - datasets/ycb_impact/source.tsv:
+          cache: false
+
   prepare:
     cmd: matcha prepare
     deps:
-      - ${audio.source}
+      - datasets/ycb_impact/source.tsv
       - pipeline/audio
     params:
       - seed

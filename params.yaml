@@ -2,7 +2,8 @@
 seed: 20230315
 
 audio:
-  source: ../shared/data/ycb_impact_sounds   # folder of <material>/Clip_N.wav (or <material>/{train,test}/...)
+  source: ../shared/data/ycb_impact_sounds   # folder of <material>/Clip_N.wav (or <material>/{train,test}/...);
+                                              # when it does not exist, the release's clips are fetched (fetch below)
   sample_rate: 16000                          # project rate: every clip is decoded to mono float32 at this rate
   materials: [metal, glass, ceramic, plastic, fibre]   # names accepted as class folders
   skip_bad: false                             # true: log and record unreadable clips instead of failing
@@ -15,6 +16,13 @@ audio:
     min_gap_s: 0.5                            # at least this long after the previous impact (bounces are ignored)
     pre_onset_s: 0.05                         # each clip starts this long before its impact ...
     clip_seconds: 0.6                         # ... and lasts this long (shorter only at the end of the file)
+  fetch:                                      # when source does not exist: the release's clips, pinned and verified
+    enabled: true                             # false: a missing source is an error instead of a download
+    base_url: https://raw.githubusercontent.com/xf-zhao/Matcha-agent   # a clip's URL: <base_url>/<commit>/<release path>
+    cache: null                               # folder the fetched clips are kept in; null: $MATCHA_AUDIO_CACHE, else
+                                              # the user cache folder (~/.cache/matcha-pipeline/ycb_impact_sounds)
+    timeout_s: 30                             # seconds without an answer before a request fails
+    retries: 2                                # further tries of a failed download (1 s, then 2 s apart)
 
 split:
   val_fraction: 0.15

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from enum import Enum
 from pathlib import Path
 from typing import Any, Literal
+from urllib.parse import urlsplit
 
 import yaml
 
@@ -88,6 +89,32 @@ class OnsetParams:
 
 
 @dataclass(frozen=True)
+class FetchParams:
+    """Fetching the release's clips when `audio.source` does not exist (`audio.fetch`).
+
+    A clip's URL is `<base_url>/<commit>/<path in the release>`, with the commit and paths of the
+    release manifest (`pipeline/audio/release_clips.yaml`). `cache: null` keeps the clips in
+    $MATCHA_AUDIO_CACHE, or else in the platform's user cache folder.
+    """
+
+    enabled: bool = True
+    base_url: str = "https://raw.githubusercontent.com/xf-zhao/Matcha-agent"
+    cache: Path | None = None
+    timeout_s: float = 30.0
+    retries: int = 2
+
+    def __post_init__(self) -> None:
+        url = urlsplit(self.base_url)
+        _require(
+            url.scheme in ("http", "https") and bool(url.netloc),
+            "base_url",
+            f"must be an http:// or https:// URL, got {self.base_url!r}",
+        )
+        _positive(self.timeout_s, "timeout_s")
+        _at_least(self.retries, 0, "retries")
+
+
+@dataclass(frozen=True)
 class AudioParams:
     """Where the clips come from and how they are decoded (`audio`)."""
 
@@ -98,6 +125,7 @@ class AudioParams:
     silent_below_db: float = -60.0
     max_clip_seconds: float = 5.0
     onsets: OnsetParams = field(default_factory=OnsetParams)
+    fetch: FetchParams = field(default_factory=FetchParams)
 
     def __post_init__(self) -> None:
         _positive(self.sample_rate, "sample_rate")

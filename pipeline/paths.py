@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 DATASET_DIR = Path("datasets/ycb_impact")  # clips.parquet, clips/, augmented.parquet, augmented/
+SOURCE_LISTING = DATASET_DIR / "source.tsv"  # the files of the audio source (stage source), for DVC
 SOUND_MODEL = Path("models/sound.pt")
 SOUND_METRICS = Path("metrics/sound.json")
 PERCEPTION_CALIBRATION = Path("models/perception.json")

@@ -16,6 +16,7 @@ REPO_PARAMS = Path(__file__).resolve().parent.parent / "params.yaml"
 # one invocation per command, with its required arguments (none of them needs to exist: the
 # parameters are checked before any work)
 COMMANDS = {
+    "source": [],
     "prepare": [],
     "augment": [],
     "train": [],
@@ -81,6 +82,9 @@ def test_a_typo_in_params_fails_every_command_naming_the_key(
         ("augment", "noise", {"p": 0.5, "snr_db": [40, 10]}, "augment.noise.snr_db must be [low, high]"),
         ("train", "channels", [16, "wide"], "train.channels[1] must be an integer"),
         ("agent", "grammar", "yes", "agent.grammar must be true or false"),
+        ("audio", "fetch", {"base_url": "ftp://example.org"}, "audio.fetch.base_url must be an http://"),
+        ("audio", "fetch", {"retries": -1}, "audio.fetch.retries must be at least 0"),
+        ("audio", "fetch", {"cache": 3}, "audio.fetch.cache must be a path"),
     ],
 )
 def test_bad_values_name_the_field(section: str, key: str | None, value: object, expected: str) -> None:

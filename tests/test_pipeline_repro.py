@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import time
@@ -77,9 +78,10 @@ def test_dvc_repro_makes_every_output_and_then_has_nothing_to_do(repo):
     assert "paper-bayes-distinct" in json.dumps(shown)
     plots = run_dvc(repo, "plots", "show", "--json", "plots/success.csv").stdout
     assert "paper-bayes-distinct" in plots
-    again = run_dvc(repo, "repro")
-    assert "didn't change, skipping" in again.stdout and "Running stage" not in again.stdout
-    assert "up to date" in run_dvc(repo, "status").stdout
+    again = run_dvc(repo, "repro")  # only the cheap `source` stage runs: it lists the audio source
+    assert "didn't change, skipping" in again.stdout
+    assert re.findall(r"Running stage '([^']+)'", again.stdout) == ["source"]
+    assert run_dvc(repo, "status").stdout.split() == ["source:", "always", "changed"]
 
 
 def test_two_workers_and_ray_record_the_serial_episodes(repo, tmp_path):

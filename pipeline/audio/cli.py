@@ -1,4 +1,4 @@
-"""Subcommands `matcha prepare` and `matcha augment` (DVC stages of the same names)."""
+"""Subcommands `matcha source`, `matcha prepare` and `matcha augment` (DVC stages of the same names)."""
 
 from __future__ import annotations
 
@@ -6,15 +6,26 @@ import argparse
 from pathlib import Path
 
 from pipeline.params import Params
-from pipeline.paths import DATASET_DIR
+from pipeline.paths import DATASET_DIR, SOURCE_LISTING
+
+
+def run_source(args: argparse.Namespace, params: Params) -> int:
+    """Resolve `audio.source` (fetching the release's clips when it does not exist) and list its files."""
+    from pipeline.audio.resolve import resolve_source, write_listing
+
+    folder = resolve_source(params.audio)
+    count = write_listing(folder, Path(args.listing))
+    print(f"audio source {folder}: {count} files listed in {args.listing}")
+    return 0
 
 
 def run_prepare(args: argparse.Namespace, params: Params) -> int:
     """Decode, check and split the source clips (long recordings cut per impact); write the manifest,
     decoded clips and rejects."""
     from pipeline.audio.prepare import prepare_dataset
+    from pipeline.audio.resolve import resolve_source
 
-    source = Path(args.source) if args.source else params.audio.source
+    source = Path(args.source) if args.source else resolve_source(params.audio)
     skip_bad = args.skip_bad or params.audio.skip_bad
     result = prepare_dataset(source, Path(args.out), params.audio, params.split, params.seed, skip_bad)
     counts = result.manifest.groupby(["material", "split"]).size().unstack(fill_value=0)
@@ -41,9 +52,25 @@ def run_augment(args: argparse.Namespace, params: Params) -> int:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    """Add `prepare` and `augment` to the `matcha` parser."""
+    """Add `source`, `prepare` and `augment` to the `matcha` parser."""
+    source = sub.add_parser(
+        "source",
+        help="resolve audio.source, fetching the release's clips when it does not exist; list its files "
+        "(stage source)",
+    )
+    source.add_argument(
+        "--listing",
+        default=str(SOURCE_LISTING),
+        help=f"where to write the listing (default: {SOURCE_LISTING})",
+    )
+    source.set_defaults(handler=run_source)
+
     prepare = sub.add_parser("prepare", help="decode, check and split the impact-sound clips (stage prepare)")
-    prepare.add_argument("--source", help="folder of <material>/ clips (default: audio.source in params)")
+    prepare.add_argument(
+        "--source",
+        help="folder of <material>/ clips (default: audio.source in params, or the release's clips "
+        "fetched into the cache when it does not exist)",
+    )
     prepare.add_argument("--out", default=str(DATASET_DIR), help=f"dataset folder (default: {DATASET_DIR})")
     prepare.add_argument(
         "--skip-bad",

@@ -47,6 +47,16 @@ def natural_key(text: str) -> list[object]:
     return [int(part) if part.isdigit() else part for part in re.split(r"(\d+)", text)]
 
 
+def visible_files(folder: Path) -> list[Path]:
+    """Every file below `folder` whose path below it has no hidden (dot) part, in natural order."""
+    files = [
+        path
+        for path in folder.rglob("*")
+        if path.is_file() and not any(part.startswith(".") for part in path.relative_to(folder).parts)
+    ]
+    return sorted(files, key=lambda p: natural_key(p.relative_to(folder).as_posix()))
+
+
 def recording_of(material: str, parts: tuple[str, ...]) -> str:
     """The recording (split group) of a clip at `material/<parts...>`.
 
@@ -89,11 +99,7 @@ def discover_clips(source: Path, materials: list[str]) -> tuple[list[SourceClip]
                 )
             )
             continue
-        files = [
-            path
-            for path in folder.rglob("*")
-            if path.is_file() and not any(part.startswith(".") for part in path.relative_to(folder).parts)
-        ]
+        files = visible_files(folder)
         if not files:
             raise ValueError(f"material folder {folder} holds no audio files")
         for path in sorted(files, key=lambda p: natural_key(p.relative_to(source).as_posix())):

@@ -1,0 +1,139 @@
+"""Fetching the release's clips into the user cache with pooch.
+
+pooch downloads each file to a temporary name beside its final one, checks its sha256 against the
+release manifest and only then moves it into place, retrying a failed download; a clip already in
+the cache with the right sha256 is not downloaded again.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+from collections.abc import Iterator
+from pathlib import Path
+
+import pooch
+import requests
+from tqdm import tqdm
+
+from pipeline.audio.manifest import file_sha256
+from pipeline.audio.release import RELEASE_MANIFEST, Release, ReleaseClip
+from pipeline.audio.sources import visible_files
+from pipeline.params import FetchParams
+
+CACHE_ENV = "MATCHA_AUDIO_CACHE"
+LOCAL_COPY = (
+    "To work offline, set audio.source in params.yaml to a local copy of the clips "
+    "(a folder of <material>/Clip_N.wav files, e.g. the release's Sound/resources/<material>/train)."
+)
+
+
+class FetchError(RuntimeError):
+    """A release clip that could not be fetched or verified; the message names the URL or file."""
+
+
+def cache_root(fetch: FetchParams) -> Path:
+    """Where fetched releases are kept: `audio.fetch.cache`, else $MATCHA_AUDIO_CACHE, else the user
+    cache folder (`~/.cache/matcha-pipeline/ycb_impact_sounds` on Linux)."""
+    if fetch.cache is not None:
+        return fetch.cache.expanduser()
+    if os.environ.get(CACHE_ENV):
+        return Path(os.environ[CACHE_ENV]).expanduser()
+    return pooch.os_cache("matcha-pipeline") / "ycb_impact_sounds"
+
+
+def release_folder(release: Release, fetch: FetchParams) -> Path:
+    """The cache folder of one release: one per commit, laid out as `prepare` reads it."""
+    return cache_root(fetch) / release.commit
+
+
+def fetch_release(release: Release, fetch: FetchParams) -> Path:
+    """The cache folder holding every clip of `release`, after downloading the ones it lacks.
+
+    A file there that is not the release's, or a clip whose bytes differ from the manifest, is an
+    error naming it (and is left alone); a failed download is an error naming its URL.
+    """
+    folder = release_folder(release, fetch)
+    check_no_strangers(folder, release)
+    missing = [clip for clip in release.clips if not is_cached(folder, release, clip)]
+    if missing:
+        download(release, missing, folder, fetch)
+    return folder
+
+
+def check_no_strangers(folder: Path, release: Release) -> None:
+    """`prepare` reads every file of the folder, so one the manifest does not name is an error."""
+    if not folder.is_dir():
+        return
+    named = {clip.path for clip in release.clips}
+    strangers = [path for path in visible_files(folder) if path.relative_to(folder).as_posix() not in named]
+    if strangers:
+        raise FetchError(
+            f"{strangers[0]} is not a clip of the release manifest {RELEASE_MANIFEST} (left by an "
+            f"interrupted download?): delete it ({len(strangers)} such file(s) in {folder})"
+        )
+
+
+def is_cached(folder: Path, release: Release, clip: ReleaseClip) -> bool:
+    """Whether `clip` is in the cache; one with other bytes than the manifest's is an error."""
+    path = folder / clip.path
+    if not path.is_file():
+        return False
+    found = file_sha256(path)
+    if found != clip.sha256:
+        raise FetchError(
+            f"{path} holds other bytes than clip {clip.path} of {release.repository}@{release.commit} "
+            f"(sha256 {found}, expected {clip.sha256}, {clip.size} bytes): delete it to fetch it again. "
+            f"{LOCAL_COPY}"
+        )
+    return True
+
+
+def download(release: Release, clips: list[ReleaseClip], folder: Path, fetch: FetchParams) -> None:
+    """Download `clips` into `folder`, each verified before it is moved into place."""
+    urls = {clip.path: release.url(fetch.base_url, clip) for clip in clips}
+    cache = pooch.create(
+        path=folder,
+        base_url=fetch.base_url,
+        registry={clip.path: f"sha256:{clip.sha256}" for clip in clips},
+        urls=urls,
+        retry_if_failed=fetch.retries,
+        allow_updates=False,  # a clip with other bytes is never overwritten (is_cached reports it)
+    )
+    downloader = pooch.HTTPDownloader(timeout=fetch.timeout_s)
+    total = sum(clip.size for clip in clips)
+    label = f"fetching {len(clips)} clip(s) of {release.repository}@{release.commit[:7]}"
+    with quiet(pooch.get_logger()), tqdm(total=total, desc=label, unit="B", unit_scale=True) as progress:
+        for clip in clips:
+            try:
+                cache.fetch(clip.path, downloader=downloader)
+            except (requests.RequestException, ValueError) as error:
+                raise FetchError(failure(release, clip, urls[clip.path], error, fetch.retries)) from None
+            progress.update(clip.size)
+
+
+def failure(release: Release, clip: ReleaseClip, url: str, error: Exception, retries: int) -> str:
+    """What went wrong with one download, what was expected, and how to do without the network."""
+    if isinstance(error, requests.HTTPError) and error.response is not None:
+        what = f"the server answered HTTP {error.response.status_code} {error.response.reason}"
+    elif isinstance(error, requests.RequestException):
+        what = f"{type(error).__name__}: {error}"
+    else:  # pooch's hash check
+        what = f"the downloaded bytes are not the release's: {error}"
+    return (
+        f"could not fetch {url} ({what}). Expected clip {clip.path} of "
+        f"{release.repository}@{release.commit}: {clip.size} bytes, sha256 {clip.sha256}; "
+        f"tried {1 + retries} time(s), nothing of the failed download was kept. {LOCAL_COPY}"
+    )
+
+
+@contextlib.contextmanager
+def quiet(logger: logging.Logger) -> Iterator[None]:
+    """Silence pooch's line per downloaded file while the progress bar shows the same."""
+    level = logger.level
+    logger.setLevel(logging.WARNING)
+    try:
+        yield
+    finally:
+        logger.setLevel(level)

@@ -1,0 +1,56 @@
+"""Write the release manifest (pipeline/audio/release_clips.yaml) from a local copy of the clips.
+
+    python scripts/release_manifest.py ../shared/data/ycb_impact_sounds
+
+The copy is laid out as `prepare` reads it (`<material>/Clip_N.wav`) and must be byte-identical
+to the training clips of the release at COMMIT (`Sound/resources/<material>/train/Clip_N.wav`).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import yaml
+
+from pipeline.audio.manifest import file_sha256
+from pipeline.audio.release import RELEASE_MANIFEST
+from pipeline.audio.sources import natural_key
+
+REPOSITORY = "xf-zhao/Matcha-agent"
+COMMIT = "4b198ba531136ef0adeaca3c3ac94b2a732dafd1"
+HEADER = f"""\
+# The clips `matcha source` fetches when audio.source does not exist (datasets/ycb_impact/README.md):
+# the training clips of the Matcha authors' release, github.com/{REPOSITORY} at the commit below.
+# path: below the source folder, as `prepare` reads it; release: the path in the repository.
+# Written by scripts/release_manifest.py from a byte-identical copy; sizes in bytes.
+"""
+
+
+def manifest_text(folder: Path) -> str:
+    """The manifest of the clips in `folder` (`<material>/<file>`), as written to the repository."""
+    files = sorted(folder.glob("*/*.wav"), key=lambda p: natural_key(p.relative_to(folder).as_posix()))
+    clips = [
+        {
+            "path": f"{path.parent.name}/{path.name}",
+            "release": f"Sound/resources/{path.parent.name}/train/{path.name}",
+            "size": path.stat().st_size,
+            "sha256": file_sha256(path),
+        }
+        for path in files
+    ]
+    document = {"repository": REPOSITORY, "commit": COMMIT, "clips": clips}
+    return HEADER + yaml.safe_dump(document, sort_keys=False, default_flow_style=None, width=1000)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("folder", type=Path, help="local copy of the clips, <material>/Clip_N.wav")
+    parser.add_argument("--out", type=Path, default=RELEASE_MANIFEST, help=f"default: {RELEASE_MANIFEST}")
+    args = parser.parse_args()
+    args.out.write_text(manifest_text(args.folder), encoding="utf-8")
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()

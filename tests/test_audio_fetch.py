@@ -1,0 +1,333 @@
+"""The release's clips when `audio.source` does not exist: pinned by the manifest, fetched into the
+cache, verified, kept only when complete, fetched once; every failure names the URL or file.
+
+The release is served from 127.0.0.1 (helpers_release_server, a copy of the real clips laid out as
+the repository is); nothing here touches the internet or the real user cache.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import socket
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+import pytest
+import soundfile as sf
+import yaml
+from helpers_audio import knock, project_params, write_source
+from helpers_release_server import release_copy, serve_release, served_path
+from helpers_repo import REPO_ROOT, copy_repo, merge, run_dvc
+
+from pipeline.audio.fetch import CACHE_ENV, FetchError, cache_root, fetch_release
+from pipeline.audio.manifest import file_sha256
+from pipeline.audio.prepare import prepare_dataset
+from pipeline.audio.release import RELEASE_MANIFEST, read_release
+from pipeline.audio.resolve import resolve_source, write_listing
+from pipeline.audio.sources import visible_files
+from pipeline.cli import main
+from pipeline.params import FetchParams
+
+RELEASE = read_release()
+CORRUPT, MISSING, DROPPED = RELEASE.clips[5], RELEASE.clips[20], RELEASE.clips[40]
+
+
+@pytest.fixture
+def server(tmp_path, shared_clips):
+    """The release at its commit, served from 127.0.0.1 (a fresh copy per test)."""
+    with serve_release(release_copy(tmp_path / "www", RELEASE, shared_clips)) as served:
+        yield served
+
+
+def fetch_params(server, tmp_path: Path, **changes) -> FetchParams:
+    settings = {"base_url": server.url, "cache": tmp_path / "cache", "retries": 0, "timeout_s": 10.0}
+    return FetchParams(**{**settings, **changes})
+
+
+def every_file(folder: Path) -> dict[str, str]:
+    """Every file below `folder`, hidden ones included, with its sha256."""
+    return {p.relative_to(folder).as_posix(): file_sha256(p) for p in folder.rglob("*") if p.is_file()}
+
+
+def assert_only_verified_clips(folder: Path) -> None:
+    """Nothing but complete clips of the release, under their own names: no partial download."""
+    expected = {clip.path: clip.sha256 for clip in RELEASE.clips}
+    for name, sha256 in every_file(folder).items():
+        assert expected.get(name) == sha256, f"{name} in the cache is not a verified clip"
+
+
+# 1. the manifest -----------------------------------------------------------------------------
+
+
+def test_the_manifest_names_every_shared_clip_with_its_size_and_sha256(shared_clips):
+    assert (RELEASE.repository, RELEASE.commit) == (
+        "xf-zhao/Matcha-agent",
+        "4b198ba531136ef0adeaca3c3ac94b2a732dafd1",
+    )
+    shared = {p.relative_to(shared_clips).as_posix(): p for p in visible_files(shared_clips)}
+    assert sorted(clip.path for clip in RELEASE.clips) == sorted(shared)
+    for clip in RELEASE.clips:
+        material, name = clip.path.split("/")
+        assert clip.release == f"Sound/resources/{material}/train/{name}"
+        assert (clip.size, clip.sha256) == (shared[clip.path].stat().st_size, file_sha256(shared[clip.path]))
+
+
+def test_the_manifest_script_rewrites_the_committed_manifest(shared_clips, tmp_path):
+    out = tmp_path / "release_clips.yaml"
+    done = subprocess.run(
+        [sys.executable, "scripts/release_manifest.py", str(shared_clips), "--out", str(out)],
+        cwd=REPO_ROOT,
+        capture_output=True,
+        text=True,
+    )
+    assert done.returncode == 0, done.stderr
+    assert out.read_bytes() == RELEASE_MANIFEST.read_bytes()
+
+
+def test_a_clip_url_is_the_raw_file_of_the_release_at_its_commit():
+    clip = RELEASE.clips[0]
+    expected = (
+        "https://raw.githubusercontent.com/xf-zhao/Matcha-agent/"
+        f"4b198ba531136ef0adeaca3c3ac94b2a732dafd1/Sound/resources/{clip.path.split('/')[0]}/train/"
+        f"{clip.path.split('/')[1]}"
+    )
+    assert RELEASE.url(FetchParams().base_url, clip) == expected
+    assert RELEASE.url(FetchParams().base_url + "/", clip) == expected
+
+
+@pytest.mark.parametrize(
+    ("damage", "message"),
+    [
+        ({"commit": "main"}, r"commit must be 40 hex digits, got 'main'"),
+        ({"clips": [{"path": "glass/Clip_1.wav"}]}, r"clips\[0\] must have exactly the keys"),
+        ("sha256", r"clips\[1\]: sha256 must be 64 hex digits"),
+        ("escape", r"clips\[1\]: path must be <material>/<file> below the source folder, got \.\./x\.wav"),
+        ("repeat", r"ceramic/Clip_1\.wav listed more than once"),
+    ],
+)
+def test_a_malformed_manifest_names_the_file_and_entry(tmp_path, damage, message):
+    document = yaml.safe_load(RELEASE_MANIFEST.read_text())
+    if isinstance(damage, dict):
+        document.update(damage)
+    elif damage == "sha256":
+        document["clips"][1]["sha256"] = "abc"
+    elif damage == "escape":
+        document["clips"][1]["path"] = "../x.wav"
+    else:
+        document["clips"][1]["path"] = document["clips"][0]["path"]
+    path = tmp_path / "manifest.yaml"
+    path.write_text(yaml.safe_dump(document))
+    with pytest.raises(ValueError, match=rf"release manifest {path}.*{message}"):
+        read_release(path)
+
+
+# 2. fetching -----------------------------------------------------------------------------------
+
+
+def test_fetch_gets_every_clip_verified_and_a_second_run_downloads_nothing(
+    server, tmp_path, shared_clips, capsys
+):
+    fetch = fetch_params(server, tmp_path)
+    folder = fetch_release(RELEASE, fetch)
+    assert folder == tmp_path / "cache" / RELEASE.commit
+    assert every_file(folder) == {clip.path: file_sha256(shared_clips / clip.path) for clip in RELEASE.clips}
+    assert sorted(server.requests) == sorted(served_path(RELEASE, clip) for clip in RELEASE.clips)
+    assert set(server.requests.values()) == {1}
+    assert f"fetching {len(RELEASE.clips)} clip(s) of xf-zhao/Matcha-agent@4b198ba" in capsys.readouterr().err
+
+    assert fetch_release(RELEASE, fetch) == folder
+    assert sum(server.requests.values()) == len(RELEASE.clips)  # not one request more
+
+
+def test_a_corrupt_file_is_an_error_naming_its_url_and_is_not_kept(server, tmp_path):
+    server.corrupt.add(served_path(RELEASE, CORRUPT))
+    with pytest.raises(FetchError) as caught:
+        fetch_release(RELEASE, fetch_params(server, tmp_path))
+    message = str(caught.value)
+    assert f"could not fetch {RELEASE.url(server.url, CORRUPT)}" in message
+    assert f"does not match the known hash: expected sha256:{CORRUPT.sha256}" in message
+    assert "set audio.source in params.yaml to a local copy" in message
+    folder = tmp_path / "cache" / RELEASE.commit
+    assert not (folder / CORRUPT.path).exists()
+    assert_only_verified_clips(folder)
+
+
+def test_a_missing_file_is_an_error_naming_its_url(server, tmp_path):
+    (server.root / served_path(RELEASE, MISSING)).unlink()
+    with pytest.raises(FetchError, match=r"HTTP 404 Not Found") as caught:
+        fetch_release(RELEASE, fetch_params(server, tmp_path))
+    message = str(caught.value)
+    assert RELEASE.url(server.url, MISSING) in message
+    assert f"{MISSING.size} bytes, sha256 {MISSING.sha256}" in message
+    assert_only_verified_clips(tmp_path / "cache" / RELEASE.commit)
+
+
+def test_a_connection_dropped_mid_file_keeps_nothing_half_downloaded(server, tmp_path):
+    server.drops[served_path(RELEASE, DROPPED)] = 1
+    with pytest.raises(FetchError, match=r"nothing of the failed download was kept") as caught:
+        fetch_release(RELEASE, fetch_params(server, tmp_path))
+    assert RELEASE.url(server.url, DROPPED) in str(caught.value)
+    folder = tmp_path / "cache" / RELEASE.commit
+    assert not (folder / DROPPED.path).exists()
+    assert_only_verified_clips(folder)
+
+    fetch_release(RELEASE, fetch_params(server, tmp_path))  # the next run fetches only what is missing
+    assert server.requests[served_path(RELEASE, DROPPED)] == 2
+    assert server.requests[served_path(RELEASE, RELEASE.clips[0])] == 1
+    assert_only_verified_clips(folder)
+    assert len(every_file(folder)) == len(RELEASE.clips)
+
+
+def test_a_dropped_connection_is_retried(server, tmp_path):
+    server.drops[served_path(RELEASE, DROPPED)] = 1
+    folder = fetch_release(RELEASE, fetch_params(server, tmp_path, retries=1))
+    assert server.requests[served_path(RELEASE, DROPPED)] == 2
+    assert file_sha256(folder / DROPPED.path) == DROPPED.sha256
+
+
+def test_offline_is_an_error_naming_the_url_and_the_local_copy_way(tmp_path):
+    with socket.socket() as probe:  # a port nothing listens on
+        probe.bind(("127.0.0.1", 0))
+        closed = f"http://127.0.0.1:{probe.getsockname()[1]}"
+    fetch = FetchParams(base_url=closed, cache=tmp_path / "cache", retries=0, timeout_s=5)
+    with pytest.raises(FetchError, match=r"ConnectionError") as caught:
+        fetch_release(RELEASE, fetch)
+    message = str(caught.value)
+    assert f"could not fetch {RELEASE.url(closed, RELEASE.clips[0])}" in message
+    assert "To work offline, set audio.source in params.yaml to a local copy of the clips" in message
+    assert every_file(tmp_path / "cache") == {}
+
+
+def test_a_cached_clip_with_other_bytes_is_an_error_and_left_alone(server, tmp_path):
+    folder = fetch_release(RELEASE, fetch_params(server, tmp_path))
+    edited = folder / RELEASE.clips[3].path
+    edited.write_bytes(b"edited by hand")
+    expected = RELEASE.clips[3].sha256
+    with pytest.raises(FetchError, match=rf"{edited} holds other bytes .* expected {expected}"):
+        fetch_release(RELEASE, fetch_params(server, tmp_path))
+    assert edited.read_bytes() == b"edited by hand"
+    assert sum(server.requests.values()) == len(RELEASE.clips)
+
+
+def test_a_file_the_manifest_does_not_name_in_the_cache_is_an_error(server, tmp_path):
+    folder = fetch_release(RELEASE, fetch_params(server, tmp_path))
+    stray = folder / "metal" / "tmpk2j4x9"  # what a killed download would leave
+    stray.write_bytes(b"half")
+    with pytest.raises(FetchError, match=rf"{stray} is not a clip of the release manifest"):
+        fetch_release(RELEASE, fetch_params(server, tmp_path))
+    assert stray.read_bytes() == b"half"
+
+
+def test_the_cache_folder_is_the_parameter_else_the_environment_else_the_user_cache(tmp_path, monkeypatch):
+    monkeypatch.setenv(CACHE_ENV, str(tmp_path / "from-env"))
+    assert cache_root(FetchParams(cache=tmp_path / "param")) == tmp_path / "param"
+    assert cache_root(FetchParams()) == tmp_path / "from-env"
+    monkeypatch.delenv(CACHE_ENV)
+    default = cache_root(FetchParams())
+    assert default.is_absolute() and "matcha-pipeline" in default.parts
+    assert not default.is_relative_to(REPO_ROOT)
+
+
+# 3. resolving audio.source, and the listing DVC watches ----------------------------------------
+
+
+def audio_with(source: Path, fetch: FetchParams):
+    return dataclasses.replace(project_params().audio, source=source, fetch=fetch)
+
+
+def test_an_existing_source_is_used_as_it_is_and_nothing_is_fetched(server, tmp_path):
+    local = write_source(tmp_path / "mine")  # not the release's clips: no manifest applies
+    assert resolve_source(audio_with(local, fetch_params(server, tmp_path))) == local
+    assert not server.requests and not (tmp_path / "cache").exists()
+
+
+def test_a_missing_source_means_the_release_fetched_into_the_cache(server, tmp_path):
+    folder = resolve_source(audio_with(tmp_path / "nowhere", fetch_params(server, tmp_path)))
+    assert folder == tmp_path / "cache" / RELEASE.commit
+    assert sum(server.requests.values()) == len(RELEASE.clips)
+
+
+def test_with_fetch_disabled_a_missing_source_is_an_error(server, tmp_path):
+    audio = audio_with(tmp_path / "nowhere", fetch_params(server, tmp_path, enabled=False))
+    with pytest.raises(FileNotFoundError, match=r"nowhere does not exist and audio\.fetch\.enabled is false"):
+        resolve_source(audio)
+    assert not server.requests
+
+
+def test_the_listing_changes_exactly_when_a_file_prepare_reads_changes(tmp_path):
+    source = write_source(tmp_path / "src")
+    listing = tmp_path / "source.tsv"
+
+    def listed() -> bytes:
+        write_listing(source, listing)
+        return listing.read_bytes()
+
+    first = listed()
+    assert first.splitlines()[0] == b"path\tsize\tsha256" and len(first.splitlines()) == 17
+    assert b"glass/Clip_2.wav\t" in first
+    (source / ".DS_Store").write_bytes(b"hidden: prepare ignores it")
+    (source / "glass" / "Clip_1.wav").touch()  # a new time, the same bytes
+    assert listed() == first
+    (source / "glass" / "Clip_5.wav").write_bytes((source / "glass" / "Clip_1.wav").read_bytes())
+    added = listed()
+    assert added != first and b"glass/Clip_5.wav\t" in added
+    sf.write(source / "glass" / "Clip_5.wav", knock("glass", 9), 48000, subtype="PCM_16")
+    assert listed() not in (first, added)
+
+
+def test_matcha_source_offline_fails_naming_the_url_and_writes_no_listing(tmp_path, capsys):
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        closed = f"http://127.0.0.1:{probe.getsockname()[1]}"
+    fetch = {"base_url": closed, "cache": str(tmp_path / "cache"), "retries": 0}
+    document = merge(
+        yaml.safe_load((REPO_ROOT / "params.yaml").read_text()),
+        {"audio": {"source": str(tmp_path / "nowhere"), "fetch": fetch}},
+    )
+    params = tmp_path / "params.yaml"
+    params.write_text(yaml.safe_dump(document, sort_keys=False))
+    listing = tmp_path / "source.tsv"
+    assert main(["--params", str(params), "source", "--listing", str(listing)]) == 2
+    error = capsys.readouterr().err
+    assert f"matcha source: error: could not fetch {closed}/{RELEASE.commit}/Sound/resources/" in error
+    assert not listing.exists()
+
+
+# 4. end to end: `dvc repro prepare` without the source folder ----------------------------------
+
+
+@pytest.mark.slow
+def test_dvc_repro_prepare_without_the_source_folder_matches_the_shared_clips(server, tmp_path, shared_clips):
+    fetch = {"base_url": server.url, "cache": str(tmp_path / "cache"), "retries": 0}
+    repo = copy_repo(tmp_path, params={"audio": {"source": str(tmp_path / "absent"), "fetch": fetch}})
+    printed = run_dvc(repo, "repro", "prepare").stdout
+    assert "Running stage 'source'" in printed and "Running stage 'prepare'" in printed
+    assert sum(server.requests.values()) == len(RELEASE.clips)
+
+    params = project_params()
+    reference = tmp_path / "reference"
+    prepare_dataset(shared_clips, reference, params.audio, params.split, params.seed, False)
+    dataset = repo / "datasets" / "ycb_impact"
+    assert (dataset / "clips.parquet").read_bytes() == (reference / "clips.parquet").read_bytes()
+    assert every_file(dataset / "clips") == every_file(reference / "clips")
+
+    again = run_dvc(repo, "repro", "prepare").stdout
+    assert "Stage 'prepare' didn't change, skipping" in again
+    assert sum(server.requests.values()) == len(RELEASE.clips)  # nothing downloaded again
+    assert "up to date" in run_dvc(repo, "status", "prepare").stdout
+
+
+@pytest.mark.slow
+def test_dvc_notices_a_change_in_a_local_source_folder(tmp_path):
+    source = write_source(tmp_path / "mine")
+    repo = copy_repo(tmp_path, params={"audio": {"source": str(source)}})
+    run_dvc(repo, "repro", "prepare")
+    manifest = repo / "datasets" / "ycb_impact" / "clips.parquet"
+    assert len(pd.read_parquet(manifest)) == 16
+
+    assert "Stage 'prepare' didn't change, skipping" in run_dvc(repo, "repro", "prepare").stdout
+    (source / "glass" / "Clip_5.wav").write_bytes((source / "glass" / "Clip_1.wav").read_bytes())
+    assert "Running stage 'prepare'" in run_dvc(repo, "repro", "prepare").stdout
+    assert len(pd.read_parquet(manifest)) == 17
