@@ -256,6 +256,13 @@ def test_with_fetch_disabled_a_missing_source_is_an_error(server, tmp_path):
     assert not server.requests
 
 
+def test_a_source_that_is_a_file_is_an_error_not_a_download(server, tmp_path):
+    (tmp_path / "clips.zip").write_bytes(b"PK")
+    with pytest.raises(ValueError, match=r"clips\.zip is a file, not a folder of <material>/ clips"):
+        resolve_source(audio_with(tmp_path / "clips.zip", fetch_params(server, tmp_path)))
+    assert not server.requests
+
+
 def test_the_listing_changes_exactly_when_a_file_prepare_reads_changes(tmp_path):
     source = write_source(tmp_path / "src")
     listing = tmp_path / "source.tsv"
