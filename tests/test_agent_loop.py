@@ -61,6 +61,7 @@ def play(agent: LLMAgent, env: FakeEnvironment, rules: ChatRules = EXTENDED, see
         seed=seed,
         emit=turns.append,
     )
+    session.open()
     return run_chat(agent, session), turns
 
 

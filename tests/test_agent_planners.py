@@ -99,6 +99,7 @@ def play(planner: object, seed: int, objects: int = 3) -> ChatResult:
         seed=seed,
         emit=lambda turn: None,
     )
+    session.open()
     return run_chat(planner, session)
 
 

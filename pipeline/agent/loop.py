@@ -150,8 +150,7 @@ class ChatSession:
 
 
 def run_chat(agent: Agent, session: ChatSession) -> ChatResult:
-    """Run one conversation to its end, asking `agent` for every line and the explanation."""
-    session.open()
+    """Run an opened conversation to its end, asking `agent` for every line and the explanation."""
     while not session.over:
         session.step(agent.next(session.transcript))
     session.ask_explanation()

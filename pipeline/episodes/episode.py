@@ -1,5 +1,9 @@
 """Running one episode: world × perceiver × agent × observer.
 
+`start_episode` sets an episode up (scene, metadata to the observer, perceiver, chat session) and
+returns it live; whoever holds it drives its `ChatSession` one line at a time: `run_episode` with
+an `Agent`, the Gymnasium environment (`pipeline.gym_env`) with the lines it is given. Both end
+it through `LiveEpisode.outcome` / `crashed`, so there is one implementation of an episode.
 `run_episode` never raises for a failure inside the episode: the exception becomes an incomplete
 outcome (`EpisodeOutcome.incomplete`), reported to the observer like any other outcome.
 """
@@ -9,13 +13,14 @@ from __future__ import annotations
 import hashlib
 import subprocess
 import time
+from dataclasses import dataclass
 from functools import lru_cache
 from importlib import metadata as package_metadata
 from pathlib import Path
 from typing import Any
 
 from pipeline.agent.base import Agent, EpisodeContext
-from pipeline.agent.loop import ActionReport, ChatSession, run_chat
+from pipeline.agent.loop import ActionReport, ChatResult, ChatSession, run_chat
 from pipeline.agent.observers import NullObserver
 from pipeline.episodes.runtime import EpisodeRuntime
 from pipeline.episodes.spec import EpisodeSpec
@@ -23,7 +28,7 @@ from pipeline.params import Params, as_plain
 from pipeline.perception.perceiver import Perceiver
 from pipeline.perception.scene import observe_scene
 from pipeline.protocols import ProtocolRules
-from pipeline.types import ClipPool, EpisodeObserver, EpisodeOutcome, Scene, Skill
+from pipeline.types import CameraFrame, ClipPool, EpisodeObserver, EpisodeOutcome, Scene, Skill
 from pipeline.world.world import World
 
 
@@ -71,10 +76,24 @@ def code_version() -> str:
     return f"{version}+g{commit}" if commit else version
 
 
+@dataclass(frozen=True)
+class AgentIdentity:
+    """What a recording says of its agent: the model, the prompt it read, where answers came from."""
+
+    model: str
+    prompt_text: str
+    llm_server: str | None = None
+
+    @classmethod
+    def of(cls, agent: Agent) -> AgentIdentity:
+        """The identity of an agent of the project (LLM agents name their backend's server)."""
+        return cls(agent.model, agent.prompt_text, getattr(getattr(agent, "backend", None), "server", None))
+
+
 def episode_metadata(
     spec: EpisodeSpec,
     scene: Scene,
-    agent: Agent,
+    agent: AgentIdentity,
     params: Params,
     protocol: ProtocolRules,
     pool: ClipPool,
@@ -94,7 +113,7 @@ def episode_metadata(
         **protocol.metadata(),
         "agent": str(spec.agent),
         "model": agent.model,
-        "llm_server": getattr(getattr(agent, "backend", None), "server", None),
+        "llm_server": agent.llm_server,
         "sound_mode": str(spec.sound_mode),
         "clip_pool": str(pool),
         "objects": len(scene.objects),
@@ -106,74 +125,122 @@ def episode_metadata(
     }
 
 
+@dataclass
+class LiveEpisode:
+    """An episode in progress: its scene (and the frame it was seen in), protocol, environment and
+    chat session; the outcome comes from `outcome` (it ended) or `crashed` (it failed)."""
+
+    spec: EpisodeSpec
+    scene: Scene
+    frame: CameraFrame
+    protocol: ProtocolRules
+    environment: WorldEnvironment
+    session: ChatSession
+    started: float
+
+    @property
+    def target(self) -> str:
+        return self.scene.by_id(self.scene.target_id).name
+
+    def context(self, observer: EpisodeObserver) -> EpisodeContext:
+        """What an agent of this episode is told when it starts."""
+        world = self.environment.world
+        return EpisodeContext(
+            self.spec.seed,
+            self.spec.sound_mode,
+            self.protocol.weight_mode,
+            self.spec.protocol,
+            observer.on_llm_call,
+            lambda: world.sim_time,
+        )
+
+    def outcome(self, chat: ChatResult) -> EpisodeOutcome:
+        """The outcome of the finished conversation `chat`."""
+        return EpisodeOutcome(
+            success=chat.success,
+            complete=True,
+            rounds=chat.rounds,
+            invalid_commands=chat.invalid_commands,
+            actions=chat.actions,
+            target=self.target,
+            picked=chat.picked,
+            end_reason=chat.end_reason,
+            explanation=chat.explanation,
+            sim_duration_s=self.environment.sim_time,
+            wall_duration_s=time.perf_counter() - self.started,
+        )
+
+    def crashed(self, error: Exception) -> EpisodeOutcome:
+        """The outcome of an episode that failed with `error`, with the session's counts so far."""
+        return EpisodeOutcome.incomplete(
+            f"{type(error).__name__}: {error}",
+            target=self.target,
+            rounds=self.session.rounds,
+            invalid_commands=self.session.invalid,
+            actions=self.session.actions,
+            sim_duration_s=self.environment.sim_time,
+            wall_duration_s=time.perf_counter() - self.started,
+        )
+
+
+def start_episode(
+    spec: EpisodeSpec,
+    runtime: EpisodeRuntime,
+    observer: EpisodeObserver,
+    agent: AgentIdentity,
+    version: str | None = None,
+) -> LiveEpisode:
+    """Set up the episode of `spec` (the observer gets the scene and its metadata) and open its chat
+    session: the human's first turn is said; the next line is the agent's."""
+    started = time.perf_counter()
+    world = runtime.world
+    protocol = runtime.protocol(spec.protocol)
+    scene, frame = observe_scene(world, spec.seed)
+    perceiver = runtime.perceiver(protocol, spec.sound_mode, spec.seed)
+    observer.on_scene(
+        scene, episode_metadata(spec, scene, agent, runtime.params, protocol, runtime.pool, version)
+    )
+    environment = WorldEnvironment(world, perceiver, scene, observer)
+    session = ChatSession(
+        protocol.chat,
+        environment,
+        instruction=scene.instruction,
+        names=tuple(scene.names),
+        target=scene.by_id(scene.target_id).name,
+        seed=spec.seed,
+        emit=observer.on_turn,
+    )
+    live = LiveEpisode(spec, scene, frame, protocol, environment, session, started)
+    session.open()
+    return live
+
+
 def run_episode(
     spec: EpisodeSpec,
     runtime: EpisodeRuntime,
     observer: EpisodeObserver | None = None,
     version: str | None = None,
 ) -> EpisodeOutcome:
-    """Run one episode to its outcome; failures inside it become an incomplete outcome.
+    """Run one episode with the agent of `spec` to its outcome; failures inside it become an
+    incomplete outcome.
 
     `version` is the code version to record (`matcha generate` hands its driver's to every worker).
     """
     observer = observer or NullObserver()
     started = time.perf_counter()
-    scene: Scene | None = None
-    environment: WorldEnvironment | None = None
-    session: ChatSession | None = None
+    live: LiveEpisode | None = None
     try:
-        world = runtime.world
-        protocol = runtime.protocol(spec.protocol)
-        scene, _frame = observe_scene(world, spec.seed)
-        perceiver = runtime.perceiver(protocol, spec.sound_mode, spec.seed)
-        agent = runtime.agent(spec.agent, protocol)
-        observer.on_scene(
-            scene, episode_metadata(spec, scene, agent, runtime.params, protocol, runtime.pool, version)
-        )
-        environment = WorldEnvironment(world, perceiver, scene, observer)
-        agent.start(
-            EpisodeContext(
-                spec.seed,
-                spec.sound_mode,
-                protocol.weight_mode,
-                spec.protocol,
-                observer.on_llm_call,
-                lambda: world.sim_time,
-            )
-        )
-        target = scene.by_id(scene.target_id).name
-        session = ChatSession(
-            protocol.chat,
-            environment,
-            instruction=scene.instruction,
-            names=tuple(scene.names),
-            target=target,
-            seed=spec.seed,
-            emit=observer.on_turn,
-        )
-        chat = run_chat(agent, session)
-        outcome = EpisodeOutcome(
-            success=chat.success,
-            complete=True,
-            rounds=chat.rounds,
-            invalid_commands=chat.invalid_commands,
-            actions=chat.actions,
-            target=target,
-            picked=chat.picked,
-            end_reason=chat.end_reason,
-            explanation=chat.explanation,
-            sim_duration_s=environment.sim_time,
-            wall_duration_s=time.perf_counter() - started,
-        )
+        agent = runtime.agent(spec.agent, runtime.protocol(spec.protocol))
+        live = start_episode(spec, runtime, observer, AgentIdentity.of(agent), version)
+        agent.start(live.context(observer))
+        outcome = live.outcome(run_chat(agent, live.session))
     except Exception as error:  # an episode failure is a result, not a crash of the batch
-        outcome = EpisodeOutcome.incomplete(
-            f"{type(error).__name__}: {error}",
-            target=scene.by_id(scene.target_id).name if scene else "",
-            rounds=session.rounds if session else 0,
-            invalid_commands=session.invalid if session else 0,
-            actions=session.actions if session else None,
-            sim_duration_s=environment.sim_time if environment else 0.0,
-            wall_duration_s=time.perf_counter() - started,
+        outcome = (
+            live.crashed(error)
+            if live is not None
+            else EpisodeOutcome.incomplete(
+                f"{type(error).__name__}: {error}", wall_duration_s=time.perf_counter() - started
+            )
         )
     observer.on_end(outcome)
     return outcome
