@@ -15,6 +15,7 @@ from pathlib import Path
 
 import pipeline.world.gl  # noqa: F401  (headless GL settings, before anything imports mujoco)
 from pipeline.params import DEFAULT_PARAMS, ParamsError, load_params
+from pipeline.printable import printable
 
 COMMAND_MODULES = (
     "pipeline.audio.cli",  # prepare, augment
@@ -60,11 +61,11 @@ def main(argv: list[str] | None = None) -> int:
         params = command_params(args)
         return int(args.handler(args, params) or 0)
     except ParamsError as error:
-        print(f"matcha {args.command}: error: {error}", file=sys.stderr)
+        print(f"matcha {args.command}: error: {printable(str(error))}", file=sys.stderr)
         return 2
     except (FileNotFoundError, ValueError, KeyError, RuntimeError) as error:
         message = error.args[0] if isinstance(error, KeyError) and error.args else error
-        print(f"matcha {args.command}: error: {message}", file=sys.stderr)
+        print(f"matcha {args.command}: error: {printable(str(message))}", file=sys.stderr)
         return 2
 
 

@@ -6,6 +6,7 @@ import sys
 from typing import Any, TextIO
 
 from pipeline.agent.transcript import LINE_PREFIX
+from pipeline.printable import printable
 from pipeline.types import EpisodeObserver, EpisodeOutcome, Feedback, LLMCall, Scene, SkillResult, Turn
 
 
@@ -24,13 +25,14 @@ class NullObserver:
 
 
 class TranscriptPrinter(NullObserver):
-    """Prints each chat turn as it happens, in the prompt's `Human:` / `AI:` / `Feedback:` form."""
+    """Prints each chat turn as it happens, in the prompt's `Human:` / `AI:` / `Feedback:` form
+    (control characters in the text written as escapes: an LLM's escape sequences are not obeyed)."""
 
     def __init__(self, stream: TextIO | None = None) -> None:
         self.stream = stream or sys.stdout
 
     def on_turn(self, turn: Turn) -> None:
-        print(f"{LINE_PREFIX[turn.speaker]} {turn.text}", file=self.stream, flush=True)
+        print(f"{LINE_PREFIX[turn.speaker]} {printable(turn.text)}", file=self.stream, flush=True)
 
 
 class FanOut:

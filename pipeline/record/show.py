@@ -1,7 +1,9 @@
 """`matcha show`: an episode file's metadata, scene, transcript and outcome in the terminal.
 
-Every recorded text is escaped before it reaches Rich, so brackets in it (the scene list
-`[orange block, …]`) print as they are instead of being read as console markup.
+Every recorded text goes through `_shown` before it reaches Rich: its control characters are
+written as escapes (`pipeline.printable`: an ANSI or OSC sequence from an LLM is shown, not obeyed),
+and brackets in it (the scene list `[orange block, …]`) print as they are instead of being read as
+console markup.
 """
 
 from __future__ import annotations
@@ -13,9 +15,16 @@ from rich.markup import escape
 from rich.panel import Panel
 from rich.table import Table
 
+from pipeline.printable import printable
 from pipeline.record import topics as t
 from pipeline.record.metadata import json_field
 from pipeline.record.reader import EpisodeRecord, read_episode
+
+
+def _shown(text: str) -> str:
+    """Recorded text as Rich prints it literally: control characters visible, no markup."""
+    return escape(printable(text))
+
 
 SPEAKER_STYLES = {
     "human": "bold cyan",
@@ -31,7 +40,7 @@ def _key_values(title: str, record: dict[str, str]) -> Table:
     table.add_column("key", style="bold")
     table.add_column("value", overflow="fold")
     for key in sorted(record):
-        table.add_row(escape(key), escape(record[key]))
+        table.add_row(_shown(key), _shown(record[key]))
     return table
 
 
@@ -39,7 +48,7 @@ def _scene_table(record: EpisodeRecord) -> Table:
     scene = record.metadata.get(t.META_SCENE, {})
     truth = record.metadata.get(t.META_GROUND_TRUTH, {})
     table = Table(
-        title=escape(f"scene: {scene.get('instruction', '?')} (target: {scene.get('target', '?')})"),
+        title=_shown(f"scene: {scene.get('instruction', '?')} (target: {scene.get('target', '?')})"),
         title_justify="left",
     )
     for column in ("id", "name", "colour", "shape", "position", "material", "mass (g)"):
@@ -56,7 +65,7 @@ def _scene_table(record: EpisodeRecord) -> Table:
             position,
             hidden.get("material", "?"),
         )
-        table.add_row(*map(escape, texts), mass)
+        table.add_row(*map(_shown, texts), mass)
     return table
 
 
@@ -68,8 +77,8 @@ def _transcript(record: EpisodeRecord) -> Table:
     table.add_column("text", overflow="fold")
     for turn in record.turns:
         style = SPEAKER_STYLES.get(turn.speaker, "")
-        speaker = f"[{style}]{escape(turn.speaker)}[/]" if style else escape(turn.speaker)
-        table.add_row(f"{turn.sim_time:.2f}", str(turn.round), speaker, escape(turn.text))
+        speaker = f"[{style}]{_shown(turn.speaker)}[/]" if style else _shown(turn.speaker)
+        table.add_row(f"{turn.sim_time:.2f}", str(turn.round), speaker, _shown(turn.text))
     return table
 
 
@@ -82,7 +91,7 @@ def _outcome_panel(record: EpisodeRecord) -> Panel:
     complete = outcome.get("complete") == "true"
     colour = "green" if success else "red"
     state = ("SUCCESS" if success else "FAILURE") + ("" if complete else ", INCOMPLETE")
-    lines = [f"[bold]{escape(key)}[/]: {escape(value)}" for key, value in sorted(outcome.items())]
+    lines = [f"[bold]{_shown(key)}[/]: {_shown(value)}" for key, value in sorted(outcome.items())]
     return Panel("\n".join(lines), title=f"outcome: {state}", border_style=colour)
 
 
@@ -90,7 +99,7 @@ def show_episode(path: Path, console: Console | None = None) -> EpisodeRecord:
     """Print one episode; returns what was read."""
     console = console or Console()
     record = read_episode(path)
-    console.rule(f"[bold]{escape(str(path))}")
+    console.rule(f"[bold]{_shown(str(path))}")
     if record.truncated:
         console.print("[red]this file is truncated: showing everything up to the cut[/]")
     console.print(_key_values("episode", record.metadata.get(t.META_EPISODE, {})))
@@ -107,6 +116,6 @@ def show_episode(path: Path, console: Console | None = None) -> EpisodeRecord:
         )
     console.print(_outcome_panel(record))
     counts = ", ".join(f"{topic} {count}" for topic, count in sorted(record.message_counts.items()))
-    console.print(f"[dim]messages: {escape(counts)}[/]")
-    console.print(f"[dim]attachments: {escape(', '.join(sorted(record.attachments)) or 'none')}[/]")
+    console.print(f"[dim]messages: {_shown(counts)}[/]")
+    console.print(f"[dim]attachments: {_shown(', '.join(sorted(record.attachments)) or 'none')}[/]")
     return record
