@@ -1,10 +1,15 @@
-"""Recording faults of the data-safety issue (items 7, 8, 9, 10), each on real recorded episodes.
+"""Recording faults of the data-safety issue (items 7, 8, 9, 10) and of issue 21 (escape sequences in
+recorded text, damaged files), each on real recorded episodes.
 
 Item 12 (recorder throughput) is a speed target: `python -m benchmarks.record` measures it.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import io
+import json
+import shutil
 import time
 from pathlib import Path
 
@@ -12,8 +17,17 @@ import numpy as np
 import pandas as pd
 import pytest
 import rerun.chunk as rc
-from helpers_episodes import EpisodeEvents, replay, scripted_episode
+from helpers_damage import (
+    flip_bit,
+    footer_offset,
+    largest_chunk_middle,
+    summary_start,
+    value_offset,
+    without_data_checksum,
+)
+from helpers_episodes import EpisodeEvents, relabelled, replay, scripted_episode
 
+from pipeline.agent.observers import TranscriptPrinter
 from pipeline.cli import main
 from pipeline.record import rerun_view
 from pipeline.record import topics as t
@@ -159,3 +173,111 @@ def test_show_prints_the_scene_list_of_the_instruction(
     out = capsys.readouterr().out
     scene_list = "[" + ", ".join(episode.scene.names) + "]"
     assert scene_list in episode.turns[0].text and scene_list in out
+
+
+# ---- issue 21, item 3: escape sequences in recorded text ----------------------------------------
+HOSTILE = "\x1b[2J\x1b]0;owned\x07\x1b]8;;http://evil.example\x1b\\click\x1b]8;;\x1b\\\r\x9b\u202e"
+
+
+def has_control_characters(text: str) -> bool:
+    """Whether `text` holds characters a terminal acts on (C0 but newline and tab, DEL, C1, bidi)."""
+    return any(
+        (ord(c) < 32 and c not in "\n\t") or 0x7F <= ord(c) < 0xA0 or 0x202A <= ord(c) <= 0x202E for c in text
+    )
+
+
+@pytest.fixture(scope="module")
+def hostile(tmp_path_factory: pytest.TempPathFactory, episode: EpisodeEvents) -> Path:
+    """The episode with terminal escape sequences in every chat line and in its model name."""
+    events = tuple(
+        (name, (dataclasses.replace(arguments[0], text=arguments[0].text + HOSTILE),))
+        if name == "on_turn"
+        else (name, arguments)
+        for name, arguments in relabelled(episode, {"model": f"model{HOSTILE}"}).events
+    )
+    path = tmp_path_factory.mktemp("hostile") / "hostile.mcap"
+    with McapRecorder(path) as recorder:
+        replay(EpisodeEvents(events), recorder)
+    return path
+
+
+def test_show_prints_escape_sequences_visibly(hostile: Path, capsys, monkeypatch) -> None:
+    monkeypatch.setenv("COLUMNS", "400")
+    assert main(["show", str(hostile)]) == 0
+    out = capsys.readouterr().out
+    assert not has_control_characters(out), repr(out[:500])
+    assert "\\x1b[2J\\x1b]0;owned\\x07" in out and "\\u202e" in out
+
+
+def test_the_transcript_printer_prints_escape_sequences_visibly(episode: EpisodeEvents) -> None:
+    stream = io.StringIO()
+    printer = TranscriptPrinter(stream)
+    for turn in episode.turns:
+        printer.on_turn(dataclasses.replace(turn, text=turn.text + HOSTILE))
+    assert not has_control_characters(stream.getvalue())
+    assert stream.getvalue().count("\\x1b]8;;http://evil.example\\x1b\\click") == len(episode.turns)
+
+
+# ---- issue 21, items 11 and 12: damaged files ----------------------------------------------------
+DAMAGE = {  # where a bit flips: (byte offset of the file, bit)
+    "sensor chunk": (largest_chunk_middle, 0),  # data the index and `show` never decompress
+    "outcome record": (lambda path: value_offset(path, b"end_reason") + len("end_reason") + 4, 0),
+    "footer record": (lambda path: footer_offset(path) - 9, 0),  # its opcode: a codec error before
+    "footer summary start": (footer_offset, 0),
+    "summary": (lambda path: summary_start(path) + 20, 7),
+    "trailing magic": (lambda path: path.stat().st_size - 3, 0),
+}
+
+
+def damaged_copy(recorded: Path, folder: Path, where: str, old_format: bool = False) -> Path:
+    """A copy of the recording with one bit flipped at `where` (DAMAGE); `old_format`: without a
+    data-section CRC, as recordings written before it was computed."""
+    path = folder / f"damaged {where}{' (old)' if old_format else ''}.mcap".replace(" ", "_")
+    shutil.copy(recorded, path)
+    if old_format:
+        without_data_checksum(path)
+    offset, bit = DAMAGE[where]
+    flip_bit(path, offset(path), bit)
+    return path
+
+
+@pytest.mark.parametrize("where", list(DAMAGE))
+def test_show_refuses_a_damaged_recording_naming_it(recorded, tmp_path, capsys, where) -> None:
+    path = damaged_copy(recorded[0], tmp_path, where)
+    assert main(["show", str(path)]) == 2
+    error = capsys.readouterr().err
+    assert f"{path} is damaged" in error and "Traceback" not in error
+
+
+def test_a_damaged_chunk_of_an_old_recording_is_found_by_its_chunk_checksum(recorded, tmp_path, capsys):
+    old = tmp_path / "old.mcap"
+    shutil.copy(recorded[0], old)
+    without_data_checksum(old)
+    original = read_episode(recorded[0], topics=None)
+    again = read_episode(old, topics=None)
+    assert (again.metadata, again.turns, again.message_counts) == (
+        original.metadata,
+        original.turns,
+        original.message_counts,
+    )
+    path = damaged_copy(recorded[0], tmp_path, "sensor chunk", old_format=True)
+    assert main(["show", str(path)]) == 2
+    assert f"{path} is damaged" in capsys.readouterr().err
+
+
+def test_index_and_export_name_and_skip_damaged_recordings(recorded, tmp_path, capsys) -> None:
+    folder = tmp_path / "episodes"
+    folder.mkdir()
+    good = folder / "good.mcap"
+    shutil.copy(recorded[0], good)
+    damaged = [damaged_copy(recorded[0], folder, where) for where in ("sensor chunk", "outcome record")]
+    out = tmp_path / "index" / "episodes.parquet"
+    assert main(["index", str(folder), "--out", str(out)]) == 0
+    error = capsys.readouterr().err
+    assert all(f"skipped {path}" in error for path in damaged), error
+    assert pd.read_parquet(out)["path"].tolist() == [str(good)]
+    assert main(["export", str(folder), "--out", str(tmp_path / "set")]) == 0
+    error = capsys.readouterr().err
+    assert all(f"skipped {path}" in error for path in damaged), error
+    manifest = json.loads((tmp_path / "set" / "dataset.json").read_text())
+    assert sum(split["episodes"] for split in manifest["splits"].values()) == 1

@@ -14,6 +14,7 @@ import hashlib
 import io
 import json
 import math
+import sys
 from collections.abc import Iterable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -24,7 +25,9 @@ from tqdm import tqdm
 from pipeline.agent.prompt import PromptTemplate
 from pipeline.atomic import write_atomically
 from pipeline.export.conversation import Conversation, read_conversation
+from pipeline.printable import printable
 from pipeline.record.index import recording_files
+from pipeline.record.reader import DamagedRecording
 
 MANIFEST = "dataset.json"
 SPLITS = ("train", "val")
@@ -83,7 +86,10 @@ def episode_files(sources: Sequence[Path]) -> list[Path]:
 def collect(
     files: Iterable[Path], template: PromptTemplate, selection: ExportFilter, progress: bool = True
 ) -> tuple[list[Conversation], int]:
-    """The selected conversations of the complete episodes in `files`, and how many were incomplete."""
+    """The selected conversations of the complete episodes in `files`, and how many were incomplete.
+
+    A damaged file (a checksum that does not match) is named on stderr and left out.
+    """
     selected: list[Conversation] = []
     incomplete = 0
     for path in tqdm(list(files), desc="export", unit="episode", disable=not progress or None):
@@ -91,6 +97,9 @@ def collect(
             raise FileNotFoundError(f"episode file {path} not found")
         try:
             conversation = read_conversation(path, template)
+        except DamagedRecording as error:
+            tqdm.write(printable(f"export: skipped {path}: {error.reason}"), file=sys.stderr)
+            continue
         except ValueError as error:
             if "incomplete" not in str(error):
                 raise

@@ -1,12 +1,14 @@
 """The episodes and turns tables, built from the MCAP files alone (`matcha index`).
 
 Re-indexing reuses the rows of files whose size and modification time are unchanged since the
-previous index at the same output path; only new or changed files are read.
+previous index at the same output path; only new or changed files are read. A damaged file (a
+checksum that does not match) is named on stderr and left out.
 """
 
 from __future__ import annotations
 
 import io
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -14,9 +16,10 @@ import pandas as pd
 from tqdm import tqdm
 
 from pipeline.atomic import write_atomically
+from pipeline.printable import printable
 from pipeline.record import topics as t
 from pipeline.record.metadata import json_field
-from pipeline.record.reader import EpisodeRecord, read_episode
+from pipeline.record.reader import DamagedRecording, EpisodeRecord, read_episode
 from pipeline.types import SKILLS, Protocol
 
 EPISODE_COLUMNS = [
@@ -208,6 +211,9 @@ def build_index(
         else:
             try:
                 row, turns = episode_row(read_episode(path))
+            except DamagedRecording as error:
+                tqdm.write(printable(f"index: skipped {path}: {error.reason}"), file=sys.stderr)
+                continue
             except ValueError as error:
                 raise ValueError(f"cannot index {path}: {error}") from error
         rows.append({**row, "file_size": stat.st_size, "file_mtime_ns": stat.st_mtime_ns})

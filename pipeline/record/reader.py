@@ -1,10 +1,13 @@
 """Reading episode MCAP files back: metadata, attachments, chat, LLM calls, decoded messages.
 
 Message times come back as simulation time (ns): the file's log times minus its
-`start_time_ns` (pipeline.record.writer explains the clocks). A finished file is read through
-its summary and indexes (only the chunks of the wanted topics are decompressed). A file cut
-short (a killed writer) has no summary: it is read front to back with mcap's stream reader up
-to the last complete record, and `EpisodeRecord.truncated` says so.
+`start_time_ns` (pipeline.record.writer explains the clocks). A finished file has its checksums
+checked (`pipeline.record.checksums`), then is read through its summary and indexes (only the
+chunks of the wanted topics are decompressed). A file cut short (a killed writer) has no summary:
+it is read front to back with mcap's stream reader up to the last complete record, every chunk
+checked against its CRC, and `EpisodeRecord.truncated` says so. A damaged file (a checksum that
+does not match) is a `DamagedRecording`, any other file that cannot be read a ValueError, both
+naming the file.
 """
 
 from __future__ import annotations
@@ -18,21 +21,24 @@ from pathlib import Path
 from typing import Any
 
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
-from mcap.exceptions import McapError
+from google.protobuf.message import DecodeError
+from mcap.exceptions import EndOfFile, McapError
 from mcap.reader import SeekingReader
-from mcap.records import Attachment, Channel, Message, Metadata, Schema
+from mcap.records import Attachment, Channel, Footer, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 from mcap_ros2.decoder import DecoderFactory as Ros2DecoderFactory
 
 from pipeline.record import topics as t
+from pipeline.record.checksums import CHUNK_ERRORS, MAGIC, DamagedRecording, check_finished, is_finished
 from pipeline.record.foxglove import turn_from_log
 from pipeline.record.metadata import start_time_ns
 from pipeline.types import Turn
 
 # errors mcap raises at a cut: EndOfFile mid-record, struct.error in a partial footer
 _TRUNCATION_ERRORS = (McapError, struct.error, EOFError)
+# what decoding records whose checksums passed can still raise (a file written by something else)
+_DECODING_ERRORS = (McapError, struct.error, EOFError, UnicodeDecodeError, DecodeError, KeyError, ValueError)
 SUMMARY_TOPICS = (t.TOPIC_CHAT, t.TOPIC_LLM)
-MCAP_MAGIC = b"\x89MCAP0\r\n"
 
 
 @dataclass
@@ -115,27 +121,39 @@ def _protobuf_class(schema: Schema) -> type:
     return message_factory.GetMessageClass(pool.FindMessageTypeByName(schema.name))
 
 
-def read_episode(path: Path | str, topics: Iterable[str] | None = SUMMARY_TOPICS) -> EpisodeRecord:
+def read_episode(
+    path: Path | str, topics: Iterable[str] | None = SUMMARY_TOPICS, *, check: bool = True
+) -> EpisodeRecord:
     """Metadata, attachments and decoded messages of `topics` (None: every topic).
 
-    A missing file is a FileNotFoundError, a file that is not MCAP a ValueError; both name it.
+    A missing file is a FileNotFoundError, a file that is not MCAP a ValueError, a damaged one a
+    DamagedRecording; all name it. `check=False` skips the checksums of a finished file (to learn
+    what a damaged file claims to be).
     """
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"episode file {path} not found")
     wanted = None if topics is None else set(topics)
+    size = path.stat().st_size
     with path.open("rb") as stream:
-        if stream.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
-            what = (
-                "it is empty" if path.stat().st_size == 0 else "it does not start with the MCAP magic bytes"
-            )
+        if stream.read(len(MAGIC)) != MAGIC:
+            what = "it is empty" if size == 0 else "it does not start with the MCAP magic bytes"
             raise ValueError(f"{path} is not an MCAP file ({what})")
-        stream.seek(0)
         try:
-            return _read_indexed(path, stream, wanted)
-        except _TRUNCATION_ERRORS:
+            if is_finished(stream, size):
+                if check:
+                    check_finished(path, stream, size)
+                stream.seek(0)
+                try:
+                    return _read_indexed(path, stream, wanted)
+                except _TRUNCATION_ERRORS:  # e.g. a finished file without a summary
+                    pass
             stream.seek(0)
-            return _read_stream(path, stream, wanted)
+            return _read_stream(path, stream, wanted, check)
+        except DamagedRecording:
+            raise
+        except _DECODING_ERRORS as error:
+            raise ValueError(f"cannot read {path}: {type(error).__name__}: {error}") from None
 
 
 def _read_indexed(path: Path, stream: Any, wanted: set[str] | None) -> EpisodeRecord:
@@ -171,14 +189,15 @@ def _add_message(
     record.messages.setdefault(channel.topic, []).append((message.log_time, decoded))
 
 
-def _read_stream(path: Path, stream: Any, wanted: set[str] | None) -> EpisodeRecord:
+def _read_stream(path: Path, stream: Any, wanted: set[str] | None, check: bool) -> EpisodeRecord:
     record = EpisodeRecord(path, truncated=True)
     schemas: dict[int, Schema] = {}
     channels: dict[int, Channel] = {}
     decoders = MessageDecoders()
     end_log_time = 0
+    item: Any = None
     try:
-        for item in StreamReader(stream).records:
+        for item in StreamReader(stream, validate_crcs=check).records:
             if isinstance(item, Schema):
                 schemas[item.id] = item
             elif isinstance(item, Channel):
@@ -193,8 +212,16 @@ def _read_stream(path: Path, stream: Any, wanted: set[str] | None) -> EpisodeRec
                 record.metadata[item.name] = dict(item.metadata)
             elif isinstance(item, Attachment):
                 record.attachments[item.name] = bytes(item.data)
-    except _TRUNCATION_ERRORS:
+    except (EndOfFile, struct.error, EOFError):
         pass  # the file ends here; everything before the cut has been read
+    except CHUNK_ERRORS as error:
+        if check:
+            why = (
+                "the magic bytes that end it are damaged"  # the whole file was read, its footer too
+                if isinstance(item, Footer)
+                else f"a record does not match its checksum or cannot be decoded ({type(error).__name__})"
+            )
+            raise DamagedRecording(path, why) from None
     else:
         record.truncated = False
     record._to_simulation_time(end_log_time)

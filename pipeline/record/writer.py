@@ -16,6 +16,10 @@ process killed mid-episode leaves a file that reads up to its last flush (mcap's
 reads such a file; so does Rerun), and chat/LLM messages never share a chunk with the bulk
 sensor data. An exception inside `with McapRecorder(...)` closes the file with an incomplete
 outcome carrying the error.
+
+Checksums. Besides each chunk's CRC, the file's DataEnd record carries the CRC of everything
+before it (metadata and attachments included) and the footer the summary's: a reader checks a
+finished file in one pass without decompressing it (pipeline.record.checksums).
 """
 
 from __future__ import annotations
@@ -70,7 +74,10 @@ class McapRecorder:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._stream: IO[bytes] = self.path.open("wb")
-        self._writer = Writer(self._stream, chunk_size=chunk_size, compression=compression)
+        # the data section's CRC lets a reader check every byte of the file in one pass
+        self._writer = Writer(
+            self._stream, chunk_size=chunk_size, compression=compression, enable_data_crcs=True
+        )
         self._writer.start(profile="ros2", library=f"matcha-pipeline recorder/{RECORDER_VERSION}")
         self.start_time_ns = time.time_ns()
         self._channels: dict[str, int] = {}
