@@ -1,21 +1,26 @@
 """`matcha generate` under faults, with real episodes in a calibrated repository copy: it keeps what it
 did not write, never deletes a recording, asks the server it is pointed at, stops a setting whose
 LLM server is down, keeps a killed run's scratch files beside the output and records the same code
-version on every executor."""
+version on every executor; and (issue 21) lets one run at a time write a folder, counts only intact
+recordings as complete, cuts a trickling server at its deadline and leaves no orphan workers."""
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import signal
+import socket
 import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
 
 import pytest
 import yaml
-from helpers_llm_server import completion_reply, scripted_server, unused_port
+from helpers_damage import flip_bit, largest_chunk_middle, reads_through
+from helpers_llm_server import completion_reply, scripted_server, trickling_server, unused_port
 from helpers_repo import matcha, merge, run_dvc, tool_environment
 
 from pipeline.episodes.episode import code_version
@@ -242,3 +247,138 @@ def test_ray_and_local_workers_record_the_drivers_code_version(calibrated_repo, 
         versions[executor] = episode_meta(next(out.glob("*.mcap")))["code_version"]
     assert versions["local"] == versions["ray"]
     assert versions["local"].split("+g")[0] == code_version().split("+g")[0] and "+g" in versions["local"]
+
+
+# ---- issue 21, item 1: two runs into one folder -----------------------------------------------------
+def start_generate(repo: Path, *args: str, env: dict | None = None) -> subprocess.Popen:
+    return subprocess.Popen(
+        ["matcha", "generate", *args], cwd=repo, env=env or tool_environment(), stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE, text=True, start_new_session=True,
+    )  # fmt: skip
+
+
+def test_two_generate_runs_into_one_folder_never_corrupt_a_recording(calibrated_repo, tmp_path):
+    out = tmp_path / SETTING
+    runs = [start_generate(calibrated_repo, *PLANNER, "--episodes", "8", "--out", str(out)) for _ in range(2)]
+    errors = [run.communicate(timeout=600)[1] for run in runs]
+    recordings = sorted(out.glob("*.mcap"))
+    broken = [p.name for p in recordings if not (reads_through(p) and is_complete(p))]
+    assert len(recordings) == 8 and not broken, f"damaged: {broken}"
+    assert sorted(run.returncode for run in runs) == [0, 2], errors
+    winner, loser = sorted(range(2), key=lambda i: runs[i].returncode)
+    message = errors[loser]
+    assert f"{out} is being written by another `matcha generate`" in message, message
+    assert f"pid {runs[winner].pid} on {socket.gethostname()}, started 20" in message
+    assert "nothing was changed" in message
+
+
+def test_a_lock_whose_holder_is_no_longer_running_is_taken_over(calibrated_repo, recorded, tmp_path):
+    out = copy_of(recorded, tmp_path / SETTING)
+    gone = subprocess.Popen([sys.executable, "-c", "pass"])
+    gone.wait()
+    holder = {"pid": gone.pid, "host": socket.gethostname(), "started": "2026-01-01T00:00:00Z"}
+    (out / ".generate.lock").write_text(json.dumps(holder))  # what a killed run leaves
+    done = matcha(calibrated_repo, "generate", *PLANNER, "--episodes", "3", "--out", str(out))
+    assert done.returncode == 0, done.stderr
+    assert f"took over the lock of pid {gone.pid} on {socket.gethostname()}" in done.stderr
+    assert "no longer running" in done.stderr
+    assert not (out / ".generate.lock").exists()
+
+
+def test_a_damaged_recording_of_ours_is_not_counted_complete(calibrated_repo, recorded, tmp_path):
+    out = copy_of(recorded, tmp_path / SETTING)
+    damaged = out / f"{SETTING}-s1001.mcap"
+    flip_bit(damaged, largest_chunk_middle(damaged))  # camera frames: the metadata still reads
+    assert not reads_through(damaged)
+    done = matcha(calibrated_repo, "generate", *PLANNER, "--episodes", "3", "--out", str(out))
+    assert done.returncode == 0, done.stderr
+    assert "2 already complete, running 1" in done.stderr
+    assert all(reads_through(p) and is_complete(p) for p in out.glob("*.mcap"))
+
+
+# ---- issue 21, item 4: a server that trickles its answer ----------------------------------------
+def test_a_server_that_trickles_its_answer_stops_the_setting(calibrated_repo, tmp_path):
+    updates = {
+        "agent": {"cache_dir": str(tmp_path / "llm-cache"), "openai": {"timeout_s": 1.0, "retries": 0}},
+        "generate": {"stop_after_failures": 2},
+    }
+    changed = params_file(calibrated_repo, tmp_path, updates)
+    out = tmp_path / "openai"
+    with trickling_server("headers", interval_s=0.3) as url:  # a byte well within every read timeout
+        command = [
+            "matcha",
+            "--params",
+            str(changed),
+            "generate",
+            *OPENAI,
+            "--episodes",
+            "4",
+            "--out",
+            str(out),
+        ]
+        done = subprocess.run(
+            command, cwd=calibrated_repo, env=tool_environment() | {"OPENAI_BASE_URL": url},
+            capture_output=True, text=True, timeout=240,
+        )  # fmt: skip
+    assert done.returncode == 1, done.stderr
+    assert "stopped after 2 episode(s) in a row found the LLM server down" in done.stderr
+    assert "no complete answer within 1 s" in done.stderr
+
+
+# ---- issue 21, item 3: a server's error body printed by generate -------------------------------
+def test_generate_prints_a_servers_error_body_with_control_characters_visible(calibrated_repo, tmp_path):
+    changed = params_file(calibrated_repo, tmp_path, {"agent": {"cache_dir": str(tmp_path / "llm-cache")}})
+    out = tmp_path / "openai"
+    with scripted_server() as (url, script):
+        script.default = (400, b'{"error": "\x1b[2J\x1b]0;owned\x07 unknown model"}', 0.0)
+        args = ["--params", str(changed), "generate", *OPENAI, "--episodes", "1", "--out", str(out)]
+        done = matcha(calibrated_repo, *args, env=tool_environment() | {"OPENAI_BASE_URL": url})
+    assert done.returncode == 1
+    assert "\x1b" not in done.stderr and "\x07" not in done.stderr
+    assert "\\x1b[2J\\x1b]0;owned\\x07 unknown model" in done.stderr
+
+
+# ---- issue 21, item 5: kill -9 of the driver ------------------------------------------------------
+def children(pid: int) -> list[int]:
+    """The live processes whose parent is `pid`."""
+    found = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid and fields[0] != "Z":
+            found.append(int(stat.parent.name))
+    return found
+
+
+def running(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+def test_killing_the_driver_ends_its_workers(calibrated_repo, tmp_path):
+    out = tmp_path / SETTING
+    args = ["--agent", "bayes", "--sound-mode", "indistinct", "--workers", "2", "--episodes", "30"]
+    driver = start_generate(calibrated_repo, *args, "--out", str(out))
+    workers: list[int] = []
+    try:
+        deadline = time.monotonic() + 300
+        while time.monotonic() < deadline:
+            assert driver.poll() is None, "generate ended before it was killed"
+            workers = children(driver.pid)
+            if len(workers) >= 2 and list((out / ".partial").glob("*.mcap")):
+                break  # the workers are recording episodes
+            time.sleep(0.05)
+        os.kill(driver.pid, signal.SIGKILL)
+        driver.wait()
+        deadline = time.monotonic() + 10
+        while any(map(running, workers)) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert not [pid for pid in workers if running(pid)], "workers outlived their driver"
+    finally:
+        for pid in workers:
+            if running(pid):
+                os.kill(pid, signal.SIGKILL)

@@ -6,10 +6,15 @@ import argparse
 import json
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from pipeline.params import Params
 from pipeline.paths import EPISODES_DIR
-from pipeline.types import EpisodeOutcome, Protocol, SoundMode
+from pipeline.types import EpisodeObserver, EpisodeOutcome, Protocol, SoundMode
+
+if TYPE_CHECKING:
+    from pipeline.episodes.runtime import EpisodeRuntime
+    from pipeline.episodes.spec import EpisodeSpec
 
 AGENT_HELP = (
     "agent spec: bayes, sound_rule, random, gguf[:PATH], openai:MODEL, replay:FILE (LLMs may add +grammar)"
@@ -49,7 +54,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     episode.add_argument("--sound-mode", required=True, choices=modes)
     episode.add_argument("--seed", type=non_negative, required=True)
     episode.add_argument("--protocol", choices=protocols, default=str(Protocol.PAPER), help=protocol_help)
-    episode.add_argument("--out", type=Path, help="record the episode to this .mcap file")
+    episode.add_argument(
+        "--out",
+        type=Path,
+        help="record the episode to this .mcap file (written under a temporary name, renamed when done)",
+    )
+    episode.add_argument("--force", action="store_true", help="replace --out when it exists")
     episode.set_defaults(handler=run_episode_command)
 
     generate = sub.add_parser(
@@ -90,16 +100,51 @@ def outcome_summary(outcome: EpisodeOutcome) -> dict[str, object]:
     return {name: getattr(outcome, name) for name in fields}
 
 
+def refuse_to_overwrite(out: Path, force: bool, what: str) -> None:
+    """A ValueError unless `out` may be written: it does not exist, or `force` (and it is a file)."""
+    if out.is_dir():
+        raise ValueError(f"{out} is a folder: --out takes the .mcap file to write")
+    if out.exists() and not force:
+        raise ValueError(f"{out} already exists; pass --force to replace it ({what})")
+
+
+def record_episode(
+    spec: EpisodeSpec, runtime: EpisodeRuntime, printer: EpisodeObserver, args: argparse.Namespace
+) -> EpisodeOutcome:
+    """Run the episode into a temporary file beside `args.out`, renamed to it once the file is closed.
+
+    A killed run leaves the temporary file (`.<name>.<pid>-<random>.partial`) and `args.out` as it was.
+    """
+    from pipeline.agent.observers import FanOut
+    from pipeline.atomic import unique_temporary_path
+    from pipeline.episodes.episode import run_episode
+    from pipeline.record.writer import McapRecorder
+
+    temporary = unique_temporary_path(args.out)
+    try:
+        with McapRecorder(temporary) as recorder:
+            outcome = run_episode(spec, runtime, FanOut(printer, recorder))
+    except BaseException:
+        temporary.unlink(missing_ok=True)
+        raise
+    refuse_to_overwrite(
+        args.out, args.force, f"it appeared while the episode ran; the recording is {temporary}"
+    )
+    temporary.replace(args.out)
+    return outcome
+
+
 def run_episode_command(args: argparse.Namespace, params: Params) -> int:
     """Handler of `matcha episode`: 0 when the episode completed (successfully or not), 1 on error."""
-    from pipeline.agent.observers import FanOut, TranscriptPrinter
+    from pipeline.agent.observers import TranscriptPrinter
     from pipeline.agent.spec import parse_agent_spec
     from pipeline.episodes.episode import run_episode
     from pipeline.episodes.runtime import EpisodeRuntime
     from pipeline.episodes.spec import EpisodeSpec
-    from pipeline.record.writer import McapRecorder
 
     parse_agent_spec(args.agent)  # a bad spec is a usage error, before anything is built
+    if args.out is not None:
+        refuse_to_overwrite(args.out, args.force, "nothing was run")
     spec = EpisodeSpec(
         agent=args.agent,
         sound_mode=SoundMode(args.sound_mode),
@@ -111,8 +156,7 @@ def run_episode_command(args: argparse.Namespace, params: Params) -> int:
     if args.out is None:
         outcome = run_episode(spec, runtime, printer)
     else:
-        with McapRecorder(args.out) as recorder:
-            outcome = run_episode(spec, runtime, FanOut(printer, recorder))
+        outcome = record_episode(spec, runtime, printer, args)
     print(json.dumps(outcome_summary(outcome)), flush=True)
     return 0 if outcome.complete else 1
 

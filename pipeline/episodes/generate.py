@@ -2,6 +2,8 @@
 
 Episodes whose LLM server never answered are counted in a row across the setting; after
 `stop_after_failures` of them the setting stops, leaving the seeds not yet run to the next run.
+One run at a time writes a folder (`pipeline.episodes.lock`); a second one refuses, naming the first.
+Everything printed that came from elsewhere (errors quoting a server, file names) is `printable`.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from pipeline.agent.spec import agent_model_files
 from pipeline.atomic import write_atomically
 from pipeline.episodes.episode import code_version
 from pipeline.episodes.job import EpisodeWorkerFactory
+from pipeline.episodes.lock import FolderBusy, folder_lock
 from pipeline.episodes.output import (
     OutputConflict,
     clean_partials,
@@ -29,6 +32,7 @@ from pipeline.episodes.spec import EpisodeSpec
 from pipeline.executors import make_executor
 from pipeline.params import Params, as_plain
 from pipeline.paths import DATASET_DIR, PERCEPTION_CALIBRATION, SOUND_MODEL
+from pipeline.printable import printable
 
 # what episodes are made from (the generate stage's deps in dvc.yaml list the same): a change
 # makes a setting's recordings stale, so a re-run regenerates instead of resuming
@@ -102,12 +106,28 @@ def record_episodes(
     return batch
 
 
+def _say(message: str) -> None:
+    print(f"matcha generate: {printable(message)}", file=sys.stderr)
+
+
 def generate_setting(plan: GeneratePlan, params: Params, out_dir: Path, setting: str) -> int:
-    """Record the planned episodes of one setting into `out_dir` (resuming).
+    """Record the planned episodes of one setting into `out_dir` (resuming), holding its lock.
 
     Returns 0 when all are complete, 1 when some are incomplete or the setting stopped early,
-    CONFLICT_STATUS when `out_dir` holds recordings that are not this setting's (nothing ran).
+    CONFLICT_STATUS when `out_dir` holds recordings that are not this setting's or another run is
+    writing it (nothing ran).
     """
+    try:
+        with folder_lock(out_dir) as lock_notes:
+            for note in lock_notes:
+                _say(note)
+            return _generate_locked(plan, params, out_dir, setting)
+    except FolderBusy as busy:
+        _say(str(busy))
+        return CONFLICT_STATUS
+
+
+def _generate_locked(plan: GeneratePlan, params: Params, out_dir: Path, setting: str) -> int:
     agent_files = agent_model_files(plan.specs[0].agent, params.agent) if plan.specs else []
     try:
         done, notes = prepare_output(
@@ -118,10 +138,10 @@ def generate_setting(plan: GeneratePlan, params: Params, out_dir: Path, setting:
             replace=plan.replace,
         )
     except OutputConflict as conflict:
-        print(f"matcha generate: {conflict}", file=sys.stderr)
+        _say(str(conflict))
         return CONFLICT_STATUS
     for note in notes:
-        print(f"matcha generate: {note}", file=sys.stderr)
+        _say(note)
     todo = [spec for spec in plan.specs if spec.episode_id not in done]
     print(
         f"{setting}: {len(plan.specs)} episodes planned, {len(plan.specs) - len(todo)} already complete, "
@@ -137,7 +157,7 @@ def generate_setting(plan: GeneratePlan, params: Params, out_dir: Path, setting:
         file=sys.stderr,
     )
     for episode_id, error in failures[:SHOWN_ERRORS]:
-        print(f"  {episode_id}: {error}", file=sys.stderr)
+        print(f"  {episode_id}: {printable(error)}", file=sys.stderr)
     if batch.stopped:
         print(
             f"matcha generate: {setting}: stopped after {plan.stop_after_failures} episode(s) in a row "

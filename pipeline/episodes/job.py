@@ -4,12 +4,15 @@ Each worker builds one `EpisodeRuntime` (world, perceivers, agents) and reuses i
 episodes. An episode is recorded into the output folder's hidden partial folder (so a killed run
 leaves its scratch file where the next run cleans it) and its bytes are returned, so the driver
 alone writes the recordings (atomically) — the same on a local pool and on a Ray cluster whose
-nodes do not share a disk with the driver. The driver's code version is recorded, whatever the
-executor.
+nodes do not share a disk with the driver. Scratch files have names of their own per process
+(`<episode id>.<pid>-<random>.mcap`), so no two workers, of one run or of two, share one. The
+driver's code version is recorded, whatever the executor.
 """
 
 from __future__ import annotations
 
+import os
+import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -58,18 +61,28 @@ class EpisodeWorker:
         self.partial_dir = partial_dir
         self.version = version
 
+    def _scratch_path(self, spec: EpisodeSpec) -> Path:
+        """A new, empty scratch file in the partial folder that only this call writes."""
+        self.partial_dir.mkdir(parents=True, exist_ok=True)
+        handle, name = tempfile.mkstemp(
+            prefix=f"{spec.episode_id}.{os.getpid()}-", suffix=".mcap", dir=self.partial_dir
+        )
+        os.close(handle)
+        return Path(name)
+
     def __call__(self, spec: EpisodeSpec) -> EpisodeResult:
         started = time.perf_counter()
-        path = self.partial_dir / f"{spec.episode_id}.mcap"
+        path: Path | None = None
         try:
-            path.parent.mkdir(parents=True, exist_ok=True)
+            path = self._scratch_path(spec)
             with McapRecorder(path) as recorder:
                 outcome = run_episode(spec, self.runtime, recorder, self.version)
             data = path.read_bytes()
         except Exception as error:  # the recorder itself failed: report it, keep the batch going
             return EpisodeResult(spec.episode_id, False, False, f"recording failed: {error}", b"", 0.0)
         finally:
-            path.unlink(missing_ok=True)
+            if path is not None:
+                path.unlink(missing_ok=True)
         return EpisodeResult(
             spec.episode_id,
             outcome.complete,

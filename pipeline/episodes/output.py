@@ -9,7 +9,9 @@ Nothing is ever deleted. With a matching fingerprint a re-run keeps every record
 (recordings outside the planned seeds stay too); with a different one our recordings are stale and
 are moved to `.superseded/<UTC time>/`. Recordings that are not ours make the command refuse, naming
 `--replace`, which moves them aside as well. Workers record into the hidden `.partial/` folder;
-what a killed run left there is cleaned at the start of the next one.
+what a killed run left there is cleaned at the start of the next one. A recording counts as
+complete only when every checksum of the file matches and its outcome says so: one that a disk or
+a second run damaged is recorded again.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ from typing import Any
 
 from pipeline.atomic import TEMPORARY_SUFFIX, write_atomically
 from pipeline.episodes.spec import episode_id
-from pipeline.record.reader import read_episode
+from pipeline.record.reader import DamagedRecording, EpisodeRecord, read_episode
 from pipeline.record.topics import META_EPISODE
 
 FINGERPRINT_FILE = "generation.json"
@@ -46,6 +48,7 @@ class Recording:
     setting: str | None  # None when the file cannot be read or has no episode metadata
     seed: int | None
     complete: bool
+    intact: bool = True  # False when a checksum of the file does not match
 
     def made_for(self, setting: str) -> bool:
         """Whether this is `setting`'s episode of its seed, under that episode's file name."""
@@ -90,12 +93,26 @@ def fingerprint(
     return document
 
 
-def read_recording(path: Path) -> Recording:
-    """The setting, seed and completeness an episode file records (read through the recorder's reader)."""
+def _read_checked(path: Path) -> tuple[EpisodeRecord | None, bool]:
+    """The file's metadata and whether its checksums match (a damaged file still says what it was)."""
     try:
-        record = read_episode(path, topics=())
+        return read_episode(path, topics=()), True
+    except DamagedRecording:
+        pass
     except Exception:  # unreadable: it identifies as nothing
-        return Recording(path, None, None, False)
+        return None, True
+    try:
+        return read_episode(path, topics=(), check=False), False
+    except Exception:
+        return None, False
+
+
+def read_recording(path: Path) -> Recording:
+    """The setting, seed and completeness an episode file records (read through the recorder's
+    reader, every checksum checked: a damaged file is never complete)."""
+    record, intact = _read_checked(path)
+    if record is None:
+        return Recording(path, None, None, False, intact)
     episode = record.metadata.get(META_EPISODE) or {}
     seed = episode.get("seed", "")
     outcome = record.outcome or {}
@@ -103,7 +120,8 @@ def read_recording(path: Path) -> Recording:
         path,
         episode.get("setting"),
         int(seed) if seed.isdigit() else None,
-        not record.truncated and outcome.get("complete") == "true",
+        intact and not record.truncated and outcome.get("complete") == "true",
+        intact,
     )
 
 
@@ -146,7 +164,8 @@ def clean_partials(out_dir: Path) -> None:
         leftover.unlink()
     if partial.is_dir() and not any(partial.iterdir()):
         partial.rmdir()
-    for pattern in (f".*{EPISODE_SUFFIX}{TEMPORARY_SUFFIX}", f".{FINGERPRINT_FILE}{TEMPORARY_SUFFIX}"):
+    # `.<name>.<pid>-<random>.partial` (and `.<name>.partial`, from versions before issue 21)
+    for pattern in (f".*{EPISODE_SUFFIX}*{TEMPORARY_SUFFIX}", f".{FINGERPRINT_FILE}*{TEMPORARY_SUFFIX}"):
         for leftover in out_dir.glob(pattern):
             leftover.unlink()
 
@@ -203,6 +222,11 @@ def prepare_output(
     outside = [r for r in own if r.path.name not in planned]
     if outside:
         notes.append(f"kept {len(outside)} recording(s) outside the planned seeds in {out_dir}")
+    damaged = [r.path for r in own if not r.intact and r.path.name in planned]
+    if damaged:
+        notes.append(
+            f"{len(damaged)} recording(s) fail their checksums and are recorded again: {_names(damaged)}"
+        )
     clean_partials(out_dir)
     write_atomically(fingerprint_path, json.dumps(current, indent=2, sort_keys=True) + "\n")
     return {r.path.name[: -len(EPISODE_SUFFIX)] for r in own if r.complete and r.path.name in planned}, notes

@@ -1,8 +1,15 @@
-"""The local executor: the calling process for one worker, `spawn`ed processes for more."""
+"""The local executor: the calling process for one worker, `spawn`ed processes for more.
+
+A worker exits by itself when its driver is gone: a driver killed with `kill -9` never closes the
+queue its workers wait on, so each worker watches its parent process (`PARENT_CHECK_S`).
+"""
 
 from __future__ import annotations
 
 import multiprocessing
+import os
+import threading
+import time
 from collections.abc import Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -11,10 +18,20 @@ from typing import Any
 from pipeline.executors.base import JobFactory, JobFunction
 
 _worker_job: JobFunction | None = None  # the job function of this worker process
+PARENT_CHECK_S = 0.5  # how often a worker looks whether its driver still runs
+ORPHAN_EXIT_STATUS = 3
 
 
-def _start_worker(factory: JobFactory) -> None:
+def _exit_when_orphaned(parent: int) -> None:
+    """Exit this worker process once `parent` is no longer its parent (the driver died)."""
+    while os.getppid() == parent:
+        time.sleep(PARENT_CHECK_S)
+    os._exit(ORPHAN_EXIT_STATUS)  # nobody is left to take a result; an episode in flight is abandoned
+
+
+def _start_worker(factory: JobFactory, parent: int) -> None:
     global _worker_job
+    threading.Thread(target=_exit_when_orphaned, args=(parent,), name="parent-watch", daemon=True).start()
     _worker_job = factory()
 
 
@@ -59,7 +76,7 @@ class LocalExecutor:
             max_workers=min(self.workers, len(items)),
             mp_context=multiprocessing.get_context("spawn"),
             initializer=_start_worker,
-            initargs=(factory,),
+            initargs=(factory, os.getpid()),
         )
         pending: dict[Future, int] = {}  # in flight: future → item index
         queue = iter(enumerate(items))
