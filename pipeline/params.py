@@ -3,12 +3,15 @@
 `load_params(path)` reads the file once (at the CLI) and returns a `Params` value that is passed
 down; nothing below reads the file or falls back to defaults of its own. Every default is written
 here once. Unknown keys, wrong types and values out of range are a `ParamsError` naming the file
-and the dotted key (`params.yaml: agent.max_roundz is not a parameter; ...`).
+and the dotted key (`params.yaml: agent.max_roundz is not a parameter; ...`). YAML anchors and
+aliases are refused (a few lines of them expand into gigabytes), and an error quotes a bad value
+in a few words only.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import reprlib
 import types
 import typing
 from collections.abc import Mapping
@@ -19,9 +22,15 @@ from typing import Any, Literal
 
 import yaml
 
+from pipeline.printable import excerpt, printable
 from pipeline.types import Protocol, SoundMode, WeightMode
 
 DEFAULT_PARAMS = Path("params.yaml")
+QUOTED_KEY_CHARACTERS = 60
+# how much of a bad value an error message shows: built without expanding the rest of it
+_QUOTE = reprlib.Repr()
+_QUOTE.maxlevel, _QUOTE.maxlist, _QUOTE.maxtuple, _QUOTE.maxdict = 2, 4, 4, 4
+_QUOTE.maxstring, _QUOTE.maxlong, _QUOTE.maxother = 40, 40, 40
 
 
 class ParamsError(ValueError):
@@ -346,8 +355,8 @@ class OpenAIParams:
 
     base_url: str | None = "http://127.0.0.1:8000/v1"
     mode: Literal["completion", "chat"] = "completion"
-    timeout_s: float = 60.0
-    retries: int = 4
+    timeout_s: float = 15.0  # deadline of a whole request; a silent server costs 3 x 15 + 1 + 2 = 48 s a call
+    retries: int = 2
     backoff_s: float = 1.0
     grammar_field: str = "grammar"
 
@@ -562,13 +571,24 @@ class Params:
 
 
 # ---- loading --------------------------------------------------------------------------------
+class _NoAliasLoader(yaml.SafeLoader):
+    """PyYAML's safe loader without aliases: a parameter file cannot grow as it is read."""
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        if self.check_event(yaml.AliasEvent):
+            raise yaml.composer.ComposerError(
+                None, None, "anchors and aliases (&name, *name) are not allowed", self.peek_event().start_mark
+            )
+        return super().compose_node(parent, index)
+
+
 def load_params(path: str | Path = DEFAULT_PARAMS) -> Params:
     """Read and validate the parameter file; any problem is a ParamsError naming the file and key."""
     path = Path(path)
     if not path.is_file():
         raise ParamsError(f"parameter file {path} not found (run from the repository root or pass --params)")
     try:
-        document = yaml.safe_load(path.read_text(encoding="utf-8"))
+        document = yaml.load(path.read_text(encoding="utf-8"), Loader=_NoAliasLoader)
     except yaml.YAMLError as error:
         mark = getattr(error, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
@@ -590,8 +610,9 @@ def build(cls: type, data: Any, where: str, source: str) -> Any:
     fields = {f.name: f for f in dataclasses.fields(cls)}
     for key in data:
         if key not in fields:
+            shown = excerpt(str(key), QUOTED_KEY_CHARACTERS)
             raise ParamsError(
-                f"{source}: {_dotted(where, str(key))} is not a parameter; {label} takes {', '.join(fields)}"
+                f"{source}: {_dotted(where, shown)} is not a parameter; {label} takes {', '.join(fields)}"
             )
     hints = typing.get_type_hints(cls)
     values: dict[str, Any] = {}
@@ -611,8 +632,13 @@ def _dotted(where: str, key: str) -> str:
     return f"{where}.{key}" if where else key
 
 
+def _quoted(value: Any) -> str:
+    """A few words of `value` (repr-like), however large it is."""
+    return printable(_QUOTE.repr(value))
+
+
 def _shown(value: Any) -> str:
-    return f"{value!r} ({type(value).__name__})"
+    return f"{_quoted(value)} ({type(value).__name__})"
 
 
 def _convert(hint: Any, value: Any, key: str, source: str) -> Any:
@@ -628,13 +654,13 @@ def _convert(hint: Any, value: Any, key: str, source: str) -> Any:
     if origin is Literal:
         if value not in arguments:
             raise ParamsError(
-                f"{source}: {key} must be one of {', '.join(map(str, arguments))}, got {value!r}"
+                f"{source}: {key} must be one of {', '.join(map(str, arguments))}, got {_quoted(value)}"
             )
         return value
     if isinstance(hint, type) and issubclass(hint, Enum):
         allowed = [member.value for member in hint]
         if value not in allowed:
-            raise ParamsError(f"{source}: {key} must be one of {', '.join(allowed)}, got {value!r}")
+            raise ParamsError(f"{source}: {key} must be one of {', '.join(allowed)}, got {_quoted(value)}")
         return hint(value)
     if origin is tuple:
         if not isinstance(value, list | tuple):
@@ -642,7 +668,9 @@ def _convert(hint: Any, value: Any, key: str, source: str) -> Any:
         if len(arguments) == 2 and arguments[1] is Ellipsis:
             return tuple(_convert(arguments[0], v, f"{key}[{i}]", source) for i, v in enumerate(value))
         if len(value) != len(arguments):
-            raise ParamsError(f"{source}: {key} must be a list of {len(arguments)} values, got {value!r}")
+            raise ParamsError(
+                f"{source}: {key} must be a list of {len(arguments)} values, got {_quoted(value)}"
+            )
         pairs = enumerate(zip(arguments, value, strict=True))
         return tuple(_convert(a, v, f"{key}[{i}]", source) for i, (a, v) in pairs)
     return _scalar(hint, value, key, source)

@@ -14,15 +14,17 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from typing import Any
 
 
 @dataclass
 class Script:
-    """Replies the server gives in order: (status, JSON body, delay seconds), then `default` for every
-    further request; and the requests it saw: (path, body, headers)."""
+    """Replies the server gives in order: (status, body, delay seconds), then `default` for every
+    further request; and the requests it saw: (path, body, headers). A body is sent as JSON, or as it
+    is when it is bytes."""
 
-    replies: list[tuple[int, dict, float]] = field(default_factory=list)
-    default: tuple[int, dict, float] | None = None
+    replies: list[tuple[int, Any, float]] = field(default_factory=list)
+    default: tuple[int, Any, float] | None = None
     requests: list[tuple[str, dict, dict]] = field(default_factory=list)
 
 
@@ -42,7 +44,7 @@ class Handler(BaseHTTPRequestHandler):
         assert reply is not None, f"the scripted server has no reply left for {self.path}"
         status, payload, delay = reply
         time.sleep(delay)
-        data = json.dumps(payload).encode()
+        data = payload if isinstance(payload, bytes) else json.dumps(payload).encode()
         try:
             self.send_response(status)
             self.send_header("Content-Type", "application/json")
@@ -80,3 +82,44 @@ def unused_port() -> int:
     with socket.socket() as probe:
         probe.bind(("127.0.0.1", 0))
         return probe.getsockname()[1]
+
+
+@contextmanager
+def trickling_server(part: str = "headers", interval_s: float = 1.0) -> Iterator[str]:
+    """A hostile server on 127.0.0.1 that answers every request one byte per `interval_s`, for ever:
+    its status line and headers (`part="headers"`) or, after them, its body (`part="body"`).
+    Yields its base URL; the server stops (closing every connection) on exit."""
+    listener = socket.create_server(("127.0.0.1", 0))
+    stop = threading.Event()
+    head = b"HTTP/1.1 200 OK\r\nContent-Type: application/json\r\nContent-Length: 1000000\r\n\r\n"
+
+    def answer(connection: socket.socket) -> None:
+        with connection:
+            connection.recv(65536)  # the request (small: one JSON body)
+            try:
+                if part == "body":
+                    connection.sendall(head)
+                while not stop.wait(interval_s):
+                    connection.sendall(b"H" if part == "headers" else b" ")
+            except OSError:
+                pass  # the client gave up
+
+    def serve() -> None:
+        listener.settimeout(0.1)
+        while not stop.is_set():
+            try:
+                connection, _ = listener.accept()
+            except TimeoutError:
+                continue
+            except OSError:
+                return
+            threading.Thread(target=answer, args=(connection,), daemon=True).start()
+
+    thread = threading.Thread(target=serve, daemon=True)
+    thread.start()
+    try:
+        yield f"http://127.0.0.1:{listener.getsockname()[1]}/v1"
+    finally:
+        stop.set()
+        thread.join()
+        listener.close()

@@ -138,3 +138,11 @@ def test_environment_overrides_params(monkeypatch: pytest.MonkeyPatch) -> None:
             backoff_s=0,
             grammar_field="grammar",
         )
+
+
+def test_a_proxy_from_the_environment_is_used(server: tuple[str, Script], monkeypatch) -> None:
+    proxy, script = server  # the scripted server stands in for an HTTP proxy
+    monkeypatch.setenv("HTTP_PROXY", proxy.removesuffix("/v1"))
+    script.replies.append((200, completion_reply("via the proxy"), 0.0))
+    assert backend("http://llm.example:8000/v1").complete(REQUEST).text == "via the proxy"
+    assert script.requests[0][0] == "http://llm.example:8000/v1/completions"  # absolute: proxied

@@ -10,8 +10,16 @@ class LLMBackendError(RuntimeError):
     """A backend could not produce an answer (server down, bad reply, model missing...)."""
 
 
+class MalformedReply(LLMBackendError):
+    """A reply that is not an answer of the expected shape (a field missing or of the wrong type).
+
+    The message names the field; such a reply is never cached, so a fixed server is asked again.
+    """
+
+
 class LLMServerDown(LLMBackendError):
-    """The server never answered (refused connections, timeouts): every attempt failed without a reply.
+    """The server never answered (refused connections, deadlines): every attempt failed without a
+    complete reply.
 
     Distinguished from other backend errors so that `matcha generate` can stop a setting whose server
     is gone instead of spending every retry on every remaining episode.

@@ -4,7 +4,8 @@ The key is a hash of everything that can change an answer: backend kind, server,
 backend's request settings, the prompt and every decoding parameter. Re-running a setting costs nothing
 and yields the same transcript, while another server or model behind the same name is asked anew.
 Entries are small JSON files written atomically (safe with several worker processes sharing the
-directory).
+directory). Only a well-formed answer is stored (text, whole token counts): a malformed one is a
+`MalformedReply` and is asked again next time; a stored entry of the wrong shape counts as missing.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from pipeline.agent.backends.base import Backend, Completion, CompletionRequest
+from pipeline.agent.backends.base import Backend, Completion, CompletionRequest, MalformedReply
 
 
 def cache_key(backend: Backend, request: CompletionRequest) -> str:
@@ -60,6 +61,9 @@ class CachedBackend:
         if path.is_file():
             try:
                 entry = json.loads(path.read_text(encoding="utf-8"))
+            except (ValueError, UnicodeDecodeError):
+                entry = None
+            if _entry_problem(entry) is None:  # else a damaged entry: recomputed and overwritten
                 self.hits += 1
                 return Completion(
                     text=entry["text"],
@@ -68,15 +72,12 @@ class CachedBackend:
                     completion_tokens=entry.get("completion_tokens"),
                     cached=True,
                 )
-            except (ValueError, KeyError):
-                pass  # a damaged entry is recomputed and overwritten
         completion = self.inner.complete(request)
         self.misses += 1
         self._store(path, completion)
         return completion
 
     def _store(self, path: Path, completion: Completion) -> None:
-        path.parent.mkdir(parents=True, exist_ok=True)
         entry = {
             "server": self.server,  # for whoever reads the cache; the key already holds it
             "model": self.model,
@@ -85,7 +86,26 @@ class CachedBackend:
             "completion_tokens": completion.completion_tokens,
             "latency_s": completion.latency_s,
         }
+        problem = _entry_problem(entry)
+        if problem is not None:
+            raise MalformedReply(
+                f"{self.name} model {self.model} gave a malformed answer, {problem}; not cached"
+            )
+        path.parent.mkdir(parents=True, exist_ok=True)
         handle, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
         with os.fdopen(handle, "w", encoding="utf-8") as out:
             json.dump(entry, out)
         os.replace(tmp, path)
+
+
+def _entry_problem(entry: object) -> str | None:
+    """What is wrong with a cache entry (text and token counts of an answer), or None."""
+    if not isinstance(entry, dict):
+        return "not a JSON object"
+    if not isinstance(entry.get("text"), str):
+        return f"text must be text, got {type(entry.get('text')).__name__}"
+    for name in ("prompt_tokens", "completion_tokens"):
+        count = entry.get(name)
+        if count is not None and (isinstance(count, bool) or not isinstance(count, int)):
+            return f"{name} must be a whole number or null, got {type(count).__name__}"
+    return None

@@ -8,11 +8,16 @@ Two runtimes (`agent.hf.runtime`), the same model and the same tokens (the ChatM
   not a fine-tuned agent, any `from_pretrained` model). One model per folder lives for the whole
   process, and the key/value cache of the previous call is kept: a turn evaluates only the tokens
   after the longest common prefix with the last call.
+
+A model folder never runs code of its own: a folder whose configuration asks for it (transformers'
+`auto_map`, read with `trust_remote_code`) is refused before anything is loaded, and every load
+passes `trust_remote_code=False` (so transformers never asks on stdin either) and reads local files only.
 """
 
 from __future__ import annotations
 
 import hashlib
+import json
 import time
 from dataclasses import replace
 from functools import lru_cache
@@ -20,6 +25,9 @@ from pathlib import Path
 from typing import Any
 
 from pipeline.agent.backends.base import Completion, CompletionRequest, LLMBackendError
+
+# keys of a model folder's configuration files that name Python code of the folder to load it with
+CODE_KEYS = ("auto_map", "custom_pipelines")
 
 
 def folder_digest(model_dir: Path) -> str:
@@ -33,11 +41,29 @@ def folder_digest(model_dir: Path) -> str:
     return digest.hexdigest()[:12]
 
 
+def refuse_code_of(folder: Path) -> None:
+    """Refuse a model folder whose configuration asks to run Python code of its own; the error
+    names the file and the key. (What transformers reads: config.json, tokenizer_config.json, ...)"""
+    for path in sorted(folder.glob("*.json")):
+        try:
+            document = json.loads(path.read_text(encoding="utf-8"))
+        except (ValueError, UnicodeDecodeError):
+            continue  # not a configuration transformers could read either
+        asked = [key for key in CODE_KEYS if isinstance(document, dict) and key in document]
+        if asked:
+            raise ValueError(
+                f"{path} asks to run Python code from the model folder ({asked[0]}); the hf backend "
+                "never runs code from a model folder (trust_remote_code is refused): remove the key, or "
+                "use a model whose architecture transformers has built in"
+            )
+
+
 @lru_cache(maxsize=2)
 def _load(model_dir: str) -> tuple[Any, Any, dict[str, Any] | None]:
     from pipeline.agent.backends.hf_model import AGENT_MANIFEST, load_agent_model
 
     folder = Path(model_dir)
+    refuse_code_of(folder)
     if (folder / AGENT_MANIFEST).is_file():
         return load_agent_model(folder)
     from transformers import AutoModelForCausalLM, AutoTokenizer
@@ -47,9 +73,10 @@ def _load(model_dir: str) -> tuple[Any, Any, dict[str, Any] | None]:
             f"{folder} is neither a fine-tuned agent ({AGENT_MANIFEST}) nor a transformers model "
             "(config.json)"
         )
-    model = AutoModelForCausalLM.from_pretrained(folder)
+    local = {"trust_remote_code": False, "local_files_only": True}
+    model = AutoModelForCausalLM.from_pretrained(folder, **local)
     model.eval()
-    return model, AutoTokenizer.from_pretrained(folder), None
+    return model, AutoTokenizer.from_pretrained(folder, **local), None
 
 
 def common_prefix(a: list[int], b: list[int]) -> int:

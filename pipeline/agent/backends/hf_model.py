@@ -44,8 +44,9 @@ def load_base(path: Path | None = None) -> tuple[Any, Any]:
     hf_logging.set_verbosity_error()
     hf_logging.disable_progress_bar()
     logging.getLogger("transformers").setLevel(logging.ERROR)
-    tokenizer = AutoTokenizer.from_pretrained(path.parent, gguf_file=path.name)
-    model = AutoModelForCausalLM.from_pretrained(path.parent, gguf_file=path.name, dtype=torch.float32)
+    local = {"gguf_file": path.name, "trust_remote_code": False, "local_files_only": True}
+    tokenizer = AutoTokenizer.from_pretrained(path.parent, **local)
+    model = AutoModelForCausalLM.from_pretrained(path.parent, dtype=torch.float32, **local)
     return model, tokenizer
 
 

@@ -1,23 +1,37 @@
 """`openai:<model>`: any OpenAI-compatible server (OpenAI, vLLM, llama.cpp server, Ollama) over HTTP.
 
-Completion mode (as the paper) posts to `/completions`, chat mode to `/chat/completions`. Transient
-failures (HTTP 429, 5xx, timeouts, refused connections) are retried with exponential backoff; when no
-attempt got a reply at all the error is `LLMServerDown`. The API key is sent as a header only and never
-appears in errors, records or `repr`.
+Completion mode (as the paper) posts to `/completions`, chat mode to `/chat/completions`. Each attempt
+has one deadline for the whole request (`agent.openai.timeout_s`, `http_deadline`), so a server that
+trickles its answer cannot hold an episode for ever. Transient failures (HTTP 429, 5xx, deadlines,
+refused connections) are retried with exponential backoff; when no attempt got a complete reply the
+error is `LLMServerDown`. A reply that is not an answer of the expected shape is a `MalformedReply`.
+The API key is sent as a header only and never appears in errors, records or `repr`; what the server
+sends back is quoted in errors with its control characters made visible.
 """
 
 from __future__ import annotations
 
+import json
 import os
 import time
 from typing import Any
 
-import httpx
+import httpcore
 
-from pipeline.agent.backends.base import Completion, CompletionRequest, LLMBackendError, LLMServerDown
+from pipeline.agent.backends.base import (
+    Completion,
+    CompletionRequest,
+    LLMBackendError,
+    LLMServerDown,
+    MalformedReply,
+)
+from pipeline.agent.backends.http_deadline import NO_ANSWER_ERRORS, DeadlineClient
 from pipeline.params import OpenAIParams
+from pipeline.printable import excerpt
 
 MODES = ("completion", "chat")
+QUOTED_CHARACTERS = 300  # of a server's reply, in an error message
+RETRY_AFTER_CAP_S = 30.0
 
 
 class OpenAIBackend:
@@ -50,7 +64,7 @@ class OpenAIBackend:
         self.grammar_field = grammar_field
         self.request_settings: dict[str, Any] = {"grammar_field": grammar_field}
         headers = {"Authorization": f"Bearer {api_key}"} if api_key else {}
-        self._client = httpx.Client(timeout=httpx.Timeout(float(timeout_s)), headers=headers)
+        self._client = DeadlineClient(self.base_url, headers)
         self.timeout_s = float(timeout_s)
 
     @classmethod
@@ -72,6 +86,12 @@ class OpenAIBackend:
 
     def __repr__(self) -> str:
         return f"OpenAIBackend(model={self.model!r}, base_url={self.base_url!r}, mode={self.mode!r})"
+
+    @property
+    def worst_case_s(self) -> float:
+        """How long one call can take against a server that never answers: every attempt's deadline
+        plus the backoff between them."""
+        return (self.retries + 1) * self.timeout_s + self.backoff_s * (2**self.retries - 1)
 
     def reset(self) -> None:
         """Nothing to rewind between episodes."""
@@ -99,7 +119,8 @@ class OpenAIBackend:
 
     def complete(self, request: CompletionRequest) -> Completion:
         """One completion; retries transient failures, then raises LLMBackendError saying why
-        (LLMServerDown when no attempt got a reply)."""
+        (LLMServerDown when no attempt got a complete reply, MalformedReply for a reply of the wrong
+        shape)."""
         url, body = self._body(request)
         attempts = self.retries + 1
         problem = "no attempt made"
@@ -108,54 +129,85 @@ class OpenAIBackend:
         for attempt in range(attempts):
             delay = self.backoff_s * 2**attempt
             try:
-                response = self._client.post(url, json=body)
-            except httpx.TimeoutException:
-                problem = f"no answer within {self.timeout_s:g} s (timeout)"
-            except httpx.TransportError as error:
-                problem = f"cannot connect ({type(error).__name__}: {error})"
+                response = self._client.post_json(url, body, self.timeout_s)
+            except httpcore.TimeoutException:
+                problem = f"no complete answer within {self.timeout_s:g} s (agent.openai.timeout_s)"
+            except NO_ANSWER_ERRORS as error:
+                problem = f"cannot connect ({type(error).__name__}: {excerpt(str(error), QUOTED_CHARACTERS)})"
             else:
                 replied = True
-                if response.status_code == 429 or response.status_code >= 500:
-                    problem = f"HTTP {response.status_code}: {response.text[:200]}"
+                text = response.content.decode("utf-8", errors="replace")
+                if response.status == 429 or response.status >= 500:
+                    problem = f"HTTP {response.status}: {excerpt(text, 200)}"
                     delay = max(delay, _retry_after(response))
-                elif response.status_code >= 400:
+                elif response.status >= 400:
                     raise LLMBackendError(
                         f"server {url} refused the request for model {self.model!r}: "
-                        f"HTTP {response.status_code}: {response.text[:300]}"
+                        f"HTTP {response.status}: {excerpt(text, QUOTED_CHARACTERS)}"
                     )
                 else:
-                    return self._completion(response, url, time.perf_counter() - started)
+                    return self._completion(text, url, time.perf_counter() - started)
             if attempt + 1 < attempts:
                 time.sleep(delay)
         error_class = LLMBackendError if replied else LLMServerDown
         raise error_class(
-            f"OpenAI-compatible server {url} failed {attempts} time(s): {problem}. "
+            f"OpenAI-compatible server {url} failed {attempts} time(s): {problem} (after "
+            f"{time.perf_counter() - started:.1f} s; a silent server costs at most {self.worst_case_s:g} s). "
             "Check that it is running, or set OPENAI_BASE_URL / agent.openai.base_url"
         )
 
-    def _completion(self, response: httpx.Response, url: str, latency_s: float) -> Completion:
+    def _completion(self, text: str, url: str, latency_s: float) -> Completion:
         try:
-            payload = response.json()
-            choice = payload["choices"][0]
-            text = choice["message"]["content"] if self.mode == "chat" else choice["text"]
-        except (ValueError, KeyError, IndexError, TypeError) as error:
-            field = "message.content" if self.mode == "chat" else "text"
-            raise LLMBackendError(
-                f"server {url} sent a reply without choices[0].{field} ({type(error).__name__}): "
-                f"{response.text[:300]}"
+            answer, usage = _answer_and_usage(json.loads(text), self.mode)
+        except (ValueError, MalformedReply) as error:
+            reason = str(error) if isinstance(error, MalformedReply) else "not JSON"
+            raise MalformedReply(
+                f"server {url} sent a malformed reply, {reason}: {excerpt(text, QUOTED_CHARACTERS)}"
             ) from None
-        usage = payload.get("usage") or {}
         return Completion(
-            text=text or "",
+            text=answer,
             latency_s=latency_s,
             prompt_tokens=usage.get("prompt_tokens"),
             completion_tokens=usage.get("completion_tokens"),
         )
 
 
-def _retry_after(response: httpx.Response) -> float:
+def _answer_and_usage(payload: Any, mode: str) -> tuple[str, dict[str, int | None]]:
+    """The answer text and token counts of a parsed reply; MalformedReply naming the field at fault."""
+    if not isinstance(payload, dict):
+        raise MalformedReply(f"the reply must be a JSON object, got {type(payload).__name__}")
+    field, key = ("message.content", "content") if mode == "chat" else ("text", "text")
+    choices = payload.get("choices")
+    if not isinstance(choices, list) or not choices:
+        raise MalformedReply(
+            f"without choices[0].{field}: choices must be a non-empty list, got {_shown(choices)}"
+        )
+    holder = choices[0].get("message") if mode == "chat" and isinstance(choices[0], dict) else choices[0]
+    if not isinstance(holder, dict) or key not in holder:
+        raise MalformedReply(f"without choices[0].{field}")
+    answer = "" if holder[key] is None else holder[key]  # some servers send null for an empty answer
+    if not isinstance(answer, str):
+        raise MalformedReply(f"choices[0].{field} must be text, got {_shown(answer)}")
+    usage = {} if payload.get("usage") is None else payload["usage"]
+    if not isinstance(usage, dict):
+        raise MalformedReply(f"usage must be a mapping, got {_shown(usage)}")
+    counts = {name: usage.get(name) for name in ("prompt_tokens", "completion_tokens")}
+    for name, count in counts.items():
+        if count is not None and (isinstance(count, bool) or not isinstance(count, int) or count < 0):
+            raise MalformedReply(f"usage.{name} must be a whole number or null, got {_shown(count)}")
+    return answer, counts
+
+
+def _shown(value: Any) -> str:
+    return f"{excerpt(repr(value), 60)} ({type(value).__name__})"
+
+
+def _retry_after(response: httpcore.Response) -> float:
     """The server's Retry-After seconds (capped at 30 s), or 0."""
-    try:
-        return min(float(response.headers.get("retry-after", 0)), 30.0)
-    except ValueError:
-        return 0.0
+    for name, value in response.headers:
+        if name.lower() == b"retry-after":
+            try:
+                return min(float(value), RETRY_AFTER_CAP_S)
+            except ValueError:
+                return 0.0
+    return 0.0
