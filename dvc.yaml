@@ -8,6 +8,7 @@ stages:
       - seed
       - audio
       - split
+      - train.clip_seconds  # clips shorter than the classifier's window are refused
     outs:
       - datasets/ycb_impact/clips.parquet
       - datasets/ycb_impact/clips

@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 import soundfile as sf
-from helpers_audio import REPO_PARAMS, project_params, write_source
+from helpers_audio import REPO_PARAMS, knock, project_params, write_source
 
 from pipeline.audio.manifest import MANIFEST_COLUMNS, load_decoded
 from pipeline.audio.prepare import prepare_dataset
@@ -270,3 +270,27 @@ def test_cli_reports_the_clips_cut_from_long_recordings(tmp_path, capsys):
     assert (
         f"18 clips written to {out} (2 cut from 1 long recording(s)); 0 rejected" in capsys.readouterr().out
     )
+
+
+# ---- issue 21, item 10: clips shorter than the classifier's window ----------------------------------------
+def test_a_clip_shorter_than_the_classifiers_window_is_rejected_naming_it(tmp_path, capsys):
+    source = write_source(tmp_path / "src")
+    sf.write(source / "glass" / "Clip_9.wav", np.full((1, 2), 0.5, np.float32), RATE, subtype="PCM_16")
+    sf.write(source / "metal" / "Clip_9.wav", knock("metal", 9, seconds=0.3), RATE, subtype="PCM_16")
+    out = tmp_path / "out"
+    assert main(["--params", str(REPO_PARAMS), "prepare", "--source", str(source), "--out", str(out)]) == 2
+    window = project_params().train.clip_seconds
+    assert (
+        f"glass/Clip_9.wav: 1 frame(s) (0.000 s) long, shorter than the classifier's window "
+        f"(train.clip_seconds={window} s)" in capsys.readouterr().err
+    )
+    assert not (out / "clips.parquet").exists() and not (out / "clips").exists()
+    params = project_params()
+    result = prepare_dataset(
+        source, out, params.audio, params.split, 7, skip_bad=True, min_clip_seconds=window
+    )
+    rejected = result.rejects.set_index("source_path")
+    assert sorted(rejected.index) == ["glass/Clip_9.wav", "metal/Clip_9.wav"]
+    assert "14400 frame(s) (0.300 s) long" in rejected.loc["metal/Clip_9.wav", "reason"]
+    assert not result.manifest["source_path"].isin(rejected.index).any()
+    assert len(result.manifest) == 16

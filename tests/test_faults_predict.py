@@ -1,14 +1,21 @@
-"""`matcha predict` with bad input: one bad file does not stop the others; a bad --model is named."""
+"""`matcha predict` with bad input: one bad file does not stop the others; a bad --model is named; a
+folder or FIFO is named for what it is; a huge recording is not read whole."""
 
 from __future__ import annotations
 
 import json
+import os
+import subprocess
+import sys
 import zipfile
 from pathlib import Path
 
+import numpy as np
 import pytest
+import soundfile as sf
 import torch
 
+from pipeline.audio.reader import probe, read_clip
 from pipeline.cli import main
 from pipeline.params import TrainParams
 from training.checkpoint import save_checkpoint
@@ -113,3 +120,73 @@ def test_other_torch_files_and_damaged_checkpoints_are_named(model, tmp_path, ca
                 target.writestr(item, source.read(item))
     error = refused(damaged, capsys)
     assert f"{damaged} is not a sound-classifier checkpoint (a damaged or truncated torch file)" in error
+
+
+# ---- issue 21, item 12: a folder or a FIFO is not "file not found" -------------------------------
+def test_a_folder_or_a_fifo_is_named_for_what_it_is(model, shared_clips, tmp_path, capsys):
+    fifo = tmp_path / "knock.wav"
+    os.mkfifo(fifo)  # opening it would wait for a writer for ever
+    folder = tmp_path / "clips.wav"
+    folder.mkdir()
+    files = [folder, fifo, shared_clips / "glass" / "Clip_1.wav"]
+    assert main(["predict", *map(str, files), "--model", str(model), "--json"]) == 1
+    records = [json.loads(line) for line in capsys.readouterr().out.strip().splitlines()]
+    assert records[0]["error"] == "a folder, not an audio file"
+    assert records[1]["error"] == "not a regular file (a FIFO), so not an audio file"
+    assert "material" in records[2]
+
+
+# ---- issue 21, item 9: a huge WAV is not read whole ----------------------------------------------
+def long_recording_around(clip: Path, path: Path, seconds: float, at_s: float) -> Path:
+    """A 16-bit stereo recording of `seconds` of quiet noise with the real `clip` at `at_s`, written in
+    blocks (the file is larger than anything predict should hold in memory)."""
+    audio, rate = sf.read(clip, dtype="float32", always_2d=True)
+    rng = np.random.default_rng(0)
+    start, total, block = round(at_s * rate), round(seconds * rate), 10 * rate
+    with sf.SoundFile(path, "w", rate, 2, subtype="PCM_16") as out:
+        for first in range(0, total, block):
+            frames = 1e-4 * rng.standard_normal((min(block, total - first), 2)).astype(np.float32)
+            lo, hi = max(start, first), min(start + len(audio), first + len(frames))
+            if lo < hi:
+                frames[lo - first : hi - first] += audio[lo - start : hi - start].mean(axis=1, keepdims=True)
+            out.write(frames)
+    return path
+
+
+def predict_peak_memory(model: Path, clip: Path) -> tuple[dict, float]:
+    """`matcha predict --json` on one file in a fresh process: its record and peak resident MB."""
+    probe = (
+        "import json, resource, sys; from pipeline.cli import main; status = main(sys.argv[1:]); "
+        "print(json.dumps({'peak_mb': resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", probe, "predict", str(clip), "--model", str(model), "--json"],
+        capture_output=True, text=True, timeout=600, check=True,
+    )  # fmt: skip
+    record, peak = (json.loads(line) for line in done.stdout.strip().splitlines())
+    return record, peak["peak_mb"]
+
+
+def test_predict_reads_only_the_impact_window_of_a_huge_recording(model, shared_clips, tmp_path):
+    clip = shared_clips / "glass" / "Clip_1.wav"
+    huge = long_recording_around(clip, tmp_path / "session.wav", seconds=400.0, at_s=317.0)
+    assert huge.stat().st_size > 64 * 2**20
+    _, small_peak = predict_peak_memory(model, clip)
+    large, large_peak = predict_peak_memory(model, huge)
+    assert "error" not in large and large["material"] in CLASSES
+    assert large_peak - small_peak < 40, f"{small_peak:.0f} MB for the clip, {large_peak:.0f} MB for the file"
+
+
+def test_the_impact_window_is_found_in_a_streaming_pass(shared_clips, tmp_path):
+    from pipeline.audio.reader import read_impact_window
+
+    clip = shared_clips / "metal" / "Clip_2.wav"
+    huge = long_recording_around(clip, tmp_path / "session.wav", seconds=30.0, at_s=21.5)
+    alone = read_clip(clip, 16000).audio
+    window = read_impact_window(huge, 16000, seconds=0.4, pre_onset_s=0.02)
+    assert window.source_frames == probe(huge).frames  # it describes the whole file ...
+    assert window.audio.size < 16000  # ... but holds well under a second of it
+    loudest = np.argmax(np.abs(window.audio))
+    assert abs(window.audio[loudest]) == pytest.approx(np.abs(alone).max(), rel=0.05)
+    short = read_impact_window(clip, 16000, seconds=0.4, pre_onset_s=0.02)
+    assert np.array_equal(short.audio, alone)  # a clip is read whole, as before

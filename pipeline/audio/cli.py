@@ -16,7 +16,9 @@ def run_prepare(args: argparse.Namespace, params: Params) -> int:
 
     source = Path(args.source) if args.source else params.audio.source
     skip_bad = args.skip_bad or params.audio.skip_bad
-    result = prepare_dataset(source, Path(args.out), params.audio, params.split, params.seed, skip_bad)
+    result = prepare_dataset(
+        source, Path(args.out), params.audio, params.split, params.seed, skip_bad, params.train.clip_seconds
+    )
     counts = result.manifest.groupby(["material", "split"]).size().unstack(fill_value=0)
     print(counts.to_string())
     manifest = result.manifest

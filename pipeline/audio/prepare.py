@@ -121,14 +121,25 @@ def decode_window(
     }
 
 
+def check_length(clip: SourceClip, info: SourceInfo, min_seconds: float) -> None:
+    """A clip file shorter than the classifier's window (`min_seconds`) raises AudioReadError."""
+    if info.seconds < min_seconds:
+        raise AudioReadError(
+            clip.path,
+            f"{info.frames} frame(s) ({info.seconds:.3f} s) long, shorter than the classifier's window "
+            f"(train.clip_seconds={min_seconds} s)",
+        )
+
+
 def decode_sources(
-    clips: list[SourceClip], audio: AudioParams, rejects: Rejects, clips_dir: Path
+    clips: list[SourceClip], audio: AudioParams, rejects: Rejects, clips_dir: Path, min_clip_seconds: float
 ) -> list[dict[str, Any]]:
     """Decode every clip of every source file into `clips_dir`; the manifest rows of those written."""
     rows: list[dict[str, Any]] = []
     for clip in tqdm(clips, desc="prepare: decoding clips", unit="file"):
         try:
             info = probe(clip.path)
+            check_length(clip, info, min_clip_seconds)
             windows = clip_windows(clip, info, audio)
             sha256 = file_sha256(clip.path)
         except AudioReadError as error:
@@ -166,9 +177,19 @@ def check_unique_ids(rows: list[dict[str, Any]]) -> None:
 
 
 def prepare_dataset(
-    source: Path, out_dir: Path, audio: AudioParams, split: SplitParams, seed: int, skip_bad: bool
+    source: Path,
+    out_dir: Path,
+    audio: AudioParams,
+    split: SplitParams,
+    seed: int,
+    skip_bad: bool,
+    min_clip_seconds: float = 0.0,
 ) -> PrepareResult:
     """Read every clip under `source`, split them; write manifest, decoded clips and rejects to `out_dir`.
+
+    A clip file shorter than `min_clip_seconds` (the classifier's window: `matcha prepare` passes
+    train.clip_seconds) is bad input. Clips cut from a long recording are not checked: the last one
+    may be cut short by the recording's end.
 
     The decoded clips are written as they are decoded, into a temporary folder that replaces
     `out_dir/clips` only once everything succeeded; a failure leaves the previous output untouched.
@@ -181,7 +202,7 @@ def prepare_dataset(
     partial = temporary_path(clips_dir)
     shutil.rmtree(partial, ignore_errors=True)
     try:
-        rows = decode_sources(clips, audio, rejects, partial)
+        rows = decode_sources(clips, audio, rejects, partial, min_clip_seconds)
         if not rows:
             raise ValueError(f"no usable clips under {source}")
         check_unique_ids(rows)

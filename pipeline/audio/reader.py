@@ -3,11 +3,13 @@
 libsndfile (through soundfile) recognises the container from the file's header, not its name, so
 PCM 16/24/32-bit, float32, WAVE_FORMAT_EXTENSIBLE, RF64 and Ogg/Vorbis files all read the same way.
 Files are read in ranges of frames (`read_mono`) or in blocks (`stream_mono`), never more than
-asked for, so a long recording does not have to fit in memory.
+asked for, so a long recording does not have to fit in memory: `read_impact_window` gives a
+classifier the part of a file of any length it looks at, found in one streaming pass.
 """
 
 from __future__ import annotations
 
+import stat
 import struct
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -20,6 +22,10 @@ FRAME_SECONDS = 0.010  # frame length of the impact level measure
 BLOCK_FRAMES = 1 << 16  # source frames per block when streaming a file
 LENGTH_UNKNOWN = (0, 0xFFFFFFFF)  # data chunk sizes that streaming writers leave in a RIFF header
 PLAIN_WAVE_FORMATS = (0x0001, 0x0003, 0xFFFE)  # PCM, IEEE float, extensible: block_align bytes per frame
+WHOLE_FILE_SECONDS = 10.0  # `read_impact_window` reads files up to this long whole, as `read_clip` does
+WINDOW_MARGIN_S = 0.05  # audio kept on each side of an impact window, so that resampling it is exact inside
+NOT_REGULAR = {stat.S_ISFIFO: "a FIFO", stat.S_ISSOCK: "a socket", stat.S_ISCHR: "a character device",
+               stat.S_ISBLK: "a block device"}  # fmt: skip
 
 
 class AudioReadError(ValueError):
@@ -99,11 +105,32 @@ def riff_truncation(path: Path) -> str | None:
     return None
 
 
+def not_a_file(path: Path) -> str | None:
+    """Why `path` is not an audio file to open (missing, a folder, a FIFO...), or None when it is a file.
+
+    A FIFO or a device is never opened: reading one could wait for ever.
+    """
+    try:
+        mode = path.stat().st_mode
+    except FileNotFoundError:
+        return "file not found"
+    except OSError as error:
+        return f"cannot be read ({error.strerror})"
+    if stat.S_ISDIR(mode):
+        return "a folder, not an audio file"
+    if not stat.S_ISREG(mode):
+        kind = next((name for test, name in NOT_REGULAR.items() if test(mode)), "a special file")
+        return f"not a regular file ({kind}), so not an audio file"
+    return None
+
+
 def probe(path: Path) -> SourceInfo:
-    """The header of `path`; a missing, empty, truncated or unreadable file raises AudioReadError."""
+    """The header of `path`; a missing, empty, truncated or unreadable file, or one that is not a
+    regular file, raises AudioReadError saying which."""
     path = Path(path)
-    if not path.is_file():
-        raise AudioReadError(path, "file not found")
+    reason = not_a_file(path)
+    if reason is not None:
+        raise AudioReadError(path, reason)
     if path.stat().st_size == 0:
         raise AudioReadError(path, "zero-length file")
     reason = riff_truncation(path)
@@ -173,6 +200,44 @@ def read_clip(path: Path, sample_rate: int) -> DecodedClip:
     mono = read_mono(path, info, 0, info.frames)
     return DecodedClip(
         audio=resample(mono, info.rate, sample_rate),
+        sample_rate=sample_rate,
+        source_rate=info.rate,
+        source_channels=info.channels,
+        source_frames=info.frames,
+    )
+
+
+def loudest_frame(path: Path, info: SourceInfo) -> int:
+    """The first source frame of the loudest 10 ms of `path`, found block by block."""
+    frame = max(1, round(FRAME_SECONDS * info.rate))
+    best, best_rms, offset = 0, -1.0, 0
+    for block in stream_mono(path, info, frame * max(1, BLOCK_FRAMES // frame)):
+        levels = frame_rms(block, frame)
+        index = int(np.argmax(levels))
+        if levels[index] > best_rms:
+            best, best_rms = offset + index * frame, float(levels[index])
+        offset += block.size
+    return best
+
+
+def read_impact_window(path: Path, sample_rate: int, seconds: float, pre_onset_s: float) -> DecodedClip:
+    """What a classifier of `seconds`-long windows starting `pre_onset_s` before the impact hears of
+    `path`, decoded to mono float32 at `sample_rate`.
+
+    A file up to WHOLE_FILE_SECONDS long is read whole (`read_clip`). A longer one is streamed once
+    to find its loudest 10 ms, and only the window around it (plus WINDOW_MARGIN_S on each side) is
+    read and resampled: memory stays that of one block and one window, whatever the file's length.
+    The result describes the whole source file.
+    """
+    path = Path(path)
+    info = probe(path)
+    if info.seconds <= WHOLE_FILE_SECONDS:
+        return read_clip(path, sample_rate)
+    margin = round(WINDOW_MARGIN_S * info.rate)
+    start = max(0, loudest_frame(path, info) - round(pre_onset_s * info.rate) - margin)
+    count = min(info.frames - start, round(seconds * info.rate) + 2 * margin)
+    return DecodedClip(
+        audio=resample(read_mono(path, info, start, count), info.rate, sample_rate),
         sample_rate=sample_rate,
         source_rate=info.rate,
         source_channels=info.channels,

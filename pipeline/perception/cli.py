@@ -37,14 +37,15 @@ def run_predict(args: argparse.Namespace, params: Params | None) -> int:
     """Classify each file and print the material, the class probabilities and both sentences.
 
     A file that cannot be classified is reported on its own line (with `--json`: an object with
-    "path" and "error") and the others go on; the exit status is 1 when any file failed.
+    "path" and "error") and the others go on; the exit status is 1 when any file failed. Only the
+    part of a long file the classifier hears is read (`read_impact_window`).
     """
     import sys
 
     import numpy as np
     import torch
 
-    from pipeline.audio.reader import AudioReadError, read_clip
+    from pipeline.audio.reader import AudioReadError, read_impact_window
     from pipeline.perception.vocabulary import distinct_sound_sentence, indistinct_sound_sentence
     from training.predict import NO_CLEAR_IMPACT, SoundClassifier
 
@@ -54,7 +55,10 @@ def run_predict(args: argparse.Namespace, params: Params | None) -> int:
     failed = 0
     for name in args.files:
         try:
-            prediction = classifier.predict(read_clip(Path(name), classifier.sample_rate).audio)
+            clip = read_impact_window(
+                Path(name), classifier.sample_rate, classifier.clip_seconds, classifier.features.pre_onset_s
+            )
+            prediction = classifier.predict(clip.audio)
         except ValueError as error:  # unreadable audio (AudioReadError) or audio predict refuses
             failed += 1
             reason = error.reason if isinstance(error, AudioReadError) else str(error)
