@@ -26,12 +26,13 @@ from helpers_damage import (
     without_data_checksum,
 )
 from helpers_episodes import EpisodeEvents, relabelled, replay, scripted_episode
+from mcap.writer import CompressionType, IndexType, Writer
 
 from pipeline.agent.observers import TranscriptPrinter
 from pipeline.cli import main
 from pipeline.record import rerun_view
 from pipeline.record import topics as t
-from pipeline.record.reader import read_episode
+from pipeline.record.reader import DamagedRecording, read_episode
 from pipeline.record.writer import McapRecorder
 
 pytestmark = pytest.mark.usefixtures("episode_models")  # real episodes need trained models
@@ -263,6 +264,31 @@ def test_a_damaged_chunk_of_an_old_recording_is_found_by_its_chunk_checksum(reco
     path = damaged_copy(recorded[0], tmp_path, "sensor chunk", old_format=True)
     assert main(["show", str(path)]) == 2
     assert f"{path} is damaged" in capsys.readouterr().err
+
+
+def test_an_attachment_of_an_old_recording_is_checked_by_its_own_checksum(recorded, tmp_path, capsys):
+    path = tmp_path / "old.mcap"
+    shutil.copy(recorded[0], path)
+    without_data_checksum(path)
+    flip_bit(path, value_offset(path, b"<mujoco") + 1)  # the MJCF attachment
+    assert main(["show", str(path)]) == 2
+    assert f"{path} is damaged" in capsys.readouterr().err
+
+
+def test_a_file_without_indexes_or_data_checksum_has_its_chunks_checked(tmp_path):
+    path = tmp_path / "plain.mcap"
+    with path.open("wb") as stream:  # as another writer may make it: no chunk index, no data CRC
+        writer = Writer(stream, index_types=IndexType.NONE, compression=CompressionType.ZSTD)
+        writer.start()
+        schema = writer.register_schema("n", "jsonschema", b"{}")
+        channel = writer.register_channel("/numbers", "json", schema)
+        for i in range(2000):
+            writer.add_message(channel, i, json.dumps({"i": i}).encode(), i)
+        writer.finish()
+    assert len(read_episode(path, topics=None).messages["/numbers"]) == 2000
+    flip_bit(path, path.stat().st_size // 3)  # inside the one compressed chunk
+    with pytest.raises(DamagedRecording, match=r"plain\.mcap is damaged"):
+        read_episode(path, topics=None)
 
 
 def test_index_and_export_name_and_skip_damaged_recordings(recorded, tmp_path, capsys) -> None:

@@ -3,27 +3,33 @@
 A finished file ends with a footer whose CRC covers the summary section, and a DataEnd record whose
 CRC covers every byte before it (the recorder writes one since issue 21): checking both reads the
 file once, without decompressing anything. A file without a data-section CRC (written before, or by
-another writer) has each chunk checked against its own CRC instead. A file cut short has no footer:
-the reader checks its chunks as it streams them (`pipeline.record.reader`).
+another writer) has each chunk and attachment checked against its own CRC instead, found through
+the summary's indexes (its metadata records carry no CRC of their own). A file cut short has no
+footer: the reader checks its chunks as it streams them (`pipeline.record.reader`).
 """
 
 from __future__ import annotations
 
+import io
+import mmap
 import struct
 import zlib
 from pathlib import Path
 from typing import BinaryIO
 
 import zstandard
+from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
-from mcap.stream_reader import CRCValidationError, StreamReader
+from mcap.reader import SeekingReader
+from mcap.records import Chunk
+from mcap.stream_reader import CRCValidationError, StreamReader, get_chunk_data_stream
 
 MAGIC = b"\x89MCAP0\r\n"
 FOOTER = struct.Struct("<BQQQI")  # opcode, record length, summary_start, summary_offset_start, summary_crc
 FOOTER_OPCODE, FOOTER_LENGTH = 0x02, 20
 DATA_END = struct.Struct("<BQI")  # opcode, record length, data_section_crc
 DATA_END_OPCODE, DATA_END_LENGTH = 0x0F, 4
-BLOCK = 1 << 20
+RECORD_HEADER = 1 + 8  # opcode, record length
 # what decoding a chunk whose bytes changed can raise, besides a CRC mismatch
 CHUNK_ERRORS = (CRCValidationError, zstandard.ZstdError, McapError, struct.error, ValueError)
 
@@ -38,15 +44,13 @@ class DamagedRecording(ValueError):
 
 
 def _crc(stream: BinaryIO, start: int, end: int) -> int:
-    """The CRC-32 of bytes [start, end) of the file."""
-    stream.seek(start)
-    crc, left = 0, end - start
-    while left > 0:
-        block = stream.read(min(BLOCK, left))
-        if not block:
-            break
-        crc, left = zlib.crc32(block, crc), left - len(block)
-    return crc
+    """The CRC-32 of bytes [start, end) of the file (mapped, not copied)."""
+    with (
+        mmap.mmap(stream.fileno(), 0, access=mmap.ACCESS_READ) as mapped,
+        memoryview(mapped) as whole,
+        whole[start:end] as part,
+    ):
+        return zlib.crc32(part)
 
 
 def is_finished(stream: BinaryIO, size: int) -> bool:
@@ -77,11 +81,37 @@ def check_finished(path: Path, stream: BinaryIO, size: int) -> None:
         if _crc(stream, 0, summary_end - DATA_END.size) != data_crc:
             raise DamagedRecording(path, "the checksum of its data section does not match")
         return
-    stream.seek(0)
     try:
-        for _record in StreamReader(stream, validate_crcs=True).records:
-            pass  # every chunk is decompressed and checked against its CRC
+        _check_records(stream)
     except CHUNK_ERRORS as error:
         raise DamagedRecording(
             path, f"a chunk does not match its checksum ({type(error).__name__})"
         ) from None
+
+
+def _record(stream: BinaryIO, offset: int, length: int) -> bytes:
+    """The body of the record of `length` bytes (header included) at `offset`."""
+    stream.seek(offset)
+    data = stream.read(length)
+    if len(data) != length:
+        raise McapError(f"a record at byte {offset} runs past the end of the file")
+    return data[RECORD_HEADER:]
+
+
+def _check_records(stream: BinaryIO) -> None:
+    """Check every chunk and attachment against its own CRC (a file without a data-section CRC)."""
+    stream.seek(0)
+    summary = SeekingReader(stream).get_summary()
+    if summary is None or not summary.chunk_indexes:  # no index to find them by: read the file through
+        stream.seek(0)
+        for _record_read in StreamReader(stream, validate_crcs=True).records:
+            pass
+        return
+    for index in summary.chunk_indexes:
+        body = _record(stream, index.chunk_start_offset, index.chunk_length)
+        get_chunk_data_stream(Chunk.read(ReadDataStream(io.BytesIO(body))), validate_crc=True)
+    for index in summary.attachment_indexes:
+        body = _record(stream, index.offset, index.length)
+        stored = int.from_bytes(body[-4:], "little")
+        if stored and zlib.crc32(body[:-4]) != stored:
+            raise McapError(f"the attachment {index.name!r} does not match its checksum")
