@@ -7,6 +7,7 @@ from collections.abc import Callable
 from typing import Any, TextIO
 
 from pipeline.agent.transcript import SPEAKER_PREFIX
+from pipeline.printable import printable
 from pipeline.types import EpisodeObserver, EpisodeOutcome, Feedback, LLMCall, Scene, SkillResult, Turn
 
 
@@ -30,14 +31,15 @@ def speaker_line(turn: Turn) -> str:
 
 
 class TranscriptPrinter(NullObserver):
-    """Prints each chat turn as it happens, as `turn_line` writes it (the protocol's lines)."""
+    """Prints each chat turn as it happens, as `turn_line` writes it (the protocol's lines), control
+    characters written as escapes (an LLM's escape sequences are not obeyed)."""
 
     def __init__(self, stream: TextIO | None = None, turn_line: Callable[[Turn], str] = speaker_line) -> None:
         self.stream = stream or sys.stdout
         self.turn_line = turn_line
 
     def on_turn(self, turn: Turn) -> None:
-        print(self.turn_line(turn), file=self.stream, flush=True)
+        print(printable(self.turn_line(turn)), file=self.stream, flush=True)
 
 
 class FanOut:

@@ -14,6 +14,7 @@ import hashlib
 import io
 import json
 import math
+import sys
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -25,7 +26,9 @@ from pipeline.agent.prompt import PromptTemplate
 from pipeline.agent.rules import ChatRules
 from pipeline.atomic import write_atomically
 from pipeline.export.conversation import Conversation, read_conversation
+from pipeline.printable import printable
 from pipeline.record.index import recording_files
+from pipeline.record.reader import DamagedRecording
 
 MANIFEST = "dataset.json"
 SPLITS = ("train", "val")
@@ -89,7 +92,10 @@ def collect(
     progress: bool = True,
 ) -> tuple[list[Conversation], int]:
     """The selected conversations of the complete episodes in `files` (`chat_rules`: the conversation
-    rules of a protocol name), and how many were incomplete."""
+    rules of a protocol name), and how many were incomplete.
+
+    A damaged file (a checksum that does not match) is named on stderr and left out.
+    """
     selected: list[Conversation] = []
     incomplete = 0
     for path in tqdm(list(files), desc="export", unit="episode", disable=not progress or None):
@@ -97,6 +103,9 @@ def collect(
             raise FileNotFoundError(f"episode file {path} not found")
         try:
             conversation = read_conversation(path, template, chat_rules)
+        except DamagedRecording as error:
+            tqdm.write(printable(f"export: skipped {path}: {error.reason}"), file=sys.stderr)
+            continue
         except ValueError as error:
             if "incomplete" not in str(error):
                 raise

@@ -1,9 +1,9 @@
 """The extended protocol's sentence model: sentences say what the readings measure.
 
 Touch: the most specific Table 1 phrase whose adjectives all hold for the calibrated thresholds;
-weight: the band's Table 1 adjectives or the grams (`agent.weight_mode`); knock: a new recording of
-the material each time, as loud as the arm hit it, classified and put as the classifier's verdict
-(distinct) or one Table 1 adjective of the heard material (indistinct).
+weight: the band's Table 1 adjectives or the grams (`protocols.extended.weight_mode`); knock: a new
+recording of the material each time, as loud as the arm hit it, classified and put as the
+classifier's verdict (distinct) or one Table 1 adjective of the heard material (indistinct).
 """
 
 from __future__ import annotations
