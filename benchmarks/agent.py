@@ -17,12 +17,13 @@ from dataclasses import replace
 
 from tqdm import tqdm
 
+from eval.scores import score_outcomes
 from pipeline.agent.observers import NullObserver
 from pipeline.episodes.episode import run_episode
 from pipeline.episodes.runtime import EpisodeRuntime
 from pipeline.episodes.spec import EpisodeSpec
 from pipeline.params import Params, load_params
-from pipeline.types import SKILLS, LLMCall, Protocol, SoundMode
+from pipeline.types import LLMCall, Protocol, SoundMode
 
 
 class CallTimes(NullObserver):
@@ -90,7 +91,10 @@ def bench_planners(
 ) -> None:
     """Success rate and actions per episode of the planners on `seeds` seeds per protocol and sound mode."""
     runtime = EpisodeRuntime(params, render=False, root=root)
-    print(f"planners on {seeds} seeds (from {first_seed}); actions include the final pick_up")
+    print(
+        f"planners on {seeds} seeds (from {first_seed}), scored as the report scores them (complete "
+        "episodes); actions include the final pick_up"
+    )
     print(
         f"  {'protocol':<9} {'agent':<11} {'sound mode':<11} {'success':>8} {'actions/episode':>16} "
         f"{'errors':>7}",
@@ -99,19 +103,20 @@ def bench_planners(
     for protocol in protocols:
         for sound_mode in sound_modes:
             for agent in agents:
-                success = actions = errors = 0
                 label = f"{protocol}-{agent}-{sound_mode}"
-                for seed in tqdm(range(first_seed, first_seed + seeds), desc=label, leave=False):
-                    outcome = run_episode(EpisodeSpec(agent, sound_mode, seed, protocol), runtime)
-                    errors += not outcome.complete
-                    success += outcome.success
-                    actions += sum(outcome.actions[s] for s in SKILLS)
-                    if not outcome.complete and errors == 1:
-                        print(f"  {label} seed {seed}: {outcome.error}")
-                rate, per_episode = 100 * success / seeds, actions / seeds
+                outcomes = [
+                    run_episode(EpisodeSpec(agent, sound_mode, seed, protocol), runtime)
+                    for seed in tqdm(range(first_seed, first_seed + seeds), desc=label, leave=False)
+                ]
+                errors = [outcome.error for outcome in outcomes if not outcome.complete]
+                if errors:
+                    print(f"  {label}: {errors[0]}")
+                score = score_outcomes(label, str(protocol), agent, str(sound_mode), outcomes)
+                rate = "—" if score.success_rate is None else f"{100 * score.success_rate:.2f}%"
+                per_episode = sum(score.mean_actions.values())
                 print(
-                    f"  {protocol:<9} {agent:<11} {sound_mode:<11} {rate:7.2f}% {per_episode:16.2f} "
-                    f"{errors:7d}",
+                    f"  {protocol:<9} {agent:<11} {sound_mode:<11} {rate:>8} {per_episode:16.2f} "
+                    f"{score.incomplete:7d}",
                     flush=True,
                 )
 

@@ -2,7 +2,7 @@
 
 Runs the `finetuned` agent (models/agent) and the `bayes` planner on the same evaluation seeds in
 both sound modes, then the fine-tuned agent on a held-out seed range it was not trained on.
-Targets (issue 13): success >= 95 % distinct and >= 90 % indistinct, invalid-command rate < 1 %,
+Targets: success >= 95 % distinct and >= 90 % indistinct, invalid-command rate < 1 %,
 epistemic actions per episode <= bayes + 0.5, median agent turn <= 1 s (2 cores, response cache off).
 
     .venv/bin/python -m benchmarks.finetune [--episodes 50] [--heldout-episodes 25] [--threads 1]

@@ -18,11 +18,8 @@ import tempfile
 import time
 from pathlib import Path
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(REPO_ROOT / "tests"))  # the repository-copy helpers live with the tests
-from helpers_repo import copy_repo, tool_environment  # noqa: E402
-
-from pipeline.params import load_params  # noqa: E402
+from benchmarks.workspace import REPO_ROOT, copy_repo, tool_environment
+from pipeline.params import load_params
 
 PLANNERS = ("bayes", "sound_rule", "random")
 

@@ -1,4 +1,4 @@
-"""Recorder speed figures (issue 5 targets), printed:
+"""Recorder speed figures, printed:
 
 1. recording share of an episode's wall time (target <= 15%): real episodes (run_episode with
    params.yaml, the trained sound model and calibration: the LLM agent answered by the replay
@@ -6,8 +6,8 @@
    frames) are run first, then their events are recorded; share = record / (episode + record).
 2. recorder throughput vs a bare `mcap` Writer given the same messages (target >= 80%), two
    baselines: the bare writer gets the recorded files' payloads already encoded (pure container
-   writing), or gets them decoded and serialises them with the libraries' own encoders
-   (mcap-ros2-support, protobuf, json); same chunk size and compression. The recorder starts
+   writing), or gets them decoded and writes them with the libraries' own writers and encoders
+   (mcap-ros2-support's ROS 2 writer, protobuf, json); same chunk size and compression. The recorder starts
    from the pipeline objects (encoding, URDF, flushes included). Best of interleaved repeats,
    in CPU seconds of this process so that other work on a shared machine does not skew it,
    each after a garbage collection so that none pays for the garbage of the one before.
@@ -27,50 +27,63 @@ import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import pipeline.world.gl  # noqa: F401  # isort: skip  (headless GL setup before mujoco)
 from mcap.reader import make_reader
-from mcap.records import Schema
 from mcap.writer import CompressionType, Writer
-from mcap_ros2._dynamic import serialize_dynamic
+from mcap_ros2.writer import Writer as Ros2Writer
 
+from benchmarks.common import every_skill_script, measure
+from pipeline.agent.observers import EpisodeEvents
+from pipeline.episodes.episode import run_episode
+from pipeline.episodes.runtime import EpisodeRuntime
+from pipeline.episodes.spec import EpisodeSpec
+from pipeline.params import load_params
+from pipeline.perception.scene import observe_scene
 from pipeline.record.index import build_index
 from pipeline.record.reader import MessageDecoders
 from pipeline.record.writer import DEFAULT_CHUNK_SIZE, McapRecorder
-from tests.helpers_episodes import (
-    EpisodeEvents,
-    relabelled,
-    replay,
-    runtime,
-    scripted_episode,
-    use_models_of,
-)
+from pipeline.types import SoundMode
+
+
+def scripted_episode(runtime: EpisodeRuntime, seed: int, folder: Path) -> EpisodeEvents:
+    """A real episode of the LLM agent answered by the replay backend (every skill, LLM calls)."""
+    scene, _ = observe_scene(runtime.world, seed)
+    script = folder / f"script-{seed}.txt"
+    script.write_text("\n".join(every_skill_script(scene)) + "\n", encoding="utf-8")
+    events = EpisodeEvents()
+    run_episode(EpisodeSpec(f"replay:{script}", SoundMode.DISTINCT, seed), runtime, events)
+    return events.relabelled(episode_id=f"bench-s{seed}")
 
 
 def record(path: Path, episode: EpisodeEvents) -> tuple[float, float]:
     """Record the episode's events; (wall seconds, CPU seconds of this process)."""
     gc.collect()  # no measurement pays for the garbage of the one before
-    start, cpu = time.perf_counter(), time.process_time()
-    with McapRecorder(path) as recorder:
-        replay(episode, recorder)
-    return time.perf_counter() - start, time.process_time() - cpu
+
+    def write() -> None:
+        with McapRecorder(path) as recorder:
+            episode.replay(recorder)
+
+    measured = measure(write)
+    return measured.wall_s, measured.cpu_s
 
 
-def _library_encoder(schema: Schema, encoding: str) -> Callable[[object], bytes]:
-    """How the libraries themselves serialise a message of this channel."""
-    if encoding == "cdr":
-        return serialize_dynamic(schema.name, schema.data.decode())[schema.name]  # mcap-ros2-support
+def _encoder(encoding: str | None) -> Callable[[Any], bytes]:
+    """How a library serialises a decoded message of `encoding` (None: the payload is bytes already)."""
+    if encoding is None:
+        return bytes
     if encoding == "protobuf":
         return lambda message: message.SerializeToString()
     return lambda message: json.dumps(message).encode()
 
 
 def bare_write(source: Path, target: Path, encode: bool = False) -> tuple[float, int]:
-    """Write `source`'s messages with a bare mcap Writer; CPU seconds and message count.
+    """Write `source`'s messages with bare mcap writers; CPU seconds and message count.
 
     encode=False: the payloads are given already encoded (pure container writing);
-    encode=True: the messages are given decoded, and the libraries' own encoders serialise them
-    (mcap-ros2-support for ROS 2, protobuf, json), as a writer without this project would.
+    encode=True: the messages are given decoded and the libraries write them (mcap-ros2-support's
+    writer for ROS 2, protobuf and json into a bare writer), as a writer without this project would.
     """
     decoders = MessageDecoders()
     with source.open("rb") as stream:
@@ -82,23 +95,33 @@ def bare_write(source: Path, target: Path, encode: bool = False) -> tuple[float,
         ]
     gc.collect()
     cpu = time.process_time()
-    with target.open("wb") as stream:
+    with target.open("wb") as stream, target.with_suffix(".ros2.mcap").open("wb") as ros2_stream:
         writer = Writer(stream, chunk_size=DEFAULT_CHUNK_SIZE, compression=CompressionType.ZSTD)
         writer.start(profile="ros2")
+        ros2 = Ros2Writer(ros2_stream, chunk_size=DEFAULT_CHUNK_SIZE, compression=CompressionType.ZSTD)
+        by_library = {k: encode and c.message_encoding == "cdr" for k, c in summary.channels.items()}
         schema_ids = {
             k: writer.register_schema(v.name, v.encoding, v.data) for k, v in summary.schemas.items()
+        }
+        ros2_schemas = {
+            k: ros2.register_msgdef(s.name, s.data.decode())
+            for k, s in summary.schemas.items()
+            if s.encoding == "ros2msg"
         }
         channel_ids = {
             k: writer.register_channel(c.topic, c.message_encoding, schema_ids[c.schema_id])
             for k, c in summary.channels.items()
+            if not by_library[k]
         }
-        encoders = {
-            k: _library_encoder(summary.schemas[c.schema_id], c.message_encoding) if encode else bytes
-            for k, c in summary.channels.items()
-        }
+        encoders = {k: _encoder(c.message_encoding if encode else None) for k, c in summary.channels.items()}
         for channel, log_time, message in messages:
-            writer.add_message(channel_ids[channel], log_time, encoders[channel](message), log_time)
+            if by_library[channel]:
+                topic = summary.channels[channel]
+                ros2.write_message(topic.topic, ros2_schemas[topic.schema_id], message, log_time, log_time)
+            else:
+                writer.add_message(channel_ids[channel], log_time, encoders[channel](message), log_time)
         writer.finish()
+        ros2.finish()
     return time.process_time() - cpu, len(messages)
 
 
@@ -109,13 +132,13 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=7)
     parser.add_argument("--root", type=Path, default=Path("."), help="repository with models/ (dvc repro)")
     args = parser.parse_args()
-    use_models_of(args.root)
-    runtime()  # world, sound model, calibration: loaded before any episode is timed
+    runtime = EpisodeRuntime(load_params(args.root / "params.yaml"), root=args.root)
+    runtime.world, runtime.models  # noqa: B018  (loaded before any episode is timed)
     folder = Path(tempfile.mkdtemp(prefix="bench_record_"))
     try:
         shares, record_cpu, bare_cpu, encoding_cpu, message_counts = [], [], [], [], []
         for seed in range(args.episodes):
-            episode = relabelled(scripted_episode(seed), {"episode_id": f"bench-s{seed}"})
+            episode = scripted_episode(runtime, seed, folder)
             episode_s = episode.outcome.wall_duration_s  # as run_episode measured it
             path = folder / "episodes" / f"bench-s{seed}.mcap"
             record_runs, bare_runs, encoding_runs = [], [], []

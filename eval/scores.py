@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import pandas as pd
 
 from pipeline.stats import wilson_interval
-from pipeline.types import SKILLS
+from pipeline.types import SKILLS, EpisodeOutcome
 
 ACTION_COLUMNS = tuple(f"actions_{skill}" for skill in SKILLS)
 REQUIRED_COLUMNS = (
@@ -99,6 +99,32 @@ def score_setting(rows: pd.DataFrame) -> SettingScore:
         prompt_hash=str(first.get("prompt_hash", "") or ""),
         sound_words=str(first.get("sound_words", "") or ""),
     )
+
+
+def score_outcomes(
+    setting: str, protocol: str, agent: str, sound_mode: str, outcomes: list[EpisodeOutcome]
+) -> SettingScore:
+    """The scores of one setting's outcomes before any was recorded, counted as the report counts
+    the recordings (complete episodes only; benchmarks use this)."""
+    rows = [
+        {
+            "episode_id": f"{setting}-{index}",
+            "setting": setting,
+            "protocol": protocol,
+            "agent": agent,
+            "sound_mode": sound_mode,
+            "seed": index,
+            "success": outcome.success,
+            "complete": outcome.complete,
+            "rounds": outcome.rounds,
+            "invalid_commands": outcome.invalid_commands,
+            "end_reason": str(outcome.end_reason),
+            "error": outcome.error,
+            **{f"actions_{skill}": outcome.actions.get(skill, 0) for skill in SKILLS},
+        }
+        for index, outcome in enumerate(outcomes)
+    ]
+    return score_setting(pd.DataFrame(rows))
 
 
 def score_settings(episodes: pd.DataFrame, order: list[str] | None = None) -> list[SettingScore]:

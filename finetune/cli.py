@@ -30,8 +30,9 @@ def run_finetune_command(args: argparse.Namespace, params: Params) -> int:
 def run_demonstrations_command(args: argparse.Namespace, params: Params) -> int:
     """Record the demonstrations the fine-tune learns from (see finetune/demonstrations.py)."""
     from pipeline.executors.base import prepare_worker_environment
+    from pipeline.world.gl import RENDERING_ENVIRONMENT
 
-    prepare_worker_environment()  # before anything imports numpy, mujoco or OpenGL
+    prepare_worker_environment(RENDERING_ENVIRONMENT)  # before anything imports numpy, mujoco or OpenGL
 
     from finetune.demonstrations import record_demonstrations
 

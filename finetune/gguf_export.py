@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from pipeline.atomic import temporary_path
+from pipeline.atomic import written_atomically
 
 # transformers module name → GGUF tensor name inside `blk.<n>.`
 GGUF_NAMES = {
@@ -66,23 +66,22 @@ def write_merged_gguf(base_path: Path, replacements: dict[str, np.ndarray], out_
     if unknown:
         raise ValueError(f"{base_path} has no tensor(s) {sorted(unknown)[:3]}")
     architecture = reader.fields[gguf.Keys.General.ARCHITECTURE].contents()
-    partial = temporary_path(out_path)
-    writer = gguf.GGUFWriter(str(partial), architecture, endianess=reader.endianess)
-    for field in reader.fields.values():
-        if field.name == gguf.Keys.General.ARCHITECTURE or field.name.startswith("GGUF."):
-            continue
-        value_type = field.types[0]
-        sub_type = field.types[-1] if value_type == gguf.GGUFValueType.ARRAY else None
-        writer.add_key_value(field.name, field.contents(), value_type, sub_type=sub_type)
-    data = {tensor.name: replacements.get(tensor.name, tensor.data) for tensor in reader.tensors}
-    for tensor in reader.tensors:
-        array = data[tensor.name]
-        kind = gguf.GGMLQuantizationType.F32 if tensor.name in replacements else tensor.tensor_type
-        writer.add_tensor_info(tensor.name, array.shape, array.dtype, array.nbytes, kind)
-    writer.write_header_to_file()
-    writer.write_kv_data_to_file()
-    writer.write_ti_data_to_file()
-    for tensor in reader.tensors:
-        writer.write_tensor_data(data[tensor.name], tensor_endianess=reader.endianess)
-    writer.close()
-    partial.replace(out_path)
+    with written_atomically(out_path) as partial:
+        writer = gguf.GGUFWriter(str(partial), architecture, endianess=reader.endianess)
+        for field in reader.fields.values():
+            if field.name == gguf.Keys.General.ARCHITECTURE or field.name.startswith("GGUF."):
+                continue
+            value_type = field.types[0]
+            sub_type = field.types[-1] if value_type == gguf.GGUFValueType.ARRAY else None
+            writer.add_key_value(field.name, field.contents(), value_type, sub_type=sub_type)
+        data = {tensor.name: replacements.get(tensor.name, tensor.data) for tensor in reader.tensors}
+        for tensor in reader.tensors:
+            array = data[tensor.name]
+            kind = gguf.GGMLQuantizationType.F32 if tensor.name in replacements else tensor.tensor_type
+            writer.add_tensor_info(tensor.name, array.shape, array.dtype, array.nbytes, kind)
+        writer.write_header_to_file()
+        writer.write_kv_data_to_file()
+        writer.write_ti_data_to_file()
+        for tensor in reader.tensors:
+            writer.write_tensor_data(data[tensor.name], tensor_endianess=reader.endianess)
+        writer.close()

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import math
-import shutil
 import sys
 import time
 from dataclasses import dataclass
@@ -22,11 +21,16 @@ from tqdm import tqdm
 
 from finetune.data import Example, batches, collate, read_training_set, tokenize
 from finetune.gguf_export import merged_tensors, write_merged_gguf
+from pipeline.agent.agent_folder import AGENT_GGUF, AGENT_MANIFEST
 from pipeline.agent.backends.chat_format import IGNORE
 from pipeline.agent.backends.gguf import default_model_path
-from pipeline.agent.backends.hf_model import AGENT_GGUF, AGENT_MANIFEST, LORA_TARGETS, file_sha256, load_base
-from pipeline.atomic import write_atomically
+from pipeline.agent.backends.hf_model import load_base
+from pipeline.atomic import folder_written_atomically, write_atomically
+from pipeline.digests import file_sha256
 from pipeline.params import FinetuneParams, as_plain
+
+# every attention and MLP projection of the adapted decoder layers
+LORA_TARGETS = ("q_proj", "k_proj", "v_proj", "o_proj", "gate_proj", "up_proj", "down_proj")
 
 
 @dataclass
@@ -191,12 +195,7 @@ def run_finetune(
 
 def _write_agent_folder(model: Any, agent_manifest: dict[str, Any], out_dir: Path) -> None:
     """Save adapter, merged GGUF and agent.json under a temporary name, then replace `out_dir` (ours)."""
-    staging = out_dir.with_name(f".{out_dir.name}.partial")
-    if staging.exists():
-        shutil.rmtree(staging)
-    model.save_pretrained(str(staging))
-    write_merged_gguf(default_model_path(), merged_tensors(model), staging / AGENT_GGUF)
-    (staging / AGENT_MANIFEST).write_text(json.dumps(agent_manifest, indent=2) + "\n", encoding="utf-8")
-    if out_dir.exists():
-        shutil.rmtree(out_dir)
-    staging.rename(out_dir)
+    with folder_written_atomically(out_dir) as staging:
+        model.save_pretrained(str(staging))
+        write_merged_gguf(default_model_path(), merged_tensors(model), staging / AGENT_GGUF)
+        (staging / AGENT_MANIFEST).write_text(json.dumps(agent_manifest, indent=2) + "\n", encoding="utf-8")

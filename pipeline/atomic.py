@@ -1,17 +1,21 @@
-"""File writes that never leave a half-written file behind under the final name."""
+"""Writes that never leave a half-written file or folder behind under the final name.
+
+Everything is first written under a hidden temporary name of its own beside the target
+(`.<name>.<pid>-<random>.partial`, unique per process and call) and renamed when complete: a killed
+process leaves at most that temporary, two processes writing one target each rename a whole
+result of their own.
+"""
 
 from __future__ import annotations
 
 import os
 import secrets
+import shutil
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 TEMPORARY_SUFFIX = ".partial"
-
-
-def temporary_path(path: Path) -> Path:
-    """The hidden name a file is written under before it is renamed to `path`."""
-    return path.with_name(f".{path.name}{TEMPORARY_SUFFIX}")
 
 
 def unique_temporary_path(path: Path) -> Path:
@@ -19,20 +23,48 @@ def unique_temporary_path(path: Path) -> Path:
     return path.with_name(f".{path.name}.{os.getpid()}-{secrets.token_hex(4)}{TEMPORARY_SUFFIX}")
 
 
-def write_atomically(path: Path, data: bytes | str) -> None:
-    """Write `data` under a temporary name of its own in the same folder, then rename it to `path`.
-
-    A killed process leaves at most a `.<name>.<pid>-<random>.partial` file, never a truncated `path`;
-    two processes writing the same `path` at once each rename a whole file of their own.
-    """
+@contextmanager
+def written_atomically(path: Path) -> Iterator[Path]:
+    """A temporary path to write the file `path` under; renamed to `path` when the block ends, deleted
+    when it raises (for writers that want a path: a recorder, a GGUF writer, a viewer's save)."""
+    path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     temporary = unique_temporary_path(path)
     try:
-        with open(os.open(temporary, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666), "wb") as handle:
-            handle.write(data.encode() if isinstance(data, str) else data)
-            handle.flush()
-            os.fsync(handle.fileno())
+        yield temporary
         temporary.replace(path)
     except BaseException:
         temporary.unlink(missing_ok=True)
         raise
+
+
+def write_atomically(path: Path, data: bytes | str) -> None:
+    """Write `data` to `path` through a temporary file of its own, flushed to disk before the rename."""
+    with written_atomically(path) as temporary, open(_created(temporary), "wb") as handle:
+        handle.write(data.encode() if isinstance(data, str) else data)
+        handle.flush()
+        os.fsync(handle.fileno())
+
+
+def _created(path: Path) -> int:
+    """A descriptor of `path`, made here (never an existing file)."""
+    return os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+
+
+@contextmanager
+def folder_written_atomically(path: Path) -> Iterator[Path]:
+    """A temporary folder to fill in place of the folder `path`; when the block ends, it replaces
+    `path` (which must be the caller's own output: it is removed first), and when it raises it is
+    removed, leaving `path` as it was."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    temporary = unique_temporary_path(path)
+    temporary.mkdir()
+    try:
+        yield temporary
+    except BaseException:
+        shutil.rmtree(temporary, ignore_errors=True)
+        raise
+    if path.exists():
+        shutil.rmtree(path)
+    temporary.rename(path)

@@ -375,10 +375,38 @@ class EpisodeOutcome:
         )
 
 
+@dataclass(frozen=True)
+class EpisodeMetadata:
+    """Who ran an episode, under which protocol and from which inputs: what a recording's 'episode'
+    record says (the prompt goes to an attachment and the parameters to a record of their own).
+
+    Written by the recorder from this value and parsed back into it once, by the reader; fields a
+    recording made before them lacks take the defaults here.
+    """
+
+    episode_id: str
+    seed: int
+    setting: str
+    protocol: str
+    agent: str  # the agent spec as given (`openai:gpt-4o-mini`), not its safe file name
+    model: str
+    sound_mode: str
+    instruction: str
+    weight_mode: str = ""  # what the weigh sentences were: `adjective`, `numeric` or (paper) `table1`
+    sound_words: str | None = None  # the paper protocol's knock adjectives (official | table1)
+    clip_pool: str = "evaluation"  # which clips the knocks played (ClipPool)
+    objects: int = 0  # objects on the table
+    llm_server: str | None = None  # where an LLM agent's answers came from
+    prompt: str = ""  # the few-shot prompt the agent read ("" for planners)
+    prompt_hash: str = ""  # sha256 of `prompt`
+    params: dict[str, Any] = field(default_factory=dict)  # every parameter, as plain data
+    code_version: str = ""
+
+
 class EpisodeObserver(typing.Protocol):
     """Receives everything an episode does; the MCAP recorder implements it."""
 
-    def on_scene(self, scene: Scene, metadata: dict[str, Any]) -> None: ...
+    def on_scene(self, scene: Scene, metadata: EpisodeMetadata) -> None: ...
 
     def on_turn(self, turn: Turn) -> None: ...
 

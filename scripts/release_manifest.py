@@ -13,9 +13,9 @@ from pathlib import Path
 
 import yaml
 
-from pipeline.audio.manifest import file_sha256
 from pipeline.audio.release import RELEASE_MANIFEST
 from pipeline.audio.sources import natural_key
+from pipeline.digests import file_sha256
 
 REPOSITORY = "xf-zhao/Matcha-agent"
 COMMIT = "4b198ba531136ef0adeaca3c3ac94b2a732dafd1"

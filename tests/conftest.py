@@ -6,9 +6,9 @@ from pathlib import Path
 
 import pytest
 from helpers_episodes import use_models_of
-from helpers_repo import copy_repo, run_dvc
 
 import pipeline.world.gl  # noqa: F401  (MUJOCO_GL=egl, and triton before any GL context: see there)
+from benchmarks.workspace import copy_repo, run_dvc
 from pipeline.params import load_params
 
 REPO_ROOT = Path(__file__).resolve().parent.parent

@@ -20,7 +20,17 @@ from pipeline.episodes.runtime import EpisodeRuntime
 from pipeline.episodes.spec import EpisodeSpec, safe_name
 from pipeline.params import Params, load_params
 from pipeline.perception.scene import observe_scene
-from pipeline.types import SKILLS, EpisodeOutcome, Feedback, LLMCall, Protocol, Scene, SkillResult, Turn
+from pipeline.types import (
+    SKILLS,
+    EpisodeMetadata,
+    EpisodeOutcome,
+    Feedback,
+    LLMCall,
+    Protocol,
+    Scene,
+    SkillResult,
+    Turn,
+)
 from pipeline.world.scenario import sample_scenario
 
 ARTIFACTS = ("models/perception.json", "models/sound.pt", "datasets/ycb_impact/clips.parquet")
@@ -34,7 +44,7 @@ class EventLog(NullObserver):
     def __init__(self) -> None:
         self.events: list[tuple[str, Any]] = []
 
-    def on_scene(self, scene: Scene, metadata: dict[str, Any]) -> None:
+    def on_scene(self, scene: Scene, metadata: EpisodeMetadata) -> None:
         self.events.append(("scene", (scene, metadata)))
 
     def on_turn(self, turn: Turn) -> None:
@@ -138,14 +148,12 @@ def test_replayed_episode_emits_every_event_in_time_order(
     assert outcome.actions == {"knock_on": 1, "touch": 0, "weigh": weighed, "pick_up": 1}
     assert log.events[0][0] == "scene" and log.events[-1] == ("end", outcome)
     _, metadata = log.of("scene")[0]
-    assert metadata["episode_id"] == f"{protocol}-{safe_name(f'replay:{lines}')}-indistinct-s1234"
-    assert ":" not in metadata["episode_id"] and "/" not in metadata["episode_id"]
-    assert metadata["agent"] == f"replay:{lines}"  # the spec itself stays in the metadata
-    assert metadata["sound_mode"] == "indistinct" and metadata["protocol"] == protocol
-    assert (
-        metadata["prompt_hash"] and "robot.knock_on()" in metadata["prompt"] and metadata["params"]["agent"]
-    )
-    assert metadata["prompt"].startswith("The followings are conversations") == paper
+    assert metadata.episode_id == f"{protocol}-{safe_name(f'replay:{lines}')}-indistinct-s1234"
+    assert ":" not in metadata.episode_id and "/" not in metadata.episode_id
+    assert metadata.agent == f"replay:{lines}"  # the spec itself stays in the metadata
+    assert metadata.sound_mode == "indistinct" and metadata.protocol == protocol
+    assert metadata.prompt_hash and "robot.knock_on()" in metadata.prompt and metadata.params["agent"]
+    assert metadata.prompt.startswith("The followings are conversations") == paper
     skills = log.of("skill")
     # paper: the invalid weigh runs on a random object; extended: it is rejected
     expected = ["knock_on", "weigh", "pick_up"] if paper else ["knock_on", "pick_up"]

@@ -19,15 +19,15 @@ import soundfile as sf
 import yaml
 from helpers_audio import knock, project_params, write_source
 from helpers_release_server import release_copy, serve_release, served_path
-from helpers_repo import REPO_ROOT, copy_repo, merge, run_dvc
 
+from benchmarks.workspace import REPO_ROOT, copy_repo, merge, run_dvc
 from pipeline.audio.fetch import CACHE_ENV, FetchError, cache_root, fetch_release
-from pipeline.audio.manifest import file_sha256
 from pipeline.audio.prepare import prepare_dataset
 from pipeline.audio.release import RELEASE_MANIFEST, read_release
 from pipeline.audio.resolve import resolve_source, write_listing
 from pipeline.audio.sources import visible_files
 from pipeline.cli import main
+from pipeline.digests import file_sha256
 from pipeline.params import FetchParams
 
 RELEASE = read_release()

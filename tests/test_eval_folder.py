@@ -8,10 +8,11 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
-from helpers_episodes import EpisodeEvents, planner_episode, relabelled, replay
+from helpers_episodes import planner_episode
 from PIL import Image
 
 from eval.stats import sound_only_success
+from pipeline.agent.observers import EpisodeEvents
 from pipeline.cli import main
 from pipeline.record.writer import McapRecorder
 from pipeline.stats import wilson_interval
@@ -30,15 +31,15 @@ def _record(path: Path, episode_id: str, agent: str, sound_mode: str, *, pick: i
         "protocol": setting.split("-", 1)[0],
         "agent": agent,
     }
-    episode = relabelled(planner_episode("bayes", seed), identity | {"sound_mode": sound_mode})
+    episode = planner_episode("bayes", seed).relabelled(**identity | {"sound_mode": sound_mode})
     with pytest.raises(RuntimeError) if pick is None else nullcontext(), McapRecorder(path) as recorder:
         if pick is None:
-            replay(episode, recorder, skills=1)
+            episode.replay(recorder, skills=1)
             raise RuntimeError("LLM server down")
         scene = episode.scene
         picked = scene.objects[pick]
-        replay(
-            episode, recorder, outcome={"picked": picked.name, "success": picked.object_id == scene.target_id}
+        episode.replay(
+            recorder, outcome={"picked": picked.name, "success": picked.object_id == scene.target_id}
         )
     return episode
 

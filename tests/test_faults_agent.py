@@ -12,8 +12,8 @@ from pathlib import Path
 
 import pytest
 from helpers_llm_server import completion_reply, scripted_server, trickling_server
-from helpers_repo import REPO_ROOT
 
+from benchmarks.workspace import REPO_ROOT
 from pipeline.agent.backends.base import CompletionRequest, LLMBackendError, LLMServerDown
 from pipeline.agent.backends.cache import CachedBackend
 from pipeline.agent.backends.openai_server import OpenAIBackend

@@ -9,8 +9,7 @@ import subprocess
 import time
 from pathlib import Path
 
-from helpers_repo import matcha, tool_environment
-
+from benchmarks.workspace import matcha, tool_environment
 from pipeline.episodes.output import is_complete
 
 EPISODE = ["episode", "--agent", "bayes", "--sound-mode", "distinct", "--seed", "3"]

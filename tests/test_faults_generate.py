@@ -1,7 +1,7 @@
 """`matcha generate` under faults, with real episodes in a calibrated repository copy: it keeps what it
 did not write, never deletes a recording, asks the server it is pointed at, stops a setting whose
 LLM server is down, keeps a killed run's scratch files beside the output and records the same code
-version on every executor; and (issue 21) lets one run at a time write a folder, counts only intact
+version on every executor; lets one run at a time write a folder, counts only intact
 recordings as complete, cuts a trickling server at its deadline and leaves no orphan workers."""
 
 from __future__ import annotations
@@ -21,8 +21,8 @@ import pytest
 import yaml
 from helpers_damage import flip_bit, largest_chunk_middle, reads_through
 from helpers_llm_server import completion_reply, scripted_server, trickling_server, unused_port
-from helpers_repo import matcha, merge, run_dvc, tool_environment
 
+from benchmarks.workspace import matcha, merge, run_dvc, tool_environment
 from pipeline.episodes.episode import code_version
 from pipeline.episodes.output import FINGERPRINT_FILE, is_complete
 from pipeline.params import ParamsError, load_params

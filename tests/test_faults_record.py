@@ -1,7 +1,7 @@
-"""Recording faults of the data-safety issue (items 7, 8, 9, 10) and of issue 21 (escape sequences in
-recorded text, damaged files), each on real recorded episodes.
+"""Recording faults, each on real recorded episodes: files cut short, escape sequences in recorded
+text, damaged files.
 
-Item 12 (recorder throughput) is a speed target: `python -m benchmarks.record` measures it.
+The recorder's throughput is a speed target: `python -m benchmarks.record` measures it.
 """
 
 from __future__ import annotations
@@ -25,10 +25,10 @@ from helpers_damage import (
     value_offset,
     without_data_checksum,
 )
-from helpers_episodes import EpisodeEvents, relabelled, replay, scripted_episode
+from helpers_episodes import scripted_episode
 from mcap.writer import CompressionType, IndexType, Writer
 
-from pipeline.agent.observers import TranscriptPrinter
+from pipeline.agent.observers import EpisodeEvents, TranscriptPrinter
 from pipeline.cli import main
 from pipeline.record import rerun_view
 from pipeline.record import topics as t
@@ -51,7 +51,7 @@ def recorded(tmp_path_factory: pytest.TempPathFactory, episode: EpisodeEvents) -
     path = tmp_path_factory.mktemp("faults") / "episode.mcap"
     before = time.time_ns()
     with McapRecorder(path) as recorder:
-        replay(episode, recorder)
+        episode.replay(recorder)
     return path, before, time.time_ns()
 
 
@@ -194,11 +194,11 @@ def hostile(tmp_path_factory: pytest.TempPathFactory, episode: EpisodeEvents) ->
         (name, (dataclasses.replace(arguments[0], text=arguments[0].text + HOSTILE),))
         if name == "on_turn"
         else (name, arguments)
-        for name, arguments in relabelled(episode, {"model": f"model{HOSTILE}"}).events
+        for name, arguments in episode.relabelled(**{"model": f"model{HOSTILE}"}).events
     )
     path = tmp_path_factory.mktemp("hostile") / "hostile.mcap"
     with McapRecorder(path) as recorder:
-        replay(EpisodeEvents(events), recorder)
+        EpisodeEvents(events).replay(recorder)
     return path
 
 

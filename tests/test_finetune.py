@@ -10,7 +10,7 @@ import pytest
 from test_export import pipeline_root, recorded  # noqa: F401  (fixtures: real recorded episodes)
 
 from finetune.train import run_finetune
-from pipeline.agent.backends.hf_model import AGENT_MANIFEST
+from pipeline.agent.agent_folder import AGENT_MANIFEST
 from pipeline.agent.grammar import parse_command
 from pipeline.agent.spec import build_agent, parse_agent_spec
 from pipeline.agent.transcript import Transcript
@@ -83,8 +83,9 @@ def test_the_gguf_holds_the_merged_weights_in_llama_cpp_layout(trained: tuple[Pa
     from peft import PeftModel
 
     from finetune.gguf_export import permute_for_gguf
+    from pipeline.agent.agent_folder import AGENT_GGUF
     from pipeline.agent.backends.gguf import default_model_path
-    from pipeline.agent.backends.hf_model import AGENT_GGUF, load_base
+    from pipeline.agent.backends.hf_model import load_base
 
     folder, _ = trained
     base = {t.name: t for t in gguf.GGUFReader(str(default_model_path())).tensors}

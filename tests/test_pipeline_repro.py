@@ -15,9 +15,9 @@ from pathlib import Path
 import pandas as pd
 import pytest
 import yaml
-from helpers_repo import matcha, run_dvc, tool_environment
 from PIL import Image
 
+from benchmarks.workspace import matcha, run_dvc, tool_environment
 from pipeline.episodes.output import is_complete
 
 SETTINGS = [

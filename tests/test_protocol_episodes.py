@@ -13,9 +13,10 @@ import zlib
 from pathlib import Path
 
 import pytest
-from helpers_episodes import EventLog, runtime
+from helpers_episodes import runtime
 from test_protocol_paper import TOUCH, WEIGHT
 
+from pipeline.agent.observers import EpisodeEvents
 from pipeline.agent.prompt import PromptTemplate
 from pipeline.episodes.episode import run_episode
 from pipeline.episodes.spec import EpisodeSpec
@@ -42,7 +43,7 @@ def one_of(phrases: set[str]) -> str:
 def play(tmp_path: Path, lines: list[str], sound_mode: SoundMode = SoundMode.DISTINCT):
     script = tmp_path / f"lines-{zlib.crc32(repr(lines).encode())}.txt"  # agents are kept per spec
     script.write_text("\n".join(lines) + "\n", encoding="utf-8")
-    log = EventLog()
+    log = EpisodeEvents()
     outcome = run_episode(EpisodeSpec(f"replay:{script}", sound_mode, SEED, Protocol.PAPER), runtime(), log)
     calls = [arguments[0] for name, arguments in log.events if name == "on_llm_call"]
     skills = [arguments for name, arguments in log.events if name == "on_skill"]

@@ -8,8 +8,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from helpers_episodes import EpisodeEvents, planner_episode, replay
+from helpers_episodes import planner_episode
 
+from pipeline.agent.observers import EpisodeEvents
 from pipeline.cli import main
 from pipeline.record import index as index_module
 from pipeline.record.index import EPISODE_COLUMNS, TRUNCATED_ERROR, build_index
@@ -57,7 +58,7 @@ BRIEF_COLUMNS = [
 
 def _record(path: Path, episode: EpisodeEvents, outcome: dict | None = None) -> None:
     with McapRecorder(path) as recorder:
-        replay(episode, recorder, outcome=outcome)
+        episode.replay(recorder, outcome=outcome)
 
 
 @pytest.fixture()
@@ -71,7 +72,7 @@ def episode_dir(tmp_path: Path) -> Path:
     _record(bayes / "paper-bayes-distinct-s0.mcap", planner_episode("bayes", 0))
     _record(rule / "paper-random-distinct-s0.mcap", planner_episode("random", 0))
     with pytest.raises(RuntimeError), McapRecorder(bayes / "paper-bayes-distinct-s2.mcap") as recorder:
-        replay(planner_episode("bayes", 2), recorder, skills=1)
+        planner_episode("bayes", 2).replay(recorder, skills=1)
         raise RuntimeError("the backend went away")
     with pytest.raises(OSError), McapRecorder(bayes / "paper-bayes-distinct-s4.mcap"):
         raise OSError("the world could not be built")  # before on_scene: no episode metadata
@@ -94,7 +95,7 @@ def test_index_columns_and_values(episode_dir: Path) -> None:
     assert ok["episode_id"] == "paper-bayes-distinct-s0" and ok["setting"] == "paper-bayes-distinct"
     assert ok["seed"] == 0 and ok["protocol"] == "paper"
     assert ok["agent"] == "bayes" and ok["sound_mode"] == "distinct"
-    assert ok["weight_mode"] == bayes.metadata["weight_mode"] and ok["model"] == bayes.metadata["model"]
+    assert ok["weight_mode"] == bayes.metadata.weight_mode and ok["model"] == bayes.metadata.model
     assert (
         ok["target"] == scene.by_id(scene.target_id).name and ok["target_material"] == scene.target_material
     )

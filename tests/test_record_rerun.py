@@ -7,8 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 import rerun.chunk as rc
-from helpers_episodes import EpisodeEvents, planner_episode, replay, scripted_episode
+from helpers_episodes import planner_episode, scripted_episode
 
+from pipeline.agent.observers import EpisodeEvents
 from pipeline.cli import main
 from pipeline.record import rerun_view
 from pipeline.record.writer import McapRecorder
@@ -33,7 +34,7 @@ def episode_files(tmp_path_factory: pytest.TempPathFactory, episodes: list[Episo
     for k, episode in enumerate(episodes):
         path = folder / f"episode{k}.mcap"
         with McapRecorder(path) as recorder:
-            replay(episode, recorder)
+            episode.replay(recorder)
         paths.append(path)
     return paths
 

@@ -9,9 +9,9 @@ import mujoco
 import numpy as np
 import pytest
 import rerun.chunk as rc
-from helpers_episodes import EpisodeEvents, EventLog, runtime
+from helpers_episodes import runtime
 
-from pipeline.agent.observers import FanOut
+from pipeline.agent.observers import EpisodeEvents, FanOut
 from pipeline.episodes.episode import run_episode
 from pipeline.episodes.spec import EpisodeSpec
 from pipeline.record import topics as t
@@ -29,10 +29,10 @@ def world_episode(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Episo
     """The bayes planner on seed 0, recorded straight from the running episode."""
     spec = EpisodeSpec("bayes", SoundMode.DISTINCT, 0)
     path = tmp_path_factory.mktemp("world") / f"{spec.episode_id}.mcap"
-    log = EventLog()
+    log = EpisodeEvents()
     with McapRecorder(path) as recorder:
         run_episode(spec, runtime(), FanOut(recorder, log))
-    return path, EpisodeEvents(tuple(log.events))
+    return path, log
 
 
 def test_rerun_draws_the_world_urdf_and_moves_it_with_tf(world_episode: tuple[Path, EpisodeEvents]) -> None:

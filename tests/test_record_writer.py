@@ -12,16 +12,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 import rerun.chunk as rc
-from helpers_episodes import EpisodeEvents, replay, scripted_episode
+from helpers_episodes import scripted_episode
 from mcap.reader import make_reader
 
+from pipeline.agent.observers import EpisodeEvents
 from pipeline.poses import quat_multiply, quat_rotate
 from pipeline.record import topics as t
 from pipeline.record.foxglove import audio_samples
 from pipeline.record.metadata import START_TIME_KEY
 from pipeline.record.reader import read_episode
 from pipeline.record.writer import McapRecorder
-from pipeline.types import WORLD_FRAME, Skill
+from pipeline.types import WORLD_FRAME, EndReason, Skill
 
 pytestmark = pytest.mark.usefixtures("episode_models")  # real episodes need trained models
 
@@ -39,7 +40,7 @@ def episode() -> EpisodeEvents:
 def recorded(tmp_path_factory: pytest.TempPathFactory, episode: EpisodeEvents) -> Path:
     path = tmp_path_factory.mktemp("record") / "episode.mcap"
     with McapRecorder(path) as recorder:
-        replay(episode, recorder)
+        episode.replay(recorder)
     return path
 
 
@@ -155,10 +156,10 @@ def test_metadata_and_attachments(recorded: Path, episode: EpisodeEvents) -> Non
     assert recorded_episode["episode_id"] == f"replay-distinct-s{SEED}" and recorded_episode["seed"] == str(
         SEED
     )
-    assert recorded_episode["prompt_hash"] == metadata["prompt_hash"]  # as the episode gave it
+    assert recorded_episode["prompt_hash"] == metadata.prompt_hash  # as the episode gave it
     assert "prompt" not in recorded_episode and "params" not in recorded_episode
     assert int(recorded_episode[START_TIME_KEY]) == record.start_time_ns > 1.6e18  # a wall clock
-    params = metadata["params"]
+    params = metadata.params
     assert record.metadata[t.META_PARAMETERS]["protocols.extended.max_rounds"] == str(
         params["protocols"]["extended"]["max_rounds"]
     )
@@ -172,21 +173,20 @@ def test_metadata_and_attachments(recorded: Path, episode: EpisodeEvents) -> Non
     assert json.loads(truth["materials"]) == [o.truth.material for o in scene.objects]
     assert json.loads(truth[scene.objects[1].object_id])["mass_kg"] == scene.objects[1].truth.mass_kg
     outcome = record.outcome
-    assert outcome["success"] == "true" and outcome["complete"] == "true"
-    assert outcome["picked"] == episode.outcome.picked and "error" not in outcome
-    assert outcome["llm_calls"] == "5"
+    assert outcome == episode.outcome  # the typed outcome, read back whole
+    written = record.metadata[t.META_OUTCOME]
+    assert written["success"] == "true" and "error" not in written and written["llm_calls"] == "5"
     assert record.attachments[t.ATTACHMENT_MJCF].decode() == scene.mjcf
-    assert record.attachments[t.ATTACHMENT_PROMPT].decode() == metadata["prompt"]
+    assert record.attachments[t.ATTACHMENT_PROMPT].decode() == metadata.prompt
+    assert record.episode == dataclasses.replace(metadata, params={})  # the parameters: a record of their own
 
 
 def test_chat_and_llm_calls_read_back_without_secrets(tmp_path: Path, episode: EpisodeEvents) -> None:
     path = tmp_path / "secrets.mcap"
     call = episode.llm_calls[0]
     with McapRecorder(path) as recorder:
-        params = {**episode.metadata["params"], "openai": {"api_key": "sk-never", "base_url": "http://x"}}
-        recorder.on_scene(
-            episode.scene, {**episode.metadata, "api_key": "sk-never-recorded", "params": params}
-        )
+        params = {**episode.metadata.params, "openai": {"api_key": "sk-never", "base_url": "http://x"}}
+        recorder.on_scene(episode.scene, dataclasses.replace(episode.metadata, params=params))
         for turn in episode.turns:
             recorder.on_turn(turn)
         recorder.on_llm_call(
@@ -211,12 +211,12 @@ def test_exception_inside_the_episode_leaves_an_incomplete_file(
 ) -> None:
     path = tmp_path / "crash.mcap"
     with pytest.raises(ZeroDivisionError), McapRecorder(path) as recorder:
-        replay(episode, recorder, skills=1)
+        episode.replay(recorder, skills=1)
         _ = 1 / 0
     record = read_episode(path)
     assert not record.truncated
-    assert record.outcome["complete"] == "false" and record.outcome["end_reason"] == "error"
-    assert "ZeroDivisionError" in record.outcome["error"]
+    assert not record.outcome.complete and record.outcome.end_reason is EndReason.ERROR
+    assert "ZeroDivisionError" in record.outcome.error
     knock, _ = episode.skill(Skill.KNOCK_ON)
     assert record.message_counts[t.TOPIC_JOINT_STATES] == len(knock.trajectory.time)
     assert [turn.speaker for turn in record.turns] == ["human", "ai"]
@@ -231,7 +231,7 @@ from pipeline.record.writer import McapRecorder
 use_models_of(sys.argv[3])
 episode = scripted_episode(int(sys.argv[2]))
 recorder = McapRecorder(sys.argv[1])
-replay(episode, recorder, skills=2)
+episode.replay(recorder, skills=2)
 print("two skills written", flush=True)
 time.sleep(120)
 """

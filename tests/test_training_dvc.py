@@ -6,7 +6,8 @@ from __future__ import annotations
 import json
 
 import pandas as pd
-from helpers_repo import copy_repo, run_dvc
+
+from benchmarks.workspace import copy_repo, run_dvc
 
 TINY = {
     "augment": {"copies": 1},

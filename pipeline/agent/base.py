@@ -7,7 +7,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from pipeline.agent.transcript import Transcript
-from pipeline.types import LLMCall, Protocol
+from pipeline.types import LLMCall, Protocol, SoundMode
 
 
 def _ignore_call(call: LLMCall) -> None:
@@ -19,9 +19,13 @@ class EpisodeContext:
     """What an agent is told when an episode starts (nothing hidden: no ground truth)."""
 
     seed: int
-    sound_mode: str  # distinct | indistinct
-    weight_mode: str = "adjective"  # adjective | numeric (the extended protocol's weigh sentences)
+    sound_mode: SoundMode
+    weight_mode: str = "adjective"  # what the weigh sentences are: adjective | numeric | (paper) table1
     protocol: Protocol = Protocol.PAPER
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "sound_mode", SoundMode(self.sound_mode))
+
     on_llm_call: Callable[[LLMCall], None] = _ignore_call
     sim_time: Callable[[], float] = lambda: 0.0
 

@@ -8,7 +8,7 @@ from pipeline.agent.grammar import command_gbnf
 from pipeline.agent.prompt import PromptTemplate
 from pipeline.agent.rules import ChatRules, chat_turns
 from pipeline.agent.transcript import Transcript
-from pipeline.types import LLMCall
+from pipeline.types import LLMCall, SoundMode
 
 
 class LLMAgent:
@@ -35,7 +35,7 @@ class LLMAgent:
         self.model = backend.model
         self.prompt_text = template.text
         self.grammar = grammar
-        self._context = EpisodeContext(seed=0, sound_mode="")
+        self._context = EpisodeContext(seed=0, sound_mode=SoundMode.DISTINCT)  # until `start`
 
     def start(self, context: EpisodeContext) -> None:
         self._context = context

@@ -132,25 +132,20 @@ def fine_tuned_folder(spec: AgentSpec, params: AgentParams) -> Path:
 def _fine_tuned(spec: AgentSpec, setup: AgentSetup) -> Agent:
     """A fine-tuned agent folder, reading the prompt template it was trained with (a template
     changed since is an error)."""
+    from pipeline.agent.agent_folder import is_agent_folder, trained_template
     from pipeline.agent.backends.cache import CachedBackend
-    from pipeline.agent.backends.hf import GGUFChatBackend, HFBackend
+    from pipeline.agent.backends.gguf import GGUFChatBackend
+    from pipeline.agent.backends.hf import HFBackend
     from pipeline.agent.llm_agent import LLMAgent
 
     params = setup.params
     folder = fine_tuned_folder(spec, params)
     backend: Backend
-    if params.hf.runtime == "llama_cpp" and (folder / "agent.json").is_file():
+    if params.hf.runtime == "llama_cpp" and is_agent_folder(folder):
         backend = GGUFChatBackend(folder, n_ctx=params.gguf.n_ctx, n_threads=params.hf.n_threads)
     else:
         backend = HFBackend(folder, n_threads=params.hf.n_threads)
-    template = setup.prompt
-    if backend.manifest is not None:
-        template = PromptTemplate.load(backend.manifest["prompt"]["name"])
-        if template.sha256 != backend.manifest["prompt"]["sha256"]:
-            raise ValueError(
-                f"{folder}: trained with prompt template {template.name!r} sha256 "
-                f"{backend.manifest['prompt']['sha256'][:12]}, but that template has changed since"
-            )
+    template = setup.prompt if backend.manifest is None else trained_template(folder, backend.manifest)
     if params.cache:
         backend = CachedBackend(backend, params.cache_dir)
     return LLMAgent(spec.text, backend, template, setup.rules)

@@ -17,9 +17,9 @@ import pooch
 import requests
 from tqdm import tqdm
 
-from pipeline.audio.manifest import file_sha256
 from pipeline.audio.release import RELEASE_MANIFEST, Release, ReleaseClip
 from pipeline.audio.sources import visible_files
+from pipeline.digests import file_sha256
 from pipeline.params import FetchParams
 
 CACHE_ENV = "MATCHA_AUDIO_CACHE"

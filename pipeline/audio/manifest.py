@@ -65,9 +65,3 @@ def manifest_hash(manifest: pd.DataFrame) -> str:
     for row in rows:
         digest.update(("\t".join(map(str, row)) + "\n").encode())
     return digest.hexdigest()
-
-
-def file_sha256(path: Path) -> str:
-    """SHA-256 of a file's bytes, read in chunks (a long recording is never held whole)."""
-    with Path(path).open("rb") as handle:
-        return hashlib.file_digest(handle, "sha256").hexdigest()

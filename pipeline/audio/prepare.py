@@ -4,7 +4,6 @@ and the clip manifest."""
 from __future__ import annotations
 
 import logging
-import shutil
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -13,14 +12,13 @@ import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
-from pipeline.atomic import temporary_path, write_atomically
+from pipeline.atomic import folder_written_atomically, write_atomically
 from pipeline.audio.manifest import (
     CLIPS_FOLDER,
     MANIFEST_COLUMNS,
     MANIFEST_FILE,
     REJECT_COLUMNS,
     REJECTS_FILE,
-    file_sha256,
 )
 from pipeline.audio.reader import (
     AudioReadError,
@@ -34,6 +32,7 @@ from pipeline.audio.reader import (
 from pipeline.audio.segment import find_impacts
 from pipeline.audio.sources import SourceClip, discover_clips
 from pipeline.audio.split import assign_splits
+from pipeline.digests import file_sha256
 from pipeline.params import AudioParams, SplitParams
 
 LOG = logging.getLogger(__name__)
@@ -198,10 +197,7 @@ def prepare_dataset(
     clips, unknown = discover_clips(source, list(audio.materials))
     for folder in unknown:
         rejects.add(ValueError(f"{folder.path}: {folder.reason}"), folder.path.name, "")
-    clips_dir = out_dir / CLIPS_FOLDER
-    partial = temporary_path(clips_dir)
-    shutil.rmtree(partial, ignore_errors=True)
-    try:
+    with folder_written_atomically(out_dir / CLIPS_FOLDER) as partial:
         rows = decode_sources(clips, audio, rejects, partial, min_clip_seconds)
         if not rows:
             raise ValueError(f"no usable clips under {source}")
@@ -210,11 +206,6 @@ def prepare_dataset(
         manifest = pd.DataFrame(rows)
         manifest["split"] = assign_splits(manifest, split.val_fraction, split.test_fraction, seed)
         manifest = manifest[list(MANIFEST_COLUMNS)]
-    except BaseException:
-        shutil.rmtree(partial, ignore_errors=True)
-        raise
-    shutil.rmtree(clips_dir, ignore_errors=True)
-    partial.rename(clips_dir)
     rejected = rejects.frame()
     write_atomically(out_dir / REJECTS_FILE, rejected.to_parquet(index=False))
     write_atomically(out_dir / MANIFEST_FILE, manifest.to_parquet(index=False))

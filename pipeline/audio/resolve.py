@@ -12,9 +12,9 @@ from pathlib import Path
 
 from pipeline.atomic import write_atomically
 from pipeline.audio.fetch import fetch_release, release_folder
-from pipeline.audio.manifest import file_sha256
 from pipeline.audio.release import read_release
 from pipeline.audio.sources import visible_files
+from pipeline.digests import file_sha256
 from pipeline.params import AudioParams
 
 LOG = logging.getLogger(__name__)

@@ -163,8 +163,9 @@ def run_episode_command(args: argparse.Namespace, params: Params) -> int:
 def run_generate(args: argparse.Namespace, params: Params) -> int:
     """Handler of `matcha generate`."""
     from pipeline.executors.base import prepare_worker_environment
+    from pipeline.world.gl import RENDERING_ENVIRONMENT
 
-    prepare_worker_environment()  # before anything imports numpy, mujoco or OpenGL
+    prepare_worker_environment(RENDERING_ENVIRONMENT)  # before anything imports numpy, mujoco or OpenGL
 
     from pipeline.agent.spec import parse_agent_spec
     from pipeline.episodes.generate import GeneratePlan, generate_setting

@@ -17,7 +17,6 @@ from dataclasses import dataclass
 from functools import lru_cache
 from importlib import metadata as package_metadata
 from pathlib import Path
-from typing import Any
 
 from pipeline.agent.base import Agent, EpisodeContext
 from pipeline.agent.loop import ActionReport, ChatResult, ChatSession, run_chat
@@ -28,7 +27,15 @@ from pipeline.params import Params, as_plain
 from pipeline.perception.perceiver import Perceiver
 from pipeline.perception.scene import observe_scene
 from pipeline.protocols import ProtocolRules
-from pipeline.types import CameraFrame, ClipPool, EpisodeObserver, EpisodeOutcome, Scene, Skill
+from pipeline.types import (
+    CameraFrame,
+    ClipPool,
+    EpisodeMetadata,
+    EpisodeObserver,
+    EpisodeOutcome,
+    Scene,
+    Skill,
+)
 from pipeline.world.world import World
 
 
@@ -98,31 +105,33 @@ def episode_metadata(
     protocol: ProtocolRules,
     pool: ClipPool,
     version: str | None = None,
-) -> dict[str, Any]:
-    """The 'episode' metadata record of a recording (the prompt and parameters go to their own).
+) -> EpisodeMetadata:
+    """The metadata of a recording (`pipeline.types.EpisodeMetadata`).
 
     `llm_server` is where an LLM agent's answers came from (the effective server, after
     OPENAI_BASE_URL); `weight_mode` (and under `paper` `sound_words`) what the protocol's sentences
     were; `clip_pool` which clips knocks played; `version` is the driver's `code_version()`
     (computed here when not given).
     """
-    return {
-        "episode_id": spec.episode_id,
-        "seed": spec.seed,
-        "setting": spec.setting,
-        **protocol.metadata(),
-        "agent": str(spec.agent),
-        "model": agent.model,
-        "llm_server": agent.llm_server,
-        "sound_mode": str(spec.sound_mode),
-        "clip_pool": str(pool),
-        "objects": len(scene.objects),
-        "instruction": scene.instruction,
-        "prompt": agent.prompt_text,
-        "prompt_hash": hashlib.sha256(agent.prompt_text.encode("utf-8")).hexdigest(),
-        "params": as_plain(params),
-        "code_version": version or code_version(),
-    }
+    return EpisodeMetadata(
+        episode_id=spec.episode_id,
+        seed=spec.seed,
+        setting=spec.setting,
+        protocol=str(spec.protocol),
+        agent=str(spec.agent),
+        model=agent.model,
+        sound_mode=str(spec.sound_mode),
+        instruction=scene.instruction,
+        weight_mode=protocol.weight_mode,
+        sound_words=protocol.sound_words,
+        clip_pool=str(pool),
+        objects=len(scene.objects),
+        llm_server=agent.llm_server,
+        prompt=agent.prompt_text,
+        prompt_hash=hashlib.sha256(agent.prompt_text.encode("utf-8")).hexdigest(),
+        params=as_plain(params),
+        code_version=version or code_version(),
+    )
 
 
 @dataclass

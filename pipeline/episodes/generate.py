@@ -34,6 +34,7 @@ from pipeline.params import Params, as_plain
 from pipeline.paths import DATASET_DIR, PERCEPTION_CALIBRATION, SOUND_FOLDS, SOUND_MODEL
 from pipeline.printable import printable
 from pipeline.types import ClipPool
+from pipeline.world.gl import RENDERING_ENVIRONMENT
 
 # what episodes are made from (the generate stage's deps in dvc.yaml list the same): a change
 # makes a setting's recordings stale, so a re-run regenerates instead of resuming
@@ -91,7 +92,7 @@ def record_episodes(
     down_in_a_row = 0
     factory = EpisodeWorkerFactory(params, partial_folder(out_dir.resolve()), code_version(), plan.pool)
     with (
-        make_executor(plan.executor, plan.workers, params.ray) as executor,
+        make_executor(plan.executor, plan.workers, params.ray, RENDERING_ENVIRONMENT) as executor,
         tqdm(total=len(todo), desc=setting, unit="episode", dynamic_ncols=True, file=sys.stderr) as progress,
         closing(executor.run(factory, todo)) as results,  # a stop releases the workers before the executor
     ):

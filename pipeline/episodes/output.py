@@ -25,9 +25,9 @@ from pathlib import Path
 from typing import Any
 
 from pipeline.atomic import TEMPORARY_SUFFIX, write_atomically
+from pipeline.digests import file_sha256, tree_sha256
 from pipeline.episodes.spec import episode_id
 from pipeline.record.reader import DamagedRecording, EpisodeRecord, read_episode
-from pipeline.record.topics import META_EPISODE
 
 FINGERPRINT_FILE = "generation.json"
 EPISODE_SUFFIX = ".mcap"
@@ -59,28 +59,20 @@ class Recording:
         )
 
 
-def _file_digest(path: Path) -> str:
-    digest = hashlib.sha256()
-    with path.open("rb") as handle:
-        for block in iter(lambda: handle.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
-
-
 def _code_digest(packages: Iterable[Path]) -> str:
-    digest = hashlib.sha256()
-    for package in packages:
-        for source in sorted(package.rglob("*.py")):
-            digest.update(str(source.relative_to(package.parent)).encode())
-            digest.update(source.read_bytes())
-    return digest.hexdigest()
+    """The digest of every Python source of `packages`."""
+    packages = [Path(p) for p in packages]
+    if not packages:
+        return tree_sha256(Path("."), [])
+    root = packages[0].parent
+    return tree_sha256(root, [source for package in packages for source in package.rglob("*.py")])
 
 
 def fingerprint(
     setting: str, episode_params: dict[str, Any], input_files: Iterable[Path], code_packages: Iterable[Path]
 ) -> dict[str, Any]:
     """What a setting's recordings depend on; missing input files are recorded as missing."""
-    inputs = {str(p): (_file_digest(p) if p.is_file() else "missing") for p in input_files}
+    inputs = {str(p): (file_sha256(p) if p.is_file() else "missing") for p in input_files}
     document = {
         "setting": setting,
         "params": hashlib.sha256(
@@ -113,14 +105,15 @@ def read_recording(path: Path) -> Recording:
     record, intact = _read_checked(path)
     if record is None:
         return Recording(path, None, None, False, intact)
-    episode = record.metadata.get(META_EPISODE) or {}
-    seed = episode.get("seed", "")
-    outcome = record.outcome or {}
+    try:
+        episode, outcome = record.episode, record.outcome
+    except ValueError:  # an unreadable metadata record: not one of ours
+        return Recording(path, None, None, False, intact)
     return Recording(
         path,
-        episode.get("setting"),
-        int(seed) if seed.isdigit() else None,
-        intact and not record.truncated and outcome.get("complete") == "true",
+        episode.setting if episode else None,
+        episode.seed if episode and episode.seed >= 0 else None,
+        intact and not record.truncated and outcome is not None and outcome.complete,
         intact,
     )
 
@@ -164,7 +157,7 @@ def clean_partials(out_dir: Path) -> None:
         leftover.unlink()
     if partial.is_dir() and not any(partial.iterdir()):
         partial.rmdir()
-    # `.<name>.<pid>-<random>.partial` (and `.<name>.partial`, from versions before issue 21)
+    # `.<name>.<pid>-<random>.partial` (and `.<name>.partial`, the name older versions used)
     for pattern in (f".*{EPISODE_SUFFIX}*{TEMPORARY_SUFFIX}", f".{FINGERPRINT_FILE}*{TEMPORARY_SUFFIX}"):
         for leftover in out_dir.glob(pattern):
             leftover.unlink()

@@ -8,34 +8,32 @@ once and reuses it). Executors yield `(index, result)` pairs as items finish, in
 from __future__ import annotations
 
 import os
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from typing import Any, Protocol
-
-from pipeline.world.gl import GL_BACKEND
 
 JobFunction = Callable[[Any], Any]
 JobFactory = Callable[[], JobFunction]
-# Set in every worker before numpy, MuJoCo or OpenGL load: head-less rendering, and one thread per
-# library (BLAS, OpenMP, Mesa's software rasteriser) so that workers do not compete for cores and
-# thread counts — hence results — are the same whatever the number of workers.
+# One thread per numerical library (BLAS, OpenMP) in every worker, so that workers do not compete
+# for cores and thread counts — hence results — are the same whatever the number of workers. A
+# caller adds what its jobs need (`prepare_worker_environment(extra)`).
 WORKER_ENVIRONMENT = {
-    "MUJOCO_GL": GL_BACKEND,
     "OMP_NUM_THREADS": "1",
     "OPENBLAS_NUM_THREADS": "1",
     "MKL_NUM_THREADS": "1",
-    "LP_NUM_THREADS": "1",
 }
 
 
-def prepare_worker_environment() -> dict[str, str]:
-    """Apply WORKER_ENVIRONMENT to this process (values already set win); return what is in effect.
+def prepare_worker_environment(extra: Mapping[str, str] | None = None) -> dict[str, str]:
+    """Apply WORKER_ENVIRONMENT and `extra` to this process (values already set win); return what
+    is in effect, which executors forward to their workers.
 
     Call before the heavy libraries are imported: spawned local workers inherit it, Ray actors
     receive it through their runtime environment.
     """
-    for name, value in WORKER_ENVIRONMENT.items():
+    wanted = {**WORKER_ENVIRONMENT, **(extra or {})}
+    for name, value in wanted.items():
         os.environ.setdefault(name, value)
-    return {name: os.environ[name] for name in WORKER_ENVIRONMENT}
+    return {name: os.environ[name] for name in wanted}
 
 
 class Executor(Protocol):

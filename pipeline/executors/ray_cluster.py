@@ -8,12 +8,12 @@ or a checkout with `dvc pull`): actors change to the driver's working directory.
 from __future__ import annotations
 
 import os
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from typing import Any
 
 from pipeline.executors.base import JobFactory, prepare_worker_environment
 
-_FORWARDED_ENV = ("OPENAI_BASE_URL", "OPENAI_API_KEY")  # besides WORKER_ENVIRONMENT
+_FORWARDED_ENV = ("OPENAI_BASE_URL", "OPENAI_API_KEY")  # besides the worker environment
 
 
 class _Worker:
@@ -35,16 +35,23 @@ class _Worker:
 class RayExecutor:
     """Runs items on Ray actors (one CPU each); yields results as they finish."""
 
-    def __init__(self, workers: int, address: str | None = None, num_cpus: int | None = None) -> None:
+    def __init__(
+        self,
+        workers: int,
+        address: str | None = None,
+        num_cpus: int | None = None,
+        environment: Mapping[str, str] | None = None,
+    ) -> None:
         self.workers = workers
         self.address = address
         self.num_cpus = num_cpus
+        self.environment = dict(environment or {})
         self._started_here = False
 
     def __enter__(self) -> RayExecutor:
         import ray
 
-        env = prepare_worker_environment()
+        env = prepare_worker_environment(self.environment)
         env.update({name: os.environ[name] for name in _FORWARDED_ENV if name in os.environ})
         if not ray.is_initialized():
             ray.init(

@@ -44,8 +44,8 @@ class Conversation:
 
 def transcript_of(record: EpisodeRecord) -> Transcript:
     """The recorded turns as a transcript (instruction and names from the scene metadata)."""
-    episode = record.metadata.get(s.META_EPISODE, {})
-    return Transcript(instruction=episode.get("instruction", ""), names=(), turns=record.turns)
+    episode = record.episode
+    return Transcript(instruction=episode.instruction if episode else "", names=(), turns=record.turns)
 
 
 def read_conversation(
@@ -54,22 +54,21 @@ def read_conversation(
     """The conversation of one complete episode file (`chat_rules`: a protocol name's conversation
     rules); an incomplete or foreign file is an error."""
     record = read_episode(path, topics=(s.TOPIC_CHAT,))
-    episode = record.metadata.get(s.META_EPISODE)
+    episode, outcome = record.episode, record.outcome
     scene = record.metadata.get(s.META_SCENE, {})
-    outcome = record.outcome
     if episode is None:
         raise ValueError(f"{path}: no '{s.META_EPISODE}' metadata record (not an episode file?)")
-    if record.truncated or outcome is None or outcome.get("complete") != "true":
+    if record.truncated or outcome is None or not outcome.complete:
         raise ValueError(f"{path}: the episode is incomplete (no complete outcome record)")
-    protocol = episode.get("protocol", DEFAULT_PROTOCOL)
+    protocol = episode.protocol or DEFAULT_PROTOCOL
     return Conversation(
-        episode_id=episode["episode_id"],
-        setting=episode["setting"],
-        agent=episode["agent"],
+        episode_id=episode.episode_id,
+        setting=episode.setting,
+        agent=episode.agent,
         protocol=protocol,
-        sound_mode=episode["sound_mode"],
+        sound_mode=episode.sound_mode,
         objects=len(json.loads(scene.get("names", "[]"))),
-        seed=int(episode["seed"]),
-        success=outcome.get("success") == "true",
+        seed=episode.seed,
+        success=outcome.success,
         messages=tuple(template.chat(chat_turns(chat_rules(protocol), transcript_of(record)))),
     )

@@ -56,10 +56,3 @@ class ProtocolRules:
         return DescriptionContext(
             seed=int(seed), sound_mode=SoundMode(sound_mode), weight_mode=self.weight_mode
         )
-
-    def metadata(self) -> dict[str, str]:
-        """The recording's fields that say what this protocol did."""
-        fields = {"protocol": str(self.name), "weight_mode": self.weight_mode}
-        if self.sound_words is not None:
-            fields["sound_words"] = self.sound_words
-        return fields

@@ -1,7 +1,7 @@
 """Whether an MCAP file still holds the bytes it was written with: its checksums, checked.
 
 A finished file ends with a footer whose CRC covers the summary section, and a DataEnd record whose
-CRC covers every byte before it (the recorder writes one since issue 21): checking both reads the
+CRC covers every byte before it (the recorder writes one): checking both reads the
 file once, without decompressing anything. A file without a data-section CRC (written before, or by
 another writer) has each chunk and attachment checked against its own CRC instead, found through
 the summary's indexes (its metadata records carry no CRC of their own). A file cut short has no

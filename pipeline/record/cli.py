@@ -93,19 +93,14 @@ def _send(rec: rr.RecordingStream, views: list[EpisodeView]) -> None:
 
 def _save(rec: rr.RecordingStream, views: list[EpisodeView], layout: rrb.Blueprint, out: Path) -> None:
     """Send the episodes into `out`, written under a temporary name until complete."""
-    from pipeline.atomic import temporary_path
+    from pipeline.atomic import written_atomically
 
-    out.parent.mkdir(parents=True, exist_ok=True)
-    temporary = temporary_path(out)
-    rec.save(temporary, default_blueprint=layout)
-    try:
-        _send(rec, views)
-        rec.disconnect()
-    except BaseException:
-        rec.disconnect()
-        temporary.unlink(missing_ok=True)
-        raise
-    temporary.replace(out)
+    with written_atomically(out) as temporary:
+        rec.save(temporary, default_blueprint=layout)
+        try:
+            _send(rec, views)
+        finally:
+            rec.disconnect()
     print(f"wrote {out}")
 
 

@@ -18,9 +18,9 @@ from tqdm import tqdm
 from pipeline.atomic import write_atomically
 from pipeline.printable import printable
 from pipeline.record import topics as t
-from pipeline.record.metadata import json_field
+from pipeline.record.metadata import json_field, parse_episode
 from pipeline.record.reader import DamagedRecording, EpisodeRecord, read_episode
-from pipeline.types import SKILLS, EndReason, Protocol
+from pipeline.types import SKILLS, EndReason, EpisodeMetadata, Protocol
 
 EPISODE_COLUMNS = [
     "episode_id",
@@ -68,47 +68,53 @@ def turns_path_for(out: Path) -> Path:
     return out.with_name(TURNS_FILE)
 
 
-def _identity_from_name(stem: str) -> dict[str, str]:
+UNLABELLED_PROTOCOL = "extended"  # recorded before protocols existed: today's extended one
+
+
+def _identity_from_name(stem: str) -> EpisodeMetadata:
     """episode_id, setting, seed (and the protocol the setting starts with) from a file named
     `<setting>-s<seed>.mcap` (the episode id)."""
     setting, _, seed = stem.rpartition("-s")
     if not setting or not seed.isdigit():
-        return {"episode_id": stem}
-    identity = {"episode_id": stem, "setting": setting, "seed": seed}
+        return parse_episode({"episode_id": stem})
     protocol = setting.split("-", 1)[0]
-    if protocol in set(Protocol):
-        identity["protocol"] = protocol
-    return identity
+    return parse_episode(
+        {
+            "episode_id": stem,
+            "setting": setting,
+            "seed": seed,
+            "protocol": protocol if protocol in set(Protocol) else "",
+        }
+    )
 
 
 def episode_row(record: EpisodeRecord) -> tuple[dict[str, Any], list[dict[str, Any]]]:
     """One episodes-table row and the turns rows of one read episode file."""
-    episode = record.metadata.get(t.META_EPISODE)
-    if episode is None and record.outcome is None:
+    episode, outcome = record.episode, record.outcome
+    if episode is None and outcome is None:
         raise ValueError(f"{record.path}: no '{t.META_EPISODE}' metadata record (not an episode file?)")
     if episode is None:  # the episode failed before its scene was set up: identity from the file name
         episode = _identity_from_name(record.path.stem)
     scene = record.metadata.get(t.META_SCENE, {})
     truth = record.metadata.get(t.META_GROUND_TRUTH, {})
-    outcome = record.outcome
     turns = record.turns
-    episode_id = episode.get("episode_id", record.path.stem)
+    episode_id = episode.episode_id or record.path.stem
     names = json_field(scene, "names", [])
     materials = json_field(truth, "materials", [])
     material_of = dict(zip(names, materials, strict=False))
     calls = record.llm_calls
     if outcome is not None:
-        actions = json_field(outcome, "actions", {})
-        picked = outcome.get("picked")
+        actions = outcome.actions
+        picked = outcome.picked
         result = {
-            "success": json_field(outcome, "success", False),
-            "rounds": json_field(outcome, "rounds", 0),
-            "invalid_commands": json_field(outcome, "invalid_commands", 0),
-            "end_reason": outcome.get("end_reason", ""),
-            "sim_duration_s": float(json_field(outcome, "sim_duration_s", 0.0)),
-            "wall_duration_s": float(json_field(outcome, "wall_duration_s", float("nan"))),
-            "complete": json_field(outcome, "complete", False),
-            "error": outcome.get("error"),
+            "success": outcome.success,
+            "rounds": outcome.rounds,
+            "invalid_commands": outcome.invalid_commands,
+            "end_reason": str(outcome.end_reason),
+            "sim_duration_s": outcome.sim_duration_s,
+            "wall_duration_s": outcome.wall_duration_s,
+            "complete": outcome.complete,
+            "error": outcome.error,
         }
     else:  # cut short: reconstruct what the messages tell
         actions = {skill: record.message_counts.get(t.TOPIC_READINGS_PREFIX + skill, 0) for skill in SKILLS}
@@ -125,18 +131,18 @@ def episode_row(record: EpisodeRecord) -> tuple[dict[str, Any], list[dict[str, A
         }
     row = {
         "episode_id": episode_id,
-        "setting": episode.get("setting", ""),
-        "protocol": episode.get("protocol", "extended"),  # recorded before protocols: today's extended
-        "agent": episode.get("agent", ""),
-        "model": episode.get("model", ""),
-        "sound_mode": episode.get("sound_mode", ""),
-        "weight_mode": episode.get("weight_mode", ""),
-        "sound_words": episode.get("sound_words", ""),  # the paper protocol's knock adjectives
-        "clip_pool": episode.get("clip_pool", "evaluation"),  # recorded before pools: the test clips
-        "prompt_hash": episode.get("prompt_hash", ""),
-        "seed": int(episode.get("seed", scene.get("seed", -1))),
-        "instruction": episode.get("instruction", scene.get("instruction", "")),
-        "target": scene.get("target", outcome.get("target", "") if outcome else ""),
+        "setting": episode.setting,
+        "protocol": episode.protocol or UNLABELLED_PROTOCOL,
+        "agent": episode.agent,
+        "model": episode.model,
+        "sound_mode": episode.sound_mode,
+        "weight_mode": episode.weight_mode,
+        "sound_words": episode.sound_words or "",
+        "clip_pool": episode.clip_pool,
+        "prompt_hash": episode.prompt_hash,
+        "seed": episode.seed if episode.seed >= 0 else int(scene.get("seed", -1)),
+        "instruction": episode.instruction or scene.get("instruction", ""),
+        "target": scene.get("target", outcome.target if outcome else ""),
         "target_material": scene.get("target_material", ""),
         "materials": list(materials),
         "picked": picked,

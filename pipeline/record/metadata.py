@@ -8,6 +8,7 @@ what the agent is shown, `ground_truth` the hidden physics, `outcome` how the ep
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import re
 from pathlib import Path
@@ -16,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from pipeline.record.topics import META_EPISODE
-from pipeline.types import EpisodeOutcome, Scene
+from pipeline.types import EndReason, EpisodeMetadata, EpisodeOutcome, Scene
 
 START_TIME_KEY = "start_time_ns"  # in the episode record: wall clock (ns since 1970) at sim time 0
 _SECRET_KEY = re.compile(r"api[_-]?key|authorization|secret|password|bearer|access[_-]?token", re.IGNORECASE)
@@ -71,11 +72,51 @@ def parameters_record(params: dict[str, Any]) -> dict[str, str]:
     return {name: text for name, text in flatten(params).items() if not _SECRET_KEY.search(name)}
 
 
-def episode_record(metadata: dict[str, Any], start_time_ns: int) -> dict[str, str]:
+# the EpisodeMetadata fields that have records of their own (an attachment, the parameters record)
+_KEPT_APART = ("prompt", "params")
+_INTEGER_FIELDS = ("seed", "objects")
+
+
+def episode_record(episode: EpisodeMetadata, start_time_ns: int) -> dict[str, str]:
     """The 'episode' record: the episode's identity fields (no prompt, no parameters, no secrets)."""
-    record = {key: to_text(value) for key, value in metadata.items() if value is not None}
+    fields = {
+        f.name: getattr(episode, f.name) for f in dataclasses.fields(episode) if f.name not in _KEPT_APART
+    }
+    record = {key: to_text(value) for key, value in without_secrets(fields).items() if value is not None}
     record[START_TIME_KEY] = str(start_time_ns)
     return record
+
+
+def parse_episode(record: dict[str, str], prompt: str = "") -> EpisodeMetadata:
+    """The EpisodeMetadata an 'episode' record (and the prompt attachment) says; a field the file
+    lacks (written before it existed) takes its default."""
+    known = {f.name for f in dataclasses.fields(EpisodeMetadata)} - set(_KEPT_APART)
+    values: dict[str, Any] = {key: text for key, text in record.items() if key in known}
+    for key in _INTEGER_FIELDS:
+        if key in values:
+            values[key] = int(json_field(record, key, 0))
+    for key in ("episode_id", "setting", "protocol", "agent", "model", "sound_mode", "instruction"):
+        values.setdefault(key, "")
+    values.setdefault("seed", -1)
+    return EpisodeMetadata(**values, prompt=prompt)
+
+
+def parse_outcome(record: dict[str, str]) -> EpisodeOutcome:
+    """The EpisodeOutcome an 'outcome' record says (an invalid field is an error naming it)."""
+    return EpisodeOutcome(
+        success=bool(json_field(record, "success", False)),
+        complete=bool(json_field(record, "complete", False)),
+        rounds=int(json_field(record, "rounds", 0)),
+        invalid_commands=int(json_field(record, "invalid_commands", 0)),
+        actions={str(k): int(v) for k, v in json_field(record, "actions", {}).items()},
+        target=record.get("target", ""),
+        picked=record.get("picked"),
+        end_reason=EndReason(record.get("end_reason", EndReason.ERROR)),
+        explanation=record.get("explanation"),
+        error=record.get("error"),
+        sim_duration_s=float(json_field(record, "sim_duration_s", 0.0)),
+        wall_duration_s=float(json_field(record, "wall_duration_s", float("nan"))),
+    )
 
 
 def scene_record(scene: Scene) -> dict[str, str]:

@@ -31,8 +31,8 @@ from mcap_ros2.decoder import DecoderFactory as Ros2DecoderFactory
 from pipeline.record import topics as t
 from pipeline.record.checksums import CHUNK_ERRORS, MAGIC, DamagedRecording, check_finished, is_finished
 from pipeline.record.foxglove import turn_from_log
-from pipeline.record.metadata import start_time_ns
-from pipeline.types import Turn
+from pipeline.record.metadata import parse_episode, parse_outcome, start_time_ns
+from pipeline.types import EpisodeMetadata, EpisodeOutcome, Turn
 
 # errors mcap raises at a cut: EndOfFile mid-record, struct.error in a partial footer
 _TRUNCATION_ERRORS = (McapError, struct.error, EOFError)
@@ -63,8 +63,19 @@ class EpisodeRecord:
         return [call for _, call in self.messages.get(t.TOPIC_LLM, [])]
 
     @property
-    def outcome(self) -> dict[str, str] | None:
-        return self.metadata.get(t.META_OUTCOME)
+    def episode(self) -> EpisodeMetadata | None:
+        """Who ran the episode, under what (None: the file has no episode record)."""
+        record = self.metadata.get(t.META_EPISODE)
+        if record is None:
+            return None
+        prompt = self.attachments.get(t.ATTACHMENT_PROMPT, b"").decode("utf-8", errors="replace")
+        return _parsed(self.path, parse_episode, record, prompt)
+
+    @property
+    def outcome(self) -> EpisodeOutcome | None:
+        """How the episode ended (None: the file ends before its outcome record)."""
+        record = self.metadata.get(t.META_OUTCOME)
+        return None if record is None else _parsed(self.path, parse_outcome, record)
 
     @property
     def start_time_ns(self) -> int:
@@ -81,6 +92,14 @@ class EpisodeRecord:
 
 def _first(entry: tuple[int, Any]) -> int:
     return entry[0]
+
+
+def _parsed(path: Path, parse: Callable[..., Any], *arguments: Any) -> Any:
+    """`parse(*arguments)`; a record it cannot read is a ValueError naming the file."""
+    try:
+        return parse(*arguments)
+    except (ValueError, TypeError, AttributeError) as error:
+        raise ValueError(f"{path}: an unreadable metadata record: {error}") from error
 
 
 class MessageDecoders:

@@ -64,7 +64,8 @@ def episode_views(paths: list[Path]) -> list[EpisodeView]:
     views = []
     for path in paths:
         record = read_episode(path, topics=())
-        title = record.metadata.get(topics.META_EPISODE, {}).get("episode_id", path.stem)
+        episode = record.episode
+        title = episode.episode_id if episode and episode.episode_id else path.stem
         views.append(
             EpisodeView(path, "", title, tuple(record.message_counts), start_time_ns=record.start_time_ns)
         )

@@ -87,11 +87,10 @@ def _outcome_panel(record: EpisodeRecord) -> Panel:
     if outcome is None:
         body = "[red]no outcome record: the file was cut short (writer killed or crashed)[/]"
         return Panel(body, title="outcome: INCOMPLETE", border_style="red")
-    success = outcome.get("success") == "true"
-    complete = outcome.get("complete") == "true"
-    colour = "green" if success else "red"
-    state = ("SUCCESS" if success else "FAILURE") + ("" if complete else ", INCOMPLETE")
-    lines = [f"[bold]{_shown(key)}[/]: {_shown(value)}" for key, value in sorted(outcome.items())]
+    colour = "green" if outcome.success else "red"
+    state = ("SUCCESS" if outcome.success else "FAILURE") + ("" if outcome.complete else ", INCOMPLETE")
+    recorded = record.metadata[t.META_OUTCOME]  # every field as written, the LLM totals included
+    lines = [f"[bold]{_shown(key)}[/]: {_shown(value)}" for key, value in sorted(recorded.items())]
     return Panel("\n".join(lines), title=f"outcome: {state}", border_style=colour)
 
 

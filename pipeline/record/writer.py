@@ -27,7 +27,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 from types import TracebackType
-from typing import IO, Any
+from typing import IO
 
 import numpy as np
 from mcap.writer import CompressionType, Writer
@@ -38,6 +38,7 @@ from pipeline.record.schemas import schema_record
 from pipeline.record.transforms import Transforms, scene_transforms, trajectory_transforms
 from pipeline.types import (
     CameraFrame,
+    EpisodeMetadata,
     EpisodeOutcome,
     Feedback,
     KnockReadings,
@@ -150,27 +151,20 @@ class McapRecorder:
             self._flush()
 
     # ---- EpisodeObserver ---------------------------------------------------------------------
-    def on_scene(self, scene: Scene, episode: dict[str, Any]) -> None:
+    def on_scene(self, scene: Scene, episode: EpisodeMetadata) -> None:
         """Metadata, attachments, the URDF, the transforms and the camera frame at t = 0.
 
-        `episode` is the episode's metadata (pipeline.episodes.episode.episode_metadata): its
-        `prompt` becomes an attachment, its `params` the parameters record, the rest the
-        episode record (credentials are never recorded).
+        The episode's `prompt` becomes an attachment, its `params` the parameters record, the rest
+        the episode record (credentials are never recorded).
         """
         self._scene = scene
-        fields = dict(episode)
-        prompt = fields.pop("prompt", None)
-        params = fields.pop("params", {})
-        fields = metadata.without_secrets(fields)
-        self._writer.add_metadata(t.META_EPISODE, metadata.episode_record(fields, self.start_time_ns))
-        self._writer.add_metadata(t.META_PARAMETERS, metadata.parameters_record(params))
+        self._writer.add_metadata(t.META_EPISODE, metadata.episode_record(episode, self.start_time_ns))
+        self._writer.add_metadata(t.META_PARAMETERS, metadata.parameters_record(episode.params))
         self._writer.add_metadata(t.META_SCENE, metadata.scene_record(scene))
         self._writer.add_metadata(t.META_GROUND_TRUTH, metadata.ground_truth_record(scene))
         self._writer.add_attachment(0, 0, t.ATTACHMENT_MJCF, "application/xml", scene.mjcf.encode())
-        if prompt:
-            self._writer.add_attachment(
-                0, 0, t.ATTACHMENT_PROMPT, "text/plain", metadata.to_text(prompt).encode()
-            )
+        if episode.prompt:
+            self._writer.add_attachment(0, 0, t.ATTACHMENT_PROMPT, "text/plain", episode.prompt.encode())
         if scene.robot is not None:
             self._write(t.ROBOT_DESCRIPTION, cdr.string_message(scene.robot.urdf), 0.0)
         for transforms in scene_transforms(scene):

@@ -14,6 +14,9 @@ import importlib.util
 import os
 
 GL_BACKEND = "egl"
+# what a worker process that renders needs before MuJoCo or OpenGL load: head-less rendering, and one
+# thread for Mesa's software rasteriser (results must not depend on the number of workers)
+RENDERING_ENVIRONMENT = {"MUJOCO_GL": GL_BACKEND, "LP_NUM_THREADS": "1"}
 
 os.environ.setdefault("MUJOCO_GL", GL_BACKEND)
 

@@ -12,12 +12,11 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
-import tempfile
 import time
 from pathlib import Path
 
 from pipeline.agent.backends.base import Backend, Completion, CompletionRequest, MalformedReply
+from pipeline.atomic import write_atomically
 
 
 def cache_key(backend: Backend, request: CompletionRequest) -> str:
@@ -91,11 +90,7 @@ class CachedBackend:
             raise MalformedReply(
                 f"{self.name} model {self.model} gave a malformed answer, {problem}; not cached"
             )
-        path.parent.mkdir(parents=True, exist_ok=True)
-        handle, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
-        with os.fdopen(handle, "w", encoding="utf-8") as out:
-            json.dump(entry, out)
-        os.replace(tmp, path)
+        write_atomically(path, json.dumps(entry))
 
 
 def _entry_problem(entry: object) -> str | None:

@@ -1,9 +1,10 @@
 """`finetuned` / `hf:<dir>`: a local fine-tuned causal LM, decoded greedily in chat mode.
 
 Two runtimes (`agent.hf.runtime`), the same model and the same tokens (the ChatML layout of
-`finetune/chat.py`):
+`pipeline.agent.backends.chat_format`, shared with the fine-tune):
 - `llama_cpp`: the agent folder's `agent.gguf` (the adapter merged into the base, written by
-  `matcha finetune`) through the gguf backend, the conversation rendered as ChatML text;
+  `matcha finetune`) through llama.cpp (`pipeline.agent.backends.gguf.GGUFChatBackend`), the
+  conversation rendered as ChatML text;
 - `transformers`: the LoRA adapter merged into the base model at load (or, for a folder that is
   not a fine-tuned agent, any `from_pretrained` model). One model per folder lives for the whole
   process, and the key/value cache of the previous call is kept: a turn evaluates only the tokens
@@ -16,29 +17,17 @@ passes `trust_remote_code=False` (so transformers never asks on stdin either) an
 
 from __future__ import annotations
 
-import hashlib
 import json
 import time
-from dataclasses import replace
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
+from pipeline.agent.agent_folder import AGENT_MANIFEST, folder_digest, is_agent_folder
 from pipeline.agent.backends.base import Completion, CompletionRequest, LLMBackendError
 
 # keys of a model folder's configuration files that name Python code of the folder to load it with
 CODE_KEYS = ("auto_map", "custom_pipelines")
-
-
-def folder_digest(model_dir: Path) -> str:
-    """A short hash of a model folder's files (names and contents): the model's identity in caches."""
-    digest = hashlib.sha256()
-    for path in sorted(p for p in model_dir.rglob("*") if p.is_file()):
-        digest.update(str(path.relative_to(model_dir)).encode() + b"\0")
-        with path.open("rb") as handle:
-            for block in iter(lambda: handle.read(1 << 20), b""):
-                digest.update(block)
-    return digest.hexdigest()[:12]
 
 
 def refuse_code_of(folder: Path) -> None:
@@ -60,11 +49,11 @@ def refuse_code_of(folder: Path) -> None:
 
 @lru_cache(maxsize=2)
 def _load(model_dir: str) -> tuple[Any, Any, dict[str, Any] | None]:
-    from pipeline.agent.backends.hf_model import AGENT_MANIFEST, load_agent_model
+    from pipeline.agent.backends.hf_model import load_agent_model
 
     folder = Path(model_dir)
     refuse_code_of(folder)
-    if (folder / AGENT_MANIFEST).is_file():
+    if is_agent_folder(folder):
         return load_agent_model(folder)
     from transformers import AutoModelForCausalLM, AutoTokenizer
 
@@ -86,38 +75,6 @@ def common_prefix(a: list[int], b: list[int]) -> int:
         if a[i] != b[i]:
             return i
     return n
-
-
-class GGUFChatBackend:
-    """Chat messages → ChatML text → the merged `agent.gguf` through llama.cpp (prefix reuse built in)."""
-
-    name = "gguf"
-    mode = "chat"
-
-    def __init__(self, model_dir: str | Path, *, n_ctx: int, n_threads: int) -> None:
-        from pipeline.agent.backends.gguf import GGUFBackend
-        from pipeline.agent.backends.hf_model import AGENT_GGUF, read_manifest
-
-        self.folder = Path(model_dir)
-        self.manifest = read_manifest(self.folder)
-        path = self.folder / AGENT_GGUF
-        if not path.is_file():
-            raise FileNotFoundError(f"{path} not found: re-run `matcha finetune`, or set agent.hf.runtime")
-        self._inner = GGUFBackend(path, n_ctx=n_ctx, n_threads=n_threads)
-        self.model = f"{self.folder.name}@{folder_digest(self.folder)}"
-        self.server = self._inner.server  # the model file
-        self.request_settings: dict[str, Any] = {"runtime": "llama_cpp"}
-
-    def reset(self) -> None:
-        self._inner.reset()
-
-    def complete(self, request: CompletionRequest) -> Completion:
-        """The model's next assistant message after the chat messages of `request`."""
-        from pipeline.agent.backends.chat_format import prompt_text
-
-        if isinstance(request.prompt, str):
-            raise ValueError("the fine-tuned agent works in chat mode and needs chat messages")
-        return self._inner.complete(replace(request, prompt=prompt_text(request.prompt)))
 
 
 class HFBackend:

@@ -8,6 +8,7 @@ import numpy as np
 
 from pipeline.agent.base import EpisodeContext
 from pipeline.agent.grammar import Command
+from pipeline.types import SoundMode
 
 
 class Planner:
@@ -18,7 +19,7 @@ class Planner:
         self.model = spec
         self.prompt_text = ""
         self.rng = np.random.default_rng(0)
-        self.context = EpisodeContext(seed=0, sound_mode="")
+        self.context = EpisodeContext(seed=0, sound_mode=SoundMode.DISTINCT)  # until `start`
 
     def start(self, context: EpisodeContext) -> None:
         self.context = context

@@ -1,4 +1,5 @@
-"""Running DVC on a throw-away copy of the repository (end-to-end tests of the pipeline's stages).
+"""Throw-away copies of the repository to run DVC and `matcha` in (the pipeline benchmark and the
+end-to-end tests of the stages).
 
     repo = copy_repo(tmp_path, params={"audio": {"source": str(shared_clips)}, "train": {"epochs": 2}})
     run_dvc(repo, "repro", "train")
