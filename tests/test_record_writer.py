@@ -225,7 +225,7 @@ def test_exception_inside_the_episode_leaves_an_incomplete_file(
 _WRITER_SCRIPT = """
 import sys, time
 sys.path.insert(0, "tests")
-from helpers_episodes import replay, scripted_episode, use_models_of
+from helpers_episodes import scripted_episode, use_models_of
 from pipeline.record.writer import McapRecorder
 
 use_models_of(sys.argv[3])
