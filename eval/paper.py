@@ -69,6 +69,8 @@ def agent_label(agent: str) -> str:
         return f"LLM: {argument} (OpenAI-compatible server{grammar})"
     if kind == "replay":
         return f"replayed lines from {argument}"
+    if kind == "external":
+        return f"external agent: {argument} (its own loop, recorded through the Gymnasium environment)"
     if kind in ("finetuned", "hf"):
         source = argument or "models/agent"
         return (

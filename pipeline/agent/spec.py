@@ -2,7 +2,9 @@
 
 `AGENT_KINDS` is the one registry of agent kinds: each kind's builder, its argument and whether it
 takes `+grammar`. Parsing, the help text and the error messages are derived from it, so adding an
-agent is adding one entry.
+agent is adding one entry. `external:<name>` names an agent that lives outside the project (driving
+the Gymnasium environment, `pipeline.gym`): it has a spec, so its recordings get setting names like
+any other, but nothing here can build it.
 """
 
 from __future__ import annotations
@@ -56,6 +58,7 @@ class AgentKind:
     argument: str | None = None  # name of the argument after ':' (None: takes none)
     argument_required: bool = False
     grammar: bool = False  # may be constrained with +grammar
+    runs_here: bool = True  # False: the agent lives outside the project (`matcha episode` cannot run it)
 
     def usage(self, name: str) -> str:
         if self.argument is None:
@@ -156,6 +159,19 @@ def _fine_tuned(spec: AgentSpec, setup: AgentSetup) -> Agent:
     return LLMAgent(spec.text, backend, template, setup.rules)
 
 
+def _external(spec: AgentSpec, setup: AgentSetup) -> Agent:
+    raise ValueError(external_refusal(spec))
+
+
+def external_refusal(spec: AgentSpec) -> str:
+    """Why an agent of a kind that lives outside the project cannot be run here."""
+    return (
+        f"agent {spec.text!r} lives outside the project: drive the Gymnasium environment with it "
+        "(`import pipeline.gym`, then gymnasium.make('matcha/ChatTabletop-v0')) and record its "
+        "episodes with pipeline.gym.RecordEpisode; `matcha episode` and `matcha generate` cannot run it"
+    )
+
+
 AGENT_KINDS: dict[str, AgentKind] = {
     "bayes": AgentKind(_bayes),
     "sound_rule": AgentKind(_sound_rule),
@@ -165,6 +181,7 @@ AGENT_KINDS: dict[str, AgentKind] = {
     "replay": AgentKind(_llm(_replay, cached=False), argument="file", argument_required=True),
     "finetuned": AgentKind(_fine_tuned),  # agent.hf.model_dir
     "hf": AgentKind(_fine_tuned, argument="dir", argument_required=True),
+    "external": AgentKind(_external, argument="name", argument_required=True, runs_here=False),
 }
 PLANNER_KINDS = ("bayes", "sound_rule", "random")  # the agents that are not language models
 
@@ -174,8 +191,12 @@ def valid_agents() -> str:
     return ", ".join(kind.usage(name) for name, kind in AGENT_KINDS.items())
 
 
-def parse_agent_spec(text: str) -> AgentSpec:
-    """Read `<kind>[:<argument>][+grammar]`; an invalid spec is an error saying what is valid."""
+def parse_agent_spec(text: str, *, runnable: bool = False) -> AgentSpec:
+    """Read `<kind>[:<argument>][+grammar]`; an invalid spec is an error saying what is valid.
+
+    `runnable=True` also refuses a kind that lives outside the project (`external:<name>`), for the
+    commands that would have to build the agent.
+    """
     body, grammar = text.strip(), False
     if body.endswith(GRAMMAR_SUFFIX):
         body, grammar = body[: -len(GRAMMAR_SUFFIX)], True
@@ -191,7 +212,10 @@ def parse_agent_spec(text: str) -> AgentSpec:
         raise ValueError(f"agent {text!r} needs an argument: {kind.usage(name)}")
     if grammar and not kind.grammar:
         raise ValueError(f"agent {text!r}: {name} cannot be grammar-constrained ({GRAMMAR_SUFFIX})")
-    return AgentSpec(text=text.strip(), kind=name, argument=argument or None, grammar=grammar)
+    spec = AgentSpec(text=text.strip(), kind=name, argument=argument or None, grammar=grammar)
+    if runnable and not kind.runs_here:
+        raise ValueError(external_refusal(spec))
+    return spec
 
 
 def agent_model_files(spec: AgentSpec, params: AgentParams) -> list[Path]:

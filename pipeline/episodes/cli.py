@@ -141,7 +141,7 @@ def run_episode_command(args: argparse.Namespace, params: Params) -> int:
     from pipeline.episodes.runtime import EpisodeRuntime
     from pipeline.episodes.spec import EpisodeSpec
 
-    agent = parse_agent_spec(args.agent)  # a bad spec is a usage error, before anything is built
+    agent = parse_agent_spec(args.agent, runnable=True)  # a usage error, before anything is built
     if args.out is not None:
         refuse_to_overwrite(args.out, args.force, "nothing was run")
     spec = EpisodeSpec(
@@ -170,7 +170,7 @@ def run_generate(args: argparse.Namespace, params: Params) -> int:
     from pipeline.episodes.generate import GeneratePlan, generate_setting
     from pipeline.episodes.spec import EpisodeSpec, setting_name
 
-    agent = parse_agent_spec(args.agent)
+    agent = parse_agent_spec(args.agent, runnable=True)
     defaults = params.generate
     episodes = defaults.episodes if args.episodes is None else args.episodes
     first_seed = defaults.first_seed if args.first_seed is None else args.first_seed

@@ -10,6 +10,7 @@ from pipeline.params import Params
 from pipeline.types import SoundMode
 
 DEFAULT_TEMPLATE = "finetuned"  # the short preamble the fine-tuned agent reads (no examples)
+FORMATS = ("chat", "hf")
 
 
 def seed_range(text: str) -> tuple[int, int]:
@@ -29,13 +30,22 @@ def register(sub: argparse._SubParsersAction) -> None:
     """Add `export` to the `matcha` parser."""
     export = sub.add_parser(
         "export",
-        help="turn recorded episodes into a chat-format training set (JSON Lines + parquet)",
+        help="turn recorded episodes into a chat-format training set (JSON Lines + parquet) or a "
+        "Hugging Face dataset",
         description="Read episode recordings (.mcap files, folders of them, or an episode index "
         "parquet) and write DIR/{train,val}.jsonl (chat format), their parquet twins, DIR/dataset.json "
-        "and a dataset card DIR/README.md. Incomplete episodes are skipped and counted.",
+        "and a dataset card DIR/README.md; with --format hf, a Hugging Face dataset (configurations "
+        "`conversations` and `actions`, with camera frames and impact audio) that "
+        "datasets.load_dataset(DIR, CONFIG) loads. Incomplete episodes are skipped and counted.",
     )
     export.add_argument("sources", nargs="+", type=Path, metavar="EPISODES")
     export.add_argument("--out", type=Path, required=True, help="output folder (new, or an earlier export)")
+    export.add_argument(
+        "--format",
+        choices=FORMATS,
+        default="chat",
+        help="chat: JSON Lines + parquet (default); hf: a Hugging Face dataset written with `datasets`",
+    )
     export.add_argument("--setting", action="append", default=[], help="keep this setting (repeatable)")
     export.add_argument("--agent", action="append", default=[], help="keep this agent spec (repeatable)")
     export.add_argument("--protocol", action="append", default=[], help="keep this protocol (repeatable)")
@@ -58,7 +68,13 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run_export(args: argparse.Namespace, params: Params | None) -> int:
     """Handler of `matcha export`: 1 when no episode was selected."""
     from pipeline.agent.prompt import PromptTemplate
-    from pipeline.export.dataset import ExportFilter, collect, episode_files, split_by_seed, write_dataset
+    from pipeline.export.dataset import (
+        ExportFilter,
+        collect_files,
+        episode_files,
+        split_by_seed,
+        write_dataset,
+    )
     from pipeline.params import ProtocolsParams
     from pipeline.protocols import protocol_rules
 
@@ -74,25 +90,37 @@ def run_export(args: argparse.Namespace, params: Params | None) -> int:
     )
     template = PromptTemplate.load(args.prompt)
     protocols = params.protocols if params is not None else ProtocolsParams()
-    conversations, incomplete = collect(
-        episode_files(args.sources), template, selection, lambda name: protocol_rules(name, protocols).chat
-    )
-    if not conversations:
+
+    def chat_rules(name: str):
+        return protocol_rules(name, protocols).chat
+
+    pairs, incomplete = collect_files(episode_files(args.sources), template, selection, chat_rules)
+    if not pairs:
         print(
             f"matcha export: no episode of {', '.join(map(str, args.sources))} passes the filters",
             file=sys.stderr,
         )
         return 1
-    splits = split_by_seed(conversations, args.val_fraction)
-    manifest = write_dataset(
-        args.out,
-        splits,
-        template=template,
-        selection=selection,
-        val_fraction=args.val_fraction,
-        sources=[str(source) for source in args.sources],
-        incomplete=incomplete,
-    )
+    files = {id(conversation): path for path, conversation in pairs}
+    splits = split_by_seed([conversation for _, conversation in pairs], args.val_fraction)
+    written = {
+        "sources": [str(source) for source in args.sources],
+        "selection": selection,
+        "val_fraction": args.val_fraction,
+        "incomplete": incomplete,
+        "template": template,
+    }
+    if args.format == "hf":
+        from pipeline.export.hf import write_hf_dataset
+
+        manifest = write_hf_dataset(
+            args.out,
+            {name: [(files[id(c)], c) for c in conversations] for name, conversations in splits.items()},
+            chat_rules=chat_rules,
+            **written,
+        )
+    else:
+        manifest = write_dataset(args.out, splits, **written)
     counts = ", ".join(f"{name} {summary['episodes']}" for name, summary in manifest["splits"].items())
     print(
         f"matcha export: {counts} episode(s) into {args.out} ({incomplete} incomplete skipped)",

@@ -53,7 +53,14 @@ def read_conversation(
 ) -> Conversation:
     """The conversation of one complete episode file (`chat_rules`: a protocol name's conversation
     rules); an incomplete or foreign file is an error."""
-    record = read_episode(path, topics=(s.TOPIC_CHAT,))
+    return conversation_of(read_episode(path, topics=(s.TOPIC_CHAT,)), template, chat_rules)
+
+
+def conversation_of(
+    record: EpisodeRecord, template: PromptTemplate, chat_rules: Callable[[str], ChatRules]
+) -> Conversation:
+    """The conversation of a read episode file (its chat topic read); incomplete is an error."""
+    path = record.path
     episode = record.metadata.get(s.META_EPISODE)
     scene = record.metadata.get(s.META_SCENE, {})
     outcome = record.outcome

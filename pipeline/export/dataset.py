@@ -31,6 +31,7 @@ from pipeline.record.index import recording_files
 from pipeline.record.reader import DamagedRecording
 
 MANIFEST = "dataset.json"
+CHAT_FORMAT = "chat-jsonl"
 SPLITS = ("train", "val")
 CARD = "README.md"
 
@@ -96,7 +97,19 @@ def collect(
 
     A damaged file (a checksum that does not match) is named on stderr and left out.
     """
-    selected: list[Conversation] = []
+    selected, incomplete = collect_files(files, template, selection, chat_rules, progress)
+    return [conversation for _, conversation in selected], incomplete
+
+
+def collect_files(
+    files: Iterable[Path],
+    template: PromptTemplate,
+    selection: ExportFilter,
+    chat_rules: Callable[[str], ChatRules],
+    progress: bool = True,
+) -> tuple[list[tuple[Path, Conversation]], int]:
+    """`collect`, each conversation with the file it was read from."""
+    selected: list[tuple[Path, Conversation]] = []
     incomplete = 0
     for path in tqdm(list(files), desc="export", unit="episode", disable=not progress or None):
         if not path.is_file():
@@ -112,8 +125,8 @@ def collect(
             incomplete += 1
             continue
         if selection.accepts(conversation):
-            selected.append(conversation)
-    selected.sort(key=lambda c: (c.setting, c.objects, c.seed, c.episode_id))
+            selected.append((path, conversation))
+    selected.sort(key=lambda pair: (pair[1].setting, pair[1].objects, pair[1].seed, pair[1].episode_id))
     return selected, incomplete
 
 
@@ -204,11 +217,7 @@ def write_dataset(
     `out_dir` must be new, empty or an earlier export (it holds `dataset.json`): nothing else is
     overwritten.
     """
-    if out_dir.exists() and any(out_dir.iterdir()) and not (out_dir / MANIFEST).is_file():
-        raise ValueError(
-            f"{out_dir} holds files that are not a training set written by `matcha export` "
-            f"(no {MANIFEST}); choose another --out"
-        )
+    check_output_folder(out_dir, CHAT_FORMAT)
     files: dict[str, bytes] = {}
     for name in SPLITS:
         files[f"{name}.jsonl"] = jsonl_bytes(splits[name])
@@ -217,7 +226,7 @@ def write_dataset(
     for name in sorted(files):
         data_hash.update(name.encode() + b"\0" + hashlib.sha256(files[name]).digest())
     manifest = {
-        "format": "chat-jsonl",
+        "format": CHAT_FORMAT,
         "sha256": data_hash.hexdigest(),
         "sources": list(sources),
         "prompt": {"name": template.name, "sha256": template.sha256},
@@ -231,6 +240,35 @@ def write_dataset(
     for name, data in files.items():
         write_atomically(out_dir / name, data)
     return manifest
+
+
+def previous_manifest(out_dir: Path) -> dict | None:
+    """The manifest of an earlier export into `out_dir` (None: there is none)."""
+    path = out_dir / MANIFEST
+    if not path.is_file():
+        return None
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as error:
+        raise ValueError(f"{path} is not a manifest written by `matcha export` ({error})") from None
+
+
+def check_output_folder(out_dir: Path, export_format: str) -> None:
+    """A ValueError unless `out_dir` is new, empty or an earlier export of `export_format`: nothing
+    else is ever overwritten."""
+    if not out_dir.exists() or not any(out_dir.iterdir()):
+        return
+    manifest = previous_manifest(out_dir)
+    if manifest is None:
+        raise ValueError(
+            f"{out_dir} holds files that are not a training set written by `matcha export` "
+            f"(no {MANIFEST}); choose another --out"
+        )
+    if manifest.get("format") != export_format:
+        raise ValueError(
+            f"{out_dir} holds an export of format {manifest.get('format')!r}, not {export_format!r}; "
+            "choose another --out"
+        )
 
 
 def dataset_card(manifest: dict, splits: dict[str, list[Conversation]]) -> str:
