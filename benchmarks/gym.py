@@ -2,13 +2,16 @@
 
 Prints (1) steps per second of `matcha/ChatTabletop-v0` beside `run_episode` (what `matcha episode`
 runs, here with the `replay:` agent) on the same seeds and the same lines, both rendering the
-camera after every skill as `generate` does (target: the environment at >= 95% of `run_episode`'s
-speed; `run_episode` without rendering, as `matcha episode` without `--out` runs, is printed
-beside), and (2) the time and size of `matcha export --format hf` for N recorded episodes, and
-both extrapolated to the 900 demonstration episodes of the default `dvc repro` (linear in the
-episodes: every episode is read and written once).
+camera after every skill as `generate` does, per wall second and per CPU second of this process
+(on a shared machine the CPU figure is the steadier; one torch thread, as in `generate`'s
+workers; target: the environment at >= 95% of `run_episode`'s speed; `run_episode` without
+rendering, as `matcha episode` without `--out` runs, is printed beside); and (2) the time and
+size of `matcha export` (chat and `--format hf`) for N recorded `bayes` episodes made as the
+demonstrations are (2, 3 and 4 objects, both sound modes, held-out clips), extrapolated to the
+900 demonstration episodes of the default `dvc repro` (linear in the episodes: each is read and
+written once), and the hf export's peak memory.
 
-    .venv/bin/python -m benchmarks.gym [--root .] [--seeds 20] [--repeats 3] [--export-episodes 30]
+    .venv/bin/python -m benchmarks.gym [--root .] [--seeds 20] [--repeats 5] [--export-episodes 30]
 
 `--root` is a checkout where `dvc repro` (or `dvc repro calibrate`) made the models.
 """
@@ -17,7 +20,10 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import resource
 import statistics
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -32,7 +38,7 @@ from pipeline.episodes.runtime import EpisodeRuntime
 from pipeline.episodes.spec import EpisodeSpec
 from pipeline.params import load_params
 from pipeline.record.writer import McapRecorder
-from pipeline.types import SoundMode
+from pipeline.types import ClipPool, SoundMode
 
 DEMONSTRATION_EPISODES = 900  # finetune.demo_episodes (150) × demo_objects (3) × sound modes (2)
 
@@ -49,9 +55,19 @@ def lines_for(names: list[str]) -> list[str]:
     ]
 
 
-def env_episode(env: gymnasium.Env, seed: int, lines: list[str]) -> tuple[int, float]:
-    """(steps, seconds) of one episode driven through the environment."""
-    started = time.perf_counter()
+class Clock:
+    """Wall and CPU seconds since it was made (CPU time: what this process spent, whatever else runs)."""
+
+    def __init__(self) -> None:
+        self.wall, self.cpu = time.perf_counter(), time.process_time()
+
+    def read(self) -> tuple[float, float]:
+        return time.perf_counter() - self.wall, time.process_time() - self.cpu
+
+
+def env_episode(env: gymnasium.Env, seed: int, lines: list[str]) -> tuple[int, tuple[float, float]]:
+    """Steps and (wall, CPU) seconds of one episode driven through the environment."""
+    clock = Clock()
     env.reset(seed=seed)
     steps = 0
     for line in lines[:-1]:
@@ -60,19 +76,22 @@ def env_episode(env: gymnasium.Env, seed: int, lines: list[str]) -> tuple[int, f
         if terminated or truncated:
             break
     env.unwrapped.explain(lines[-1])
-    return steps, time.perf_counter() - started
+    return steps, clock.read()
 
 
-def runner_episode(runtime: EpisodeRuntime, seed: int, script: Path) -> tuple[int, float]:
-    """(steps, seconds) of the same episode run by `run_episode` with the replay agent."""
-    started = time.perf_counter()
+def runner_episode(runtime: EpisodeRuntime, seed: int, script: Path) -> tuple[int, tuple[float, float]]:
+    """Steps and (wall, CPU) seconds of the same episode run by `run_episode` with the replay agent."""
+    clock = Clock()
     outcome = run_episode(EpisodeSpec(f"replay:{script}", SoundMode.DISTINCT, seed), runtime)
     if not outcome.complete:
         raise RuntimeError(f"replayed episode {seed} failed: {outcome.error}")
-    return outcome.rounds, time.perf_counter() - started
+    return outcome.rounds, clock.read()
 
 
 def bench_steps(root: Path, seeds: list[int], repeats: int, scratch: Path) -> None:
+    import torch
+
+    torch.set_num_threads(1)  # as in generate's workers: CPU time is then the episode's own
     params = load_params(root / "params.yaml")
     env = gymnasium.make(pipeline.gym.ENV_ID, root=root)
     rendering = EpisodeRuntime(params, root=root)
@@ -89,29 +108,32 @@ def bench_steps(root: Path, seeds: list[int], repeats: int, scratch: Path) -> No
     }
     for run in runs.values():  # warm up: models loaded, worlds built
         run(seeds[0])
-    totals = {name: [] for name in runs}
+    rates: dict[str, dict[str, list[float]]] = {name: {"wall": [], "cpu": []} for name in runs}
     with tqdm(total=repeats * len(seeds) * len(runs), desc="steps", unit="episode") as bar:
         for repeat in range(repeats):
             order = list(runs) if repeat % 2 == 0 else list(reversed(runs))  # alternate against drift
-            per_repeat = {name: [0, 0.0] for name in runs}
+            spent = {name: [0, 0.0, 0.0] for name in runs}
             for seed in seeds:
                 for name in order:
-                    steps, seconds = runs[name](seed)
-                    per_repeat[name][0] += steps
-                    per_repeat[name][1] += seconds
+                    steps, (wall, cpu) = runs[name](seed)
+                    spent[name][0] += steps
+                    spent[name][1] += wall
+                    spent[name][2] += cpu
                     bar.update()
-            for name, (steps, seconds) in per_repeat.items():
-                totals[name].append(steps / seconds)
+            for name, (steps, wall, cpu) in spent.items():
+                rates[name]["wall"].append(steps / wall)
+                rates[name]["cpu"].append(steps / cpu)
     env.close()
     steps = sum(len(scripts[seed]) - 1 for seed in seeds)
-    print(
-        f"steps per second over {len(seeds)} seeds ({steps} steps each pass), best and median of {repeats}:"
-    )
-    for name, rates in totals.items():
-        print(f"  {name:28s} best {max(rates):7.2f}   median {statistics.median(rates):7.2f}")
-    ratio = max(totals["environment"]) / max(totals["run_episode"])
-    median_ratio = statistics.median(totals["environment"]) / statistics.median(totals["run_episode"])
-    print(f"  environment / run_episode: {ratio:.1%} (best), {median_ratio:.1%} (median)   target >= 95%")
+    print(f"steps per second over {len(seeds)} seeds ({steps} steps a pass), median of {repeats} passes:")
+    print(f"  {'':28s} {'per wall second':>16s} {'per CPU second':>16s}")
+    for name, rate in rates.items():
+        print(f"  {name:28s} {statistics.median(rate['wall']):16.2f} {statistics.median(rate['cpu']):16.2f}")
+    for clock in ("wall", "cpu"):
+        ratio = statistics.median(rates["environment"][clock]) / statistics.median(
+            rates["run_episode"][clock]
+        )
+        print(f"  environment / run_episode per {clock} second: {ratio:.1%}   target >= 95%")
 
 
 def bench_export(root: Path, episodes: int, scratch: Path) -> None:
@@ -127,25 +149,36 @@ def bench_export(root: Path, episodes: int, scratch: Path) -> None:
         objects = (2, 3, 4)[index % 3]  # the demonstrations' object counts
         if objects not in runtimes:
             world = dataclasses.replace(params.world, objects=objects)
-            runtimes[objects] = EpisodeRuntime(dataclasses.replace(params, world=world), root=root)
+            scoped = dataclasses.replace(params, world=world)
+            runtimes[objects] = EpisodeRuntime(scoped, root=root, pool=ClipPool.HELD_OUT)  # as demonstrations
         out = folder / f"{spec.setting}-{objects}obj"
         out.mkdir(parents=True, exist_ok=True)
         with McapRecorder(out / f"{spec.episode_id}.mcap") as recorder:
             run_episode(spec, runtimes[objects], recorder)
     recordings = sum(path.stat().st_size for path in folder.rglob("*.mcap"))
+    export = ["--params", str(root / "params.yaml"), "export", str(folder)]
     timings = {}
     for name, options in (("chat", []), ("hf", ["--format", "hf"])):
         out = scratch / f"export-{name}"
         started = time.perf_counter()
-        assert (
-            matcha(
-                ["--params", str(root / "params.yaml"), "export", str(folder), "--out", str(out), *options]
-            )
-            == 0
-        )
+        if matcha([*export, "--out", str(out), *options]) != 0:
+            raise RuntimeError(f"matcha export --format {name} failed")
         seconds = time.perf_counter() - started
         size = sum(path.stat().st_size for path in out.rglob("*") if path.is_file())
         timings[name] = (seconds, size)
+    # peak memory: the same hf export in a process of its own (shards bound it, not the episode count)
+    command = [
+        sys.executable,
+        "-m",
+        "pipeline.cli",
+        *export,
+        "--out",
+        str(scratch / "export-rss"),
+        "--format",
+        "hf",
+    ]
+    subprocess.run(command, check=True, capture_output=True)
+    peak_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
     scale = DEMONSTRATION_EPISODES / episodes
     print(
         f"export of {episodes} episodes ({recordings / 1e6:.1f} MB of recordings), extrapolated ×{scale:.0f}:"
@@ -155,13 +188,14 @@ def bench_export(root: Path, episodes: int, scratch: Path) -> None:
         print(
             f"  --format {name:4s} {seconds:6.1f} s, {size / 1e6:7.2f} MB → {DEMONSTRATION_EPISODES}: {whole}"
         )
+    print(f"  --format hf peak memory (its own process): {peak_mb:.0f} MB")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--root", type=Path, default=Path("."))
     parser.add_argument("--seeds", type=int, default=20)
-    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--export-episodes", type=int, default=30)
     parser.add_argument("--skip-steps", action="store_true")
     parser.add_argument("--skip-export", action="store_true")

@@ -1,7 +1,7 @@
 """The Matcha chat loop: the agent answers a line, the world executes it, feedback goes back.
 
 `ChatSession` is one conversation, advanced one agent line at a time (`step`), so that an agent
-driving it from outside (`pipeline.gym_env`) and `run_chat`, which asks an `Agent`, share every rule.
+driving it from outside (`pipeline.gym`) and `run_chat`, which asks an `Agent`, share every rule.
 What a line leads to, how turns are written and when the episode gives up are the protocol's
 (`pipeline.agent.rules.ChatRules`).
 """

@@ -24,6 +24,7 @@ if TYPE_CHECKING:
     from pipeline.agent.planners.outcomes import Likelihood
 
 GRAMMAR_SUFFIX = "+grammar"
+EXTERNAL_KIND = "external"  # agents that live outside the project (they drive pipeline.gym)
 
 
 @dataclass(frozen=True)
@@ -181,7 +182,7 @@ AGENT_KINDS: dict[str, AgentKind] = {
     "replay": AgentKind(_llm(_replay, cached=False), argument="file", argument_required=True),
     "finetuned": AgentKind(_fine_tuned),  # agent.hf.model_dir
     "hf": AgentKind(_fine_tuned, argument="dir", argument_required=True),
-    "external": AgentKind(_external, argument="name", argument_required=True, runs_here=False),
+    EXTERNAL_KIND: AgentKind(_external, argument="name", argument_required=True, runs_here=False),
 }
 PLANNER_KINDS = ("bayes", "sound_rule", "random")  # the agents that are not language models
 

@@ -2,7 +2,7 @@
 
 `start_episode` sets an episode up (scene, metadata to the observer, perceiver, chat session) and
 returns it live; whoever holds it drives its `ChatSession` one line at a time: `run_episode` with
-an `Agent`, the Gymnasium environment (`pipeline.gym_env`) with the lines it is given. Both end
+an `Agent`, the Gymnasium environment (`pipeline.gym`) with the lines it is given. Both end
 it through `LiveEpisode.outcome` / `crashed`, so there is one implementation of an episode.
 `run_episode` never raises for a failure inside the episode: the exception becomes an incomplete
 outcome (`EpisodeOutcome.incomplete`), reported to the observer like any other outcome.

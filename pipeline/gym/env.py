@@ -29,7 +29,7 @@ import numpy as np
 
 from pipeline.agent.observers import FanOut, NullObserver
 from pipeline.agent.rules import chat_turns
-from pipeline.agent.spec import parse_agent_spec
+from pipeline.agent.spec import EXTERNAL_KIND, parse_agent_spec
 from pipeline.episodes.episode import AgentIdentity, LiveEpisode, code_version, start_episode
 from pipeline.episodes.runtime import EpisodeRuntime
 from pipeline.episodes.spec import EpisodeSpec
@@ -46,7 +46,6 @@ from pipeline.types import (
     SoundMode,
 )
 
-EXTERNAL_KIND = "external"  # the agent kind of everything that drives the environment (AGENT_KINDS)
 MAX_SEED = 2**31  # seeds drawn by `reset()` without one lie in [0, MAX_SEED)
 
 
