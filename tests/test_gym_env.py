@@ -218,7 +218,10 @@ def test_misuse_is_refused_with_a_clear_error(root: Path) -> None:
     with pytest.raises(RuntimeError, match="explanation"):
         env.explain("again")
     env.close()
-    with pytest.raises(ValueError, match="render_mode 'ansi' is not supported; modes: rgb_array"):
+    with (
+        pytest.warns(UserWarning, match="render_mode='ansi'"),  # Gymnasium's own warning, then ours
+        pytest.raises(ValueError, match="render_mode 'ansi' is not supported; modes: rgb_array"),
+    ):
         gymnasium.make(ENV_ID, render_mode="ansi", root=root)
     with pytest.raises(ValueError, match="protocol 'papers'; valid: paper, extended"):
         gymnasium.make(ENV_ID, protocol="papers", root=root)
