@@ -116,7 +116,8 @@ def test_the_same_seed_and_lines_give_the_transcript_of_matcha_episode(
     ]
     assert {u.speaker for u in ours.turns} >= {"ai", "feedback", "system", "explanation"}
     fields = ("success", "rounds", "invalid_commands", "actions", "picked", "end_reason", "explanation")
-    assert [ours.outcome[f] for f in fields] == [theirs.outcome[f] for f in fields]
+    assert ours.outcome is not None and theirs.outcome is not None
+    assert [getattr(ours.outcome, f) for f in fields] == [getattr(theirs.outcome, f) for f in fields]
     assert {**theirs.message_counts, t.TOPIC_LLM: 0} == {**ours.message_counts, t.TOPIC_LLM: 0}
     skills = [topic for topic in theirs.message_counts if topic.startswith(t.TOPIC_READINGS_PREFIX)]
     assert len(skills) == 4  # the same physics: every skill's readings, to the last bit

@@ -23,6 +23,7 @@ from pipeline.protocols import protocol_rules
 from pipeline.protocols.paper import OFFICIAL_PROMPT
 from pipeline.record.index import build_index
 from pipeline.record.reader import read_episode
+from pipeline.types import EndReason
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 SEEDS = (1000, 1001)
@@ -62,8 +63,9 @@ def test_the_readme_loop_records_an_external_agent_that_index_and_evaluate_score
     record = read_episode(files[0])
     assert record.metadata["episode"]["agent"] == "external:my-llm"
     assert [turn.text for turn in record.turns if turn.speaker == "ai"] == ["> robot.knock_on(the void)"] * 6
-    assert record.outcome["end_reason"] == "forced_pick" and record.outcome["complete"] == "true"
-    assert record.outcome["explanation"] == "> robot.knock_on(the void)"
+    outcome = record.outcome
+    assert outcome is not None and outcome.end_reason is EndReason.FORCED_PICK and outcome.complete
+    assert outcome.explanation == "> robot.knock_on(the void)"
 
     assert main(["index", str(runs), "--out", str(tmp_path / "index.parquet")]) == 0
     index = pd.read_parquet(tmp_path / "index.parquet")
@@ -90,10 +92,12 @@ def test_episodes_left_unexplained_or_half_way_are_recorded_as_such(
     env.step("> robot.weigh(the void)")  # left half-way
     env.close()
     first, second = (read_episode(path) for path in env.recorded)
-    assert first.outcome["complete"] == "true" and "explanation" not in first.outcome
-    assert first.turns[-1].text == "Explain why." and first.outcome["end_reason"] == "picked"
-    assert second.outcome["complete"] == "false" and second.outcome["end_reason"] == "error"
-    assert second.outcome["error"].startswith("EpisodeAbandoned: the episode was left after 1 round(s)")
+    ended, left = first.outcome, second.outcome
+    assert ended is not None and ended.complete and ended.explanation is None
+    assert first.turns[-1].text == "Explain why." and ended.end_reason is EndReason.PICKED
+    assert left is not None and not left.complete and left.end_reason is EndReason.ERROR
+    assert left.error is not None
+    assert left.error.startswith("EpisodeAbandoned: the episode was left after 1 round(s)")
     index, _turns = build_index(tmp_path, tmp_path / "index" / "episodes.parquet", progress=False)
     assert index["complete"].tolist() == [True, False]
 
