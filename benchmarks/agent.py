@@ -12,28 +12,17 @@ from __future__ import annotations
 import argparse
 import os
 import statistics
-import time
 from dataclasses import replace
 
 from tqdm import tqdm
 
+from benchmarks.common import CallTimes, measure
 from eval.scores import score_outcomes
-from pipeline.agent.observers import NullObserver
 from pipeline.episodes.episode import run_episode
 from pipeline.episodes.runtime import EpisodeRuntime
 from pipeline.episodes.spec import EpisodeSpec
 from pipeline.params import Params, load_params
-from pipeline.types import LLMCall, Protocol, SoundMode
-
-
-class CallTimes(NullObserver):
-    """Collects the latency of every LLM call of one episode."""
-
-    def __init__(self) -> None:
-        self.latencies: list[float] = []
-
-    def on_llm_call(self, call: LLMCall) -> None:
-        self.latencies.append(call.latency_s)
+from pipeline.types import Protocol, SoundMode
 
 
 def pin_to_two_cores() -> str:
@@ -51,9 +40,9 @@ def bench_gguf(params: Params, episodes: int, first_seed: int, threads: int, roo
     uncached = replace(  # measure the model, not the response cache
         params, agent=replace(agent, cache=False, gguf=replace(agent.gguf, n_threads=threads))
     )
-    started = time.perf_counter()
-    GGUFBackend(agent.gguf.model, n_ctx=agent.gguf.n_ctx, n_threads=threads)  # the model the agent reuses
-    load_s = time.perf_counter() - started
+    load_s = measure(  # the model the agent reuses
+        lambda: GGUFBackend(agent.gguf.model, n_ctx=agent.gguf.n_ctx, n_threads=threads)
+    ).wall_s
     runtime = EpisodeRuntime(uncached, render=False, root=root)
     firsts, laters = [], []
     for i in range(episodes):

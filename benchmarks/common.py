@@ -1,4 +1,5 @@
-"""What the benchmarks share: timing, and the scripted episode they (and the tests) record."""
+"""What the benchmarks share: timing (of actions and of LLM calls), and the scripted episode they
+(and the tests) record."""
 
 from __future__ import annotations
 
@@ -7,7 +8,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Generic, TypeVar
 
-from pipeline.types import Scene
+from pipeline.agent.observers import NullObserver
+from pipeline.types import LLMCall, Scene
 
 T = TypeVar("T")
 
@@ -34,6 +36,16 @@ def timed(label: str, action: Callable[[], T]) -> T:
     measured = measure(action)
     print(f"{label}: {measured.wall_s:.1f} s")
     return measured.value
+
+
+class CallTimes(NullObserver):
+    """The latency of every LLM call of one episode (the last one answers the explanation question)."""
+
+    def __init__(self) -> None:
+        self.latencies: list[float] = []
+
+    def on_llm_call(self, call: LLMCall) -> None:
+        self.latencies.append(call.latency_s)
 
 
 def every_skill_script(scene: Scene) -> list[str]:

@@ -12,50 +12,43 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import time
 from dataclasses import dataclass, field, replace
 
 from tqdm import tqdm
 
-from pipeline.agent.observers import NullObserver
+from benchmarks.common import CallTimes, measure
+from eval.scores import SettingScore, score_outcomes
+from pipeline.agent.spec import parse_agent_spec
 from pipeline.episodes.episode import run_episode
 from pipeline.episodes.runtime import EpisodeRuntime
 from pipeline.episodes.spec import EpisodeSpec
 from pipeline.params import Params, load_params
-from pipeline.types import EXPLORING_SKILLS, LLMCall, Protocol
+from pipeline.types import EXPLORING_SKILLS, Protocol
 
 FINETUNED = "finetuned"
 
 
-class CallTimes(NullObserver):
-    """The latency of every LLM call of one episode (the last one answers the explanation question)."""
-
-    def __init__(self) -> None:
-        self.latencies: list[float] = []
-
-    def on_llm_call(self, call: LLMCall) -> None:
-        self.latencies.append(call.latency_s)
-
-
 @dataclass
 class Tally:
-    """Outcomes of one agent on one seed range and sound mode."""
+    """Outcomes of one agent on one seed range and sound mode, scored as the report scores them
+    (`eval.scores`: rates over complete episodes)."""
 
-    episodes: int = 0
-    successes: int = 0
-    incomplete: int = 0
-    rounds: int = 0
-    invalid: int = 0
-    epistemic: int = 0
+    score: SettingScore
     command_latencies: list[float] = field(default_factory=list)
     all_latencies: list[float] = field(default_factory=list)
 
+    @property
+    def epistemic(self) -> float:
+        """Epistemic actions per complete episode."""
+        return sum(self.score.mean_actions.get(skill, 0.0) for skill in EXPLORING_SKILLS)
+
     def line(self, label: str) -> str:
-        n = max(self.episodes, 1)
+        score = self.score
+        rate = 100 * (score.success_rate or 0.0)
         text = (
-            f"  {label:<34} success {100 * self.successes / n:6.2f}% ({self.successes}/{self.episodes}), "
-            f"invalid {100 * self.invalid / max(self.rounds, 1):5.2f}% of turns, "
-            f"epistemic {self.epistemic / n:4.2f}/episode, incomplete {self.incomplete}"
+            f"  {label:<34} success {rate:6.2f}% ({score.successes}/{score.complete}), "
+            f"invalid {100 * score.invalid_commands / max(score.commands, 1):5.2f}% of commands, "
+            f"epistemic {self.epistemic:4.2f}/episode, incomplete {score.incomplete}"
         )
         if self.command_latencies:
             text += (
@@ -67,22 +60,18 @@ class Tally:
 
 def run_range(runtime: EpisodeRuntime, agent: str, mode: str, seeds: range, protocol: Protocol) -> Tally:
     """Run `agent` on `seeds` in sound mode `mode` under `protocol`."""
-    tally = Tally()
+    outcomes, command_latencies, all_latencies = [], [], []
     for seed in tqdm(seeds, desc=f"{agent}-{mode}", unit="episode", leave=False):
         times = CallTimes()
         outcome = run_episode(EpisodeSpec(agent, mode, seed, protocol), runtime, times)
-        tally.episodes += 1
-        tally.successes += outcome.success
-        tally.incomplete += not outcome.complete
-        tally.rounds += outcome.rounds
-        tally.invalid += outcome.invalid_commands
-        tally.epistemic += sum(outcome.actions.get(skill, 0) for skill in EXPLORING_SKILLS)
+        outcomes.append(outcome)
         if times.latencies:
-            tally.command_latencies += times.latencies[:-1]  # the last call is the explanation
-            tally.all_latencies += times.latencies
-        if not outcome.complete and tally.incomplete == 1:
+            command_latencies += times.latencies[:-1]  # the last call is the explanation
+            all_latencies += times.latencies
+        if not outcome.complete and all(o.complete for o in outcomes[:-1]):
             print(f"  {agent}-{mode} seed {seed}: {outcome.error}")
-    return tally
+    score = score_outcomes(f"{protocol}-{agent}-{mode}", str(protocol), agent, mode, outcomes)
+    return Tally(score, command_latencies, all_latencies)
 
 
 def benchmark_params(params: Params, threads: int, runtime: str, objects: int) -> Params:
@@ -115,10 +104,9 @@ def main() -> None:
     params = benchmark_params(loaded, args.threads, args.runtime, args.objects)
     first = params.generate.first_seed if args.first_seed is None else args.first_seed
     runtime = EpisodeRuntime(params, render=False)
-    started = time.perf_counter()
-    runtime.agent(FINETUNED, protocol)
+    loaded_in = measure(lambda: runtime.agent(parse_agent_spec(FINETUNED), runtime.protocol(protocol))).wall_s
     print(
-        f"fine-tuned agent loaded in {time.perf_counter() - started:.1f} s ({args.runtime}, "
+        f"fine-tuned agent loaded in {loaded_in:.1f} s ({args.runtime}, "
         f"{args.threads} thread(s)); protocol {protocol}, {args.objects} objects"
     )
     evaluation = range(first, first + args.episodes)
@@ -133,7 +121,7 @@ def main() -> None:
         print(f"{mode}:", flush=True)
         print(tuned.line("finetuned, evaluation seeds"), flush=True)
         print(bayes.line("bayes, evaluation seeds"), flush=True)
-        margin = tuned.epistemic / max(tuned.episodes, 1) - bayes.epistemic / max(bayes.episodes, 1)
+        margin = tuned.epistemic - bayes.epistemic
         print(f"  epistemic actions vs bayes: {margin:+.2f}/episode (target <= +0.50)", flush=True)
         for objects in args.heldout_objects if args.heldout_episodes else []:
             scoped = EpisodeRuntime(
