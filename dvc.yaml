@@ -44,6 +44,7 @@ stages:
       - train
     outs:
       - models/sound.pt
+      - models/sound_folds.pt   # out-of-fold models over the train + val clips (calibration, demonstrations)
       - plots/sound_curves.csv   # drawn by the top-level plot "Sound classifier training curves"
     metrics:
       - metrics/sound.json   # cv_accuracy, cv_ci_low, cv_ci_high first; no wall-clock times (those go to the log)

@@ -88,7 +88,7 @@ def run_once(params: Params, split_seed: int, root: Path, latency: bool) -> floa
     print(f"== split seed {split_seed}")
     dataset, _ = prepared(params, split_seed, root)
     model = root / f"sound-{split_seed}.pt"
-    run = run_training(dataset, model, root / "metrics.json", root / "plots", params)
+    run = run_training(dataset, model, root / "folds.pt", root / "metrics.json", root / "plots", params)
     seconds = run.seconds
     print(
         f"train time (train.threads={params.train.threads}): {sum(seconds.values()):.1f} s "

@@ -6,6 +6,7 @@ from pathlib import Path
 
 DATASET_DIR = Path("datasets/ycb_impact")  # clips.parquet, clips/, augmented.parquet, augmented/
 SOUND_MODEL = Path("models/sound.pt")
+SOUND_FOLDS = Path("models/sound_folds.pt")  # out-of-fold models over the non-test clips
 SOUND_METRICS = Path("metrics/sound.json")
 PERCEPTION_CALIBRATION = Path("models/perception.json")
 PLOTS_DIR = Path("plots")

@@ -29,6 +29,8 @@ def test_dvc_repro_of_the_audio_stages_on_tiny_parameters(tmp_path, shared_clips
     assert 0 <= metrics["cv_ci_low"] <= metrics["cv_accuracy"] <= metrics["cv_ci_high"] <= 1
     assert metrics["cv"]["n_clips"] == 64 and metrics["epochs"] == 2
     assert (repo / "models/sound.pt").stat().st_size > 0
+    assert metrics["out_of_fold"]["n_clips"] == int((manifest["split"] != "test").sum())
+    assert (repo / "models/sound_folds.pt").stat().st_size > 0
 
     status = run_dvc(repo, "status", "train")  # train and the stages upstream of it
     assert "up to date" in status.stdout, status.stdout

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import re
 
 import numpy as np
 import pandas as pd
@@ -20,7 +21,8 @@ from pipeline.cli import main
 from pipeline.params import CrossValidation
 from pipeline.perception.vocabulary import NO_CLEAR_IMPACT
 from pipeline.stats import wilson_interval
-from training.predict import SoundClassifier
+from training.evaluation import calibrate_gate
+from training.predict import OutOfFoldClassifier, SoundClassifier
 from training.train import run_training
 
 SHORT_TRAINING = {
@@ -31,11 +33,24 @@ SHORT_TRAINING = {
     "cv": CrossValidation(folds=3, repeats=2),
 }
 CLASSES = ["metal", "glass", "ceramic", "plastic"]
-OUTPUTS = ("sound.pt", "metrics.json", "plots/sound_curves.csv", "plots/sound_confusion.csv")
+OUTPUTS = (
+    "sound.pt",
+    "sound_folds.pt",
+    "metrics.json",
+    "plots/sound_curves.csv",
+    "plots/sound_confusion.csv",
+)
 
 
 def train_into(folder, dataset, params):
-    return run_training(dataset, folder / "sound.pt", folder / "metrics.json", folder / "plots", params)
+    return run_training(
+        dataset,
+        folder / "sound.pt",
+        folder / "sound_folds.pt",
+        folder / "metrics.json",
+        folder / "plots",
+        params,
+    )
 
 
 @pytest.fixture(scope="module")
@@ -173,3 +188,50 @@ def test_predict_text_output_and_missing_model(trained, shared_clips, capsys):
     assert "distinct:" in out and "indistinct:" in out and "%" in out
     assert main(["predict", str(shared_clips / "plastic" / "Clip_1.wav"), "--model", "nowhere.pt"]) == 2
     assert "nowhere.pt not found" in capsys.readouterr().err
+
+
+def test_out_of_fold_models_hold_out_every_non_test_clip_once_and_never_see_a_test_clip(trained):
+    manifest, dataset = trained["manifest"], trained["dataset"]
+    path = trained["root"] / "sound_folds.pt"
+    folds = OutOfFoldClassifier.load(path, expect={"sample_rate": 16000, "classes": CLASSES})
+    non_test = manifest.query("split != 'test'")
+    assert folds.clip_ids == frozenset(non_test["clip_id"]) and len(folds.folds) == 3
+    assert (folds.classes, folds.sample_rate, folds.clip_seconds) == (CLASSES, 16000, 0.4)
+    held_by = pd.Series({clip_id: folds.fold(clip_id) for clip_id in non_test["clip_id"]})
+    assert sorted(held_by.unique()) == [0, 1, 2]
+    assert (held_by.groupby(non_test.set_index("clip_id")["material"]).nunique() > 1).all()  # stratified
+    content = torch.load(path, weights_only=True)
+    # each fold's gate is calibrated on exactly the non-test clips it did not hold out
+    for fold, classifier in enumerate(folds.folds):
+        kept = [c for c in non_test["clip_id"] if held_by[c] != fold]
+        assert content["trained_on_clips"][fold] == len(kept)
+        assert classifier.gate_db == calibrate_gate(
+            [load_decoded(dataset, c) for c in kept], 16000, trained["params"].train.gate_margin_db
+        )
+    clip_ids = list(non_test["clip_id"][:8])
+    clips = [load_decoded(dataset, c) for c in clip_ids]
+    batch = folds.predict_many(clips, clip_ids)
+    for clip_id, clip, prediction in zip(clip_ids, clips, batch, strict=True):
+        alone = folds.predict(clip, clip_id)
+        assert alone == folds.folds[held_by[clip_id]].predict(clip)
+        assert alone.material == prediction.material
+        assert alone.probabilities == pytest.approx(prediction.probabilities, abs=1e-6)
+    metrics = json.loads((trained["root"] / "metrics.json").read_text())
+    assert metrics["out_of_fold"]["n_clips"] == len(non_test) and metrics["out_of_fold"]["folds"] == 3
+
+
+def test_out_of_fold_models_refuse_a_test_clip_naming_it_and_the_file(trained):
+    path = trained["root"] / "sound_folds.pt"
+    folds = OutOfFoldClassifier.load(path)
+    test_clip = trained["manifest"].query("split == 'test'")["clip_id"].iloc[0]
+    audio = load_decoded(trained["dataset"], test_clip)
+    with pytest.raises(ValueError, match=rf"{re.escape(str(path))}.*{re.escape(test_clip)!s}"):
+        folds.predict(audio, test_clip)
+    with pytest.raises(ValueError, match=r"sample_rate=16000 \(expected 22050\)"):
+        OutOfFoldClassifier.load(path, expect={"sample_rate": 22050})
+    with pytest.raises(
+        ValueError, match=r"format 'matcha-sound-classifier/2', expected 'matcha-sound-folds/1'"
+    ):
+        OutOfFoldClassifier.load(trained["root"] / "sound.pt")
+    final = SoundClassifier.load(trained["root"] / "sound.pt")
+    assert final.predict(audio, test_clip) == final.predict(audio)  # one interface, clip id ignored

@@ -13,6 +13,8 @@ import torch
 from pipeline.atomic import write_atomically
 
 FORMAT = "matcha-sound-classifier/2"  # /2: an ensemble ("members"); /1 held one network
+FOLDS_FORMAT = "matcha-sound-folds/1"  # out-of-fold ensembles over the non-test clips
+WRITTEN_AS = {FORMAT: "models/sound.pt", FOLDS_FORMAT: "models/sound_folds.pt"}  # for error messages
 # Fields a caller may pin with `expect=`; each maps to where it lives in the checkpoint.
 CHECKABLE = {
     "classes": ("classes",),
@@ -26,22 +28,23 @@ CHECKABLE = {
 }
 
 
-def save_checkpoint(path: Path, content: dict[str, Any]) -> None:
-    """Write the checkpoint dictionary (see `training.train.build_checkpoint`), complete or not at all."""
+def save_checkpoint(path: Path, content: dict[str, Any], format_name: str = FORMAT) -> None:
+    """Write a checkpoint dictionary (see `training.train.build_checkpoint`), complete or not at all."""
     buffer = io.BytesIO()
-    torch.save({"format": FORMAT, **content}, buffer)
+    torch.save({"format": format_name, **content}, buffer)
     write_atomically(Path(path), buffer.getvalue())
 
 
-def not_a_checkpoint(path: Path, reason: str) -> ValueError:
+def not_a_checkpoint(path: Path, reason: str, format_name: str) -> ValueError:
     return ValueError(
         f"{path} is not a sound-classifier checkpoint ({reason}); "
-        "use a models/sound.pt written by `matcha train` (`dvc repro train`)"
+        f"use a {WRITTEN_AS[format_name]} written by `matcha train` (`dvc repro train`)"
     )
 
 
-def load_checkpoint(path: Path) -> dict[str, Any]:
-    """Read a checkpoint; a missing file, a file of another kind or format is an error naming the file.
+def load_checkpoint(path: Path, format_name: str = FORMAT) -> dict[str, Any]:
+    """Read a checkpoint of `format_name`; a missing file, a file of another kind or format is an error
+    naming the file.
 
     Only tensors and plain values are unpickled (`weights_only`): a file holding other Python
     objects is refused, never executed.
@@ -50,16 +53,18 @@ def load_checkpoint(path: Path) -> dict[str, Any]:
     if not path.is_file():
         raise FileNotFoundError(f"sound model {path} not found (run `matcha train` or `dvc repro train`)")
     if not zipfile.is_zipfile(path):
-        raise not_a_checkpoint(path, "not a file written by torch.save")
+        raise not_a_checkpoint(path, "not a file written by torch.save", format_name)
     try:
         content = torch.load(path, map_location="cpu", weights_only=True)
     except pickle.UnpicklingError:  # torch's message would advise weights_only=False: never do that
-        raise not_a_checkpoint(path, "it holds Python objects other than tensors and plain values") from None
+        raise not_a_checkpoint(
+            path, "it holds Python objects other than tensors and plain values", format_name
+        ) from None
     except (RuntimeError, EOFError, OSError):
-        raise not_a_checkpoint(path, "a damaged or truncated torch file") from None
+        raise not_a_checkpoint(path, "a damaged or truncated torch file", format_name) from None
     found = content.get("format") if isinstance(content, dict) else None
-    if found != FORMAT:
-        raise not_a_checkpoint(path, f"format {found!r}, expected {FORMAT!r}")
+    if found != format_name:
+        raise not_a_checkpoint(path, f"format {found!r}, expected {format_name!r}", format_name)
     return content
 
 

@@ -15,12 +15,11 @@ from tqdm import tqdm
 
 from pipeline.params import TrainParams
 from training.data import ClipSet
-from training.evaluation import accuracy_interval, calibrate_gate, predicted_names, score
+from training.evaluation import accuracy_interval, predicted_names, score
 from training.features import FeatureConfig
-from training.fitting import fit_ensemble, member_seed
+from training.fitting import member_seed
 from training.folds import stratified_group_folds
-from training.model import SoundEnsemble
-from training.predict import SoundClassifier
+from training.recipe import fit_classifier
 
 
 @dataclass(frozen=True)
@@ -79,15 +78,15 @@ def cross_validate(
                 jobs.update()
                 continue
             seeds = [member_seed(seed, repeat, fold, member) for member in range(train.ensemble)]
-            networks, _ = fit_ensemble(
-                data.fit_examples(kept),
-                len(classes),
+            classifier, _ = fit_classifier(
+                data,
+                kept,
+                classes,
+                features,
                 train,
                 seeds,
                 desc=f"train: repeat {repeat + 1} fold {fold + 1}",
             )
-            gate = calibrate_gate([data.clips[i] for i in kept], features.sample_rate, train.gate_margin_db)
-            classifier = SoundClassifier(SoundEnsemble(features, networks), classes, features, gate)
             guesses = predicted_names(classifier, [data.clips[i] for i in held])
             for row, guess in zip(held, guesses, strict=True):
                 answers[row] = guess

@@ -10,7 +10,7 @@ import numpy as np
 import torch
 
 from pipeline.audio.reader import impact_level_db
-from training.checkpoint import check_expectations, load_checkpoint
+from training.checkpoint import FOLDS_FORMAT, check_expectations, load_checkpoint
 from training.features import FeatureConfig, fit_window
 from training.model import SoundCNN, SoundEnsemble
 
@@ -44,13 +44,23 @@ class SoundClassifier:
         content = load_checkpoint(Path(path))
         if expect:
             check_expectations(Path(path), content, expect)
+        return cls.from_state(content, content)
+
+    @classmethod
+    def from_state(cls, content: dict[str, Any], state: dict[str, Any]) -> SoundClassifier:
+        """The ensemble of `state` ("members", "gate_db") with the classes, features and architecture
+        of the checkpoint `content` it belongs to."""
         features = FeatureConfig(**content["features"])
         members = []
-        for state in content["members"]:
+        for weights in state["members"]:
             member = SoundCNN(len(content["classes"]), **content["architecture"])
-            member.load_state_dict(state)
+            member.load_state_dict(weights)
             members.append(member)
-        return cls(SoundEnsemble(features, members), content["classes"], features, content["gate_db"])
+        return cls(SoundEnsemble(features, members), content["classes"], features, state["gate_db"])
+
+    def state(self) -> dict[str, Any]:
+        """What `from_state` needs besides the checkpoint's shared fields: member weights and gate."""
+        return {"members": [member.state_dict() for member in self.model.members], "gate_db": self.gate_db}
 
     def is_silent(self, audio: np.ndarray) -> bool:
         """True when the clip holds no impact louder than the gate."""
@@ -62,8 +72,11 @@ class SoundClassifier:
         with torch.inference_mode():
             return self.model(torch.from_numpy(windows)).numpy()
 
-    def predict_many(self, clips: list[np.ndarray]) -> list[SoundPrediction]:
-        """Predictions for several clips in one batch."""
+    def predict_many(
+        self, clips: list[np.ndarray], clip_ids: list[str] | None = None
+    ) -> list[SoundPrediction]:
+        """Predictions for several clips in one batch (`clip_ids` is accepted and ignored, as by
+        `OutOfFoldClassifier.predict_many`, so that either classifier can be passed)."""
         for clip in clips:
             if np.ndim(clip) != 1 or np.size(clip) == 0:
                 raise ValueError(f"expected non-empty mono audio (1-D array), got shape {np.shape(clip)}")
@@ -78,11 +91,66 @@ class SoundClassifier:
             )
         return predictions
 
-    def predict(self, audio: np.ndarray) -> SoundPrediction:
-        """The material heard in one mono float32 clip at `sample_rate`."""
+    def predict(self, audio: np.ndarray, clip_id: str | None = None) -> SoundPrediction:
+        """The material heard in one mono float32 clip at `sample_rate` (`clip_id` is ignored)."""
         return self.predict_many([audio])[0]
 
     def silent_prediction(self) -> SoundPrediction:
         probabilities = dict.fromkeys(self.classes, 0.0)
         probabilities[NO_CLEAR_IMPACT] = 1.0
         return SoundPrediction(material=None, probabilities=probabilities)
+
+
+class OutOfFoldClassifier:
+    """Cross-validation fold models over the non-test clips (`models/sound_folds.pt`).
+
+    Each clip of the train and val splits was held out by exactly one fold, whose ensemble (trained
+    like the final model on the other folds' clips and their copies) classifies it: the answers are
+    those of a classifier that never heard the clip. Test clips were used by no fold and are refused.
+    """
+
+    def __init__(self, folds: list[SoundClassifier], fold_of: dict[str, int], path: Path):
+        self.folds = folds
+        self.fold_of = dict(fold_of)
+        self.path = Path(path)
+        self.clip_ids = frozenset(self.fold_of)
+        self.classes = folds[0].classes
+        self.sample_rate = folds[0].sample_rate
+        self.clip_seconds = folds[0].clip_seconds
+
+    @classmethod
+    def load(cls, path: str | Path, expect: dict[str, Any] | None = None) -> OutOfFoldClassifier:
+        """Load `path`; with `expect`, refuse a checkpoint whose fields differ (ValueError naming them)."""
+        content = load_checkpoint(Path(path), FOLDS_FORMAT)
+        if expect:
+            check_expectations(Path(path), content, expect)
+        folds = [SoundClassifier.from_state(content, state) for state in content["folds"]]
+        return cls(folds, content["fold_of"], Path(path))
+
+    def fold(self, clip_id: str) -> int:
+        """The fold that held `clip_id` out; a clip no fold held out is a ValueError."""
+        if clip_id not in self.fold_of:
+            raise ValueError(
+                f"{self.path} has no fold model that held out clip {clip_id!r}: it classifies only the "
+                f"{len(self.fold_of)} train and val clips it was made from (a test clip, or a clip of "
+                "another manifest, was never held out)"
+            )
+        return self.fold_of[clip_id]
+
+    def predict_many(self, clips: list[np.ndarray], clip_ids: list[str]) -> list[SoundPrediction]:
+        """Each clip classified by the fold model that held its clip id out, one batch per fold."""
+        if len(clips) != len(clip_ids):
+            raise ValueError(f"got {len(clips)} clips but {len(clip_ids)} clip ids")
+        folds = [self.fold(clip_id) for clip_id in clip_ids]
+        predictions: list[SoundPrediction | None] = [None] * len(clips)
+        for fold in sorted(set(folds)):
+            rows = [row for row, f in enumerate(folds) if f == fold]
+            for row, prediction in zip(
+                rows, self.folds[fold].predict_many([clips[r] for r in rows]), strict=True
+            ):
+                predictions[row] = prediction
+        return [p for p in predictions if p is not None]
+
+    def predict(self, audio: np.ndarray, clip_id: str) -> SoundPrediction:
+        """The material heard in one clip, by the fold model that held `clip_id` out."""
+        return self.predict_many([audio], [clip_id])[0]
