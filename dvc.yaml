@@ -42,6 +42,7 @@ stages:
       - audio.sample_rate
       - audio.materials
       - train
+      - shift
     outs:
       - models/sound.pt
       - models/sound_folds.pt   # out-of-fold models over the train + val clips (calibration, demonstrations)
@@ -54,8 +55,14 @@ stages:
           x: predicted
           y: actual
           title: Sound classifier confusion (cross-validation, pooled over folds and repeats)
+      - plots/sound_shift.csv:
+          template: bar_horizontal
+          x: accuracy
+          y: condition
+          title: Sound classifier held-out accuracy under session shifts (CV folds)
       - plots/sound_curves.png
       - plots/sound_confusion.png
+      - plots/sound_shift.png
 
   calibrate:
     cmd: matcha calibrate

@@ -36,6 +36,10 @@ train:
   n_mels: 64
   n_fft: 1024
   hop_length: 320         # 21 frames per 0.4 s window: half the training compute of hop 160
+  window: inside          # inside: a window running past the clip's end is moved back into it;
+                          # at_impact: it stays at the impact (padded with silence)
+  top_db: 80              # dynamic range of the log-mel input below its maximum ...
+  floor: batch            # ... of each clip (clip) or, as models were trained before, of the batch
   channels: [16, 32, 64, 64]   # conv blocks of the CNN
   dropout: 0.3
   epochs: 30              # fixed (no early stopping), so that the cross-validation measures the same recipe
@@ -48,6 +52,20 @@ train:
   cv: {folds: 5, repeats: 3}   # stratified, grouped k-fold over every clip: the headline accuracy
   gate_margin_db: 20      # "no clear impact" below the quietest train clip's level minus this
   threads: 1              # torch threads; on 2 shared cores a second thread made training 2-3x slower
+  workers: 2              # processes fitting the ensembles (CV folds, out-of-fold, final) side by side;
+                          # no weight depends on it, and the checkpoints do not record it
+
+shift:                    # session-shift evaluation: every held-out clip as a new session would deliver it
+  versions: 4             # shifted versions per clip and condition (seeded: the same for every recipe)
+  rt60_s: [0.1, 0.5]      # reverb: a synthetic room of this reverberation time ...
+  drr_db: [0, 12]         # ... and direct-to-reverberant ratio
+  eq_db: 9                # eq: low shelf, high shelf and a peak, each boosting or cutting by up to this
+  denoise_db: -20         # background: the clip's own background attenuated by up to this, then ...
+  background_db: [-6, 6]  # ... another material's, at its own level to the impact, moved by this
+  gain_db: [-12, 6]       # gain (clipped at full scale)
+  lead_s: [0, 0.3]        # position: the impact this far into the clip (its lead replaced by background)
+  clip_s: [0.3, 0.9]      # length: the clip cut or extended with background to this length ...
+  min_tail_s: 0.15        # ... keeping at least this after the impact (every shipped clip holds 0.18 s)
 
 calibrate:
   objects_per_material: 24   # sampled objects per material, each knocked, touched and weighed

@@ -1,8 +1,10 @@
-"""Benchmark of the sound part: stage wall times, cross-validated accuracy, predict latency, ablation.
+"""Benchmark of the sound part: stage wall times, cross-validated and session-shift accuracy,
+predict latency, the old / current / new recipe comparison (nested CV included), ablation.
 
     python -m benchmarks.sound                         # the params.yaml recipe, split seed from params
-    python -m benchmarks.sound --split-seeds 1 2 3     # also the cross-validated figure for other seeds
-    python -m benchmarks.sound --ablation --repeats 1  # what each training trick buys (CV only)
+    python -m benchmarks.sound --compare               # old, current and new recipe: the table of issue 20
+    python -m benchmarks.sound --compare --split-seeds 1 2   # ... with final models of fewer split seeds
+    python -m benchmarks.sound --ablation              # what each part of the recipe buys (CV only)
     python -m benchmarks.sound --latency models/sound.pt   # predict latency of a trained model only
 
 Works in a temporary folder; nothing in the repository is touched. Prints one line per figure.
@@ -11,6 +13,7 @@ Works in a temporary folder; nothing in the repository is touched. Prints one li
 from __future__ import annotations
 
 import argparse
+import copy
 import dataclasses
 import tempfile
 import time
@@ -19,19 +22,59 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pandas as pd
 import torch
+import yaml
 
 from pipeline.audio.augment import augment_dataset
 from pipeline.audio.manifest import MANIFEST_FILE, load_decoded, read_manifest
 from pipeline.audio.prepare import prepare_dataset
-from pipeline.params import CrossValidation, Params, TrainParams, load_params
+from pipeline.params import Params, load_params, params_from_mapping
 from pipeline.paths import DATASET_DIR
 from training.crossval import cross_validate
 from training.data import class_order, load_clip_set
+from training.evaluation import predicted_names
 from training.features import FeatureConfig
+from training.nested import Candidate, nested_cross_validate
 from training.predict import SoundClassifier
-from training.train import run_training
+from training.recipe import fit_classifiers
+from training.shift import SESSION, ShiftedClips
+from training.train import final_job, run_training
 
+SPEC_AUGMENT = {"p": 0.8, "freq_masks": 2, "max_bands": 8, "time_masks": 2, "max_frames": 6}
+# The recipes of issue 20, as changes to params.yaml (which holds the new one). "current" is the
+# recipe of commit 09a6579 (hop 320, SpecAugment, mixup, 2 networks), "old" the one before it
+# (a5490e8: hop 160, 40 epochs, 1 network); both trained before the session-shift augmentations
+# and the per-clip log-mel floor existed.
+BEFORE_ISSUE_20 = {
+    "augment": {"reverb": None, "equaliser": None, "background": None},
+    "train": {"floor": "batch", "top_db": 80.0, "crops": 1},
+}
+RECIPES: dict[str, dict[str, Any]] = {
+    "old": {
+        "augment": BEFORE_ISSUE_20["augment"],
+        "train": {
+            **BEFORE_ISSUE_20["train"],
+            "hop_length": 160,
+            "epochs": 40,
+            "ensemble": 1,
+            "spec_augment": None,
+            "mixup": None,
+        },
+    },
+    "current": {
+        "augment": BEFORE_ISSUE_20["augment"],
+        "train": {
+            **BEFORE_ISSUE_20["train"],
+            "hop_length": 320,
+            "epochs": 30,
+            "ensemble": 2,
+            "spec_augment": SPEC_AUGMENT,
+            "mixup": {"p": 0.5, "alpha": 0.4},
+        },
+    },
+    "new": {},
+}
 # Cumulative steps of the ablation: each row switches on one more part of the params.yaml recipe.
 ABLATION: list[tuple[str, dict[str, Any]]] = [
     ("plain CNN (no SpecAugment, no mixup, 1 network)", {"spec_augment": None, "mixup": None, "ensemble": 1}),
@@ -46,6 +89,16 @@ def timed(label: str, action: Callable[[], Any]) -> Any:
     value = action()
     print(f"{label}: {time.perf_counter() - started:.1f} s")
     return value
+
+
+def recipe_params(params_path: Path, name: str, seed: int) -> Params:
+    """params.yaml with the changes of recipe `name` and `seed` as the split (and every other) seed."""
+    document = yaml.safe_load(params_path.read_text(encoding="utf-8"))
+    for section, changes in RECIPES[name].items():
+        for key, value in changes.items():
+            document[section][key] = copy.deepcopy(value)
+    document["seed"] = seed
+    return params_from_mapping(document, source=f"{params_path} with recipe {name!r}")
 
 
 def predict_latency_ms(model_path: Path, clips: list[np.ndarray], repeats: int) -> tuple[float, float, float]:
@@ -64,49 +117,42 @@ def predict_latency_ms(model_path: Path, clips: list[np.ndarray], repeats: int) 
     return float(np.mean(samples)), float(np.percentile(samples, 95)), cpu_ms
 
 
-def prepared(params: Params, split_seed: int, root: Path) -> tuple[Path, Any]:
-    """Prepare and augment the clips with `split_seed` into `root`; returns the dataset and manifest."""
-    dataset = root / f"dataset-{split_seed}"
-    manifest = timed(
-        "prepare time",
-        lambda: (
-            prepare_dataset(
-                params.audio.source, dataset, params.audio, params.split, split_seed, False
-            ).manifest
-        ),
-    )
-    timed(
-        "augment time",
-        lambda: augment_dataset(manifest, dataset, params.augment, params.audio.sample_rate, split_seed),
-    )
+def prepared(params: Params, root: Path, label: str = "") -> tuple[Path, pd.DataFrame]:
+    """Prepare and augment the clips with `params` (its seed is the split seed) into `root`."""
+    dataset = root / f"dataset-{params.seed}{label}"
+    manifest = prepare_dataset(
+        params.audio.source, dataset, params.audio, params.split, params.seed, False
+    ).manifest
+    augment_dataset(manifest, dataset, params.augment, params.audio.sample_rate, params.seed)
     return dataset, manifest
 
 
-def run_once(params: Params, split_seed: int, root: Path, latency: bool) -> float:
-    """The whole train stage with `split_seed`; returns the cross-validated accuracy."""
-    params = dataclasses.replace(params, seed=split_seed)
-    print(f"== split seed {split_seed}")
-    dataset, _ = prepared(params, split_seed, root)
-    model = root / f"sound-{split_seed}.pt"
+def run_once(params: Params, root: Path) -> None:
+    """The whole train stage with params.yaml, timed, with its figures and predict's latency."""
+    dataset, _ = timed("prepare + augment time", lambda: prepared(params, root))
+    model = root / "sound.pt"
     run = run_training(dataset, model, root / "folds.pt", root / "metrics.json", root / "plots", params)
-    seconds = run.seconds
+    seconds = ", ".join(f"{name} {value:.1f}" for name, value in run.seconds.items())
     print(
-        f"train time (train.threads={params.train.threads}): {sum(seconds.values()):.1f} s "
-        f"(load {seconds['load']:.1f}, cross-validation {seconds['cross_validation']:.1f}, "
-        f"final {seconds['final']:.1f})"
+        f"train time (train.workers={params.train.workers}, threads={params.train.threads}): "
+        f"{sum(run.seconds.values()):.1f} s ({seconds})"
     )
-    cv = run.metrics["cv"]
-    repeats = ", ".join(f"{a:.4f}" for a in cv["repeat_accuracy"])
+    metrics, cv = run.metrics, run.metrics["cv"]
     print(
         f"cross-validated accuracy: {cv['accuracy']:.4f} [{cv['ci_low']:.4f}, {cv['ci_high']:.4f}] "
-        f"({cv['folds']}-fold x {cv['repeats']}, repeats {repeats})"
+        f"({cv['folds']}-fold x {cv['repeats']})"
     )
-    print("per-class recall: " + ", ".join(f"{k} {v:.3f}" for k, v in cv["per_class_recall"].items()))
-    test = run.metrics["test"]
-    print(f"final model test accuracy: {test['accuracy']:.4f} ({test['n_clips']} real test clips)")
-    if latency:
-        print_latency(model, dataset)
-    return cv["accuracy"]
+    print(
+        f"session-shift accuracy: {metrics['shift_accuracy']:.4f} "
+        f"[{metrics['shift_ci_low']:.4f}, {metrics['shift_ci_high']:.4f}]"
+    )
+    for condition, figures in metrics["shift"]["conditions"].items():
+        print(f"  {condition}: {figures['accuracy']:.4f}")
+    print(
+        f"final model test accuracy: {metrics['test_accuracy']:.4f} "
+        f"({metrics['test']['n_clips']} real test clips)"
+    )
+    print_latency(model, dataset)
 
 
 def print_latency(model: Path, dataset: Path) -> None:
@@ -121,37 +167,137 @@ def print_latency(model: Path, dataset: Path) -> None:
     )
 
 
-def run_ablation(params: Params, root: Path) -> None:
-    """The cross-validated accuracy of each step of ABLATION (no final model)."""
+def shifted_clips(data: Any, params: Params) -> ShiftedClips:
+    manifest = data.manifest
+    return ShiftedClips.of(
+        data.clips,
+        list(manifest["material"]),
+        list(manifest["clip_id"]),
+        params.audio.sample_rate,
+        params.shift,
+        params.seed,
+    )
+
+
+def candidates_for(params_path: Path, seed: int, root: Path) -> list[Candidate]:
+    """Each recipe with its own clips and copies for split seed `seed`."""
+    candidates, datasets = [], {}
+    for name in RECIPES:
+        params = recipe_params(params_path, name, seed)
+        key = repr(params.augment)
+        if key not in datasets:
+            datasets[key] = prepared(params, root, f"-{len(datasets)}")
+        dataset, manifest = datasets[key]
+        classes = class_order(manifest, list(params.audio.materials))
+        features = FeatureConfig.from_params(params.audio.sample_rate, params.train)
+        data = load_clip_set(manifest, dataset, classes, features, use_augmented=True)
+        candidates.append(Candidate(name, data, features, params.train))
+    return candidates
+
+
+def percent(figure: dict[str, float]) -> str:
+    return f"{100 * figure['accuracy']:.1f}% [{100 * figure['ci_low']:.1f}, {100 * figure['ci_high']:.1f}]"
+
+
+def run_compare(params_path: Path, params: Params, split_seeds: list[int], root: Path, workers: int) -> None:
+    """The old, current and new recipes: plain CV, session-shift CV and nested CV on the split seed
+    of params.yaml, then each recipe's final model per split seed under the session shift."""
     torch.set_num_threads(params.train.threads)
-    dataset, manifest = prepared(params, params.seed, root)
+    candidates = candidates_for(params_path, params.seed, root)
+    classes = class_order(candidates[0].data.manifest, list(params.audio.materials))
+    shifted = shifted_clips(candidates[0].data, params)
+    started = time.perf_counter()
+    report = nested_cross_validate(candidates, classes, shifted, params.train.cv.folds, params.seed, workers)
+    print(
+        f"nested CV time: {time.perf_counter() - started:.0f} s "
+        f"({len(candidates)} recipes, {workers} workers)"
+    )
+    nested = report["nested"]
+    print(
+        f"\n{report['folds']}-fold CV over {report['n_clips']} clips, split and fold seed {params.seed}; "
+        "intervals Wilson 95%, one count per clip"
+    )
+    print("| recipe | plain CV | nested CV (how it is chosen) | session-shift CV |")
+    print("|---|---|---|---|")
+    rule = {"old": None, "current": "cv", "new": "shift"}
+    for name, figures in report["candidates"].items():
+        chosen = rule.get(name)
+        nested_text = (
+            "— (not chosen among others: = plain CV)"
+            if chosen is None
+            else f"{percent(nested[chosen]['plain'])} (by {'plain' if chosen == 'cv' else 'shift'} CV; shift "
+            f"{percent(nested[chosen]['shift'])}; chose {', '.join(nested[chosen]['chosen'])})"
+        )
+        print(f"| {name} | {percent(figures['plain'])} | {nested_text} | {percent(figures['shift'])} |")
+    if not split_seeds:
+        return
+    print(
+        "\nfinal models (train split only) per split seed: session-shift accuracy on the val + test clips "
+        f"({params.shift.versions} shifted versions each), plain test accuracy"
+    )
+    rows = {name: [] for name in RECIPES}
+    for seed in split_seeds:
+        seeded = candidates_for(params_path, seed, root / f"split-{seed}")
+        seed_params = recipe_params(params_path, "new", seed)
+        held_shift = shifted_clips(seeded[0].data, seed_params)
+        jobs = [final_job(c.data, c.features, c.train, seed) for c in seeded]
+        fitted = fit_classifiers(jobs, classes, workers, f"split seed {seed}: final models")
+        for candidate, result in zip(seeded, fitted, strict=True):
+            data = candidate.data
+            held = np.flatnonzero(data.manifest["split"].to_numpy() != "train")
+            test = data.rows("test")
+            share = held_shift.accuracy(result.classifier, held, data.materials(held))[SESSION]
+            plain = np.mean(
+                np.array(predicted_names(result.classifier, [data.clips[i] for i in test]))
+                == np.array(data.materials(test))
+            )
+            rows[candidate.name].append((seed, float(share.mean()), len(held), float(plain), len(test)))
+    print("| recipe | " + " | ".join(f"seed {s}" for s in split_seeds) + " | mean | worst |")
+    print("|---|" + "---|" * (len(split_seeds) + 2))
+    for name, values in rows.items():
+        shares = [v[1] for v in values]
+        cells = [f"{100 * v[1]:.1f}% (test {100 * v[3]:.0f}%)" for v in values]
+        print(
+            f"| {name} | "
+            + " | ".join(cells)
+            + f" | {100 * np.mean(shares):.1f}% | {100 * min(shares):.1f}% |"
+        )
+
+
+def run_ablation(params: Params, root: Path) -> None:
+    """The cross-validated and session-shift accuracy of each step of ABLATION (no final model)."""
+    torch.set_num_threads(params.train.threads)
+    dataset, manifest = prepared(params, root)
     classes = class_order(manifest, list(params.audio.materials))
     features = FeatureConfig.from_params(params.audio.sample_rate, params.train)
     data = load_clip_set(manifest, dataset, classes, features, use_augmented=True)
+    shifted = shifted_clips(data, params)
     rows = []
     for label, overrides in ABLATION:
-        train: TrainParams = dataclasses.replace(params.train, **overrides)
+        train = dataclasses.replace(params.train, **overrides)
         started = time.perf_counter()
-        cv = cross_validate(data, classes, features, train, params.seed).summary(classes)
-        rows.append((label, cv, time.perf_counter() - started))
-    print("| step | CV accuracy [95% CI] | metal / glass / ceramic / plastic recall | CV time |")
-    print("|---|---|---|---|")
-    for label, cv, seconds in rows:
-        recall = " / ".join(f"{100 * v:.1f}" for v in cv["per_class_recall"].values())
-        print(
-            f"| {label} | {100 * cv['accuracy']:.1f}% [{100 * cv['ci_low']:.1f}, {100 * cv['ci_high']:.1f}] "
-            f"| {recall} | {seconds:.0f} s |"
+        cv = cross_validate(data, classes, features, train, params.seed, shifted)
+        rows.append(
+            (label, cv.summary(classes), cv.shift_summary(classes)[SESSION], time.perf_counter() - started)
         )
+    print("| step | CV accuracy [95% CI] | session-shift accuracy [95% CI] | CV time |")
+    print("|---|---|---|---|")
+    for label, cv, shift, seconds in rows:
+        print(f"| {label} | {percent(cv)} | {percent(shift)} | {seconds:.0f} s |")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--params", default="params.yaml")
+    parser.add_argument("--params", type=Path, default=Path("params.yaml"))
+    parser.add_argument("--compare", action="store_true", help="old / current / new recipe table (issue 20)")
     parser.add_argument(
-        "--split-seeds", type=int, nargs="*", default=[], help="extra split seeds to retrain on"
+        "--split-seeds",
+        type=int,
+        nargs="*",
+        default=[1, 2, 3, 4, 5],
+        help="split seeds of --compare's final models",
     )
     parser.add_argument("--ablation", action="store_true", help="only the ablation table (cross-validation)")
-    parser.add_argument("--repeats", type=int, help="override train.cv.repeats (fewer: faster, coarser)")
     parser.add_argument(
         "--latency", type=Path, metavar="MODEL", help="only time predict with this checkpoint"
     )
@@ -160,20 +306,13 @@ def main() -> None:
     if args.latency:
         print_latency(args.latency, DATASET_DIR)
         return
-    if args.repeats:
-        cv = CrossValidation(folds=params.train.cv.folds, repeats=args.repeats)
-        params = dataclasses.replace(params, train=dataclasses.replace(params.train, cv=cv))
     with tempfile.TemporaryDirectory(prefix="matcha-sound-bench-") as folder:
-        if args.ablation:
+        if args.compare:
+            run_compare(args.params, params, args.split_seeds, Path(folder), params.train.workers)
+        elif args.ablation:
             run_ablation(params, Path(folder))
-            return
-        accuracies = [run_once(params, params.seed, Path(folder), latency=True)]
-        accuracies += [run_once(params, seed, Path(folder), latency=False) for seed in args.split_seeds]
-    if len(accuracies) > 1:
-        print(
-            f"cross-validated accuracy over {len(accuracies)} split seeds: "
-            f"mean {np.mean(accuracies):.4f}, min {min(accuracies):.4f}"
-        )
+        else:
+            run_once(params, Path(folder))
 
 
 if __name__ == "__main__":

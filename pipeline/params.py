@@ -203,6 +203,50 @@ class Speed:
 
 
 @dataclass(frozen=True)
+class Reverb:
+    """A synthetic room: reverberation time and direct-to-reverberant ratio drawn in the ranges."""
+
+    p: float
+    rt60_s: tuple[float, float]
+    drr_db: tuple[float, float]
+
+    def __post_init__(self) -> None:
+        _probability(self.p, "p")
+        _ordered_range(self.rt60_s, "rt60_s")
+        _ordered_range(self.drr_db, "drr_db")
+        _require(self.rt60_s[0] > 0, "rt60_s", "must be positive")
+
+
+@dataclass(frozen=True)
+class Equaliser:
+    """A microphone's response: low shelf, high shelf and one peak, each boosting or cutting by up to `db`."""
+
+    p: float
+    db: float
+
+    def __post_init__(self) -> None:
+        _probability(self.p, "p")
+        _at_least(self.db, 0.0, "db")
+
+
+@dataclass(frozen=True)
+class BackgroundNoise:
+    """Another noise floor: the clip's own background attenuated by up to `-denoise_db`, then
+    coloured noise (spectral slope `slope_db` per octave) at `relative_db` to the impact level."""
+
+    p: float
+    relative_db: tuple[float, float]
+    slope_db: tuple[float, float]
+    denoise_db: float
+
+    def __post_init__(self) -> None:
+        _probability(self.p, "p")
+        _ordered_range(self.relative_db, "relative_db")
+        _ordered_range(self.slope_db, "slope_db")
+        _require(self.denoise_db <= 0, "denoise_db", f"must be 0 or negative, got {self.denoise_db}")
+
+
+@dataclass(frozen=True)
 class AugmentParams:
     """Augmented copies of every labelled clip; a transform left out (or null) is not applied."""
 
@@ -214,6 +258,9 @@ class AugmentParams:
     polarity: Polarity | None = None
     band_filter: BandFilter | None = None
     speed: Speed | None = None
+    reverb: Reverb | None = None
+    equaliser: Equaliser | None = None
+    background: BackgroundNoise | None = None
 
     def __post_init__(self) -> None:
         _at_least(self.copies, 0, "copies")
@@ -268,6 +315,11 @@ class TrainParams:
     n_mels: int = 64
     n_fft: int = 1024
     hop_length: int = 160
+    window: Literal["inside", "at_impact"] = "inside"  # at_impact: never moved off the impact (padded)
+    top_db: float = 80.0  # dynamic range of the log-mel input below its maximum
+    floor: Literal["batch", "clip"] = (
+        "batch"  # whose maximum: each clip's, or (as trained before) the batch's
+    )
     channels: tuple[int, ...] = (16, 32, 64, 64)
     dropout: float = 0.3
     epochs: int = 40
@@ -280,17 +332,45 @@ class TrainParams:
     cv: CrossValidation = field(default_factory=CrossValidation)
     gate_margin_db: float = 20.0
     threads: int = 1
+    workers: int = 1  # processes training the ensembles (no result depends on it)
 
     def __post_init__(self) -> None:
-        for name in ("clip_seconds", "n_mels", "n_fft", "hop_length", "learning_rate"):
+        for name in ("clip_seconds", "n_mels", "n_fft", "hop_length", "learning_rate", "top_db"):
             _positive(getattr(self, name), name)
         _at_least(self.pre_onset_s, 0.0, "pre_onset_s")
         _require(self.pre_onset_s < self.clip_seconds, "pre_onset_s", "must be shorter than clip_seconds")
         _require(len(self.channels) > 0 and min(self.channels) > 0, "channels", "must be positive widths")
         _require(0.0 <= self.dropout < 1.0, "dropout", f"must be in [0, 1), got {self.dropout}")
-        for name in ("epochs", "batch_size", "ensemble", "threads"):
+        for name in ("epochs", "batch_size", "ensemble", "threads", "workers"):
             _at_least(getattr(self, name), 1, name)
         _at_least(self.weight_decay, 0.0, "weight_decay")
+
+
+@dataclass(frozen=True)
+class ShiftParams:
+    """The session-shift evaluation of held-out clips (`shift`; training.shift says what each does)."""
+
+    versions: int = 4  # shifted versions of each held-out clip per condition
+    rt60_s: tuple[float, float] = (0.1, 0.5)
+    drr_db: tuple[float, float] = (0.0, 12.0)
+    eq_db: float = 9.0
+    denoise_db: float = -20.0
+    background_db: tuple[float, float] = (-6.0, 6.0)
+    gain_db: tuple[float, float] = (-12.0, 6.0)
+    lead_s: tuple[float, float] = (0.0, 0.3)
+    clip_s: tuple[float, float] = (0.3, 0.9)
+    min_tail_s: float = 0.15  # a cut clip keeps at least this much after its impact
+
+    def __post_init__(self) -> None:
+        _at_least(self.versions, 1, "versions")
+        for name in ("rt60_s", "drr_db", "background_db", "gain_db", "lead_s", "clip_s"):
+            _ordered_range(getattr(self, name), name)
+        _require(self.rt60_s[0] > 0, "rt60_s", "must be positive")
+        _require(self.lead_s[0] >= 0, "lead_s", "must not be negative")
+        _require(self.clip_s[0] > 0, "clip_s", "must be positive")
+        _at_least(self.min_tail_s, 0.0, "min_tail_s")
+        _at_least(self.eq_db, 0.0, "eq_db")
+        _require(self.denoise_db <= 0, "denoise_db", f"must be 0 or negative, got {self.denoise_db}")
 
 
 @dataclass(frozen=True)
@@ -546,6 +626,7 @@ class Params:
     split: SplitParams = field(default_factory=SplitParams)
     augment: AugmentParams = field(default_factory=AugmentParams)
     train: TrainParams = field(default_factory=TrainParams)
+    shift: ShiftParams = field(default_factory=ShiftParams)
     calibrate: CalibrateParams = field(default_factory=CalibrateParams)
     world: WorldParams = field(default_factory=WorldParams)
     agent: AgentParams = field(default_factory=AgentParams)

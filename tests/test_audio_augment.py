@@ -10,16 +10,20 @@ import pandas as pd
 import pytest
 from helpers_audio import project_params, write_source
 
+from pipeline.audio.acoustics import background_level_db
 from pipeline.audio.augment import augment_clip, augment_dataset, load_augmented
 from pipeline.audio.prepare import prepare_dataset
 from pipeline.params import (
     AugmentParams,
+    BackgroundNoise,
     BandFilter,
+    Equaliser,
     Gain,
     Noise,
     ParamsError,
     Polarity,
     RandomCrop,
+    Reverb,
     Speed,
     TimeShift,
     params_from_mapping,
@@ -34,6 +38,9 @@ TRANSFORM_TYPES = {
     "polarity": Polarity,
     "band_filter": BandFilter,
     "speed": Speed,
+    "reverb": Reverb,
+    "equaliser": Equaliser,
+    "background": BackgroundNoise,
 }
 
 
@@ -134,6 +141,35 @@ def test_noise_is_added_at_the_recorded_snr_and_band_filter_keeps_the_band():
     assert spectrum[(freqs > 500) & (freqs < 2500)].mean() > 5 * spectrum[freqs > 6000].mean()
 
 
+def test_session_transforms_change_room_microphone_and_noise_floor_as_recorded():
+    audio = impulse_clip()
+    dry = audio * np.exp(-40 * np.arange(audio.size) / RATE).astype(np.float32)  # dies away in 0.2 s
+    out, (step,) = augment_clip(
+        dry, RATE, only("reverb", rt60_s=(0.3, 0.3), drr_db=(0, 0)), np.random.default_rng(7)
+    )
+    assert step["rt60_s"] == 0.3 and out.size == dry.size
+    late = slice(round(0.25 * RATE), dry.size)  # the dry clip has died away there, the room has not
+    assert np.mean(out[late].astype(float) ** 2) > 100 * np.mean(dry[late].astype(float) ** 2)
+
+    out, (step,) = augment_clip(audio, RATE, only("equaliser", db=6.0), np.random.default_rng(8))
+    assert set(step) == {
+        "transform",
+        "low_hz",
+        "low_db",
+        "high_hz",
+        "high_db",
+        "peak_hz",
+        "peak_db",
+        "peak_q",
+    }
+    assert all(abs(step[k]) <= 6.0 for k in ("low_db", "high_db", "peak_db")) and not np.allclose(out, audio)
+
+    config = only("background", relative_db=(-30, -30), slope_db=(-3, -3), denoise_db=-20)
+    out, (step,) = augment_clip(audio, RATE, config, np.random.default_rng(9))
+    assert step == {"transform": "background", "slope_db": -3.0, "relative_db": -30.0}
+    assert background_level_db(out, RATE) == pytest.approx(-30, abs=3)  # the dry clip's floor is silence
+
+
 def test_unknown_transform_is_an_error_naming_it():
-    with pytest.raises(ParamsError, match=r"augment\.reverb is not a parameter"):
-        params_from_mapping({"seed": 1, "audio": {"source": "clips"}, "augment": {"reverb": {"p": 0.5}}})
+    with pytest.raises(ParamsError, match=r"augment\.echo is not a parameter"):
+        params_from_mapping({"seed": 1, "audio": {"source": "clips"}, "augment": {"echo": {"p": 0.5}}})

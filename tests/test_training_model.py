@@ -21,8 +21,14 @@ from pipeline.cli import main
 from pipeline.params import CrossValidation
 from pipeline.perception.vocabulary import NO_CLEAR_IMPACT
 from pipeline.stats import wilson_interval
+from training.crossval import cross_validate
+from training.data import load_clip_set
 from training.evaluation import calibrate_gate
+from training.features import FeatureConfig
+from training.fitting import log_mel_inputs
+from training.nested import Candidate, nested_cross_validate
 from training.predict import OutOfFoldClassifier, SoundClassifier
+from training.shift import CONDITIONS, SESSION, ShiftedClips
 from training.train import run_training
 
 SHORT_TRAINING = {
@@ -31,6 +37,7 @@ SHORT_TRAINING = {
     "batch_size": 16,
     "ensemble": 2,
     "cv": CrossValidation(folds=3, repeats=2),
+    "workers": 1,
 }
 CLASSES = ["metal", "glass", "ceramic", "plastic"]
 OUTPUTS = (
@@ -84,6 +91,29 @@ def test_cross_validated_accuracy_covers_every_clip_with_its_interval(trained):
     assert metrics["cv_accuracy"] > majority + 0.1
 
 
+def test_session_shift_figures_score_every_held_out_clip_under_every_condition(trained):
+    metrics = json.loads((trained["root"] / "metrics.json").read_text())
+    conditions = metrics["shift"]["conditions"]
+    assert (
+        list(conditions) == list(CONDITIONS)
+        and metrics["shift"]["versions"] == trained["params"].shift.versions
+    )
+    session = conditions[SESSION]
+    assert (metrics["shift_accuracy"], metrics["shift_ci_low"], metrics["shift_ci_high"]) == (
+        session["accuracy"],
+        session["ci_low"],
+        session["ci_high"],
+    )
+    assert session["ci_low"] <= session["accuracy"] <= session["ci_high"]
+    low, high = wilson_interval(session["accuracy"] * 64, 64)  # one count per clip, not per version
+    assert (session["ci_low"], session["ci_high"]) == pytest.approx((low, high))
+    assert set(session["per_class_recall"]) == set(CLASSES)
+    assert set(metrics["test_shift"]) == set(CONDITIONS)
+    table = pd.read_csv(trained["root"] / "plots" / "sound_shift.csv")
+    assert table["condition"].tolist() == ["none (plain CV)", *CONDITIONS]
+    assert table["accuracy"].iloc[0] == metrics["cv_accuracy"]
+
+
 def test_final_model_is_trained_on_the_train_split_and_scored_on_val_and_test(trained):
     metrics = json.loads((trained["root"] / "metrics.json").read_text())
     train_split = trained["manifest"].query("split == 'train'")
@@ -103,13 +133,18 @@ def test_plot_files_hold_the_curves_and_the_pooled_confusion(trained):
     assert list(confusion.columns) == ["actual", "predicted"] and len(confusion) == 2 * 64
     expected = trained["manifest"]["material"].value_counts() * 2
     assert confusion["actual"].value_counts().sort_index().equals(expected.sort_index())
-    for name in ("sound_curves.png", "sound_confusion.png"):
+    for name in ("sound_curves.png", "sound_confusion.png", "sound_shift.png"):
         assert (trained["root"] / "plots" / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-def test_training_again_writes_the_same_bytes(trained, tmp_path):
-    again = train_into(tmp_path, trained["dataset"], trained["params"])
-    assert again.seconds["cross_validation"] > 0  # wall time is reported, but stored nowhere
+def test_training_again_in_two_processes_writes_the_same_bytes(trained, tmp_path):
+    params = trained["params"]
+    again = train_into(
+        tmp_path,
+        trained["dataset"],
+        dataclasses.replace(params, train=dataclasses.replace(params.train, workers=2)),
+    )
+    assert again.seconds["training"] > 0  # wall time is reported, but stored nowhere
     for name in OUTPUTS:
         assert (tmp_path / name).read_bytes() == (trained["root"] / name).read_bytes(), name
 
@@ -235,3 +270,42 @@ def test_out_of_fold_models_refuse_a_test_clip_naming_it_and_the_file(trained):
         OutOfFoldClassifier.load(trained["root"] / "sound.pt")
     final = SoundClassifier.load(trained["root"] / "sound.pt")
     assert final.predict(audio, test_clip) == final.predict(audio)  # one interface, clip id ignored
+
+
+def test_a_clips_input_does_not_depend_on_its_batch_with_the_per_clip_floor(trained):
+    clip = load_decoded(trained["dataset"], trained["manifest"]["clip_id"].iloc[0])
+    tone = np.sin(2 * np.pi * 1000 * np.arange(clip.size) / 16000).astype(np.float32)  # all in one band
+    for floor, alike in (("clip", True), ("batch", False)):
+        train = dataclasses.replace(trained["params"].train, floor=floor, top_db=40.0)
+        features = FeatureConfig.from_params(16000, train)
+        alone, batched = log_mel_inputs([clip], features), log_mel_inputs([clip, tone], features)[:1]
+        assert torch.equal(alone, batched) == alike
+
+
+def test_nested_cross_validation_chooses_inside_and_shares_the_plain_cv_models(trained, tmp_path):
+    params, dataset, manifest = trained["params"], trained["dataset"], trained["manifest"]
+    train = dataclasses.replace(params.train, epochs=2, ensemble=1, cv=CrossValidation(folds=3, repeats=1))
+    features = FeatureConfig.from_params(16000, train)
+    data = load_clip_set(manifest, dataset, CLASSES, features, use_augmented=True)
+    shifted = ShiftedClips.of(
+        data.clips, list(manifest["material"]), list(manifest["clip_id"]), 16000, params.shift, 1
+    )
+    fewer = dataclasses.replace(train, channels=(4, 8))
+    candidates = [Candidate("small", data, features, fewer), Candidate("larger", data, features, train)]
+    report = nested_cross_validate(candidates, CLASSES, shifted, 3, params.seed, workers=1)
+    plain = cross_validate(data, CLASSES, features, train, params.seed, shifted)
+    larger = report["candidates"]["larger"]
+    assert larger["plain"]["accuracy"] == pytest.approx(plain.summary(CLASSES)["accuracy"])
+    assert larger["shift"]["accuracy"] == pytest.approx(plain.shift_summary(CLASSES)["session"]["accuracy"])
+    sizes = np.array(report["fold_sizes"])
+    assert sizes.sum() == 64
+    for criterion in ("cv", "shift"):
+        nested = report["nested"][criterion]
+        for scores, chosen in zip(nested["inner"], nested["chosen"], strict=True):  # ties: the later one
+            assert chosen == ("larger" if scores["larger"] >= scores["small"] else "small")
+        for kind in ("plain", "shift"):
+            by_fold = [
+                report["candidates"][name][f"fold_{kind}"][i] for i, name in enumerate(nested["chosen"])
+            ]
+            assert nested[kind]["accuracy"] == pytest.approx(np.dot(by_fold, sizes) / 64)
+            assert nested[kind]["ci_low"] <= nested[kind]["accuracy"] <= nested[kind]["ci_high"]

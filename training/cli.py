@@ -24,6 +24,10 @@ def run_train(args: argparse.Namespace, params: Params) -> int:
     )
     print(f"  per-class recall: {recall}")
     print(
+        f"session-shift accuracy {metrics['shift_accuracy']:.1%} (95% CI {metrics['shift_ci_low']:.1%}-"
+        f"{metrics['shift_ci_high']:.1%}; the held-out clips as a new recording session would deliver them)"
+    )
+    print(
         f"out-of-fold models (train + val clips, {oof['folds']} folds): {oof['accuracy']:.1%} of "
         f"{oof['n_clips']} held-out clips; written to {args.folds}"
     )

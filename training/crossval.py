@@ -1,4 +1,5 @@
-"""The headline figure of the sound classifier: repeated, stratified, grouped k-fold accuracy.
+"""The headline figures of the sound classifier: repeated, stratified, grouped k-fold accuracy, on
+the held-out clips as they are and under the session shifts of `training.shift`.
 
 Every labelled clip is held out once per repeat; the model of each fold is trained exactly like the
 final one (same epochs, augmentation, ensemble, gate) on the other folds' clips and their
@@ -7,11 +8,10 @@ augmented copies, and scored through the same gate and network as `matcha predic
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from tqdm import tqdm
 
 from pipeline.params import TrainParams
 from training.data import ClipSet
@@ -19,7 +19,8 @@ from training.evaluation import accuracy_interval, predicted_names, score
 from training.features import FeatureConfig
 from training.fitting import member_seed
 from training.folds import stratified_group_folds
-from training.recipe import fit_classifier
+from training.recipe import FitJob, Fitted, fit_classifiers
+from training.shift import ShiftedClips
 
 
 @dataclass(frozen=True)
@@ -31,6 +32,7 @@ class CrossValidation:
     actual: list[str]
     predicted: list[str]
     fold_accuracy: list[float]  # repeat after repeat, fold by fold
+    shifted: dict[str, list[float]] = field(default_factory=dict)  # condition -> share right, per prediction
 
     @property
     def n_clips(self) -> int:
@@ -60,39 +62,97 @@ class CrossValidation:
             "confusion": pooled["confusion"],
         }
 
+    def shift_summary(self, classes: list[str]) -> dict[str, dict[str, Any]]:
+        """Per shift condition: the mean share of shifted versions right, with its 95% interval (one
+        count per clip), and the recall of each material."""
+        actual = np.array(self.actual)
+        summary = {}
+        for condition, shares in self.shifted.items():
+            right = np.array(shares)
+            accuracy = float(right.mean())
+            low, high = accuracy_interval(accuracy, self.n_clips)
+            recall = {name: float(right[actual == name].mean()) for name in classes}
+            summary[condition] = {
+                "accuracy": accuracy,
+                "ci_low": low,
+                "ci_high": high,
+                "per_class_recall": recall,
+            }
+        return summary
 
-def cross_validate(
-    data: ClipSet, classes: list[str], features: FeatureConfig, train: TrainParams, seed: int
-) -> CrossValidation:
-    """`train.cv.repeats` × `train.cv.folds` trainings; fold seeds (seed, repeat), groups kept whole."""
-    folds, repeats = train.cv.folds, train.cv.repeats
+
+@dataclass(frozen=True)
+class Fold:
+    """One fold of one repeat: the rows it holds out."""
+
+    repeat: int
+    held: np.ndarray
+
+
+def cross_validation_jobs(
+    data: ClipSet, features: FeatureConfig, train: TrainParams, seed: int
+) -> tuple[list[Fold], list[FitJob]]:
+    """The folds of `train.cv.repeats` × `train.cv.folds` (fold seeds (seed, repeat), groups kept
+    whole; a fold left empty by too few groups is skipped) and the training job of each."""
     materials, groups = list(data.manifest["material"]), list(data.manifest["group"])
-    actual, predicted, fold_accuracy = [], [], []
-    jobs = tqdm(total=folds * repeats, desc="train: cross-validation folds", unit="fold")
-    for repeat in range(repeats):
-        assignment = stratified_group_folds(materials, groups, folds, [seed, repeat])
-        answers = [""] * len(materials)
-        for fold in range(folds):
+    folds, jobs = [], []
+    for repeat in range(train.cv.repeats):
+        assignment = stratified_group_folds(materials, groups, train.cv.folds, [seed, repeat])
+        for fold in range(train.cv.folds):
             held, kept = np.flatnonzero(assignment == fold), np.flatnonzero(assignment != fold)
-            if held.size == 0:  # fewer groups than folds
-                jobs.update()
+            if held.size == 0:
                 continue
             seeds = [member_seed(seed, repeat, fold, member) for member in range(train.ensemble)]
-            classifier, _ = fit_classifier(
-                data,
-                kept,
-                classes,
-                features,
-                train,
-                seeds,
-                desc=f"train: repeat {repeat + 1} fold {fold + 1}",
+            folds.append(Fold(repeat, held))
+            jobs.append(
+                FitJob(data, features, train, kept, seeds, f"train: repeat {repeat + 1} fold {fold + 1}")
             )
-            guesses = predicted_names(classifier, [data.clips[i] for i in held])
-            for row, guess in zip(held, guesses, strict=True):
-                answers[row] = guess
-            fold_accuracy.append(float(np.mean(np.array(guesses) == np.array(data.materials(held)))))
-            jobs.update()
-        actual += materials
-        predicted += answers
-    jobs.close()
-    return CrossValidation(folds, repeats, actual, predicted, fold_accuracy)
+    return folds, jobs
+
+
+def score_folds(
+    data: ClipSet,
+    train: TrainParams,
+    folds: list[Fold],
+    fitted: list[Fitted],
+    shifted: ShiftedClips | None = None,
+) -> CrossValidation:
+    """The held-out answers of the fold models (and, with `shifted`, their shares under each shift)."""
+    materials = list(data.manifest["material"])
+    n_clips, repeats = len(materials), train.cv.repeats
+    answers = [""] * (n_clips * repeats)
+    shares = {c: np.zeros(n_clips * repeats) for c in (shifted.versions if shifted else {})}
+    fold_accuracy = []
+    for fold, result in zip(folds, fitted, strict=True):
+        guesses = predicted_names(result.classifier, [data.clips[i] for i in fold.held])
+        offset = fold.repeat * n_clips
+        for row, guess in zip(fold.held, guesses, strict=True):
+            answers[offset + row] = guess
+        fold_accuracy.append(float(np.mean(np.array(guesses) == np.array(data.materials(fold.held)))))
+        if shifted is not None:
+            for condition, right in shifted.accuracy(
+                result.classifier, fold.held, data.materials(fold.held)
+            ).items():
+                shares[condition][offset + fold.held] = right
+    return CrossValidation(
+        train.cv.folds,
+        repeats,
+        materials * repeats,
+        answers,
+        fold_accuracy,
+        {condition: values.tolist() for condition, values in shares.items()},
+    )
+
+
+def cross_validate(
+    data: ClipSet,
+    classes: list[str],
+    features: FeatureConfig,
+    train: TrainParams,
+    seed: int,
+    shifted: ShiftedClips | None = None,
+) -> CrossValidation:
+    """Train every fold model (in `train.workers` processes) and score the held-out clips."""
+    folds, jobs = cross_validation_jobs(data, features, train, seed)
+    fitted = fit_classifiers(jobs, classes, train.workers, "train: cross-validation folds")
+    return score_folds(data, train, folds, fitted, shifted)

@@ -23,6 +23,9 @@ class FeatureConfig:
     n_mels: int
     n_fft: int
     hop_length: int
+    window: str = "inside"  # checkpoints of format /2 written before these three fields used these values
+    top_db: float = 80.0
+    floor: str = "batch"
 
     @classmethod
     def from_params(cls, sample_rate: int, train: TrainParams) -> FeatureConfig:
@@ -33,6 +36,9 @@ class FeatureConfig:
             n_mels=train.n_mels,
             n_fft=train.n_fft,
             hop_length=train.hop_length,
+            window=train.window,
+            top_db=train.top_db,
+            floor=train.floor,
         )
 
     def as_dict(self) -> dict[str, Any]:
@@ -53,12 +59,17 @@ def loudest_sample(audio: np.ndarray, sample_rate: int) -> int:
 def fit_window(audio: np.ndarray, config: FeatureConfig) -> np.ndarray:
     """`clip_seconds` of audio starting `pre_onset_s` before the impact, level-normalised.
 
-    Shorter clips are padded with silence at the end; the loudest 10 ms frame is scaled to RMS 1 so
-    that the classifier hears timbre, not how hard the object was hit.
+    With `window` "inside", a window that would run past the clip's end is moved back into it (the
+    impact then sits later in it, after more of the clip's lead); with "at_impact" it stays at the
+    impact, so where a recording was cut changes nothing but how much of the decay is heard. What
+    the clip does not cover is silence; the loudest 10 ms frame is scaled to RMS 1 so that the
+    classifier hears timbre, not how hard the object was hit.
     """
     length = config.window_frames
-    if audio.size > length:
-        start = loudest_sample(audio, config.sample_rate) - round(config.pre_onset_s * config.sample_rate)
+    start = loudest_sample(audio, config.sample_rate) - round(config.pre_onset_s * config.sample_rate)
+    if config.window == "at_impact":
+        audio = audio[max(start, 0) : max(start, 0) + length]
+    elif audio.size > length:
         start = min(max(start, 0), audio.size - length)
         audio = audio[start : start + length]
     window = np.zeros(length, dtype=np.float32)
@@ -70,7 +81,12 @@ def fit_window(audio: np.ndarray, config: FeatureConfig) -> np.ndarray:
 
 
 class LogMel(torch.nn.Module):
-    """Waveform batch (B, T) -> log-mel batch (B, 1, n_mels, frames) in dB, 80 dB dynamic range."""
+    """Waveform batch (B, T) -> log-mel batch (B, 1, n_mels, frames) in dB, `top_db` dynamic range.
+
+    With `floor` "clip" the range is counted from each clip's own maximum, so a clip's input does
+    not depend on the clips batched with it; "batch" counts it from the whole batch's maximum (how
+    models before it were trained: an input then depended on its batch).
+    """
 
     def __init__(self, config: FeatureConfig):
         super().__init__()
@@ -80,7 +96,11 @@ class LogMel(torch.nn.Module):
             hop_length=config.hop_length,
             n_mels=config.n_mels,
         )
-        self.to_db = torchaudio.transforms.AmplitudeToDB(stype="power", top_db=80.0)
+        self.to_db = torchaudio.transforms.AmplitudeToDB(stype="power", top_db=config.top_db)
+        self.per_clip = config.floor == "clip"
 
     def forward(self, waveforms: torch.Tensor) -> torch.Tensor:
-        return self.to_db(self.mel(waveforms)).unsqueeze(1)
+        power = self.mel(waveforms)
+        if self.per_clip:  # a 4-D input gets one cut-off per clip
+            return self.to_db(power.unsqueeze(1))
+        return self.to_db(power).unsqueeze(1)

@@ -98,6 +98,7 @@ def fit_ensemble(
     seeds: list[int],
     monitor: Examples | None = None,
     desc: str = "train: epochs",
+    bars: bool = True,
 ) -> tuple[list[SoundCNN], list[dict[str, float]]]:
     """Train one member per seed for `train.epochs` epochs; the last epoch's weights are kept.
 
@@ -107,7 +108,10 @@ def fit_ensemble(
     targets = nn.functional.one_hot(fit.labels, n_classes).float()
     members = [Member(n_classes, train, seed) for seed in seeds]
     history = []
-    for epoch in tqdm(range(1, train.epochs + 1), desc=desc, unit="epoch", leave=monitor is not None):
+    epochs = tqdm(
+        range(1, train.epochs + 1), desc=desc, unit="epoch", leave=monitor is not None, disable=not bars
+    )
+    for epoch in epochs:
         row = {
             "epoch": epoch,
             "train_loss": float(np.mean([m.run_epoch(fit, targets, loss_fn, train) for m in members])),

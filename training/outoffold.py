@@ -13,7 +13,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from tqdm import tqdm
 
 from pipeline.params import TrainParams
 from training.data import ClipSet
@@ -22,7 +21,7 @@ from training.features import FeatureConfig
 from training.fitting import member_seed
 from training.folds import stratified_group_folds
 from training.predict import SoundClassifier
-from training.recipe import fit_classifier
+from training.recipe import FitJob, Fitted
 
 OUT_OF_FOLD_KEY = 2**31 - 2  # seed key of the fold assignment and members (CV uses repeat, fold)
 
@@ -51,30 +50,51 @@ class OutOfFold:
         }
 
 
-def train_out_of_fold(
-    data: ClipSet, classes: list[str], features: FeatureConfig, train: TrainParams, seed: int
-) -> OutOfFold:
-    """`train.cv.folds` fold models over the train and val clips; the test clips are not used at all."""
+@dataclass(frozen=True)
+class OutOfFoldPlan:
+    """Which train and val clips each fold holds out, and the training job of each fold."""
+
+    rows: np.ndarray  # manifest rows of the train and val clips
+    held: list[np.ndarray]  # per fold, positions in `rows` it holds out
+    jobs: list[FitJob]
+
+
+def out_of_fold_jobs(data: ClipSet, features: FeatureConfig, train: TrainParams, seed: int) -> OutOfFoldPlan:
+    """`train.cv.folds` stratified, grouped folds over the train and val clips; the test clips are
+    not used at all (a fold left empty by too few groups is skipped)."""
     rows = np.flatnonzero(data.manifest["split"].to_numpy() != "test")
     chosen = data.manifest.iloc[rows]
     assignment = stratified_group_folds(
         list(chosen["material"]), list(chosen["group"]), train.cv.folds, [seed, OUT_OF_FOLD_KEY]
     )
-    held_folds = [fold for fold in range(train.cv.folds) if (assignment == fold).any()]
-    classifiers, trained_on = [], []
-    answers = [""] * len(rows)
-    for index, fold in enumerate(tqdm(held_folds, desc="train: out-of-fold models", unit="fold")):
-        held, kept = np.flatnonzero(assignment == fold), np.flatnonzero(assignment != fold)
+    held, jobs = [], []
+    for fold in range(train.cv.folds):
+        if not (assignment == fold).any():
+            continue
         seeds = [member_seed(seed, OUT_OF_FOLD_KEY, fold, member) for member in range(train.ensemble)]
-        classifier, _ = fit_classifier(
-            data, rows[kept], classes, features, train, seeds, desc=f"train: out-of-fold {index + 1}"
+        held.append(np.flatnonzero(assignment == fold))
+        jobs.append(
+            FitJob(
+                data, features, train, rows[assignment != fold], seeds, f"train: out-of-fold {len(jobs) + 1}"
+            )
         )
+    return OutOfFoldPlan(rows, held, jobs)
+
+
+def collect_out_of_fold(data: ClipSet, plan: OutOfFoldPlan, fitted: list[Fitted]) -> OutOfFold:
+    """The fold models, the fold of each clip and the held-out answers."""
+    clip_ids = list(data.manifest["clip_id"].to_numpy()[plan.rows])
+    answers, fold_of = [""] * len(plan.rows), {}
+    for index, (held, result) in enumerate(zip(plan.held, fitted, strict=True)):
         for position, guess in zip(
-            held, predicted_names(classifier, [data.clips[rows[i]] for i in held]), strict=True
+            held, predicted_names(result.classifier, [data.clips[plan.rows[i]] for i in held]), strict=True
         ):
             answers[position] = guess
-        classifiers.append(classifier)
-        trained_on.append(int(kept.size))
-    fold_index = {fold: index for index, fold in enumerate(held_folds)}
-    fold_of = {clip_id: fold_index[f] for clip_id, f in zip(chosen["clip_id"], assignment, strict=True)}
-    return OutOfFold(classifiers, fold_of, trained_on, list(chosen["material"]), answers)
+            fold_of[clip_ids[position]] = index
+    return OutOfFold(
+        [result.classifier for result in fitted],
+        {clip_id: fold_of[clip_id] for clip_id in clip_ids},
+        [int(job.rows.size) for job in plan.jobs],
+        data.materials(plan.rows),
+        answers,
+    )

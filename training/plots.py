@@ -15,6 +15,8 @@ CURVES_CSV = "sound_curves.csv"
 CONFUSION_CSV = "sound_confusion.csv"
 CURVES_PNG = "sound_curves.png"
 CONFUSION_PNG = "sound_confusion.png"
+SHIFT_CSV = "sound_shift.csv"
+SHIFT_PNG = "sound_shift.png"
 
 
 def write_plots(plot_dir: Path, curves: pd.DataFrame, cv: CrossValidation, confusion: dict[str, Any]) -> None:
@@ -59,6 +61,32 @@ def write_plots(plot_dir: Path, curves: pd.DataFrame, cv: CrossValidation, confu
             axis.text(column, row, str(matrix[row, column]), ha="center", va="center")
     figure.tight_layout()
     save_png(figure, plot_dir / CONFUSION_PNG)
+
+
+def write_shift_plots(plot_dir: Path, plain: dict[str, Any], conditions: dict[str, dict[str, Any]]) -> None:
+    """Held-out accuracy as the clips are (`plain`: the CV summary) and under each session shift
+    (`conditions`: the shift summary), with their 95% intervals."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = [
+        {"condition": "none (plain CV)", **plain},
+        *({"condition": c, **f} for c, f in conditions.items()),
+    ]
+    table = pd.DataFrame(rows)[["condition", "accuracy", "ci_low", "ci_high"]]
+    write_atomically(plot_dir / SHIFT_CSV, table.to_csv(index=False))
+    figure, axis = plt.subplots(figsize=(6, 3.5))
+    positions = np.arange(len(table))[::-1]
+    errors = [table["accuracy"] - table["ci_low"], table["ci_high"] - table["accuracy"]]
+    axis.barh(positions, table["accuracy"], xerr=errors, color="tab:blue", capsize=3)
+    axis.set_yticks(positions, table["condition"])
+    axis.set_xlim(0, 1)
+    axis.set_xlabel("held-out accuracy (Wilson 95%)")
+    axis.set_title("Sound classifier under session shifts (CV folds)")
+    figure.tight_layout()
+    save_png(figure, plot_dir / SHIFT_PNG)
 
 
 def save_png(figure: Any, path: Path) -> None:

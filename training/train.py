@@ -17,15 +17,16 @@ from pipeline.atomic import write_atomically
 from pipeline.audio.manifest import MANIFEST_FILE, manifest_hash, read_manifest
 from pipeline.params import Params, TrainParams, as_plain
 from training.checkpoint import FOLDS_FORMAT, save_checkpoint
-from training.crossval import CrossValidation, cross_validate
+from training.crossval import CrossValidation, cross_validation_jobs, score_folds
 from training.data import ClipSet, class_order, load_clip_set
 from training.evaluation import predicted_names, score
 from training.features import FeatureConfig
 from training.fitting import member_seed
-from training.outoffold import OutOfFold, train_out_of_fold
-from training.plots import write_plots
+from training.outoffold import OutOfFold, collect_out_of_fold, out_of_fold_jobs
+from training.plots import write_plots, write_shift_plots
 from training.predict import SoundClassifier
-from training.recipe import fit_classifier
+from training.recipe import FitJob, Fitted, fit_classifiers
+from training.shift import SESSION, ShiftedClips
 
 FINAL_MODEL_KEY = 2**31 - 1  # seed key of the final model's members (fold models use repeat, fold)
 
@@ -50,25 +51,22 @@ class TrainingRun:
     seconds: dict[str, float]
 
 
-def train_final(
-    data: ClipSet, classes: list[str], features: FeatureConfig, train: TrainParams, seed: int
-) -> TrainResult:
-    """Fit the ensemble on the train split, calibrate the gate, score val and test."""
-    train_rows, val_rows, test_rows = data.rows("train"), data.rows("val"), data.rows("test")
+def final_job(data: ClipSet, features: FeatureConfig, train: TrainParams, seed: int) -> FitJob:
+    """The final model's job: the train split, watched on val."""
     seeds = [member_seed(seed, FINAL_MODEL_KEY, member) for member in range(train.ensemble)]
-    classifier, history = fit_classifier(
-        data,
-        train_rows,
-        classes,
-        features,
-        train,
-        seeds,
-        desc="train: final model epochs",
-        monitor=data.real.subset(val_rows),
+    return FitJob(
+        data, features, train, data.rows("train"), seeds, "train: final model epochs", data.rows("val")
     )
+
+
+def score_final(
+    data: ClipSet, classes: list[str], fitted: Fitted, shifted: ShiftedClips | None = None
+) -> TrainResult:
+    """The final model's scores on val and test (and, with `shifted`, on the test clips shifted)."""
+    classifier, train_rows, test_rows = fitted.classifier, data.rows("train"), data.rows("test")
     scores = {
         name: score(data.materials(rows), predicted_names(classifier, [data.clips[i] for i in rows]), classes)
-        for name, rows in (("val", val_rows), ("test", test_rows))
+        for name, rows in (("val", data.rows("val")), ("test", test_rows))
     }
     counts = pd.Series(data.materials(train_rows)).value_counts()
     metrics = {
@@ -77,7 +75,10 @@ def train_final(
         "train_examples": len(data.fit_examples(train_rows).labels),
         "gate_db": classifier.gate_db,
     }
-    return TrainResult(classifier, metrics, pd.DataFrame(history))
+    if shifted is not None:
+        shares = shifted.accuracy(classifier, test_rows, data.materials(test_rows))
+        metrics["test_shift"] = {condition: float(values.mean()) for condition, values in shares.items()}
+    return TrainResult(classifier, metrics, pd.DataFrame(fitted.history))
 
 
 def train_classifier(
@@ -93,24 +94,30 @@ def train_classifier(
     classes = class_order(manifest, materials)
     features = FeatureConfig.from_params(sample_rate, train)
     data = load_clip_set(manifest, dataset_dir, classes, features, use_augmented)
-    return train_final(data, classes, features, train, seed)
+    (fitted,) = fit_classifiers([final_job(data, features, train, seed)], classes, 1, "train: final model")
+    return score_final(data, classes, fitted)
 
 
 def stage_metrics(
-    cv: dict[str, Any], out_of_fold: dict[str, Any], final: TrainResult, train: TrainParams
+    cv: CrossValidation, out_of_fold: OutOfFold, final: TrainResult, params: Params, classes: list[str]
 ) -> dict[str, Any]:
-    """`metrics/sound.json`: the cross-validated headline first, then the out-of-fold models' and the
-    final model's splits."""
+    """`metrics/sound.json`: the cross-validated headline and its session-shift twin first, then the
+    out-of-fold models' and the final model's splits."""
+    summary, shift = cv.summary(classes), cv.shift_summary(classes)
     return {
-        "cv_accuracy": cv["accuracy"],
-        "cv_ci_low": cv["ci_low"],
-        "cv_ci_high": cv["ci_high"],
-        "cv": cv,
-        "out_of_fold": out_of_fold,
+        "cv_accuracy": summary["accuracy"],
+        "cv_ci_low": summary["ci_low"],
+        "cv_ci_high": summary["ci_high"],
+        "shift_accuracy": shift[SESSION]["accuracy"],
+        "shift_ci_low": shift[SESSION]["ci_low"],
+        "shift_ci_high": shift[SESSION]["ci_high"],
+        "cv": summary,
+        "shift": {"versions": params.shift.versions, "conditions": shift},
+        "out_of_fold": out_of_fold.summary(classes),
         "val_accuracy": final.metrics["val"]["accuracy"],
         "test_accuracy": final.metrics["test"]["accuracy"],
-        "epochs": train.epochs,
-        "ensemble": train.ensemble,
+        "epochs": params.train.epochs,
+        "ensemble": params.train.ensemble,
         **final.metrics,
     }
 
@@ -144,9 +151,15 @@ def shared_fields(classifier: SoundClassifier, train: TrainParams, manifest: pd.
         "classes": classifier.classes,
         "features": classifier.features.as_dict(),
         "architecture": {"channels": list(train.channels), "dropout": train.dropout},
-        "train_params": as_plain(train),
+        "train_params": model_params(train),
         "manifest_hash": manifest_hash(manifest),
     }
+
+
+def model_params(train: TrainParams) -> dict[str, Any]:
+    """The `train` parameters a checkpoint records: all but `workers`, which changes no weight (a
+    checkpoint's bytes do not depend on how many processes trained it)."""
+    return {name: value for name, value in as_plain(train).items() if name != "workers"}
 
 
 def run_training(
@@ -161,22 +174,32 @@ def run_training(
     features = FeatureConfig.from_params(params.audio.sample_rate, train)
     started = time.perf_counter()
     data = load_clip_set(manifest, dataset_dir, classes, features, use_augmented=True)
+    shifted = ShiftedClips.of(
+        data.clips,
+        list(data.manifest["material"]),
+        list(manifest["clip_id"]),
+        features.sample_rate,
+        params.shift,
+        params.seed,
+    )
     loaded = time.perf_counter()
-    cross_validation = cross_validate(data, classes, features, train, params.seed)
-    validated = time.perf_counter()
-    out_of_fold = train_out_of_fold(data, classes, features, train, params.seed)
-    folded = time.perf_counter()
-    final = train_final(data, classes, features, train, params.seed)
-    finished = time.perf_counter()
-    metrics = stage_metrics(cross_validation.summary(classes), out_of_fold.summary(classes), final, train)
+    folds, cv_jobs = cross_validation_jobs(data, features, train, params.seed)
+    plan = out_of_fold_jobs(data, features, train, params.seed)
+    jobs = [*cv_jobs, *plan.jobs, final_job(data, features, train, params.seed)]
+    fitted = fit_classifiers(jobs, classes, train.workers, "train: ensembles (CV folds, out-of-fold, final)")
+    trained = time.perf_counter()
+    cross_validation = score_folds(data, train, folds, fitted[: len(folds)], shifted)
+    out_of_fold = collect_out_of_fold(data, plan, fitted[len(folds) : -1])
+    final = score_final(data, classes, fitted[-1], shifted)
+    metrics = stage_metrics(cross_validation, out_of_fold, final, params, classes)
     save_checkpoint(folds_path, build_folds_checkpoint(out_of_fold, train, manifest), FOLDS_FORMAT)
     save_checkpoint(model_path, build_checkpoint(final, train, manifest, metrics))
     write_atomically(metrics_path, json.dumps(metrics, indent=2) + "\n")
     write_plots(plot_dir, final.curves, cross_validation, metrics["cv"]["confusion"])
+    write_shift_plots(plot_dir, metrics["cv"], metrics["shift"]["conditions"])
     seconds = {
-        "load": loaded - started,
-        "cross_validation": validated - loaded,
-        "out_of_fold": folded - validated,
-        "final": finished - folded,
+        "load and shift": loaded - started,
+        "training": trained - loaded,
+        "scoring": time.perf_counter() - trained,
     }
     return TrainingRun(final, cross_validation, out_of_fold, metrics, seconds)

@@ -24,9 +24,31 @@ import pandas as pd
 from scipy import signal
 from tqdm import tqdm
 
+from pipeline.audio.acoustics import (
+    NOISE_FFT,
+    at_level,
+    biquad,
+    coloured_noise,
+    equalise,
+    reverberate,
+    room_impulse,
+    spectral_gate,
+)
 from pipeline.audio.manifest import load_decoded, read_decoded
 from pipeline.audio.reader import resample, write_clip
-from pipeline.params import AugmentParams, BandFilter, Gain, Noise, Polarity, RandomCrop, Speed, TimeShift
+from pipeline.params import (
+    AugmentParams,
+    BackgroundNoise,
+    BandFilter,
+    Equaliser,
+    Gain,
+    Noise,
+    Polarity,
+    RandomCrop,
+    Reverb,
+    Speed,
+    TimeShift,
+)
 
 AUGMENTED_FILE = "augmented.parquet"
 AUGMENTED_FOLDER = "augmented"
@@ -78,6 +100,43 @@ def band_filter(audio: np.ndarray, rate: int, cfg: BandFilter, rng: np.random.Ge
     return signal.sosfilt(sections, audio).astype(np.float32), {"low_hz": low_hz, "high_hz": high_hz}
 
 
+def reverb(audio: np.ndarray, rate: int, cfg: Reverb, rng: np.random.Generator) -> Applied:
+    """Play the clip in a synthetic room (cut to its own length)."""
+    rt60_s, drr_db = uniform(rng, cfg.rt60_s), uniform(rng, cfg.drr_db)
+    return reverberate(audio, room_impulse(rate, rt60_s, drr_db, rng)), {"rt60_s": rt60_s, "drr_db": drr_db}
+
+
+def equaliser(audio: np.ndarray, rate: int, cfg: Equaliser, rng: np.random.Generator) -> Applied:
+    """Another microphone: a low shelf, a high shelf and a peak, each within ± `db`."""
+    values = {
+        "low_hz": uniform(rng, [80, 400]),
+        "low_db": uniform(rng, [-cfg.db, cfg.db]),
+        "high_hz": uniform(rng, [2000, 6000]),
+        "high_db": uniform(rng, [-cfg.db, cfg.db]),
+        "peak_hz": uniform(rng, [300, 5000]),
+        "peak_db": uniform(rng, [-cfg.db, cfg.db]),
+        "peak_q": uniform(rng, [0.7, 2.0]),
+    }
+    sections = [
+        biquad("low_shelf", rate, values["low_hz"], values["low_db"]),
+        biquad("high_shelf", rate, values["high_hz"], values["high_db"]),
+        biquad("peak", rate, values["peak_hz"], values["peak_db"], values["peak_q"]),
+    ]
+    return equalise(audio, sections), values
+
+
+def background(audio: np.ndarray, rate: int, cfg: BackgroundNoise, rng: np.random.Generator) -> Applied:
+    """Swap the noise floor: the clip's own background attenuated, then coloured noise added."""
+    slope, relative_db = uniform(rng, cfg.slope_db), uniform(rng, cfg.relative_db)
+    hz = np.maximum(np.linspace(0.0, rate / 2, NOISE_FFT // 2 + 1), 50.0)
+    noise = coloured_noise((hz / 1000.0) ** (slope / (10 * np.log10(2))), audio.size, rng)
+    quieter = spectral_gate(audio, cfg.denoise_db) if cfg.denoise_db < 0 else audio
+    return quieter + at_level(noise, audio, rate, relative_db), {
+        "slope_db": slope,
+        "relative_db": relative_db,
+    }
+
+
 def gain(audio: np.ndarray, rate: int, cfg: Gain, rng: np.random.Generator) -> Applied:
     """Scale the level by a number of decibels."""
     db = uniform(rng, cfg.db)
@@ -101,7 +160,10 @@ TRANSFORMS: dict[str, Transform] = {
     "speed": speed,
     "time_shift": time_shift,
     "random_crop": random_crop,
+    "reverb": reverb,
     "band_filter": band_filter,
+    "equaliser": equaliser,
+    "background": background,
     "gain": gain,
     "polarity": polarity,
     "noise": noise,
