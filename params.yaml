@@ -29,17 +29,23 @@ augment:
   polarity: {p: 0.5}
   band_filter: {p: 0.4, low_hz: [50, 600], high_hz: [2500, 7900]}
   speed: {p: 0.4, factor: [0.9, 1.1]}
+  # what another recording session changes (issue 20: each material was recorded in one session):
+  reverb: {p: 0.5, rt60_s: [0.05, 0.4], drr_db: [0, 15]}   # a synthetic room
+  equaliser: {p: 0.5, db: 9}   # another microphone: low shelf, high shelf and a peak within ± db
+  background: {p: 0.8, relative_db: [-50, -15], slope_db: [-12, 3], denoise_db: -20}   # another noise floor:
+                          # own background attenuated, then coloured noise (slope per octave) at relative_db
 
 train:
   clip_seconds: 0.4       # window fed to the model; shorter than every real clip, so no padding cue
   pre_onset_s: 0.02       # the window starts this long before the loudest 10 ms (the impact)
   n_mels: 64
   n_fft: 1024
-  hop_length: 320         # 21 frames per 0.4 s window: half the training compute of hop 160
-  window: inside          # inside: a window running past the clip's end is moved back into it;
-                          # at_impact: it stays at the impact (padded with silence)
+  hop_length: 160         # 41 frames per 0.4 s window (hop 320 lost the decay's shape: 87% under session shift)
+  f_min_hz: 150           # lowest mel band: below it lies the rooms' rumble, not the material
+  window: at_impact       # at_impact: the window stays on the impact (padded with silence), so where a
+                          # clip was cut changes only how much decay is heard; inside: moved back into the clip
   top_db: 80              # dynamic range of the log-mel input below its maximum ...
-  floor: batch            # ... of each clip (clip) or, as models were trained before, of the batch
+  floor: clip             # ... of each clip (batch: of the batch, as models before issue 20 were trained)
   channels: [16, 32, 64, 64]   # conv blocks of the CNN
   dropout: 0.3
   epochs: 30              # fixed (no early stopping), so that the cross-validation measures the same recipe
@@ -49,7 +55,8 @@ train:
   ensemble: 2             # member networks (seeds) whose softmax outputs are averaged
   spec_augment: {p: 0.8, freq_masks: 2, max_bands: 8, time_masks: 2, max_frames: 6}   # log-mel masking (null: off)
   mixup: {p: 0.5, alpha: 0.4}   # blend pairs of examples and labels, weight ~ Beta(alpha, alpha) (null: off)
-  cv: {folds: 5, repeats: 3}   # stratified, grouped k-fold over every clip: the headline accuracy
+  cv: {folds: 5, repeats: 1}   # stratified, grouped k-fold over every clip: the headline accuracy (and the
+                               # session-shift figure, on the same fold models)
   gate_margin_db: 20      # "no clear impact" below the quietest train clip's level minus this
   threads: 1              # torch threads; on 2 shared cores a second thread made training 2-3x slower
   workers: 2              # processes fitting the ensembles (CV folds, out-of-fold, final) side by side;

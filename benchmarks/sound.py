@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import copy
-import dataclasses
 import tempfile
 import time
 from collections.abc import Callable
@@ -35,7 +34,7 @@ from training.crossval import cross_validate
 from training.data import class_order, load_clip_set
 from training.evaluation import predicted_names
 from training.features import FeatureConfig
-from training.nested import Candidate, nested_cross_validate
+from training.nested import Candidate, Selection, nested_cross_validate
 from training.predict import SoundClassifier
 from training.recipe import fit_classifiers
 from training.shift import SESSION, ShiftedClips
@@ -45,10 +44,10 @@ SPEC_AUGMENT = {"p": 0.8, "freq_masks": 2, "max_bands": 8, "time_masks": 2, "max
 # The recipes of issue 20, as changes to params.yaml (which holds the new one). "current" is the
 # recipe of commit 09a6579 (hop 320, SpecAugment, mixup, 2 networks), "old" the one before it
 # (a5490e8: hop 160, 40 epochs, 1 network); both trained before the session-shift augmentations
-# and the per-clip log-mel floor existed.
+# and the input changes (mel bands from 150 Hz, window kept at the impact, per-clip floor) existed.
 BEFORE_ISSUE_20 = {
     "augment": {"reverb": None, "equaliser": None, "background": None},
-    "train": {"floor": "batch", "top_db": 80.0, "crops": 1},
+    "train": {"f_min_hz": 0.0, "window": "inside", "top_db": 80.0, "floor": "batch"},
 }
 RECIPES: dict[str, dict[str, Any]] = {
     "old": {
@@ -75,12 +74,21 @@ RECIPES: dict[str, dict[str, Any]] = {
     },
     "new": {},
 }
-# Cumulative steps of the ablation: each row switches on one more part of the params.yaml recipe.
+# How each recipe was chosen, redone inside the CV: the current one by plain CV over itself and the
+# old one (ties to the newer), the new one by the session-shift figure over all three.
+SELECTIONS = {
+    "current": Selection("cv", ("old", "current")),
+    "new": Selection("shift", ("old", "current", "new")),
+}
+# Cumulative steps from the current recipe to the new one (changes to params.yaml, like RECIPES).
 ABLATION: list[tuple[str, dict[str, Any]]] = [
-    ("plain CNN (no SpecAugment, no mixup, 1 network)", {"spec_augment": None, "mixup": None, "ensemble": 1}),
-    ("+ SpecAugment masking", {"mixup": None, "ensemble": 1}),
-    ("+ mixup", {"ensemble": 1}),
-    ("+ ensemble (params.yaml: the recipe)", {}),
+    ("current recipe (hop 320)", RECIPES["current"]),
+    ("+ hop 160", {**RECIPES["current"], "train": {**RECIPES["current"]["train"], "hop_length": 160}}),
+    (
+        "+ window at the impact, per-clip floor, session augmentations",
+        {"train": {"f_min_hz": 0.0}},
+    ),
+    ("+ mel bands from 150 Hz (params.yaml: the new recipe)", {}),
 ]
 
 
@@ -91,14 +99,19 @@ def timed(label: str, action: Callable[[], Any]) -> Any:
     return value
 
 
-def recipe_params(params_path: Path, name: str, seed: int) -> Params:
-    """params.yaml with the changes of recipe `name` and `seed` as the split (and every other) seed."""
+def with_changes(params_path: Path, changes: dict[str, dict[str, Any]], seed: int) -> Params:
+    """params.yaml with `changes` ({section: {key: value}}) and `seed` as the split (and every other) seed."""
     document = yaml.safe_load(params_path.read_text(encoding="utf-8"))
-    for section, changes in RECIPES[name].items():
-        for key, value in changes.items():
+    for section, values in changes.items():
+        for key, value in values.items():
             document[section][key] = copy.deepcopy(value)
     document["seed"] = seed
-    return params_from_mapping(document, source=f"{params_path} with recipe {name!r}")
+    return params_from_mapping(document, source=f"{params_path} with {changes}")
+
+
+def recipe_params(params_path: Path, name: str, seed: int) -> Params:
+    """params.yaml with the changes of recipe `name` (RECIPES)."""
+    return with_changes(params_path, RECIPES[name], seed)
 
 
 def predict_latency_ms(model_path: Path, clips: list[np.ndarray], repeats: int) -> tuple[float, float, float]:
@@ -207,7 +220,9 @@ def run_compare(params_path: Path, params: Params, split_seeds: list[int], root:
     classes = class_order(candidates[0].data.manifest, list(params.audio.materials))
     shifted = shifted_clips(candidates[0].data, params)
     started = time.perf_counter()
-    report = nested_cross_validate(candidates, classes, shifted, params.train.cv.folds, params.seed, workers)
+    report = nested_cross_validate(
+        candidates, classes, shifted, params.train.cv.folds, params.seed, workers, SELECTIONS
+    )
     print(
         f"nested CV time: {time.perf_counter() - started:.0f} s "
         f"({len(candidates)} recipes, {workers} workers)"
@@ -219,14 +234,13 @@ def run_compare(params_path: Path, params: Params, split_seeds: list[int], root:
     )
     print("| recipe | plain CV | nested CV (how it is chosen) | session-shift CV |")
     print("|---|---|---|---|")
-    rule = {"old": None, "current": "cv", "new": "shift"}
     for name, figures in report["candidates"].items():
-        chosen = rule.get(name)
+        chose = nested.get(name)
         nested_text = (
-            "— (not chosen among others: = plain CV)"
-            if chosen is None
-            else f"{percent(nested[chosen]['plain'])} (by {'plain' if chosen == 'cv' else 'shift'} CV; shift "
-            f"{percent(nested[chosen]['shift'])}; chose {', '.join(nested[chosen]['chosen'])})"
+            "= plain CV (chosen among no others)"
+            if chose is None
+            else f"{percent(chose['plain'])}, shift {percent(chose['shift'])} (by {chose['criterion']} among "
+            f"{' / '.join(chose['among'])}; chose {', '.join(chose['chosen'])})"
         )
         print(f"| {name} | {percent(figures['plain'])} | {nested_text} | {percent(figures['shift'])} |")
     if not split_seeds:
@@ -264,19 +278,18 @@ def run_compare(params_path: Path, params: Params, split_seeds: list[int], root:
         )
 
 
-def run_ablation(params: Params, root: Path) -> None:
+def run_ablation(params_path: Path, params: Params, root: Path) -> None:
     """The cross-validated and session-shift accuracy of each step of ABLATION (no final model)."""
     torch.set_num_threads(params.train.threads)
-    dataset, manifest = prepared(params, root)
-    classes = class_order(manifest, list(params.audio.materials))
-    features = FeatureConfig.from_params(params.audio.sample_rate, params.train)
-    data = load_clip_set(manifest, dataset, classes, features, use_augmented=True)
-    shifted = shifted_clips(data, params)
     rows = []
-    for label, overrides in ABLATION:
-        train = dataclasses.replace(params.train, **overrides)
+    for label, changes in ABLATION:
+        step = with_changes(params_path, changes, params.seed)
+        dataset, manifest = prepared(step, root, f"-{len(rows)}")
+        classes = class_order(manifest, list(step.audio.materials))
+        features = FeatureConfig.from_params(step.audio.sample_rate, step.train)
+        data = load_clip_set(manifest, dataset, classes, features, use_augmented=True)
         started = time.perf_counter()
-        cv = cross_validate(data, classes, features, train, params.seed, shifted)
+        cv = cross_validate(data, classes, features, step.train, step.seed, shifted_clips(data, step))
         rows.append(
             (label, cv.summary(classes), cv.shift_summary(classes)[SESSION], time.perf_counter() - started)
         )
@@ -310,7 +323,7 @@ def main() -> None:
         if args.compare:
             run_compare(args.params, params, args.split_seeds, Path(folder), params.train.workers)
         elif args.ablation:
-            run_ablation(params, Path(folder))
+            run_ablation(args.params, params, Path(folder))
         else:
             run_once(params, Path(folder))
 

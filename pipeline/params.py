@@ -315,6 +315,7 @@ class TrainParams:
     n_mels: int = 64
     n_fft: int = 1024
     hop_length: int = 160
+    f_min_hz: float = 0.0  # lowest frequency of the mel bands (below it: rumble, not the material)
     window: Literal["inside", "at_impact"] = "inside"  # at_impact: never moved off the impact (padded)
     top_db: float = 80.0  # dynamic range of the log-mel input below its maximum
     floor: Literal["batch", "clip"] = (
@@ -338,6 +339,7 @@ class TrainParams:
         for name in ("clip_seconds", "n_mels", "n_fft", "hop_length", "learning_rate", "top_db"):
             _positive(getattr(self, name), name)
         _at_least(self.pre_onset_s, 0.0, "pre_onset_s")
+        _at_least(self.f_min_hz, 0.0, "f_min_hz")
         _require(self.pre_onset_s < self.clip_seconds, "pre_onset_s", "must be shorter than clip_seconds")
         _require(len(self.channels) > 0 and min(self.channels) > 0, "channels", "must be positive widths")
         _require(0.0 <= self.dropout < 1.0, "dropout", f"must be in [0, 1), got {self.dropout}")

@@ -18,6 +18,7 @@ SHARED_CLIPS = (REPO_ROOT / load_params(REPO_ROOT / "params.yaml").audio.source)
 SMALL_PIPELINE = {
     "augment": {"copies": 2},
     "train": {"epochs": 12, "cv": {"folds": 2, "repeats": 1}},
+    "shift": {"versions": 1},
     "calibrate": {"objects_per_material": 6, "sentence_draws": 2},
     "generate": {
         "agents": {"paper": ["bayes", "sound_rule"], "extended": []},

@@ -10,6 +10,7 @@ from helpers_repo import copy_repo, run_dvc
 
 TINY = {
     "augment": {"copies": 1},
+    "shift": {"versions": 1},
     "train": {"epochs": 2, "channels": [8, 16], "ensemble": 2, "cv": {"folds": 2, "repeats": 1}},
 }
 
@@ -27,6 +28,7 @@ def test_dvc_repro_of_the_audio_stages_on_tiny_parameters(tmp_path, shared_clips
     assert len(augmented) == len(manifest)  # one copy of every clip
     metrics = json.loads((repo / "metrics/sound.json").read_text())
     assert 0 <= metrics["cv_ci_low"] <= metrics["cv_accuracy"] <= metrics["cv_ci_high"] <= 1
+    assert 0 <= metrics["shift_ci_low"] <= metrics["shift_accuracy"] <= metrics["shift_ci_high"] <= 1
     assert metrics["cv"]["n_clips"] == 64 and metrics["epochs"] == 2
     assert (repo / "models/sound.pt").stat().st_size > 0
     assert metrics["out_of_fold"]["n_clips"] == int((manifest["split"] != "test").sum())
@@ -37,7 +39,13 @@ def test_dvc_repro_of_the_audio_stages_on_tiny_parameters(tmp_path, shared_clips
     shown = run_dvc(repo, "metrics", "show", "--json")
     assert "cv_accuracy" in shown.stdout
     plots = json.loads(run_dvc(repo, "plots", "show", "--json").stdout)
-    mine = {"Sound classifier training curves", "plots/sound_confusion.csv", "plots/sound_confusion.png"}
+    mine = {
+        "Sound classifier training curves",
+        "plots/sound_confusion.csv",
+        "plots/sound_confusion.png",
+        "plots/sound_shift.csv",
+        "plots/sound_shift.png",
+    }
     assert mine <= set(plots["data"])
     assert not mine & {error["name"] for error in plots.get("errors", [])}
 

@@ -26,7 +26,7 @@ from training.data import load_clip_set
 from training.evaluation import calibrate_gate
 from training.features import FeatureConfig
 from training.fitting import log_mel_inputs
-from training.nested import Candidate, nested_cross_validate
+from training.nested import Candidate, Selection, nested_cross_validate
 from training.predict import OutOfFoldClassifier, SoundClassifier
 from training.shift import CONDITIONS, SESSION, ShiftedClips
 from training.train import run_training
@@ -292,7 +292,8 @@ def test_nested_cross_validation_chooses_inside_and_shares_the_plain_cv_models(t
     )
     fewer = dataclasses.replace(train, channels=(4, 8))
     candidates = [Candidate("small", data, features, fewer), Candidate("larger", data, features, train)]
-    report = nested_cross_validate(candidates, CLASSES, shifted, 3, params.seed, workers=1)
+    selections = {c: Selection(c, ("small", "larger")) for c in ("cv", "shift")}
+    report = nested_cross_validate(candidates, CLASSES, shifted, 3, params.seed, 1, selections)
     plain = cross_validate(data, CLASSES, features, train, params.seed, shifted)
     larger = report["candidates"]["larger"]
     assert larger["plain"]["accuracy"] == pytest.approx(plain.summary(CLASSES)["accuracy"])

@@ -23,7 +23,8 @@ class FeatureConfig:
     n_mels: int
     n_fft: int
     hop_length: int
-    window: str = "inside"  # checkpoints of format /2 written before these three fields used these values
+    f_min_hz: float = 0.0  # checkpoints of format /2 written before these four fields used these values
+    window: str = "inside"
     top_db: float = 80.0
     floor: str = "batch"
 
@@ -36,6 +37,7 @@ class FeatureConfig:
             n_mels=train.n_mels,
             n_fft=train.n_fft,
             hop_length=train.hop_length,
+            f_min_hz=train.f_min_hz,
             window=train.window,
             top_db=train.top_db,
             floor=train.floor,
@@ -95,6 +97,7 @@ class LogMel(torch.nn.Module):
             n_fft=config.n_fft,
             hop_length=config.hop_length,
             n_mels=config.n_mels,
+            f_min=config.f_min_hz,
         )
         self.to_db = torchaudio.transforms.AmplitudeToDB(stype="power", top_db=config.top_db)
         self.per_clip = config.floor == "clip"

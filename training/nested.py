@@ -32,6 +32,18 @@ CRITERIA = ("cv", "shift")  # choose by the held-out accuracy, or by its session
 
 
 @dataclass(frozen=True)
+class Selection:
+    """A way of choosing a recipe: by `criterion` among the candidates `among` (by name)."""
+
+    criterion: str
+    among: tuple[str, ...]
+
+    def __post_init__(self) -> None:
+        if self.criterion not in CRITERIA:
+            raise ValueError(f"a selection criterion is one of {', '.join(CRITERIA)}, not {self.criterion!r}")
+
+
+@dataclass(frozen=True)
 class Candidate:
     """A recipe: its name, its clips and copies (augmentation is part of a recipe) and its training."""
 
@@ -82,9 +94,10 @@ def nested_cross_validate(
     folds: int,
     seed: int,
     workers: int,
+    selections: dict[str, Selection],
 ) -> dict[str, Any]:
-    """Every candidate's plain and session-shift CV, and the nested CV of choosing among them by
-    each criterion (ties go to the candidate listed last: the newer recipe, as the project chose)."""
+    """Every candidate's plain and session-shift CV, and the nested CV of each selection (ties go
+    to the candidate listed last in `among`: the newer recipe, as the project chose)."""
     manifest = candidates[0].data.manifest
     assignment = stratified_group_folds(list(manifest["material"]), list(manifest["group"]), folds, [seed, 0])
     held = [np.flatnonzero(assignment == fold) for fold in range(folds)]
@@ -116,22 +129,25 @@ def nested_cross_validate(
         }
         for name, scores in outer.items()
     }
-    names = [candidate.name for candidate in candidates]
     report["nested"] = {}
-    for criterion in CRITERIA:
+    for label, selection in selections.items():
         inner_scores = [
             {
                 name: float(
                     np.mean(
-                        np.concatenate([inner[name][(i, j)].of(criterion) for j in range(folds) if j != i])
+                        np.concatenate(
+                            [inner[name][(i, j)].of(selection.criterion) for j in range(folds) if j != i]
+                        )
                     )
                 )
-                for name in names
+                for name in selection.among
             }
             for i in range(folds)
         ]
-        chosen = [max(reversed(names), key=scores.__getitem__) for scores in inner_scores]
-        report["nested"][criterion] = {
+        chosen = [max(reversed(selection.among), key=scores.__getitem__) for scores in inner_scores]
+        report["nested"][label] = {
+            "criterion": selection.criterion,
+            "among": list(selection.among),
             "chosen": chosen,
             "inner": inner_scores,
             "plain": figure(np.concatenate([outer[name][i].plain for i, name in enumerate(chosen)]), n_clips),

@@ -79,11 +79,14 @@ def fit_classifiers(jobs: list[FitJob], classes: list[str], workers: int, desc: 
             progress.update()
     else:
         context = multiprocessing.get_context("spawn")  # no fork of a process that holds torch threads
-        with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=context) as pool:
+        pool = ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=context)
+        try:
             futures = [pool.submit(fit_networks, *payload, bars=False) for payload in payloads]
             for future in futures:
                 future.add_done_callback(lambda _: progress.update())
             results = [future.result() for future in futures]
+        finally:  # an error or an interrupt drops the jobs not yet started
+            pool.shutdown(wait=True, cancel_futures=True)
     progress.close()
     return [assemble(job, classes, *result) for job, result in zip(jobs, results, strict=True)]
 

@@ -26,7 +26,6 @@ from __future__ import annotations
 import zlib
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from tqdm import tqdm
@@ -45,6 +44,7 @@ from pipeline.audio.acoustics import (
 )
 from pipeline.params import ShiftParams
 from training.evaluation import predicted_names
+from training.predict import SoundClassifier
 
 SESSION = "session"
 SHIFT_KEY = 0x5E55  # keeps the shift generators apart from every other seeded draw
@@ -63,7 +63,7 @@ class Background:
 
     def noise(
         self, audio: np.ndarray, rate: int, length: int, rng: np.random.Generator, offset_db: float = 0.0
-    ):
+    ) -> np.ndarray:
         """`length` samples of this background at its relative level under the impact of `audio`."""
         return at_level(coloured_noise(self.spectrum, length, rng), audio, rate, self.relative_db + offset_db)
 
@@ -203,7 +203,9 @@ class ShiftedClips:
             }
         )
 
-    def accuracy(self, classifier: Any, rows: np.ndarray, materials: list[str]) -> dict[str, np.ndarray]:
+    def accuracy(
+        self, classifier: SoundClassifier, rows: np.ndarray, materials: list[str]
+    ) -> dict[str, np.ndarray]:
         """Per condition, the share of each clip's shifted versions that `classifier` gets right."""
         scores = {}
         for condition, per_clip in self.versions.items():

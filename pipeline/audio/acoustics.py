@@ -66,8 +66,9 @@ def spectral_gate(audio: np.ndarray, floor_db: float) -> np.ndarray:
     noise = np.sqrt(background_spectrum(audio))[:, None]
     _, _, bins = signal.stft(audio, nperseg=NOISE_FFT, noverlap=3 * NOISE_FFT // 4, window="hann")
     magnitude = np.abs(bins) * NOISE_FFT / 2  # rfft scale, to compare with the background spectrum
-    ratio = np.divide(noise, magnitude, out=np.ones_like(magnitude), where=magnitude > 0)
-    gain = np.sqrt(np.clip(1.0 - 2.0 * ratio**2, 0.0, 1.0))
+    with np.errstate(over="ignore"):  # a near-silent bin's ratio overflows to inf: it gets the floor gain
+        ratio = np.divide(noise, magnitude, out=np.ones_like(magnitude), where=magnitude > 0)
+        gain = np.sqrt(np.clip(1.0 - 2.0 * ratio**2, 0.0, 1.0))
     gain = np.maximum(gain, 10 ** (floor_db / 20))
     _, cleaned = signal.istft(bins * gain, nperseg=NOISE_FFT, noverlap=3 * NOISE_FFT // 4, window="hann")
     return cleaned[: audio.size].astype(np.float32)
