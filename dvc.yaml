@@ -1,13 +1,24 @@
 stages:
+  # audio.source lies outside the repository and may not exist (then the release's clips are fetched
+  # into the user cache), so DVC cannot depend on it: this cheap stage runs every time and lists the
+  # files prepare reads with their sha256; prepare re-runs only when that listing changes.
+  source:
+    cmd: matcha source
+    always_changed: true
+    outs:
+      - datasets/ycb_impact/source.tsv:
+          cache: false
+
   prepare:
     cmd: matcha prepare
     deps:
-      - ${audio.source}
+      - datasets/ycb_impact/source.tsv
       - pipeline/audio
     params:
       - seed
       - audio
       - split
+      - train.clip_seconds  # clips shorter than the classifier's window are refused
     outs:
       - datasets/ycb_impact/clips.parquet
       - datasets/ycb_impact/clips
@@ -69,9 +80,10 @@ stages:
     deps:
       - pipeline/world
       - pipeline/perception
+      - pipeline/protocols   # every protocol's sentence model
       - pipeline/audio/manifest.py
       - training/predict.py
-      - models/sound.pt
+      - models/sound_folds.pt   # the held-out clips' classifiers: calibration never hears a test clip
       - datasets/ycb_impact/clips.parquet
       - datasets/ycb_impact/clips
     params:
@@ -79,6 +91,7 @@ stages:
       - audio.sample_rate
       - world
       - calibrate
+      - protocols
     outs:
       - models/perception.json
     plots:
@@ -88,7 +101,7 @@ stages:
   demonstrations:
     cmd: matcha demonstrations --out demonstrations
     deps:
-      - models/sound.pt
+      - models/sound_folds.pt   # demonstrations knock the held-out clips, never a test clip
       - models/perception.json
       - datasets/ycb_impact/clips.parquet
       - datasets/ycb_impact/clips
@@ -96,6 +109,7 @@ stages:
       - training
     params:
       - agent
+      - protocols
       - world
       - generate.sound_modes
       - finetune.demo_agent
@@ -161,6 +175,7 @@ stages:
       - training
     params:
       - agent
+      - protocols
       - world
       - generate.episodes
       - generate.first_seed
@@ -183,6 +198,7 @@ stages:
       - training
     params:
       - agent
+      - protocols
       - world
       - generate.episodes
       - generate.first_seed

@@ -3,12 +3,15 @@
 `load_params(path)` reads the file once (at the CLI) and returns a `Params` value that is passed
 down; nothing below reads the file or falls back to defaults of its own. Every default is written
 here once. Unknown keys, wrong types and values out of range are a `ParamsError` naming the file
-and the dotted key (`params.yaml: agent.max_roundz is not a parameter; ...`).
+and the dotted key (`params.yaml: agent.cach is not a parameter; ...`). YAML anchors and
+aliases are refused (a few lines of them expand into gigabytes), and an error quotes a bad value
+in a few words only.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import reprlib
 import types
 import typing
 from collections.abc import Mapping
@@ -16,12 +19,19 @@ from dataclasses import dataclass, field
 from enum import Enum
 from pathlib import Path
 from typing import Any, Literal
+from urllib.parse import urlsplit
 
 import yaml
 
-from pipeline.types import Protocol, SoundMode, WeightMode
+from pipeline.printable import excerpt, printable
+from pipeline.types import PaperSoundWords, Protocol, SoundMode, WeightMode
 
 DEFAULT_PARAMS = Path("params.yaml")
+QUOTED_KEY_CHARACTERS = 60
+# how much of a bad value an error message shows: built without expanding the rest of it
+_QUOTE = reprlib.Repr()
+_QUOTE.maxlevel, _QUOTE.maxlist, _QUOTE.maxtuple, _QUOTE.maxdict = 2, 4, 4, 4
+_QUOTE.maxstring, _QUOTE.maxlong, _QUOTE.maxother = 40, 40, 40
 
 
 class ParamsError(ValueError):
@@ -88,6 +98,32 @@ class OnsetParams:
 
 
 @dataclass(frozen=True)
+class FetchParams:
+    """Fetching the release's clips when `audio.source` does not exist (`audio.fetch`).
+
+    A clip's URL is `<base_url>/<commit>/<path in the release>`, with the commit and paths of the
+    release manifest (`pipeline/audio/release_clips.yaml`). `cache: null` keeps the clips in
+    $MATCHA_AUDIO_CACHE, or else in the platform's user cache folder.
+    """
+
+    enabled: bool = True
+    base_url: str = "https://raw.githubusercontent.com/xf-zhao/Matcha-agent"
+    cache: Path | None = None
+    timeout_s: float = 30.0
+    retries: int = 2
+
+    def __post_init__(self) -> None:
+        url = urlsplit(self.base_url)
+        _require(
+            url.scheme in ("http", "https") and bool(url.netloc),
+            "base_url",
+            f"must be an http:// or https:// URL, got {self.base_url!r}",
+        )
+        _positive(self.timeout_s, "timeout_s")
+        _at_least(self.retries, 0, "retries")
+
+
+@dataclass(frozen=True)
 class AudioParams:
     """Where the clips come from and how they are decoded (`audio`)."""
 
@@ -98,6 +134,7 @@ class AudioParams:
     silent_below_db: float = -60.0
     max_clip_seconds: float = 5.0
     onsets: OnsetParams = field(default_factory=OnsetParams)
+    fetch: FetchParams = field(default_factory=FetchParams)
 
     def __post_init__(self) -> None:
         _positive(self.sample_rate, "sample_rate")
@@ -428,8 +465,8 @@ class OpenAIParams:
 
     base_url: str | None = "http://127.0.0.1:8000/v1"
     mode: Literal["completion", "chat"] = "completion"
-    timeout_s: float = 60.0
-    retries: int = 4
+    timeout_s: float = 15.0  # deadline of a whole request; a silent server costs 3 x 15 + 1 + 2 = 48 s a call
+    retries: int = 2
     backoff_s: float = 1.0
     grammar_field: str = "grammar"
 
@@ -484,27 +521,9 @@ class RandomParams:
 
 
 @dataclass(frozen=True)
-class PromptParams:
-    """The few-shot prompt of LLM agents under each protocol (packaged name or path to a .txt)."""
-
-    paper: str = "paper_5shot"
-    extended: str = "matcha_5shot"
-
-    def of(self, protocol: Protocol) -> str:
-        return str(getattr(self, Protocol(protocol).value))
-
-
-@dataclass(frozen=True)
 class AgentParams:
-    """The chat loop and every agent backend (`agent`)."""
+    """The agents and their backends (`agent`); the conversation's rules are the protocol's."""
 
-    max_rounds: int = 15
-    max_invalid: int = 5
-    weight_mode: WeightMode = WeightMode.ADJECTIVE
-    prompts: PromptParams = field(default_factory=PromptParams)
-    temperature: float = 0.0
-    max_tokens: int = 32
-    explain_max_tokens: int = 64
     grammar: bool = False
     openai: OpenAIParams = field(default_factory=OpenAIParams)
     gguf: GGUFParams = field(default_factory=GGUFParams)
@@ -514,10 +533,40 @@ class AgentParams:
     bayes: BayesParams = field(default_factory=BayesParams)
     random: RandomParams = field(default_factory=RandomParams)
 
+
+@dataclass(frozen=True)
+class PaperProtocolParams:
+    """The paper protocol (`protocols.paper`): the official code's rules, with the few choices it
+    leaves (anything else differing from the code is the extended protocol's business)."""
+
+    prompt: str = "official"  # packaged template name or .txt path; "official" is prompts.txt verbatim
+    sound_words: PaperSoundWords = PaperSoundWords.OFFICIAL
+
+
+@dataclass(frozen=True)
+class ExtendedProtocolParams:
+    """The project's extended protocol (`protocols.extended`)."""
+
+    prompt: str = "matcha_5shot"
+    max_rounds: int = 15
+    max_invalid: int = 5
+    weight_mode: WeightMode = WeightMode.ADJECTIVE
+    temperature: float = 0.0
+    max_tokens: int = 32
+    explain_max_tokens: int = 64
+
     def __post_init__(self) -> None:
         for name in ("max_rounds", "max_invalid", "max_tokens", "explain_max_tokens"):
             _at_least(getattr(self, name), 1, name)
         _at_least(self.temperature, 0.0, "temperature")
+
+
+@dataclass(frozen=True)
+class ProtocolsParams:
+    """The settings of each protocol (`protocols`; docs/protocols.md)."""
+
+    paper: PaperProtocolParams = field(default_factory=PaperProtocolParams)
+    extended: ExtendedProtocolParams = field(default_factory=ExtendedProtocolParams)
 
 
 ALL_AGENTS = ("bayes", "sound_rule", "random", "gguf", "gguf+grammar", "finetuned")
@@ -632,6 +681,7 @@ class Params:
     calibrate: CalibrateParams = field(default_factory=CalibrateParams)
     world: WorldParams = field(default_factory=WorldParams)
     agent: AgentParams = field(default_factory=AgentParams)
+    protocols: ProtocolsParams = field(default_factory=ProtocolsParams)
     generate: GenerateParams = field(default_factory=GenerateParams)
     finetune: FinetuneParams = field(default_factory=FinetuneParams)
     ray: RayParams = field(default_factory=RayParams)
@@ -645,13 +695,24 @@ class Params:
 
 
 # ---- loading --------------------------------------------------------------------------------
+class _NoAliasLoader(yaml.SafeLoader):
+    """PyYAML's safe loader without aliases: a parameter file cannot grow as it is read."""
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        if self.check_event(yaml.AliasEvent):
+            raise yaml.composer.ComposerError(
+                None, None, "anchors and aliases (&name, *name) are not allowed", self.peek_event().start_mark
+            )
+        return super().compose_node(parent, index)
+
+
 def load_params(path: str | Path = DEFAULT_PARAMS) -> Params:
     """Read and validate the parameter file; any problem is a ParamsError naming the file and key."""
     path = Path(path)
     if not path.is_file():
         raise ParamsError(f"parameter file {path} not found (run from the repository root or pass --params)")
     try:
-        document = yaml.safe_load(path.read_text(encoding="utf-8"))
+        document = yaml.load(path.read_text(encoding="utf-8"), Loader=_NoAliasLoader)
     except yaml.YAMLError as error:
         mark = getattr(error, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
@@ -673,8 +734,9 @@ def build(cls: type, data: Any, where: str, source: str) -> Any:
     fields = {f.name: f for f in dataclasses.fields(cls)}
     for key in data:
         if key not in fields:
+            shown = excerpt(str(key), QUOTED_KEY_CHARACTERS)
             raise ParamsError(
-                f"{source}: {_dotted(where, str(key))} is not a parameter; {label} takes {', '.join(fields)}"
+                f"{source}: {_dotted(where, shown)} is not a parameter; {label} takes {', '.join(fields)}"
             )
     hints = typing.get_type_hints(cls)
     values: dict[str, Any] = {}
@@ -694,8 +756,13 @@ def _dotted(where: str, key: str) -> str:
     return f"{where}.{key}" if where else key
 
 
+def _quoted(value: Any) -> str:
+    """A few words of `value` (repr-like), however large it is."""
+    return printable(_QUOTE.repr(value))
+
+
 def _shown(value: Any) -> str:
-    return f"{value!r} ({type(value).__name__})"
+    return f"{_quoted(value)} ({type(value).__name__})"
 
 
 def _convert(hint: Any, value: Any, key: str, source: str) -> Any:
@@ -711,13 +778,13 @@ def _convert(hint: Any, value: Any, key: str, source: str) -> Any:
     if origin is Literal:
         if value not in arguments:
             raise ParamsError(
-                f"{source}: {key} must be one of {', '.join(map(str, arguments))}, got {value!r}"
+                f"{source}: {key} must be one of {', '.join(map(str, arguments))}, got {_quoted(value)}"
             )
         return value
     if isinstance(hint, type) and issubclass(hint, Enum):
         allowed = [member.value for member in hint]
         if value not in allowed:
-            raise ParamsError(f"{source}: {key} must be one of {', '.join(allowed)}, got {value!r}")
+            raise ParamsError(f"{source}: {key} must be one of {', '.join(allowed)}, got {_quoted(value)}")
         return hint(value)
     if origin is tuple:
         if not isinstance(value, list | tuple):
@@ -725,7 +792,9 @@ def _convert(hint: Any, value: Any, key: str, source: str) -> Any:
         if len(arguments) == 2 and arguments[1] is Ellipsis:
             return tuple(_convert(arguments[0], v, f"{key}[{i}]", source) for i, v in enumerate(value))
         if len(value) != len(arguments):
-            raise ParamsError(f"{source}: {key} must be a list of {len(arguments)} values, got {value!r}")
+            raise ParamsError(
+                f"{source}: {key} must be a list of {len(arguments)} values, got {_quoted(value)}"
+            )
         pairs = enumerate(zip(arguments, value, strict=True))
         return tuple(_convert(a, v, f"{key}[{i}]", source) for i, (a, v) in pairs)
     return _scalar(hint, value, key, source)

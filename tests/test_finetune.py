@@ -10,14 +10,17 @@ import pytest
 from test_export import pipeline_root, recorded  # noqa: F401  (fixtures: real recorded episodes)
 
 from finetune.train import run_finetune
-from pipeline.agent.backends.hf_model import AGENT_MANIFEST
+from pipeline.agent.agent_folder import AGENT_MANIFEST
 from pipeline.agent.grammar import parse_command
 from pipeline.agent.spec import build_agent, parse_agent_spec
-from pipeline.agent.transcript import Transcript, scene_line
+from pipeline.agent.transcript import Transcript
 from pipeline.cli import main
-from pipeline.params import AgentParams, FinetuneParams, HFParams
+from pipeline.params import AgentParams, FinetuneParams, HFParams, ProtocolsParams
 from pipeline.paths import PERCEPTION_CALIBRATION
+from pipeline.protocols import protocol_rules
 from pipeline.types import Protocol
+
+PAPER = protocol_rules(Protocol.PAPER, ProtocolsParams())
 
 # a few steps on a handful of conversations: enough to learn the commands, small enough for 2 cores
 TINY = FinetuneParams(
@@ -28,7 +31,7 @@ UNSEEN = ("blue block on the left", "blue block on the right", "green block")  #
 
 @pytest.fixture(scope="module")
 def trained(recorded: Path, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict]:  # noqa: F811
-    """An agent fine-tuned on the recorded episodes (three seeds, both sound modes)."""
+    """An agent fine-tuned on the recorded episodes (six seeds, both sound modes)."""
     folder = tmp_path_factory.mktemp("finetune")
     dataset = folder / "dataset"
     assert main(["export", str(recorded), "--out", str(dataset), "--val-fraction", "0"]) == 0
@@ -39,14 +42,14 @@ def trained(recorded: Path, tmp_path_factory: pytest.TempPathFactory) -> tuple[P
 def test_the_loss_falls_and_everything_is_written(trained: tuple[Path, dict]) -> None:
     folder, metrics = trained
     losses = [row["train_loss"] for row in metrics["curve"]]
-    assert len(losses) == 9 and losses[-1] < losses[0]
-    assert metrics["train_episodes"] == 6 and metrics["train_tokens"] > 0
+    assert len(losses) == 18 and losses[-1] < losses[0]
+    assert metrics["train_episodes"] == 12 and metrics["train_tokens"] > 0
     manifest = json.loads((folder / "agent" / AGENT_MANIFEST).read_text())
     dataset = json.loads((folder / "dataset" / "dataset.json").read_text())
     assert manifest["dataset"]["sha256"] == dataset["sha256"]
     assert len(manifest["base_model"]["sha256"]) == 64 and manifest["training"]["seed"] == 7
     written = json.loads((folder / "finetune.json").read_text())
-    assert written["steps"] == 9 and not any("seconds" in key or "per_s" in key for key in written)
+    assert written["steps"] == 18 and not any("seconds" in key or "per_s" in key for key in written)
     assert (folder / "plots" / "finetune_loss.png").stat().st_size > 0
     assert (folder / "plots" / "finetune_loss.csv").read_text().startswith("step,epoch,train_loss")
 
@@ -56,18 +59,17 @@ def test_the_saved_agent_reloads_and_answers_an_executable_command_for_an_unseen
 ) -> None:
     """Both runtimes reload the agent and answer the same executable command in a scene it never
     saw. Every demonstration opens on the first object of its scene (bayes breaks ties in scene
-    order), which a few steps on six conversations already teach; success rates at full size are
+    order), which a few steps on twelve conversations already teach; success rates at full size are
     in benchmarks/finetune.py."""
     folder, _ = trained
     transcript = Transcript(instruction="pick up the glass block", names=UNSEEN)
-    transcript.add(0, "human", scene_line("pick up the glass block", UNSEEN), 0.0)
+    transcript.add(0, "human", PAPER.chat.scene_text("pick up the glass block", UNSEEN), 0.0)
     answers = {}
     for runtime in ("llama_cpp", "transformers"):
+        params = AgentParams(cache_dir=folder / f"cache-{runtime}", hf=HFParams(runtime=runtime))
         agent = build_agent(
-            f"hf:{folder / 'agent'}",
-            AgentParams(cache_dir=folder / f"cache-{runtime}", hf=HFParams(runtime=runtime)),
-            protocol=Protocol.PAPER,
-            likelihood_path=folder / PERCEPTION_CALIBRATION,
+            parse_agent_spec(f"hf:{folder / 'agent'}"),
+            PAPER.agent_setup(params, folder / PERCEPTION_CALIBRATION),
         )
         assert agent.template.name == "finetuned"  # the template it was trained with, not agent.prompt
         answers[runtime] = agent.next(transcript)
@@ -81,8 +83,9 @@ def test_the_gguf_holds_the_merged_weights_in_llama_cpp_layout(trained: tuple[Pa
     from peft import PeftModel
 
     from finetune.gguf_export import permute_for_gguf
+    from pipeline.agent.agent_folder import AGENT_GGUF
     from pipeline.agent.backends.gguf import default_model_path
-    from pipeline.agent.backends.hf_model import AGENT_GGUF, load_base
+    from pipeline.agent.backends.hf_model import load_base
 
     folder, _ = trained
     base = {t.name: t for t in gguf.GGUFReader(str(default_model_path())).tensors}
@@ -108,9 +111,5 @@ def test_specs() -> None:
         with pytest.raises(ValueError, match="agent"):
             parse_agent_spec(bad)
     with pytest.raises(FileNotFoundError, match="matcha finetune"):
-        build_agent(
-            "finetuned",
-            AgentParams(hf=HFParams(model_dir=Path("no/such/agent"))),
-            protocol=Protocol.PAPER,
-            likelihood_path=Path(),
-        )
+        params = AgentParams(hf=HFParams(model_dir=Path("no/such/agent")))
+        build_agent(parse_agent_spec("finetuned"), PAPER.agent_setup(params, Path()))

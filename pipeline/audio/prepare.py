@@ -4,7 +4,6 @@ and the clip manifest."""
 from __future__ import annotations
 
 import logging
-import shutil
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -13,14 +12,13 @@ import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
-from pipeline.atomic import temporary_path, write_atomically
+from pipeline.atomic import folder_written_atomically, write_atomically
 from pipeline.audio.manifest import (
     CLIPS_FOLDER,
     MANIFEST_COLUMNS,
     MANIFEST_FILE,
     REJECT_COLUMNS,
     REJECTS_FILE,
-    file_sha256,
 )
 from pipeline.audio.reader import (
     AudioReadError,
@@ -34,6 +32,7 @@ from pipeline.audio.reader import (
 from pipeline.audio.segment import find_impacts
 from pipeline.audio.sources import SourceClip, discover_clips
 from pipeline.audio.split import assign_splits
+from pipeline.digests import file_sha256
 from pipeline.params import AudioParams, SplitParams
 
 LOG = logging.getLogger(__name__)
@@ -121,14 +120,25 @@ def decode_window(
     }
 
 
+def check_length(clip: SourceClip, info: SourceInfo, min_seconds: float) -> None:
+    """A clip file shorter than the classifier's window (`min_seconds`) raises AudioReadError."""
+    if info.seconds < min_seconds:
+        raise AudioReadError(
+            clip.path,
+            f"{info.frames} frame(s) ({info.seconds:.3f} s) long, shorter than the classifier's window "
+            f"(train.clip_seconds={min_seconds} s)",
+        )
+
+
 def decode_sources(
-    clips: list[SourceClip], audio: AudioParams, rejects: Rejects, clips_dir: Path
+    clips: list[SourceClip], audio: AudioParams, rejects: Rejects, clips_dir: Path, min_clip_seconds: float
 ) -> list[dict[str, Any]]:
     """Decode every clip of every source file into `clips_dir`; the manifest rows of those written."""
     rows: list[dict[str, Any]] = []
     for clip in tqdm(clips, desc="prepare: decoding clips", unit="file"):
         try:
             info = probe(clip.path)
+            check_length(clip, info, min_clip_seconds)
             windows = clip_windows(clip, info, audio)
             sha256 = file_sha256(clip.path)
         except AudioReadError as error:
@@ -166,9 +176,19 @@ def check_unique_ids(rows: list[dict[str, Any]]) -> None:
 
 
 def prepare_dataset(
-    source: Path, out_dir: Path, audio: AudioParams, split: SplitParams, seed: int, skip_bad: bool
+    source: Path,
+    out_dir: Path,
+    audio: AudioParams,
+    split: SplitParams,
+    seed: int,
+    skip_bad: bool,
+    min_clip_seconds: float = 0.0,
 ) -> PrepareResult:
     """Read every clip under `source`, split them; write manifest, decoded clips and rejects to `out_dir`.
+
+    A clip file shorter than `min_clip_seconds` (the classifier's window: `matcha prepare` passes
+    train.clip_seconds) is bad input. Clips cut from a long recording are not checked: the last one
+    may be cut short by the recording's end.
 
     The decoded clips are written as they are decoded, into a temporary folder that replaces
     `out_dir/clips` only once everything succeeded; a failure leaves the previous output untouched.
@@ -177,11 +197,8 @@ def prepare_dataset(
     clips, unknown = discover_clips(source, list(audio.materials))
     for folder in unknown:
         rejects.add(ValueError(f"{folder.path}: {folder.reason}"), folder.path.name, "")
-    clips_dir = out_dir / CLIPS_FOLDER
-    partial = temporary_path(clips_dir)
-    shutil.rmtree(partial, ignore_errors=True)
-    try:
-        rows = decode_sources(clips, audio, rejects, partial)
+    with folder_written_atomically(out_dir / CLIPS_FOLDER) as partial:
+        rows = decode_sources(clips, audio, rejects, partial, min_clip_seconds)
         if not rows:
             raise ValueError(f"no usable clips under {source}")
         check_unique_ids(rows)
@@ -189,11 +206,6 @@ def prepare_dataset(
         manifest = pd.DataFrame(rows)
         manifest["split"] = assign_splits(manifest, split.val_fraction, split.test_fraction, seed)
         manifest = manifest[list(MANIFEST_COLUMNS)]
-    except BaseException:
-        shutil.rmtree(partial, ignore_errors=True)
-        raise
-    shutil.rmtree(clips_dir, ignore_errors=True)
-    partial.rename(clips_dir)
     rejected = rejects.frame()
     write_atomically(out_dir / REJECTS_FILE, rejected.to_parquet(index=False))
     write_atomically(out_dir / MANIFEST_FILE, manifest.to_parquet(index=False))

@@ -6,14 +6,15 @@ import argparse
 import json
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from pipeline.params import Params
 from pipeline.paths import EPISODES_DIR
-from pipeline.types import EpisodeOutcome, Protocol, SoundMode
+from pipeline.types import EpisodeObserver, EpisodeOutcome, Protocol, SoundMode
 
-AGENT_HELP = (
-    "agent spec: bayes, sound_rule, random, gguf[:PATH], openai:MODEL, replay:FILE (LLMs may add +grammar)"
-)
+if TYPE_CHECKING:
+    from pipeline.episodes.runtime import EpisodeRuntime
+    from pipeline.episodes.spec import EpisodeSpec
 
 
 def non_negative(text: str) -> int:
@@ -34,22 +35,30 @@ def positive(text: str) -> int:
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add `episode` and `generate` to the `matcha` parser."""
+    from pipeline.agent.spec import GRAMMAR_SUFFIX, valid_agents
+
+    agent_help = f"agent spec: {valid_agents()} (gguf and openai may add {GRAMMAR_SUFFIX})"
     modes = [str(mode) for mode in SoundMode]
     protocols = [str(protocol) for protocol in Protocol]
     protocol_help = (
-        "paper: the paper's sentence model, prompt and invalid-command handling; extended: the project's "
-        "measured sentences, prompt and strict rejection (default: paper)"
+        "paper: the authors' code, rule by rule (prompt, lines, sentences, lenient invalid commands); "
+        "extended: the project's measured sentences, prompt and strict rejection (default: paper)"
     )
     episode = sub.add_parser(
         "episode",
         help="run one episode (world x perception x agent) and print its transcript",
         description="Run one episode, print the chat as it unfolds, end with one JSON line of results.",
     )
-    episode.add_argument("--agent", required=True, help=AGENT_HELP)
+    episode.add_argument("--agent", required=True, help=agent_help)
     episode.add_argument("--sound-mode", required=True, choices=modes)
     episode.add_argument("--seed", type=non_negative, required=True)
     episode.add_argument("--protocol", choices=protocols, default=str(Protocol.PAPER), help=protocol_help)
-    episode.add_argument("--out", type=Path, help="record the episode to this .mcap file")
+    episode.add_argument(
+        "--out",
+        type=Path,
+        help="record the episode to this .mcap file (written under a temporary name, renamed when done)",
+    )
+    episode.add_argument("--force", action="store_true", help="replace --out when it exists")
     episode.set_defaults(handler=run_episode_command)
 
     generate = sub.add_parser(
@@ -61,7 +70,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "kept (a re-run resumes); an episode that fails is recorded as incomplete and the others go on. "
         "Defaults come from the `generate` and `ray` sections of the parameters.",
     )
-    generate.add_argument("--agent", required=True, help=AGENT_HELP)
+    generate.add_argument("--agent", required=True, help=agent_help)
     generate.add_argument("--sound-mode", required=True, choices=modes)
     generate.add_argument("--protocol", choices=protocols, default=str(Protocol.PAPER), help=protocol_help)
     generate.add_argument(
@@ -90,29 +99,63 @@ def outcome_summary(outcome: EpisodeOutcome) -> dict[str, object]:
     return {name: getattr(outcome, name) for name in fields}
 
 
+def refuse_to_overwrite(out: Path, force: bool, what: str) -> None:
+    """A ValueError unless `out` may be written: it does not exist, or `force` (and it is a file)."""
+    if out.is_dir():
+        raise ValueError(f"{out} is a folder: --out takes the .mcap file to write")
+    if out.exists() and not force:
+        raise ValueError(f"{out} already exists; pass --force to replace it ({what})")
+
+
+def record_episode(
+    spec: EpisodeSpec, runtime: EpisodeRuntime, printer: EpisodeObserver, args: argparse.Namespace
+) -> EpisodeOutcome:
+    """Run the episode into a temporary file beside `args.out`, renamed to it once the file is closed.
+
+    A killed run leaves the temporary file (`.<name>.<pid>-<random>.partial`) and `args.out` as it was.
+    """
+    from pipeline.agent.observers import FanOut
+    from pipeline.atomic import unique_temporary_path
+    from pipeline.episodes.episode import run_episode
+    from pipeline.record.writer import McapRecorder
+
+    temporary = unique_temporary_path(args.out)
+    try:
+        with McapRecorder(temporary) as recorder:
+            outcome = run_episode(spec, runtime, FanOut(printer, recorder))
+    except BaseException:
+        temporary.unlink(missing_ok=True)
+        raise
+    refuse_to_overwrite(
+        args.out, args.force, f"it appeared while the episode ran; the recording is {temporary}"
+    )
+    temporary.replace(args.out)
+    return outcome
+
+
 def run_episode_command(args: argparse.Namespace, params: Params) -> int:
     """Handler of `matcha episode`: 0 when the episode completed (successfully or not), 1 on error."""
-    from pipeline.agent.observers import FanOut, TranscriptPrinter
+    from pipeline.agent.observers import TranscriptPrinter
     from pipeline.agent.spec import parse_agent_spec
     from pipeline.episodes.episode import run_episode
     from pipeline.episodes.runtime import EpisodeRuntime
     from pipeline.episodes.spec import EpisodeSpec
-    from pipeline.record.writer import McapRecorder
 
-    parse_agent_spec(args.agent)  # a bad spec is a usage error, before anything is built
+    agent = parse_agent_spec(args.agent, runnable=True)  # a usage error, before anything is built
+    if args.out is not None:
+        refuse_to_overwrite(args.out, args.force, "nothing was run")
     spec = EpisodeSpec(
-        agent=args.agent,
+        agent=agent,
         sound_mode=SoundMode(args.sound_mode),
         seed=args.seed,
         protocol=Protocol(args.protocol),
     )
     runtime = EpisodeRuntime(params, render=args.out is not None)
-    printer = TranscriptPrinter()
+    printer = TranscriptPrinter(turn_line=runtime.protocol(spec.protocol).chat.turn_line)
     if args.out is None:
         outcome = run_episode(spec, runtime, printer)
     else:
-        with McapRecorder(args.out) as recorder:
-            outcome = run_episode(spec, runtime, FanOut(printer, recorder))
+        outcome = record_episode(spec, runtime, printer, args)
     print(json.dumps(outcome_summary(outcome)), flush=True)
     return 0 if outcome.complete else 1
 
@@ -120,26 +163,27 @@ def run_episode_command(args: argparse.Namespace, params: Params) -> int:
 def run_generate(args: argparse.Namespace, params: Params) -> int:
     """Handler of `matcha generate`."""
     from pipeline.executors.base import prepare_worker_environment
+    from pipeline.world.gl import RENDERING_ENVIRONMENT
 
-    prepare_worker_environment()  # before anything imports numpy, mujoco or OpenGL
+    prepare_worker_environment(RENDERING_ENVIRONMENT)  # before anything imports numpy, mujoco or OpenGL
 
     from pipeline.agent.spec import parse_agent_spec
     from pipeline.episodes.generate import GeneratePlan, generate_setting
     from pipeline.episodes.spec import EpisodeSpec, setting_name
 
-    parse_agent_spec(args.agent)
+    agent = parse_agent_spec(args.agent, runnable=True)
     defaults = params.generate
     episodes = defaults.episodes if args.episodes is None else args.episodes
     first_seed = defaults.first_seed if args.first_seed is None else args.first_seed
     mode, protocol = SoundMode(args.sound_mode), Protocol(args.protocol)
     plan = GeneratePlan(
-        specs=[EpisodeSpec(args.agent, mode, first_seed + i, protocol) for i in range(episodes)],
+        specs=[EpisodeSpec(agent, mode, first_seed + i, protocol) for i in range(episodes)],
         workers=args.workers or defaults.workers,
         executor=args.executor or defaults.executor,
         stop_after_failures=defaults.stop_after_failures,
         replace=args.replace,
     )
-    setting = setting_name(protocol, args.agent, mode)
+    setting = setting_name(protocol, agent, mode)
     status = generate_setting(plan, params, args.out or EPISODES_DIR / setting, setting)
     sys.stderr.flush()
     return status

@@ -1,5 +1,9 @@
 """Running one episode: world × perceiver × agent × observer.
 
+`start_episode` sets an episode up (scene, metadata to the observer, perceiver, chat session) and
+returns it live; whoever holds it drives its `ChatSession` one line at a time: `run_episode` with
+an `Agent`, the Gymnasium environment (`pipeline.gym`) with the lines it is given. Both end
+it through `LiveEpisode.outcome` / `crashed`, so there is one implementation of an episode.
 `run_episode` never raises for a failure inside the episode: the exception becomes an incomplete
 outcome (`EpisodeOutcome.incomplete`), reported to the observer like any other outcome.
 """
@@ -9,21 +13,29 @@ from __future__ import annotations
 import hashlib
 import subprocess
 import time
+from dataclasses import dataclass
 from functools import lru_cache
 from importlib import metadata as package_metadata
 from pathlib import Path
-from typing import Any
 
 from pipeline.agent.base import Agent, EpisodeContext
-from pipeline.agent.commands import command_reader
-from pipeline.agent.loop import ActionReport, ChatLimits, run_chat
+from pipeline.agent.loop import ActionReport, ChatResult, ChatSession, run_chat
 from pipeline.agent.observers import NullObserver
 from pipeline.episodes.runtime import EpisodeRuntime
 from pipeline.episodes.spec import EpisodeSpec
 from pipeline.params import Params, as_plain
 from pipeline.perception.perceiver import Perceiver
 from pipeline.perception.scene import observe_scene
-from pipeline.types import SKILLS, EpisodeObserver, EpisodeOutcome, Scene, Skill, Turn
+from pipeline.protocols import ProtocolRules
+from pipeline.types import (
+    CameraFrame,
+    ClipPool,
+    EpisodeMetadata,
+    EpisodeObserver,
+    EpisodeOutcome,
+    Scene,
+    Skill,
+)
 from pipeline.world.world import World
 
 
@@ -35,7 +47,6 @@ class WorldEnvironment:
         self.perceiver = perceiver
         self.scene = scene
         self.observer = observer
-        self.actions = dict.fromkeys(SKILLS, 0)
 
     @property
     def sim_time(self) -> float:
@@ -45,7 +56,6 @@ class WorldEnvironment:
         obj = self.scene.by_name(object_name)
         result = self.world.execute(skill, obj.object_id)
         feedback = self.perceiver.describe(obj, result)
-        self.actions[skill] += 1
         self.observer.on_skill(result, feedback)
         picking = Skill(skill) is Skill.PICK_UP
         in_container = (bool(result.in_container) and result.motion_ok) if picking else None
@@ -73,30 +83,145 @@ def code_version() -> str:
     return f"{version}+g{commit}" if commit else version
 
 
+@dataclass(frozen=True)
+class AgentIdentity:
+    """What a recording says of its agent: the model, the prompt it read, where answers came from."""
+
+    model: str
+    prompt_text: str
+    llm_server: str | None = None
+
+    @classmethod
+    def of(cls, agent: Agent) -> AgentIdentity:
+        """The identity of an agent of the project (LLM agents name their backend's server)."""
+        return cls(agent.model, agent.prompt_text, getattr(getattr(agent, "backend", None), "server", None))
+
+
 def episode_metadata(
-    spec: EpisodeSpec, scene: Scene, agent: Agent, params: Params, version: str | None = None
-) -> dict[str, Any]:
-    """The 'episode' metadata record of a recording (the prompt and parameters go to their own).
+    spec: EpisodeSpec,
+    scene: Scene,
+    agent: AgentIdentity,
+    params: Params,
+    protocol: ProtocolRules,
+    pool: ClipPool,
+    version: str | None = None,
+) -> EpisodeMetadata:
+    """The metadata of a recording (`pipeline.types.EpisodeMetadata`).
 
     `llm_server` is where an LLM agent's answers came from (the effective server, after
-    OPENAI_BASE_URL); `version` is the driver's `code_version()` (computed here when not given).
+    OPENAI_BASE_URL); `weight_mode` (and under `paper` `sound_words`) what the protocol's sentences
+    were; `clip_pool` which clips knocks played; `version` is the driver's `code_version()`
+    (computed here when not given).
     """
-    return {
-        "episode_id": spec.episode_id,
-        "seed": spec.seed,
-        "setting": spec.setting,
-        "protocol": str(spec.protocol),
-        "agent": spec.agent,
-        "model": agent.model,
-        "llm_server": getattr(getattr(agent, "backend", None), "server", None),
-        "sound_mode": str(spec.sound_mode),
-        "weight_mode": str(params.agent.weight_mode),
-        "instruction": scene.instruction,
-        "prompt": agent.prompt_text,
-        "prompt_hash": hashlib.sha256(agent.prompt_text.encode("utf-8")).hexdigest(),
-        "params": as_plain(params),
-        "code_version": version or code_version(),
-    }
+    return EpisodeMetadata(
+        episode_id=spec.episode_id,
+        seed=spec.seed,
+        setting=spec.setting,
+        protocol=str(spec.protocol),
+        agent=str(spec.agent),
+        model=agent.model,
+        sound_mode=str(spec.sound_mode),
+        instruction=scene.instruction,
+        weight_mode=protocol.weight_mode,
+        sound_words=protocol.sound_words,
+        clip_pool=str(pool),
+        objects=len(scene.objects),
+        llm_server=agent.llm_server,
+        prompt=agent.prompt_text,
+        prompt_hash=hashlib.sha256(agent.prompt_text.encode("utf-8")).hexdigest(),
+        params=as_plain(params),
+        code_version=version or code_version(),
+    )
+
+
+@dataclass
+class LiveEpisode:
+    """An episode in progress: its scene (and the frame it was seen in), protocol, environment and
+    chat session; the outcome comes from `outcome` (it ended) or `crashed` (it failed)."""
+
+    spec: EpisodeSpec
+    scene: Scene
+    frame: CameraFrame
+    protocol: ProtocolRules
+    environment: WorldEnvironment
+    session: ChatSession
+    started: float
+
+    @property
+    def target(self) -> str:
+        return self.scene.by_id(self.scene.target_id).name
+
+    def context(self, observer: EpisodeObserver) -> EpisodeContext:
+        """What an agent of this episode is told when it starts."""
+        world = self.environment.world
+        return EpisodeContext(
+            self.spec.seed,
+            self.spec.sound_mode,
+            self.protocol.weight_mode,
+            self.spec.protocol,
+            observer.on_llm_call,
+            lambda: world.sim_time,
+        )
+
+    def outcome(self, chat: ChatResult) -> EpisodeOutcome:
+        """The outcome of the finished conversation `chat`."""
+        return EpisodeOutcome(
+            success=chat.success,
+            complete=True,
+            rounds=chat.rounds,
+            invalid_commands=chat.invalid_commands,
+            actions=chat.actions,
+            target=self.target,
+            picked=chat.picked,
+            end_reason=chat.end_reason,
+            explanation=chat.explanation,
+            sim_duration_s=self.environment.sim_time,
+            wall_duration_s=time.perf_counter() - self.started,
+        )
+
+    def crashed(self, error: Exception) -> EpisodeOutcome:
+        """The outcome of an episode that failed with `error`, with the session's counts so far."""
+        return EpisodeOutcome.incomplete(
+            f"{type(error).__name__}: {error}",
+            target=self.target,
+            rounds=self.session.rounds,
+            invalid_commands=self.session.invalid,
+            actions=self.session.actions,
+            sim_duration_s=self.environment.sim_time,
+            wall_duration_s=time.perf_counter() - self.started,
+        )
+
+
+def start_episode(
+    spec: EpisodeSpec,
+    runtime: EpisodeRuntime,
+    observer: EpisodeObserver,
+    agent: AgentIdentity,
+    version: str | None = None,
+) -> LiveEpisode:
+    """Set up the episode of `spec` (the observer gets the scene and its metadata) and open its chat
+    session: the human's first turn is said; the next line is the agent's."""
+    started = time.perf_counter()
+    world = runtime.world
+    protocol = runtime.protocol(spec.protocol)
+    scene, frame = observe_scene(world, spec.seed)
+    perceiver = runtime.perceiver(protocol, spec.sound_mode, spec.seed)
+    observer.on_scene(
+        scene, episode_metadata(spec, scene, agent, runtime.params, protocol, runtime.pool, version)
+    )
+    environment = WorldEnvironment(world, perceiver, scene, observer)
+    session = ChatSession(
+        protocol.chat,
+        environment,
+        instruction=scene.instruction,
+        names=tuple(scene.names),
+        target=scene.by_id(scene.target_id).name,
+        seed=spec.seed,
+        emit=observer.on_turn,
+    )
+    live = LiveEpisode(spec, scene, frame, protocol, environment, session, started)
+    session.open()
+    return live
 
 
 def run_episode(
@@ -105,71 +230,26 @@ def run_episode(
     observer: EpisodeObserver | None = None,
     version: str | None = None,
 ) -> EpisodeOutcome:
-    """Run one episode to its outcome; failures inside it become an incomplete outcome.
+    """Run one episode with the agent of `spec` to its outcome; failures inside it become an
+    incomplete outcome.
 
     `version` is the code version to record (`matcha generate` hands its driver's to every worker).
     """
     observer = observer or NullObserver()
     started = time.perf_counter()
-    scene: Scene | None = None
-    environment: WorldEnvironment | None = None
-    turns: list[Turn] = []
+    live: LiveEpisode | None = None
     try:
-        params = runtime.params
-        world = runtime.world
-        scene, _frame = observe_scene(world, spec.seed)
-        perceiver = runtime.perceiver(spec.sound_mode, spec.seed, spec.protocol)
-        agent = runtime.agent(spec.agent, spec.protocol)
-        observer.on_scene(scene, episode_metadata(spec, scene, agent, params, version))
-        environment = WorldEnvironment(world, perceiver, scene, observer)
-        agent.start(
-            EpisodeContext(
-                spec.seed,
-                spec.sound_mode,
-                params.agent.weight_mode,
-                spec.protocol,
-                observer.on_llm_call,
-                lambda: world.sim_time,
-            )
-        )
-
-        def emit(turn: Turn) -> None:
-            turns.append(turn)
-            observer.on_turn(turn)
-
-        target = scene.by_id(scene.target_id).name
-        chat = run_chat(
-            agent,
-            environment,
-            instruction=scene.instruction,
-            names=tuple(scene.names),
-            target=target,
-            limits=ChatLimits(params.agent.max_rounds, params.agent.max_invalid),
-            emit=emit,
-            commands=command_reader(spec.protocol, spec.seed, params.agent.max_invalid),
-        )
-        outcome = EpisodeOutcome(
-            success=chat.success,
-            complete=True,
-            rounds=chat.rounds,
-            invalid_commands=chat.invalid_commands,
-            actions=chat.actions,
-            target=target,
-            picked=chat.picked,
-            end_reason=chat.end_reason,
-            explanation=chat.explanation,
-            sim_duration_s=environment.sim_time,
-            wall_duration_s=time.perf_counter() - started,
-        )
+        agent = runtime.agent(spec.agent, runtime.protocol(spec.protocol))
+        live = start_episode(spec, runtime, observer, AgentIdentity.of(agent), version)
+        agent.start(live.context(observer))
+        outcome = live.outcome(run_chat(agent, live.session))
     except Exception as error:  # an episode failure is a result, not a crash of the batch
-        outcome = EpisodeOutcome.incomplete(
-            f"{type(error).__name__}: {error}",
-            target=scene.by_id(scene.target_id).name if scene else "",
-            rounds=max((t.round for t in turns), default=0),
-            invalid_commands=sum(1 for t in turns if t.speaker == "system"),
-            actions=environment.actions if environment else None,
-            sim_duration_s=environment.sim_time if environment else 0.0,
-            wall_duration_s=time.perf_counter() - started,
+        outcome = (
+            live.crashed(error)
+            if live is not None
+            else EpisodeOutcome.incomplete(
+                f"{type(error).__name__}: {error}", wall_duration_s=time.perf_counter() - started
+            )
         )
     observer.on_end(outcome)
     return outcome

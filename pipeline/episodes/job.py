@@ -4,12 +4,15 @@ Each worker builds one `EpisodeRuntime` (world, perceivers, agents) and reuses i
 episodes. An episode is recorded into the output folder's hidden partial folder (so a killed run
 leaves its scratch file where the next run cleans it) and its bytes are returned, so the driver
 alone writes the recordings (atomically) — the same on a local pool and on a Ray cluster whose
-nodes do not share a disk with the driver. The driver's code version is recorded, whatever the
-executor.
+nodes do not share a disk with the driver. Scratch files have names of their own per process
+(`<episode id>.<pid>-<random>.mcap`), so no two workers, of one run or of two, share one. The
+driver's code version is recorded, whatever the executor.
 """
 
 from __future__ import annotations
 
+import os
+import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,7 +23,7 @@ from pipeline.episodes.runtime import EpisodeRuntime
 from pipeline.episodes.spec import EpisodeSpec
 from pipeline.params import Params
 from pipeline.record.writer import McapRecorder
-from pipeline.types import EpisodeId, EpisodeOutcome
+from pipeline.types import ClipPool, EpisodeId, EpisodeOutcome
 
 TORCH_THREADS = 1  # the same in every worker, so results do not depend on the worker count
 
@@ -50,26 +53,36 @@ def server_was_down(outcome: EpisodeOutcome) -> bool:
 class EpisodeWorker:
     """Runs episodes in one process with one runtime; call it with an EpisodeSpec."""
 
-    def __init__(self, params: Params, partial_dir: Path, version: str) -> None:
+    def __init__(self, params: Params, partial_dir: Path, version: str, pool: ClipPool) -> None:
         import torch
 
         torch.set_num_threads(TORCH_THREADS)
-        self.runtime = EpisodeRuntime(params)
+        self.runtime = EpisodeRuntime(params, pool=pool)
         self.partial_dir = partial_dir
         self.version = version
 
+    def _scratch_path(self, spec: EpisodeSpec) -> Path:
+        """A new, empty scratch file in the partial folder that only this call writes."""
+        self.partial_dir.mkdir(parents=True, exist_ok=True)
+        handle, name = tempfile.mkstemp(
+            prefix=f"{spec.episode_id}.{os.getpid()}-", suffix=".mcap", dir=self.partial_dir
+        )
+        os.close(handle)
+        return Path(name)
+
     def __call__(self, spec: EpisodeSpec) -> EpisodeResult:
         started = time.perf_counter()
-        path = self.partial_dir / f"{spec.episode_id}.mcap"
+        path: Path | None = None
         try:
-            path.parent.mkdir(parents=True, exist_ok=True)
+            path = self._scratch_path(spec)
             with McapRecorder(path) as recorder:
                 outcome = run_episode(spec, self.runtime, recorder, self.version)
             data = path.read_bytes()
         except Exception as error:  # the recorder itself failed: report it, keep the batch going
             return EpisodeResult(spec.episode_id, False, False, f"recording failed: {error}", b"", 0.0)
         finally:
-            path.unlink(missing_ok=True)
+            if path is not None:
+                path.unlink(missing_ok=True)
         return EpisodeResult(
             spec.episode_id,
             outcome.complete,
@@ -86,12 +99,13 @@ class EpisodeWorkerFactory:
     """Job factory for the executors: builds one EpisodeWorker per worker process (picklable).
 
     `partial_dir` is where workers record before the driver writes the final file; `version` is the
-    driver's code version, recorded in every episode.
+    driver's code version, recorded in every episode; `pool` which clips the knocks play.
     """
 
     params: Params
     partial_dir: Path
     version: str
+    pool: ClipPool = ClipPool.EVALUATION
 
     def __call__(self) -> EpisodeWorker:
-        return EpisodeWorker(self.params, self.partial_dir, self.version)
+        return EpisodeWorker(self.params, self.partial_dir, self.version, self.pool)

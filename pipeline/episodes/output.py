@@ -9,7 +9,9 @@ Nothing is ever deleted. With a matching fingerprint a re-run keeps every record
 (recordings outside the planned seeds stay too); with a different one our recordings are stale and
 are moved to `.superseded/<UTC time>/`. Recordings that are not ours make the command refuse, naming
 `--replace`, which moves them aside as well. Workers record into the hidden `.partial/` folder;
-what a killed run left there is cleaned at the start of the next one.
+what a killed run left there is cleaned at the start of the next one. A recording counts as
+complete only when every checksum of the file matches and its outcome says so: one that a disk or
+a second run damaged is recorded again.
 """
 
 from __future__ import annotations
@@ -23,9 +25,9 @@ from pathlib import Path
 from typing import Any
 
 from pipeline.atomic import TEMPORARY_SUFFIX, write_atomically
+from pipeline.digests import file_sha256, tree_sha256
 from pipeline.episodes.spec import episode_id
-from pipeline.record.reader import read_episode
-from pipeline.record.topics import META_EPISODE
+from pipeline.record.reader import DamagedRecording, EpisodeRecord, read_episode
 
 FINGERPRINT_FILE = "generation.json"
 EPISODE_SUFFIX = ".mcap"
@@ -46,6 +48,7 @@ class Recording:
     setting: str | None  # None when the file cannot be read or has no episode metadata
     seed: int | None
     complete: bool
+    intact: bool = True  # False when a checksum of the file does not match
 
     def made_for(self, setting: str) -> bool:
         """Whether this is `setting`'s episode of its seed, under that episode's file name."""
@@ -56,28 +59,20 @@ class Recording:
         )
 
 
-def _file_digest(path: Path) -> str:
-    digest = hashlib.sha256()
-    with path.open("rb") as handle:
-        for block in iter(lambda: handle.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
-
-
 def _code_digest(packages: Iterable[Path]) -> str:
-    digest = hashlib.sha256()
-    for package in packages:
-        for source in sorted(package.rglob("*.py")):
-            digest.update(str(source.relative_to(package.parent)).encode())
-            digest.update(source.read_bytes())
-    return digest.hexdigest()
+    """The digest of every Python source of `packages`."""
+    packages = [Path(p) for p in packages]
+    if not packages:
+        return tree_sha256(Path("."), [])
+    root = packages[0].parent
+    return tree_sha256(root, [source for package in packages for source in package.rglob("*.py")])
 
 
 def fingerprint(
     setting: str, episode_params: dict[str, Any], input_files: Iterable[Path], code_packages: Iterable[Path]
 ) -> dict[str, Any]:
     """What a setting's recordings depend on; missing input files are recorded as missing."""
-    inputs = {str(p): (_file_digest(p) if p.is_file() else "missing") for p in input_files}
+    inputs = {str(p): (file_sha256(p) if p.is_file() else "missing") for p in input_files}
     document = {
         "setting": setting,
         "params": hashlib.sha256(
@@ -90,20 +85,36 @@ def fingerprint(
     return document
 
 
-def read_recording(path: Path) -> Recording:
-    """The setting, seed and completeness an episode file records (read through the recorder's reader)."""
+def _read_checked(path: Path) -> tuple[EpisodeRecord | None, bool]:
+    """The file's metadata and whether its checksums match (a damaged file still says what it was)."""
     try:
-        record = read_episode(path, topics=())
+        return read_episode(path, topics=()), True
+    except DamagedRecording:
+        pass
     except Exception:  # unreadable: it identifies as nothing
-        return Recording(path, None, None, False)
-    episode = record.metadata.get(META_EPISODE) or {}
-    seed = episode.get("seed", "")
-    outcome = record.outcome or {}
+        return None, True
+    try:
+        return read_episode(path, topics=(), check=False), False
+    except Exception:
+        return None, False
+
+
+def read_recording(path: Path) -> Recording:
+    """The setting, seed and completeness an episode file records (read through the recorder's
+    reader, every checksum checked: a damaged file is never complete)."""
+    record, intact = _read_checked(path)
+    if record is None:
+        return Recording(path, None, None, False, intact)
+    try:
+        episode, outcome = record.episode, record.outcome
+    except ValueError:  # an unreadable metadata record: not one of ours
+        return Recording(path, None, None, False, intact)
     return Recording(
         path,
-        episode.get("setting"),
-        int(seed) if seed.isdigit() else None,
-        not record.truncated and outcome.get("complete") == "true",
+        episode.setting if episode else None,
+        episode.seed if episode and episode.seed >= 0 else None,
+        intact and not record.truncated and outcome is not None and outcome.complete,
+        intact,
     )
 
 
@@ -146,7 +157,8 @@ def clean_partials(out_dir: Path) -> None:
         leftover.unlink()
     if partial.is_dir() and not any(partial.iterdir()):
         partial.rmdir()
-    for pattern in (f".*{EPISODE_SUFFIX}{TEMPORARY_SUFFIX}", f".{FINGERPRINT_FILE}{TEMPORARY_SUFFIX}"):
+    # `.<name>.<pid>-<random>.partial` (and `.<name>.partial`, the name older versions used)
+    for pattern in (f".*{EPISODE_SUFFIX}*{TEMPORARY_SUFFIX}", f".{FINGERPRINT_FILE}*{TEMPORARY_SUFFIX}"):
         for leftover in out_dir.glob(pattern):
             leftover.unlink()
 
@@ -203,6 +215,11 @@ def prepare_output(
     outside = [r for r in own if r.path.name not in planned]
     if outside:
         notes.append(f"kept {len(outside)} recording(s) outside the planned seeds in {out_dir}")
+    damaged = [r.path for r in own if not r.intact and r.path.name in planned]
+    if damaged:
+        notes.append(
+            f"{len(damaged)} recording(s) fail their checksums and are recorded again: {_names(damaged)}"
+        )
     clean_partials(out_dir)
     write_atomically(fingerprint_path, json.dumps(current, indent=2, sort_keys=True) + "\n")
     return {r.path.name[: -len(EPISODE_SUFFIX)] for r in own if r.complete and r.path.name in planned}, notes

@@ -1,18 +1,21 @@
-"""One recorded episode as the chat conversation an LLM agent sees, and back to transcript lines.
+"""One recorded episode as the chat conversation an LLM agent sees.
 
 The messages are those `PromptTemplate.chat` renders for the LLM agents: the template's preamble
-as the system message, every `AI:` line (and the explanation) as an assistant message, human and
-feedback lines as user messages, consecutive ones merged. The turn texts are exactly as recorded.
+as the system message, every agent line (and the explanation) as an assistant message, the other
+turns as user messages written as the recording's protocol writes them, consecutive ones merged.
+The turn texts are exactly as recorded.
 """
 
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 from pipeline.agent.prompt import PromptTemplate
-from pipeline.agent.transcript import LINE_PREFIX, Transcript
+from pipeline.agent.rules import ChatRules, chat_turns
+from pipeline.agent.transcript import Transcript
 from pipeline.record import topics as s
 from pipeline.record.reader import EpisodeRecord, read_episode
 
@@ -41,47 +44,38 @@ class Conversation:
 
 def transcript_of(record: EpisodeRecord) -> Transcript:
     """The recorded turns as a transcript (instruction and names from the scene metadata)."""
-    episode = record.metadata.get(s.META_EPISODE, {})
-    return Transcript(instruction=episode.get("instruction", ""), names=(), turns=record.turns)
+    episode = record.episode
+    return Transcript(instruction=episode.instruction if episode else "", names=(), turns=record.turns)
 
 
-def read_conversation(path: Path, template: PromptTemplate) -> Conversation:
-    """The conversation of one complete episode file; an incomplete or foreign file is an error."""
-    record = read_episode(path, topics=(s.TOPIC_CHAT,))
-    episode = record.metadata.get(s.META_EPISODE)
+def read_conversation(
+    path: Path, template: PromptTemplate, chat_rules: Callable[[str], ChatRules]
+) -> Conversation:
+    """The conversation of one complete episode file (`chat_rules`: a protocol name's conversation
+    rules); an incomplete or foreign file is an error."""
+    return conversation_of(read_episode(path, topics=(s.TOPIC_CHAT,)), template, chat_rules)
+
+
+def conversation_of(
+    record: EpisodeRecord, template: PromptTemplate, chat_rules: Callable[[str], ChatRules]
+) -> Conversation:
+    """The conversation of a read episode file (its chat topic read); incomplete is an error."""
+    path = record.path
+    episode, outcome = record.episode, record.outcome
     scene = record.metadata.get(s.META_SCENE, {})
-    outcome = record.outcome
     if episode is None:
         raise ValueError(f"{path}: no '{s.META_EPISODE}' metadata record (not an episode file?)")
-    if record.truncated or outcome is None or outcome.get("complete") != "true":
+    if record.truncated or outcome is None or not outcome.complete:
         raise ValueError(f"{path}: the episode is incomplete (no complete outcome record)")
+    protocol = episode.protocol or DEFAULT_PROTOCOL
     return Conversation(
-        episode_id=episode["episode_id"],
-        setting=episode["setting"],
-        agent=episode["agent"],
-        protocol=episode.get("protocol", DEFAULT_PROTOCOL),
-        sound_mode=episode["sound_mode"],
+        episode_id=episode.episode_id,
+        setting=episode.setting,
+        agent=episode.agent,
+        protocol=protocol,
+        sound_mode=episode.sound_mode,
         objects=len(json.loads(scene.get("names", "[]"))),
-        seed=int(episode["seed"]),
-        success=outcome.get("success") == "true",
-        messages=tuple(template.chat(transcript_of(record))),
+        seed=episode.seed,
+        success=outcome.success,
+        messages=tuple(template.chat(chat_turns(chat_rules(protocol), transcript_of(record)))),
     )
-
-
-def conversation_lines(messages: list[Message] | tuple[Message, ...]) -> list[str]:
-    """The transcript lines (`Human: ...`, `AI: ...`, `Feedback: ...`) the messages were made from.
-
-    The inverse of the chat rendering for the conversation part (the system message is dropped):
-    user messages split back into their lines, assistant messages get their `AI:` prefix again
-    (a `done()` line stays as it was written).
-    """
-    lines: list[str] = []
-    for message in messages:
-        if message["role"] == "system":
-            continue
-        for line in message["content"].split("\n"):
-            if message["role"] == "assistant" and line != "done()":
-                lines.append(f"{LINE_PREFIX['ai']} {line}".rstrip())
-            else:
-                lines.append(line)
-    return lines

@@ -16,6 +16,10 @@ process killed mid-episode leaves a file that reads up to its last flush (mcap's
 reads such a file; so does Rerun), and chat/LLM messages never share a chunk with the bulk
 sensor data. An exception inside `with McapRecorder(...)` closes the file with an incomplete
 outcome carrying the error.
+
+Checksums. Besides each chunk's CRC, the file's DataEnd record carries the CRC of everything
+before it (metadata and attachments included) and the footer the summary's: a reader checks a
+finished file in one pass without decompressing it (pipeline.record.checksums).
 """
 
 from __future__ import annotations
@@ -23,7 +27,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 from types import TracebackType
-from typing import IO, Any
+from typing import IO
 
 import numpy as np
 from mcap.writer import CompressionType, Writer
@@ -34,6 +38,7 @@ from pipeline.record.schemas import schema_record
 from pipeline.record.transforms import Transforms, scene_transforms, trajectory_transforms
 from pipeline.types import (
     CameraFrame,
+    EpisodeMetadata,
     EpisodeOutcome,
     Feedback,
     KnockReadings,
@@ -70,7 +75,10 @@ class McapRecorder:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._stream: IO[bytes] = self.path.open("wb")
-        self._writer = Writer(self._stream, chunk_size=chunk_size, compression=compression)
+        # the data section's CRC lets a reader check every byte of the file in one pass
+        self._writer = Writer(
+            self._stream, chunk_size=chunk_size, compression=compression, enable_data_crcs=True
+        )
         self._writer.start(profile="ros2", library=f"matcha-pipeline recorder/{RECORDER_VERSION}")
         self.start_time_ns = time.time_ns()
         self._channels: dict[str, int] = {}
@@ -143,27 +151,20 @@ class McapRecorder:
             self._flush()
 
     # ---- EpisodeObserver ---------------------------------------------------------------------
-    def on_scene(self, scene: Scene, episode: dict[str, Any]) -> None:
+    def on_scene(self, scene: Scene, episode: EpisodeMetadata) -> None:
         """Metadata, attachments, the URDF, the transforms and the camera frame at t = 0.
 
-        `episode` is the episode's metadata (pipeline.episodes.episode.episode_metadata): its
-        `prompt` becomes an attachment, its `params` the parameters record, the rest the
-        episode record (credentials are never recorded).
+        The episode's `prompt` becomes an attachment, its `params` the parameters record, the rest
+        the episode record (credentials are never recorded).
         """
         self._scene = scene
-        fields = dict(episode)
-        prompt = fields.pop("prompt", None)
-        params = fields.pop("params", {})
-        fields = metadata.without_secrets(fields)
-        self._writer.add_metadata(t.META_EPISODE, metadata.episode_record(fields, self.start_time_ns))
-        self._writer.add_metadata(t.META_PARAMETERS, metadata.parameters_record(params))
+        self._writer.add_metadata(t.META_EPISODE, metadata.episode_record(episode, self.start_time_ns))
+        self._writer.add_metadata(t.META_PARAMETERS, metadata.parameters_record(episode.params))
         self._writer.add_metadata(t.META_SCENE, metadata.scene_record(scene))
         self._writer.add_metadata(t.META_GROUND_TRUTH, metadata.ground_truth_record(scene))
         self._writer.add_attachment(0, 0, t.ATTACHMENT_MJCF, "application/xml", scene.mjcf.encode())
-        if prompt:
-            self._writer.add_attachment(
-                0, 0, t.ATTACHMENT_PROMPT, "text/plain", metadata.to_text(prompt).encode()
-            )
+        if episode.prompt:
+            self._writer.add_attachment(0, 0, t.ATTACHMENT_PROMPT, "text/plain", episode.prompt.encode())
         if scene.robot is not None:
             self._write(t.ROBOT_DESCRIPTION, cdr.string_message(scene.robot.urdf), 0.0)
         for transforms in scene_transforms(scene):
