@@ -37,13 +37,23 @@ augment:
   polarity: {p: 0.5}
   band_filter: {p: 0.4, low_hz: [50, 600], high_hz: [2500, 7900]}
   speed: {p: 0.4, factor: [0.9, 1.1]}
+  # what another recording session changes (issue 20: each material was recorded in one session):
+  reverb: {p: 0.5, rt60_s: [0.05, 0.4], drr_db: [0, 15]}   # a synthetic room
+  equaliser: {p: 0.5, db: 9}   # another microphone: low shelf, high shelf and a peak within ± db
+  background: {p: 0.8, relative_db: [-50, -15], slope_db: [-12, 3], denoise_db: -20}   # another noise floor:
+                          # own background attenuated, then coloured noise (slope per octave) at relative_db
 
 train:
   clip_seconds: 0.4       # window fed to the model; shorter than every real clip, so no padding cue
   pre_onset_s: 0.02       # the window starts this long before the loudest 10 ms (the impact)
   n_mels: 64
   n_fft: 1024
-  hop_length: 320         # 21 frames per 0.4 s window: half the training compute of hop 160
+  hop_length: 160         # 41 frames per 0.4 s window (hop 320 lost the decay's shape: 87% under session shift)
+  f_min_hz: 150           # lowest mel band: below it lies the rooms' rumble, not the material
+  window: at_impact       # at_impact: the window stays on the impact (padded with silence), so where a
+                          # clip was cut changes only how much decay is heard; inside: moved back into the clip
+  top_db: 80              # dynamic range of the log-mel input below its maximum ...
+  floor: clip             # ... of each clip (batch: of the batch, as models before issue 20 were trained)
   channels: [16, 32, 64, 64]   # conv blocks of the CNN
   dropout: 0.3
   epochs: 30              # fixed (no early stopping), so that the cross-validation measures the same recipe
@@ -53,9 +63,24 @@ train:
   ensemble: 2             # member networks (seeds) whose softmax outputs are averaged
   spec_augment: {p: 0.8, freq_masks: 2, max_bands: 8, time_masks: 2, max_frames: 6}   # log-mel masking (null: off)
   mixup: {p: 0.5, alpha: 0.4}   # blend pairs of examples and labels, weight ~ Beta(alpha, alpha) (null: off)
-  cv: {folds: 5, repeats: 3}   # stratified, grouped k-fold over every clip: the headline accuracy
+  cv: {folds: 5, repeats: 1}   # stratified, grouped k-fold over every clip: the headline accuracy (and the
+                               # session-shift figure, on the same fold models)
   gate_margin_db: 20      # "no clear impact" below the quietest train clip's level minus this
   threads: 1              # torch threads; on 2 shared cores a second thread made training 2-3x slower
+  workers: 2              # processes fitting the ensembles (CV folds, out-of-fold, final) side by side;
+                          # no weight depends on it, and the checkpoints do not record it
+
+shift:                    # session-shift evaluation: every held-out clip as a new session would deliver it
+  versions: 4             # shifted versions per clip and condition (seeded: the same for every recipe)
+  rt60_s: [0.1, 0.5]      # reverb: a synthetic room of this reverberation time ...
+  drr_db: [0, 12]         # ... and direct-to-reverberant ratio
+  eq_db: 9                # eq: low shelf, high shelf and a peak, each boosting or cutting by up to this
+  denoise_db: -20         # background: the clip's own background attenuated by up to this, then ...
+  background_db: [-6, 6]  # ... another material's, at its own level to the impact, moved by this
+  gain_db: [-12, 6]       # gain (clipped at full scale)
+  lead_s: [0, 0.3]        # position: the impact this far into the clip (its lead replaced by background)
+  clip_s: [0.3, 0.9]      # length: the clip cut or extended with background to this length ...
+  min_tail_s: 0.15        # ... keeping at least this after the impact (every shipped clip holds 0.18 s)
 
 calibrate:
   objects_per_material: 24   # sampled objects per material, each knocked, touched and weighed
