@@ -16,7 +16,7 @@ import argparse
 import copy
 import tempfile
 import time
-from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -25,6 +25,7 @@ import pandas as pd
 import torch
 import yaml
 
+from benchmarks.common import measure, timed
 from pipeline.audio.augment import augment_dataset
 from pipeline.audio.manifest import MANIFEST_FILE, load_decoded, read_manifest
 from pipeline.audio.prepare import prepare_dataset
@@ -90,13 +91,6 @@ ABLATION: list[tuple[str, dict[str, Any]]] = [
     ),
     ("+ mel bands from 150 Hz (params.yaml: the new recipe)", {}),
 ]
-
-
-def timed(label: str, action: Callable[[], Any]) -> Any:
-    started = time.perf_counter()
-    value = action()
-    print(f"{label}: {time.perf_counter() - started:.1f} s")
-    return value
 
 
 def with_changes(params_path: Path, changes: dict[str, dict[str, Any]], seed: int) -> Params:
@@ -219,13 +213,11 @@ def run_compare(params_path: Path, params: Params, split_seeds: list[int], root:
     candidates = candidates_for(params_path, params.seed, root)
     classes = class_order(candidates[0].data.manifest, list(params.audio.materials))
     shifted = shifted_clips(candidates[0].data, params)
-    started = time.perf_counter()
-    report = nested_cross_validate(
-        candidates, classes, shifted, params.train.cv.folds, params.seed, workers, SELECTIONS
-    )
-    print(
-        f"nested CV time: {time.perf_counter() - started:.0f} s "
-        f"({len(candidates)} recipes, {workers} workers)"
+    report = timed(
+        f"nested CV time ({len(candidates)} recipes, {workers} workers)",
+        lambda: nested_cross_validate(
+            candidates, classes, shifted, params.train.cv.folds, params.seed, workers, SELECTIONS
+        ),
     )
     nested = report["nested"]
     print(
@@ -288,11 +280,10 @@ def run_ablation(params_path: Path, params: Params, root: Path) -> None:
         classes = class_order(manifest, list(step.audio.materials))
         features = FeatureConfig.from_params(step.audio.sample_rate, step.train)
         data = load_clip_set(manifest, dataset, classes, features, use_augmented=True)
-        started = time.perf_counter()
-        cv = cross_validate(data, classes, features, step.train, step.seed, shifted_clips(data, step))
-        rows.append(
-            (label, cv.summary(classes), cv.shift_summary(classes)[SESSION], time.perf_counter() - started)
-        )
+        shifted = shifted_clips(data, step)
+        run = measure(partial(cross_validate, data, classes, features, step.train, step.seed, shifted))
+        cv = run.value
+        rows.append((label, cv.summary(classes), cv.shift_summary(classes)[SESSION], run.wall_s))
     print("| step | CV accuracy [95% CI] | session-shift accuracy [95% CI] | CV time |")
     print("|---|---|---|---|")
     for label, cv, shift, seconds in rows:
