@@ -213,8 +213,8 @@ def test_bayes_and_sound_rule_handle_two_and_four_objects(objects: int) -> None:
 
 def test_bayes_breaks_ties_in_scene_order_and_says_what_it_concluded() -> None:
     """Equally informative knocks go to the first object not yet heard; before each command the
-    planner names the material it looks for, what the object it observed last may be made of and
-    whether that is the target."""
+    planner names the material it looks for (first line), then the most probable material of the
+    object it observed last and whether that is the target, in a few tokens."""
     for seed in range(30):
         result = play(BayesPlanner(TableLikelihood()), seed)
         target = result.transcript.target_material
@@ -222,13 +222,13 @@ def test_bayes_breaks_ties_in_scene_order_and_says_what_it_concluded() -> None:
         commands = [parse_command(line, result.transcript.names).command for line in lines]
         assert lines[0].startswith(f"{target}? > robot.") and commands[0].object_name == COLOURS[0]
         for line, before in zip(lines[1:], result.transcript.observations, strict=False):
-            asked, concluded = line.split(" > ", 1)[0].split("? ", 1)
-            materials, verdict = concluded.split(": ")
-            assert asked == target and set(materials.split(" or ")) <= set(MATERIALS)
-            assert (verdict == "no") == (target not in materials.split(" or "))
+            material, verdict = line.split(" > ", 1)[0].split(" ")
+            assert material in MATERIALS and verdict in ("yes", "no", "maybe")
             if verdict == "yes":  # sure of the object it observed last: it picks that one
-                assert materials == target
+                assert material == target
                 assert line.endswith(f"> robot.pick_up({before.command.object_name})")
+            if material != target:  # another material is the likeliest: not sure it is the target
+                assert verdict != "yes"
         assert commands[-1].skill == "pick_up"
 
 

@@ -196,22 +196,17 @@ class BayesPlanner(Planner):
     def note(
         self, transcript: Transcript, explored: list[Observation], post: np.ndarray, configs: np.ndarray
     ) -> str:
-        """What the planner concluded, said before its command: the material it looks for, then what
-        the object it observed last may be made of and whether that is the target
-        (`glass?`, `glass? plastic: no`, `glass? glass or ceramic: maybe`, `glass? glass: yes`)."""
-        asked = f"{transcript.target_material}?"
+        """What the planner concluded, said before its command in a few tokens (the paper protocol's
+        answers get 16): before any observation the material it looks for (`glass?`), afterwards the
+        most probable material of the object it observed last and whether that object is the target
+        (`plastic no`, `glass maybe`, `glass yes`)."""
         if not explored:
-            return asked
+            return f"{transcript.target_material}?"
         obj = transcript.names.index(explored[-1].command.object_name)
         material = np.bincount(configs[:, obj], weights=post, minlength=len(self.materials))
-        likely = [
-            self.materials[m]
-            for m in np.argsort(-material, kind="stable")
-            if material[m] > 1 - self.confidence
-        ]
         p = self.target_probability[obj]
         verdict = "yes" if p >= self.confidence else "no" if p <= 1 - self.confidence else "maybe"
-        return f"{asked} {' or '.join(likely)}: {verdict}"
+        return f"{self.materials[int(np.argmax(material))]} {verdict}"
 
     def explain(self, transcript: Transcript) -> str:
         if not len(self.target_probability):
