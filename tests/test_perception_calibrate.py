@@ -24,7 +24,8 @@ from pipeline.world.world import World
 from training.checkpoint import FOLDS_FORMAT, save_checkpoint
 from training.data import class_order, load_clip_set
 from training.features import FeatureConfig
-from training.outoffold import train_out_of_fold
+from training.outoffold import collect_out_of_fold, out_of_fold_jobs
+from training.recipe import fit_classifiers
 from training.train import build_checkpoint, build_folds_checkpoint, train_classifier
 
 SMALL_MODEL = {"epochs": 4, "channels": (8, 16), "batch_size": 16}
@@ -55,7 +56,8 @@ def calibrated(tmp_path_factory, shared_clips, repo_root):
     classes = class_order(manifest, list(params.audio.materials))
     features = FeatureConfig.from_params(params.audio.sample_rate, params.train)
     data = load_clip_set(manifest, dataset, classes, features, use_augmented=False)
-    folds = train_out_of_fold(data, classes, features, params.train, params.seed)
+    plan = out_of_fold_jobs(data, features, params.train, params.seed)
+    folds = collect_out_of_fold(data, plan, fit_classifiers(plan.jobs, classes, 1, "out-of-fold models"))
     save_checkpoint(
         root / "sound_folds.pt", build_folds_checkpoint(folds, params.train, manifest), FOLDS_FORMAT
     )
