@@ -37,7 +37,7 @@ augment:
   polarity: {p: 0.5}
   band_filter: {p: 0.4, low_hz: [50, 600], high_hz: [2500, 7900]}
   speed: {p: 0.4, factor: [0.9, 1.1]}
-  # what another recording session changes (issue 20: each material was recorded in one session):
+  # what another recording session changes (each shipped material was recorded in one session):
   reverb: {p: 0.5, rt60_s: [0.05, 0.4], drr_db: [0, 15]}   # a synthetic room
   equaliser: {p: 0.5, db: 9}   # another microphone: low shelf, high shelf and a peak within ± db
   background: {p: 0.8, relative_db: [-50, -15], slope_db: [-12, 3], denoise_db: -20}   # another noise floor:
@@ -53,7 +53,7 @@ train:
   window: at_impact       # at_impact: the window stays on the impact (padded with silence), so where a
                           # clip was cut changes only how much decay is heard; inside: moved back into the clip
   top_db: 80              # dynamic range of the log-mel input below its maximum ...
-  floor: clip             # ... of each clip (batch: of the batch, as models before issue 20 were trained)
+  floor: clip             # ... of each clip (batch: of the batch, as the recipes before the session-shift figure)
   channels: [16, 32, 64, 64]   # conv blocks of the CNN
   dropout: 0.3
   epochs: 30              # fixed (no early stopping), so that the cross-validation measures the same recipe

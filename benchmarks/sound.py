@@ -2,7 +2,7 @@
 predict latency, the old / current / new recipe comparison (nested CV included), ablation.
 
     python -m benchmarks.sound                         # the params.yaml recipe, split seed from params
-    python -m benchmarks.sound --compare               # old, current and new recipe: the table of issue 20
+    python -m benchmarks.sound --compare               # old, current and new recipe side by side
     python -m benchmarks.sound --compare --split-seeds 1 2   # ... with final models of fewer split seeds
     python -m benchmarks.sound --ablation              # what each part of the recipe buys (CV only)
     python -m benchmarks.sound --latency models/sound.pt   # predict latency of a trained model only
@@ -42,7 +42,7 @@ from training.shift import SESSION, ShiftedClips
 from training.train import final_job, run_training
 
 SPEC_AUGMENT = {"p": 0.8, "freq_masks": 2, "max_bands": 8, "time_masks": 2, "max_frames": 6}
-# The recipes of issue 20, as changes to params.yaml (which holds the new one). "current" is the
+# The recipes compared, as changes to params.yaml (which holds the new one). "current" is the
 # recipe of commit 09a6579 (hop 320, SpecAugment, mixup, 2 networks), "old" the one before it
 # (a5490e8: hop 160, 40 epochs, 1 network); both trained before the session-shift augmentations
 # and the input changes (mel bands from 150 Hz, window kept at the impact, per-clip floor) existed.
@@ -293,7 +293,7 @@ def run_ablation(params_path: Path, params: Params, root: Path) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--params", type=Path, default=Path("params.yaml"))
-    parser.add_argument("--compare", action="store_true", help="old / current / new recipe table (issue 20)")
+    parser.add_argument("--compare", action="store_true", help="old / current / new recipe table")
     parser.add_argument(
         "--split-seeds",
         type=int,

@@ -272,7 +272,7 @@ def test_cli_reports_the_clips_cut_from_long_recordings(tmp_path, capsys):
     )
 
 
-# ---- issue 21, item 10: clips shorter than the classifier's window ----------------------------------------
+# ---- clips shorter than the classifier's window ----------------------------------------
 def test_a_clip_shorter_than_the_classifiers_window_is_rejected_naming_it(tmp_path, capsys):
     source = write_source(tmp_path / "src")
     sf.write(source / "glass" / "Clip_9.wav", np.full((1, 2), 0.5, np.float32), RATE, subtype="PCM_16")

@@ -249,7 +249,7 @@ def test_ray_and_local_workers_record_the_drivers_code_version(calibrated_repo, 
     assert versions["local"].split("+g")[0] == code_version().split("+g")[0] and "+g" in versions["local"]
 
 
-# ---- issue 21, item 1: two runs into one folder -----------------------------------------------------
+# ---- two runs into one folder -----------------------------------------------------
 def start_generate(repo: Path, *args: str, env: dict | None = None) -> subprocess.Popen:
     return subprocess.Popen(
         ["matcha", "generate", *args], cwd=repo, env=env or tool_environment(), stdout=subprocess.DEVNULL,
@@ -296,7 +296,7 @@ def test_a_damaged_recording_of_ours_is_not_counted_complete(calibrated_repo, re
     assert all(reads_through(p) and is_complete(p) for p in out.glob("*.mcap"))
 
 
-# ---- issue 21, item 4: a server that trickles its answer ----------------------------------------
+# ---- a server that trickles its answer ----------------------------------------
 def test_a_server_that_trickles_its_answer_stops_the_setting(calibrated_repo, tmp_path):
     updates = {
         "agent": {"cache_dir": str(tmp_path / "llm-cache"), "openai": {"timeout_s": 1.0, "retries": 0}},
@@ -325,7 +325,7 @@ def test_a_server_that_trickles_its_answer_stops_the_setting(calibrated_repo, tm
     assert "no complete answer within 1 s" in done.stderr
 
 
-# ---- issue 21, item 3: a server's error body printed by generate -------------------------------
+# ---- a server's error body printed by generate -------------------------------
 def test_generate_prints_a_servers_error_body_with_control_characters_visible(calibrated_repo, tmp_path):
     changed = params_file(calibrated_repo, tmp_path, {"agent": {"cache_dir": str(tmp_path / "llm-cache")}})
     out = tmp_path / "openai"
@@ -338,7 +338,7 @@ def test_generate_prints_a_servers_error_body_with_control_characters_visible(ca
     assert "\\x1b[2J\\x1b]0;owned\\x07 unknown model" in done.stderr
 
 
-# ---- issue 21, item 5: kill -9 of the driver ------------------------------------------------------
+# ---- kill -9 of the driver ------------------------------------------------------
 def children(pid: int) -> list[int]:
     """The live processes whose parent is `pid`."""
     found = []

@@ -122,7 +122,7 @@ def test_other_torch_files_and_damaged_checkpoints_are_named(model, tmp_path, ca
     assert f"{damaged} is not a sound-classifier checkpoint (a damaged or truncated torch file)" in error
 
 
-# ---- issue 21, item 12: a folder or a FIFO is not "file not found" -------------------------------
+# ---- a folder or a FIFO is not "file not found" -------------------------------
 def test_a_folder_or_a_fifo_is_named_for_what_it_is(model, shared_clips, tmp_path, capsys):
     fifo = tmp_path / "knock.wav"
     os.mkfifo(fifo)  # opening it would wait for a writer for ever
@@ -136,7 +136,7 @@ def test_a_folder_or_a_fifo_is_named_for_what_it_is(model, shared_clips, tmp_pat
     assert "material" in records[2]
 
 
-# ---- issue 21, item 9: a huge WAV is not read whole ----------------------------------------------
+# ---- a huge WAV is not read whole ----------------------------------------------
 def long_recording_around(clip: Path, path: Path, seconds: float, at_s: float) -> Path:
     """A 16-bit stereo recording of `seconds` of quiet noise with the real `clip` at `at_s`, written in
     blocks (the file is larger than anything predict should hold in memory)."""

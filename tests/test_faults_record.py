@@ -176,7 +176,7 @@ def test_show_prints_the_scene_list_of_the_instruction(
     assert scene_list in episode.turns[0].text and scene_list in out
 
 
-# ---- issue 21, item 3: escape sequences in recorded text ----------------------------------------
+# ---- escape sequences in recorded text ----------------------------------------
 HOSTILE = "\x1b[2J\x1b]0;owned\x07\x1b]8;;http://evil.example\x1b\\click\x1b]8;;\x1b\\\r\x9b\u202e"
 
 
@@ -219,7 +219,7 @@ def test_the_transcript_printer_prints_escape_sequences_visibly(episode: Episode
     assert stream.getvalue().count("\\x1b]8;;http://evil.example\\x1b\\click") == len(episode.turns)
 
 
-# ---- issue 21, items 11 and 12: damaged files ----------------------------------------------------
+# ---- damaged files ----------------------------------------------------
 DAMAGE = {  # where a bit flips: (byte offset of the file, bit)
     "sensor chunk": (largest_chunk_middle, 0),  # data the index and `show` never decompress
     "outcome record": (lambda path: value_offset(path, b"end_reason") + len("end_reason") + 4, 0),
