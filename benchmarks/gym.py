@@ -25,13 +25,13 @@ import statistics
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import gymnasium
 from tqdm import tqdm
 
 import pipeline.gym
+from benchmarks.common import measure
 from pipeline.cli import main as matcha
 from pipeline.episodes.episode import run_episode
 from pipeline.episodes.runtime import EpisodeRuntime
@@ -55,37 +55,30 @@ def lines_for(names: list[str]) -> list[str]:
     ]
 
 
-class Clock:
-    """Wall and CPU seconds since it was made (CPU time: what this process spent, whatever else runs)."""
-
-    def __init__(self) -> None:
-        self.wall, self.cpu = time.perf_counter(), time.process_time()
-
-    def read(self) -> tuple[float, float]:
-        return time.perf_counter() - self.wall, time.process_time() - self.cpu
-
-
 def env_episode(env: gymnasium.Env, seed: int, lines: list[str]) -> tuple[int, tuple[float, float]]:
     """Steps and (wall, CPU) seconds of one episode driven through the environment."""
-    clock = Clock()
-    env.reset(seed=seed)
-    steps = 0
-    for line in lines[:-1]:
-        steps += 1
-        _, _, terminated, truncated, _ = env.step(line)
-        if terminated or truncated:
-            break
-    env.unwrapped.explain(lines[-1])
-    return steps, clock.read()
+
+    def drive() -> int:
+        env.reset(seed=seed)
+        steps = 0
+        for line in lines[:-1]:
+            steps += 1
+            _, _, terminated, truncated, _ = env.step(line)
+            if terminated or truncated:
+                break
+        env.unwrapped.explain(lines[-1])
+        return steps
+
+    run = measure(drive)
+    return run.value, (run.wall_s, run.cpu_s)
 
 
 def runner_episode(runtime: EpisodeRuntime, seed: int, script: Path) -> tuple[int, tuple[float, float]]:
     """Steps and (wall, CPU) seconds of the same episode run by `run_episode` with the replay agent."""
-    clock = Clock()
-    outcome = run_episode(EpisodeSpec(f"replay:{script}", SoundMode.DISTINCT, seed), runtime)
-    if not outcome.complete:
-        raise RuntimeError(f"replayed episode {seed} failed: {outcome.error}")
-    return outcome.rounds, clock.read()
+    run = measure(lambda: run_episode(EpisodeSpec(f"replay:{script}", SoundMode.DISTINCT, seed), runtime))
+    if not run.value.complete:
+        raise RuntimeError(f"replayed episode {seed} failed: {run.value.error}")
+    return run.value.rounds, (run.wall_s, run.cpu_s)
 
 
 def bench_steps(root: Path, seeds: list[int], repeats: int, scratch: Path) -> None:
@@ -160,10 +153,10 @@ def bench_export(root: Path, episodes: int, scratch: Path) -> None:
     timings = {}
     for name, options in (("chat", []), ("hf", ["--format", "hf"])):
         out = scratch / f"export-{name}"
-        started = time.perf_counter()
-        if matcha([*export, "--out", str(out), *options]) != 0:
+        run = measure(lambda out=out, options=options: matcha([*export, "--out", str(out), *options]))
+        if run.value != 0:
             raise RuntimeError(f"matcha export --format {name} failed")
-        seconds = time.perf_counter() - started
+        seconds = run.wall_s
         size = sum(path.stat().st_size for path in out.rglob("*") if path.is_file())
         timings[name] = (seconds, size)
     # peak memory: the same hf export in a process of its own (shards bound it, not the episode count)
