@@ -1,8 +1,9 @@
 """Write the release manifest (pipeline/audio/release_clips.yaml) from a local copy of the clips.
 
-    python scripts/release_manifest.py ../shared/data/ycb_impact_sounds
+    python scripts/release_manifest.py <folder of the clips>
 
-The copy is laid out as `prepare` reads it (`<material>/Clip_N.wav`) and must be byte-identical
+The folder is the one `audio.source` names in params.yaml (where the clips come from and how they
+are checked: datasets/ycb_impact/README.md). The copy is laid out as `prepare` reads it (`<material>/Clip_N.wav`) and must be byte-identical
 to the training clips of the release at COMMIT (`Sound/resources/<material>/train/Clip_N.wav`).
 """
 
