@@ -7,8 +7,9 @@ trajectories (every joint-state message) and the scores the report would give.
         --settings paper:bayes:distinct extended:sound_rule:indistinct --episodes 10
 
 `--root` holds what `dvc repro` made (models/, datasets/ycb_impact/) and the params.yaml both
-checkouts read; `--before` is the other code (a `git worktree` of the old commit). This checkout's
-reader decodes both runs. Prints one line per setting and exits 1 on the first difference found.
+checkouts read; `--before` is the other code (a `git worktree` of the old commit), `--after` the new
+one (this checkout unless given). This checkout's
+reader decodes both runs, each file once. Prints one line per setting; exits 1 when any setting differs.
 """
 
 from __future__ import annotations
@@ -37,13 +38,23 @@ DEFAULT_SETTINGS = [
 COMPARED_TOPICS = [topics.TOPIC_CHAT, topics.TOPIC_JOINT_STATES]
 
 
+def workspace(root: Path, folder: Path) -> Path:
+    """A folder holding no code that sees `root`'s models, clips and params.yaml (links), so that
+    `python -m` imports the checkout on PYTHONPATH, not one lying in the working directory."""
+    folder.mkdir(parents=True)
+    for name in ("models", "datasets", "params.yaml"):
+        (folder / name).symlink_to(root / name)
+    return folder
+
+
 def generate(code: Path, root: Path, setting: str, episodes: int, out: Path) -> list[Path]:
-    """Run `matcha generate` of the checkout `code` in `root`; the recorded episode files."""
+    """Run `matcha generate` of the checkout `code` on `root`'s models; the recorded episode files."""
     protocol, agent, sound_mode = setting.split(":")
     command = [sys.executable, "-m", "pipeline.cli", "generate", "--protocol", protocol]
     command += ["--agent", agent, "--sound-mode", sound_mode, "--episodes", str(episodes), "--out", str(out)]
     environment = {**os.environ, "PYTHONPATH": str(code)}
-    subprocess.run(command, cwd=root, env=environment, check=True, stdout=subprocess.DEVNULL)
+    cwd = workspace(root, out.parent / f"workspace-{out.name}")
+    subprocess.run(command, cwd=cwd, env=environment, check=True, stdout=subprocess.DEVNULL)
     return sorted(out.glob("*.mcap"))
 
 
@@ -58,28 +69,29 @@ def outcome_facts(record: EpisodeRecord) -> EpisodeOutcome | None:
     return None if record.outcome is None else replace(record.outcome, wall_duration_s=0.0)
 
 
-def first_difference(before: list[Path], after: list[Path]) -> str | None:
+def first_difference(before: list[EpisodeRecord], after: list[EpisodeRecord]) -> str | None:
     """Where two runs of one setting first differ (None: nowhere)."""
-    if [path.name for path in before] != [path.name for path in after]:
-        return f"different episode files: {[p.name for p in before]} vs {[p.name for p in after]}"
-    for old, new in zip(before, after, strict=True):
-        old_record, new_record = (read_episode(path, topics=COMPARED_TOPICS) for path in (old, new))
+    old_names, new_names = ([record.path.name for record in run] for run in (before, after))
+    if old_names != new_names:
+        return f"different episode files: {old_names} vs {new_names}"
+    for old_record, new_record in zip(before, after, strict=True):
+        name = new_record.path.name
         old_turns, old_joints = episode_facts(old_record)
         new_turns, new_joints = episode_facts(new_record)
         if old_turns != new_turns:
-            return f"{new.name}: transcripts differ"
+            return f"{name}: transcripts differ"
         if old_joints != new_joints:
-            return f"{new.name}: trajectories differ ({len(old_joints)} vs {len(new_joints)} joint states)"
+            return f"{name}: trajectories differ ({len(old_joints)} vs {len(new_joints)} joint states)"
         old_outcome, new_outcome = (outcome_facts(record) for record in (old_record, new_record))
         if old_outcome != new_outcome:
-            return f"{new.name}: outcomes differ ({old_outcome} vs {new_outcome})"
+            return f"{name}: outcomes differ ({old_outcome} vs {new_outcome})"
     return None
 
 
-def scores(setting: str, paths: list[Path]) -> str:
+def scores(setting: str, records: list[EpisodeRecord]) -> str:
     """The setting's score as the report counts it."""
     protocol, agent, sound_mode = setting.split(":")
-    outcomes = [outcome for path in paths if (outcome := read_episode(path, topics=[]).outcome)]
+    outcomes = [record.outcome for record in records if record.outcome is not None]
     score = score_outcomes(setting, protocol, agent, sound_mode, outcomes)
     return f"{score.successes}/{score.complete} success, {score.invalid_commands} invalid"
 
@@ -87,6 +99,7 @@ def scores(setting: str, paths: list[Path]) -> str:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--before", type=Path, required=True, help="the other checkout (the old code)")
+    parser.add_argument("--after", type=Path, default=AFTER, help="the new code (default: this checkout)")
     parser.add_argument("--root", type=Path, required=True, help="models, clips and params.yaml to run in")
     parser.add_argument("--settings", nargs="+", default=DEFAULT_SETTINGS, help="protocol:agent:sound_mode")
     parser.add_argument("--episodes", type=int, default=10)
@@ -95,13 +108,16 @@ def main() -> int:
     with tempfile.TemporaryDirectory(prefix="matcha-same-") as folder:
         for setting in args.settings:
             runs = []
-            for label, code in (("before", args.before.resolve()), ("after", AFTER)):
+            for label, code in (("before", args.before.resolve()), ("after", args.after.resolve())):
                 out = Path(folder) / label / setting.replace(":", "-")
-                runs.append(generate(code, args.root.resolve(), setting, args.episodes, out))
+                paths = generate(code, args.root.resolve(), setting, args.episodes, out)
+                runs.append([read_episode(path, topics=COMPARED_TOPICS) for path in paths])
             found = first_difference(*runs)
+            before, after = (scores(setting, records) for records in runs)
+            if found is None and before != after:
+                found = "scores differ"
             differences += found is not None
-            before, after = (scores(setting, paths) for paths in runs)
-            verdict = "identical" if found is None and before == after else f"DIFFERENT: {found}"
+            verdict = "identical" if found is None else f"DIFFERENT: {found}"
             print(f"{setting}: {len(runs[1])} episodes {verdict}; scores before {before}, after {after}")
     return 1 if differences else 0
 
