@@ -3,8 +3,9 @@
     python scripts/release_manifest.py <folder of the clips>
 
 The folder is the one `audio.source` names in params.yaml (where the clips come from and how they
-are checked: datasets/ycb_impact/README.md). The copy is laid out as `prepare` reads it (`<material>/Clip_N.wav`) and must be byte-identical
-to the training clips of the release at COMMIT (`Sound/resources/<material>/train/Clip_N.wav`).
+are checked: datasets/ycb_impact/README.md). The copy is laid out as `prepare` reads it
+(`<material>/Clip_N.wav`) and must be byte-identical to the training clips of the release at
+COMMIT (`Sound/resources/<material>/train/Clip_N.wav`).
 """
 
 from __future__ import annotations
