@@ -113,7 +113,8 @@ stages:
       - world
       - generate.sound_modes
       - finetune.demo_agent
-      - finetune.demo_protocol
+      - finetune.demo_protocols
+      - finetune.demo_weight_modes
       - finetune.demo_objects
       - finetune.demo_episodes
       - finetune.demo_first_seed
@@ -206,6 +207,29 @@ stages:
       - episodes/extended-${item.agent}-${item.sound_mode}:
           persist: true   # a re-run resumes: complete episodes made from the same inputs are kept
 
+  generate-paraphrased:   # held-out wording: the extended protocol, every sentence paraphrased (never trained on)
+    matrix:
+      agent: ${generate.agents.paraphrased}
+      sound_mode: ${generate.sound_modes}
+    cmd: matcha generate --protocol paraphrased --agent "${item.agent}" --sound-mode ${item.sound_mode} --out "episodes/paraphrased-${item.agent}-${item.sound_mode}"
+    deps:
+      - models/sound.pt
+      - models/perception.json
+      - datasets/ycb_impact/clips.parquet
+      - datasets/ycb_impact/clips
+      - models/agent   # the `finetuned` agent's model; only its own settings' recordings depend on it
+      - pipeline       # pipeline/protocols/paraphrases.tsv included
+      - training
+    params:
+      - agent
+      - protocols
+      - world
+      - generate.episodes
+      - generate.first_seed
+    outs:
+      - episodes/paraphrased-${item.agent}-${item.sound_mode}:
+          persist: true   # a re-run resumes: complete episodes made from the same inputs are kept
+
   index:
     cmd: matcha index episodes --out index/episodes.parquet --turns index/turns.parquet
     deps:
@@ -221,10 +245,12 @@ stages:
       - index/episodes.parquet
       - metrics/sound.json
       - models/perception.json   # the bits-per-action table comes from the calibration
+      - models/agent   # its agent.json says how the `finetuned` rows' agent was trained
       - eval
     params:
       - generate.agents
       - generate.sound_modes
+      - agent.hf.model_dir
     outs:
       - reports/table.md
     metrics:

@@ -120,7 +120,9 @@ def main() -> None:
     parser.add_argument("--gguf-threads", type=int, default=2, help="llama.cpp threads (the target: 2 cores)")
     parser.add_argument("--agents", nargs="+", default=["bayes", "sound_rule", "random"])
     parser.add_argument("--sound-modes", nargs="+", type=SoundMode, default=list(SoundMode))
-    parser.add_argument("--protocols", nargs="+", type=Protocol, default=list(Protocol))
+    parser.add_argument(  # planners do not run under paraphrased (pipeline/protocols/paraphrased.py)
+        "--protocols", nargs="+", type=Protocol, default=[Protocol.PAPER, Protocol.EXTENDED]
+    )
     parser.add_argument("--skip-gguf", action="store_true")
     parser.add_argument("--skip-planners", action="store_true")
     args = parser.parse_args()

@@ -1,11 +1,13 @@
 """Fine-tuned agent benchmark: success, invalid commands, epistemic actions and turn latency.
 
-Runs the `finetuned` agent (models/agent) and the `bayes` planner on the same evaluation seeds in
-both sound modes, then the fine-tuned agent on a held-out seed range it was not trained on.
-Targets: success >= 95 % distinct and >= 90 % indistinct, invalid-command rate < 1 %,
-epistemic actions per episode <= bayes + 0.5, median agent turn <= 1 s (2 cores, response cache off).
+Runs the `finetuned` agent (models/agent) in every cell {protocol} x {sound mode} x {2, 3, 4
+objects} on seeds no demonstration and no default evaluation uses (refused otherwise), and the
+`bayes` planner on the same seeds for comparison. The `paraphrased` cells (held-out wording) have
+no target and no bayes row. Targets, under `paper` and `extended`: success >= 95 % and invalid
+commands < 1 % in every cell, epistemic actions per episode <= bayes + 0.5, median agent turn
+<= 1 s (2 cores, response cache off).
 
-    .venv/bin/python -m benchmarks.finetune [--episodes 50] [--heldout-episodes 25] [--threads 1]
+    .venv/bin/python -m benchmarks.finetune [--episodes 25] [--protocols paper extended ...] [--threads 1]
 """
 
 from __future__ import annotations
@@ -13,11 +15,13 @@ from __future__ import annotations
 import argparse
 import statistics
 from dataclasses import dataclass, field, replace
+from itertools import product
 
 from tqdm import tqdm
 
 from benchmarks.common import CallTimes, measure
 from eval.scores import SettingScore, score_outcomes
+from finetune.demonstrations import demonstration_seeds
 from pipeline.agent.spec import parse_agent_spec
 from pipeline.episodes.episode import run_episode
 from pipeline.episodes.runtime import EpisodeRuntime
@@ -26,6 +30,7 @@ from pipeline.params import Params, load_params
 from pipeline.types import EXPLORING_SKILLS, Protocol
 
 FINETUNED = "finetuned"
+TARGET_PROTOCOLS = (Protocol.PAPER, Protocol.EXTENDED)  # the cells with a target (and a bayes row)
 
 
 @dataclass
@@ -83,52 +88,57 @@ def benchmark_params(params: Params, threads: int, runtime: str, objects: int) -
     )
 
 
+def unused_seeds(params: Params, seeds: range) -> None:
+    """Refuse seeds a demonstration or the default evaluation uses: the cells measure unseen scenes."""
+    generate = params.generate
+    taken = {
+        "demonstration": set(demonstration_seeds(params)),
+        "evaluation (generate)": set(range(generate.first_seed, generate.first_seed + generate.episodes)),
+    }
+    for name, used in taken.items():
+        if used & set(seeds):
+            raise SystemExit(f"--first-seed: seeds {seeds.start}-{seeds.stop - 1} overlap the {name} seeds")
+
+
+def load_time(runtime: EpisodeRuntime, protocol: Protocol) -> float:
+    """Seconds to load the fine-tuned agent into `runtime`."""
+    agent = parse_agent_spec(FINETUNED)
+    return measure(lambda: runtime.agent(agent, runtime.protocol(protocol))).wall_s
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--params", default="params.yaml")
-    parser.add_argument("--episodes", type=int, default=50, help="evaluation episodes per sound mode")
-    parser.add_argument("--first-seed", type=int, help="first evaluation seed (default: generate.first_seed)")
-    parser.add_argument("--heldout-episodes", type=int, default=25, help="held-out episodes per sound mode")
-    parser.add_argument("--heldout-first-seed", type=int, default=200000)
+    parser.add_argument("--episodes", type=int, default=25, help="episodes per cell")
+    parser.add_argument("--first-seed", type=int, default=200000, help="first seed of every cell")
     parser.add_argument("--threads", type=int, default=1, help="threads of the agent (default 1)")
     parser.add_argument("--runtime", choices=["llama_cpp", "transformers"], default="llama_cpp")
-    parser.add_argument("--protocol", choices=[str(p) for p in Protocol], default="paper")
-    parser.add_argument("--objects", type=int, default=3, help="objects per evaluation scene (default 3)")
     parser.add_argument(
-        "--heldout-objects", type=int, nargs="+", default=[2, 3, 4], help="object counts of held-out scenes"
+        "--protocols", nargs="+", choices=[str(p) for p in Protocol], default=[str(p) for p in Protocol]
     )
+    parser.add_argument("--objects", type=int, nargs="+", default=[2, 3, 4], help="object counts")
     parser.add_argument("--sound-modes", nargs="+", default=["distinct", "indistinct"])
+    parser.add_argument("--no-bayes", action="store_true", help="skip the bayes comparison")
     args = parser.parse_args()
     loaded = load_params(args.params)
-    protocol = Protocol(args.protocol)
-    params = benchmark_params(loaded, args.threads, args.runtime, args.objects)
-    first = params.generate.first_seed if args.first_seed is None else args.first_seed
-    runtime = EpisodeRuntime(params, render=False)
-    loaded_in = measure(lambda: runtime.agent(parse_agent_spec(FINETUNED), runtime.protocol(protocol))).wall_s
-    print(
-        f"fine-tuned agent loaded in {loaded_in:.1f} s ({args.runtime}, "
-        f"{args.threads} thread(s)); protocol {protocol}, {args.objects} objects"
-    )
-    evaluation = range(first, first + args.episodes)
-    heldout = range(args.heldout_first_seed, args.heldout_first_seed + args.heldout_episodes)
-    shown = {
-        name: f"{seeds.start}-{seeds.stop - 1}" for name, seeds in [("eval", evaluation), ("held", heldout)]
-    }
-    print(f"evaluation seeds {shown['eval']}; held-out seeds {shown['held']}")
-    for mode in args.sound_modes:
-        tuned = run_range(runtime, FINETUNED, mode, evaluation, protocol)
-        bayes = run_range(runtime, "bayes", mode, evaluation, protocol)
-        print(f"{mode}:", flush=True)
-        print(tuned.line("finetuned, evaluation seeds"), flush=True)
-        print(bayes.line("bayes, evaluation seeds"), flush=True)
+    seeds = range(args.first_seed, args.first_seed + args.episodes)
+    unused_seeds(loaded, seeds)
+    print(f"seeds {seeds.start}-{seeds.stop - 1} in every cell ({args.runtime}, {args.threads} thread(s))")
+    latencies: list[float] = []
+    for protocol, mode, objects in product(map(Protocol, args.protocols), args.sound_modes, args.objects):
+        runtime = EpisodeRuntime(benchmark_params(loaded, args.threads, args.runtime, objects), render=False)
+        if not latencies:
+            print(f"fine-tuned agent loaded in {load_time(runtime, protocol):.1f} s")
+        tuned = run_range(runtime, FINETUNED, mode, seeds, protocol)
+        latencies += tuned.all_latencies
+        print(tuned.line(f"{protocol} {mode} {objects} obj, finetuned"), flush=True)
+        if args.no_bayes or protocol not in TARGET_PROTOCOLS:
+            continue
+        bayes = run_range(runtime, "bayes", mode, seeds, protocol)
         margin = tuned.epistemic - bayes.epistemic
-        print(f"  epistemic actions vs bayes: {margin:+.2f}/episode (target <= +0.50)", flush=True)
-        for objects in args.heldout_objects if args.heldout_episodes else []:
-            scoped = EpisodeRuntime(
-                benchmark_params(loaded, args.threads, args.runtime, objects), render=False
-            )
-            tally = run_range(scoped, FINETUNED, mode, heldout, protocol)
-            print(tally.line(f"finetuned, held-out seeds, {objects} objects"), flush=True)
+        print(f"{bayes.line(f'{protocol} {mode} {objects} obj, bayes')}; finetuned {margin:+.2f}", flush=True)
+    if latencies:
+        print(f"median turn of the fine-tuned agent over every cell: {statistics.median(latencies):.2f} s")
 
 
 if __name__ == "__main__":

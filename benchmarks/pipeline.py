@@ -137,7 +137,9 @@ def main() -> None:
     parser.add_argument("--repo", type=Path, help="use this repository copy instead of a fresh one")
     parser.add_argument("--skip-repro", action="store_true", help="only the worker speed figures")
     parser.add_argument("--episodes", type=int, help="override generate.episodes for the repro")
-    parser.add_argument("--agents", nargs="+", help="override generate.agents (both protocols) for the repro")
+    parser.add_argument(
+        "--agents", nargs="+", help="override generate.agents.paper and .extended for the repro"
+    )
     parser.add_argument("--speed-episodes", type=int, default=50, help="episodes per speed run")
     parser.add_argument("--speed-agents", nargs="+", default=list(PLANNERS))
     parser.add_argument(

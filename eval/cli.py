@@ -39,6 +39,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=PERCEPTION_CALIBRATION,
         help="perception calibration whose sentence counts give the bits-per-action table",
     )
+    parser.add_argument(
+        "--agent-folder",
+        type=Path,
+        help="the `finetuned` agent's folder; its manifest says how it was trained "
+        "(default: agent.hf.model_dir)",
+    )
     parser.add_argument("--report", type=Path, default=REPORT)
     parser.add_argument("--metrics", type=Path, default=EPISODE_METRICS)
     parser.add_argument("--plots-dir", type=Path, default=PLOTS_DIR)
@@ -52,6 +58,18 @@ def _setting_order(params: Params | None) -> list[str]:
     if params is None:
         return []
     return [setting_name(p, a, m) for p, a, m in params.generate.settings()]
+
+
+def fine_tuned_description(folder: Path | None) -> str | None:
+    """How the agent in `folder` was trained, in words (None: no agent folder, or an older one that
+    does not say)."""
+    from eval.paper import fine_tuned_training
+    from pipeline.agent.agent_folder import is_agent_folder, read_manifest
+
+    if folder is None or not is_agent_folder(folder):
+        return None
+    trained_on = read_manifest(folder).get("trained_on")
+    return fine_tuned_training(trained_on) if trained_on else None
 
 
 def run_evaluate(args: argparse.Namespace, params: Params | None) -> int:
@@ -77,9 +95,11 @@ def run_evaluate(args: argparse.Namespace, params: Params | None) -> int:
         )
     bits = bits_rows(calibration)
     scores = score_settings(episodes, order=_setting_order(params))
-    write_atomically(
-        args.report, render_report(scores, failure_confusion(episodes), baselines, str(args.source), bits)
+    folder = args.agent_folder or (params.agent.hf.model_dir if params else None)
+    report = render_report(
+        scores, failure_confusion(episodes), baselines, str(args.source), bits, fine_tuned_description(folder)
     )
+    write_atomically(args.report, report)
     write_metrics(args.metrics, scores, baselines, bits)
     written = write_plots(args.plots_dir, scores, baselines)
     for s in scores:

@@ -10,6 +10,7 @@ count fits (90.57% = 48/53) the row gets its Wilson interval; where several do (
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 PAPER_EPISODES_PER_SETTING = 50
 IMPLIED_EPISODES = (20, 60)  # the episode counts an inferred count may have (the code's default run: 30)
@@ -55,8 +56,21 @@ def base_agent(agent: str) -> str:
     return agent.split("+", 1)[0].split(":", 1)[0]
 
 
-def agent_label(agent: str) -> str:
-    """What an agent spec is, in words: planners by their role, LLM rows by their model."""
+def fine_tuned_training(trained_on: dict[str, Any]) -> str:
+    """How a fine-tuned agent was trained, in words, from its manifest's `trained_on` entry:
+    'on 812 successful bayes demonstrations (paper protocol 405, extended 407; 2, 3, 4 objects)'."""
+    kind = "successful " if trained_on.get("successful_only") else ""
+    protocols = ", ".join(f"{name} {count}" for name, count in trained_on["protocols"].items())
+    objects = ", ".join(trained_on["objects"])
+    return (
+        f"on {trained_on['episodes']} {kind}{'/'.join(trained_on['demonstrators'])} demonstrations"
+        f" (protocols: {protocols}; {objects} objects; sound modes: {', '.join(trained_on['sound_modes'])})"
+    )
+
+
+def agent_label(agent: str, fine_tuned: str | None = None) -> str:
+    """What an agent spec is, in words: planners by their role, LLM rows by their model.
+    `fine_tuned` says how the `finetuned` agent (models/agent) was trained (`fine_tuned_training`)."""
     kind = base_agent(agent)
     if kind in PLANNER_LABELS:
         return PLANNER_LABELS[kind]
@@ -73,8 +87,6 @@ def agent_label(agent: str) -> str:
         return f"external agent: {argument} (its own loop, recorded through the Gymnasium environment)"
     if kind in ("finetuned", "hf"):
         source = argument or "models/agent"
-        return (
-            f"LLM: {GGUF_DEFAULT_MODEL} fine-tuned on our bayes demonstrations ({source}): trained on our"
-            " logs; own chat prompt"
-        )
+        how = fine_tuned if kind == "finetuned" and fine_tuned else "on our bayes demonstrations"
+        return f"LLM: {GGUF_DEFAULT_MODEL} fine-tuned {how} ({source}): trained on our logs; own chat prompt"
     return agent

@@ -147,11 +147,11 @@ def _header(modes: list[str]) -> list[str]:
     return [_row(header), _row(["---"] * len(header))]
 
 
-def _agent_rows(ours: list[SettingScore], source: str, modes: list[str]) -> list[str]:
+def _agent_rows(ours: list[SettingScore], source: str, modes: list[str], fine_tuned: str | None) -> list[str]:
     by_key = {(s.agent, s.sound_mode): s for s in ours}
     lines = []
     for agent in dict.fromkeys(s.agent for s in ours):
-        label = agent_label(agent)
+        label = agent_label(agent, fine_tuned)
         if any(s.sound_words == PaperSoundWords.TABLE1 for s in ours if s.agent == agent):
             label += "; knock adjectives of the paper's Table 1 (an option, not the code's)"
         lines.append(
@@ -160,24 +160,29 @@ def _agent_rows(ours: list[SettingScore], source: str, modes: list[str]) -> list
     return lines
 
 
-def own_prompt_table(scores: list[SettingScore], modes: list[str]) -> list[str]:
+def own_prompt_table(scores: list[SettingScore], modes: list[str], fine_tuned: str | None) -> list[str]:
     """The paper protocol's agents that read a prompt of their own, in a table of their own."""
     ours = [s for s in scores if reads_own_prompt(s)]
     if not ours:
         return []
-    return _header(modes) + _agent_rows(ours, "ours, paper environment rules, own prompt", modes)
+    return _header(modes) + _agent_rows(ours, "ours, paper environment rules, own prompt", modes, fine_tuned)
 
 
 def protocol_table(
-    protocol: str, scores: list[SettingScore], baselines: Baselines, modes: list[str]
+    protocol: str,
+    scores: list[SettingScore],
+    baselines: Baselines,
+    modes: list[str],
+    fine_tuned: str | None,
 ) -> list[str]:
     """One protocol's success table: our agents (and, for the paper protocol, the paper's rows; its
-    agents with a prompt of their own are left to `own_prompt_table`)."""
+    agents with a prompt of their own are left to `own_prompt_table`). `fine_tuned`: how the
+    `finetuned` agent was trained (`eval.paper.fine_tuned_training`)."""
     lines = _header(modes)
     if protocol == Protocol.PAPER:
         lines += [_row(cells) for cells in paper_rows(modes)]
     ours = [s for s in scores if s.protocol == protocol and not reads_own_prompt(s)]
-    lines += _agent_rows(ours, f"ours, {protocol} protocol", modes)
+    lines += _agent_rows(ours, f"ours, {protocol} protocol", modes, fine_tuned)
     accuracy = baselines.sound_accuracy
     if accuracy is None:
         p_text, theory = "unknown p", _percent(None)
@@ -199,10 +204,13 @@ def protocol_table(
 
 
 def _likelihoods(calibration: Calibration | None) -> dict[str, SentenceLikelihood | None]:
-    """Each protocol's sentence likelihood from the calibration (None where it counts none)."""
+    """Each protocol's sentence likelihood from the calibration (None where it counts none); a protocol
+    with no sentences of its own to count (`paraphrased`: the extended ones reworded) has none."""
     found: dict[str, SentenceLikelihood | None] = {}
     for protocol in Protocol:
         rules = protocol_rules(protocol, ProtocolsParams())
+        if not rules.sentences.counted_tables:
+            continue
         try:
             found[str(protocol)] = (
                 None
@@ -244,11 +252,13 @@ def _bits(value: float | None) -> str:
 
 
 def bits_table(rows: list[BitsRow]) -> list[str]:
-    """Mutual information material ↔ sentence per skill: both protocols and the paper's word model."""
-    header = ["Action", *(f"{p} protocol (bits)" for p in Protocol), "paper's word model, Table 1 (bits)"]
+    """Mutual information material ↔ sentence per skill: each protocol with sentences of its own, and
+    the paper's word model."""
+    protocols = list(dict.fromkeys(p for row in rows for p in row.by_protocol))
+    header = ["Action", *(f"{p} protocol (bits)" for p in protocols), "paper's word model, Table 1 (bits)"]
     lines = [_row(header), _row(["---"] * len(header))]
     for row in rows:
-        cells = [row.label, *(_bits(row.by_protocol.get(str(p))) for p in Protocol), _bits(row.word_model)]
+        cells = [row.label, *(_bits(row.by_protocol.get(p)) for p in protocols), _bits(row.word_model)]
         lines.append(_row(cells))
     return lines
 
@@ -287,8 +297,9 @@ def render_report(
     baselines: Baselines,
     source: str,
     bits: list[BitsRow],
+    fine_tuned: str | None = None,
 ) -> str:
-    """The whole markdown report."""
+    """The whole markdown report; `fine_tuned` says how the `finetuned` agent was trained."""
     incomplete = sum(s.incomplete for s in scores)
     modes = _sound_modes(scores)
     parts = [
@@ -298,13 +309,14 @@ def render_report(
         f"The paper ran {PAPER_EPISODES_PER_SETTING} scenarios per setting with text-davinci-003 and"
         " text-ada-001. Every row says what it is: the paper's reported rows, our agents under the"
         " paper protocol (the authors' code, rule by rule), agents of our own under its environment"
-        " rules, and our agents under the project's extended protocol (docs/protocols.md).",
+        " rules, our agents under the project's extended protocol, and under the extended protocol in"
+        " held-out wording, paraphrased sentences no agent was trained on (docs/protocols.md).",
         "",
     ]
     for protocol in _protocols(scores):
         rules = protocol_rules(protocol, ProtocolsParams())
         parts += [f"## {rules.title}", "", rules.summary, ""]
-        parts += [*protocol_table(protocol, scores, baselines, modes), ""]
+        parts += [*protocol_table(protocol, scores, baselines, modes, fine_tuned), ""]
         if protocol == Protocol.PAPER:
             parts += [
                 "The paper prints rates, not counts: the counts of its rows are inferred (every k/n with"
@@ -313,7 +325,7 @@ def render_report(
                 f" {PAPER_EPISODES_PER_SETTING} scenarios per setting the paper says it ran.",
                 "",
             ]
-            own = own_prompt_table(scores, modes)
+            own = own_prompt_table(scores, modes, fine_tuned)
             if own:
                 parts += [f"### {OWN_PROMPT_TITLE}", "", OWN_PROMPT_NOTE, "", *own, ""]
     parts += [

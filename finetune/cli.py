@@ -44,10 +44,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     demonstrations = sub.add_parser(
         "demonstrations",
         help="record the fine-tune's demonstrations (stage demonstrations)",
-        description="Record finetune.demo_episodes episodes of finetune.demo_agent under "
-        "finetune.demo_protocol from seed finetune.demo_first_seed, for every object count of "
-        "finetune.demo_objects and every sound mode of generate.sound_modes, into "
-        "OUT/<setting>-<n>obj/ (resumable, like `matcha generate`).",
+        description="Record finetune.demo_episodes episodes of finetune.demo_agent per cell, from seed "
+        "finetune.demo_first_seed on (every cell its own seeds): every protocol of "
+        "finetune.demo_protocols (the extended one in every weight mode of finetune.demo_weight_modes), "
+        "every object count of finetune.demo_objects and every sound mode of generate.sound_modes, into "
+        "OUT/<setting>[-<weight mode>]-<n>obj/ (resumable, like `matcha generate`).",
     )
     demonstrations.add_argument("--out", type=Path, default=Path("demonstrations"), help="(demonstrations)")
     demonstrations.set_defaults(handler=run_demonstrations_command)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -32,6 +33,32 @@ def read_training_set(dataset_dir: Path) -> tuple[dict[str, Any], dict[str, list
     if not splits["train"]:
         raise ValueError(f"{Path(dataset_dir) / 'train.jsonl'} holds no conversation")
     return manifest, splits
+
+
+def trained_on(dataset_manifest: dict[str, Any]) -> dict[str, Any]:
+    """What a training set holds, for the agent folder's manifest and the report's rows: the
+    demonstrators, whether only successful episodes were kept, the episodes (train + val) and their
+    counts per protocol, object count and sound mode (from the export's `dataset.json`)."""
+    protocols: Counter[str] = Counter()
+    agents: Counter[str] = Counter()
+    sound_modes: Counter[str] = Counter()
+    objects: Counter[str] = Counter()
+    for split in dataset_manifest["splits"].values():
+        for setting, count in split["settings"].items():
+            protocol, rest = setting.split("-", 1)
+            agent, mode = rest.rsplit("-", 1)
+            protocols[protocol] += count
+            agents[agent] += count
+            sound_modes[mode] += count
+        objects.update(split.get("objects", {}))
+    return {
+        "demonstrators": sorted(agents),
+        "successful_only": bool(dataset_manifest["filter"]["successful_only"]),
+        "episodes": sum(protocols.values()),
+        "protocols": dict(protocols),
+        "objects": dict(sorted(objects.items())),
+        "sound_modes": dict(sorted(sound_modes.items())),
+    }
 
 
 def tokenize(tokenizer: Any, conversations: list[list[dict[str, str]]]) -> list[Example]:

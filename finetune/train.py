@@ -19,14 +19,13 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from finetune.data import Example, batches, collate, read_training_set, tokenize
+from finetune.data import Example, batches, collate, read_training_set, tokenize, trained_on
 from finetune.gguf_export import merged_tensors, write_merged_gguf
-from pipeline.agent.agent_folder import AGENT_GGUF, AGENT_MANIFEST
+from pipeline.agent.agent_folder import AGENT_GGUF, AGENT_MANIFEST, agent_manifest, write_manifest
 from pipeline.agent.backends.chat_format import IGNORE
 from pipeline.agent.backends.gguf import default_model_path
 from pipeline.agent.backends.hf_model import load_base
 from pipeline.atomic import folder_written_atomically, write_atomically
-from pipeline.digests import file_sha256
 from pipeline.params import FinetuneParams, as_plain
 
 # every attention and MLP projection of the adapted decoder layers
@@ -162,15 +161,14 @@ def run_finetune(
     curve = train_adapter(model, train, params, seed, pad_id)
     train_seconds = time.perf_counter() - train_started
     after = evaluate(model, val, params.batch_size, pad_id) if val else None
-    agent_manifest = {
-        "format": "peft-lora",
-        "base_model": {"file": base_path.name, "sha256": file_sha256(base_path)},
-        "chat_format": "chatml",
-        "prompt": manifest["prompt"],
-        "dataset": {"path": str(dataset_dir), "sha256": manifest["sha256"]},
-        "training": {**as_plain(params), "seed": seed},
-    }
-    _write_agent_folder(model, agent_manifest, out_dir)
+    written = agent_manifest(
+        base_path,
+        prompt=manifest["prompt"],
+        dataset={"path": str(dataset_dir), "sha256": manifest["sha256"]},
+        training={**as_plain(params), "seed": seed},
+        trained_on=trained_on(manifest),
+    )
+    _write_agent_folder(model, written, out_dir)
     tokens = curve[-1]["tokens"] if curve else 0
     metrics = {
         "train_episodes": len(train),
@@ -193,9 +191,9 @@ def run_finetune(
     return FinetuneResult(metrics, curve, timing)
 
 
-def _write_agent_folder(model: Any, agent_manifest: dict[str, Any], out_dir: Path) -> None:
+def _write_agent_folder(model: Any, manifest: dict[str, Any], out_dir: Path) -> None:
     """Save adapter, merged GGUF and agent.json under a temporary name, then replace `out_dir` (ours)."""
     with folder_written_atomically(out_dir) as staging:
         model.save_pretrained(str(staging))
         write_merged_gguf(default_model_path(), merged_tensors(model), staging / AGENT_GGUF)
-        (staging / AGENT_MANIFEST).write_text(json.dumps(agent_manifest, indent=2) + "\n", encoding="utf-8")
+        write_manifest(staging, manifest)

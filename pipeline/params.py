@@ -469,6 +469,7 @@ class OpenAIParams:
     retries: int = 2
     backoff_s: float = 1.0
     grammar_field: str = "grammar"
+    agent_folder: Path | None = None  # the fine-tuned agent folder the server serves (pairing check)
 
     def __post_init__(self) -> None:
         _positive(self.timeout_s, "timeout_s")
@@ -578,6 +579,7 @@ class ProtocolAgents:
 
     paper: tuple[str, ...] = ALL_AGENTS
     extended: tuple[str, ...] = ("bayes", "sound_rule", "finetuned")
+    paraphrased: tuple[str, ...] = ("finetuned",)  # held-out wording: LLM agents only (no planner)
 
     def of(self, protocol: Protocol) -> tuple[str, ...]:
         return tuple(getattr(self, Protocol(protocol).value))
@@ -621,9 +623,10 @@ class FinetuneParams:
     """Demonstrations and the LoRA fine-tune of the local LLM agent (`finetune`)."""
 
     demo_agent: str = "bayes"
-    demo_protocol: Protocol = Protocol.PAPER
+    demo_protocols: tuple[Protocol, ...] = (Protocol.PAPER, Protocol.EXTENDED)
+    demo_weight_modes: tuple[WeightMode, ...] = (WeightMode.ADJECTIVE, WeightMode.NUMERIC)  # extended's
     demo_objects: tuple[int, ...] = (2, 3, 4)  # object counts of the demonstration scenes
-    demo_episodes: int = 150  # per object count and sound mode
+    demo_episodes: int = 50  # per cell: protocol (and weight mode), object count, sound mode
     demo_first_seed: int = 100000  # far from every evaluation seed
     demo_knows_sound_mode: bool = False  # the demonstrator plans as the student must: before any knock
     prompt: str = "finetuned"  # template whose preamble is the system message
@@ -642,6 +645,13 @@ class FinetuneParams:
         for name in ("demo_episodes", "lora_rank", "lora_layers", "epochs", "batch_size", "threads"):
             _at_least(getattr(self, name), 1, name)
         _at_least(self.demo_first_seed, 0, "demo_first_seed")
+        _require(len(self.demo_protocols) > 0, "demo_protocols", "must list at least one protocol")
+        _require(
+            Protocol.PARAPHRASED not in self.demo_protocols,
+            "demo_protocols",
+            "must not list paraphrased: its wording is held out, the row of sentences never trained on",
+        )
+        _require(len(self.demo_weight_modes) > 0, "demo_weight_modes", "must list at least one weight mode")
         _require(
             len(self.demo_objects) > 0 and set(self.demo_objects) <= {2, 3, 4},
             "demo_objects",

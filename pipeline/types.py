@@ -50,15 +50,17 @@ class SoundMode(Choice):
 
 
 class Protocol(Choice):
-    """Under which conditions an episode runs: the paper's, or the project's extension of them.
+    """Under which conditions an episode runs: the paper's, or the project's extensions of them.
 
     `paper`: Table 1 phrases assigned per object, the paper's sound sentences, prompt and lenient
     handling of invalid commands. `extended`: sentences from the measured readings, our prompt,
-    strict rejection of invalid commands (docs/protocols.md).
+    strict rejection of invalid commands. `paraphrased`: held-out wording, the extended protocol
+    with every feedback sentence paraphrased (docs/protocols.md).
     """
 
     PAPER = "paper"
     EXTENDED = "extended"
+    PARAPHRASED = "paraphrased"
 
 
 class PaperSoundWords(Choice):

@@ -31,5 +31,6 @@ fi
 
 echo "== installing the project and its dependencies into .venv"
 # torch 2.14.1 lies on this machine's disk (pip's local index); PyPI's torchaudio 2.11 runs with it.
-.venv/bin/pip install -q --find-links "$WHEELS" "torch==2.14.1" "llama-cpp-python==$LLAMA_VERSION" -e ".[dev]"
+# llama-cpp-python's [server] extra: `python -m llama_cpp.server` serves an agent folder (README).
+.venv/bin/pip install -q --find-links "$WHEELS" "torch==2.14.1" "llama-cpp-python[server]==$LLAMA_VERSION" -e ".[dev]"
 echo "== set-up done"

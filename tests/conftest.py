@@ -21,13 +21,21 @@ SMALL_PIPELINE = {
     "shift": {"versions": 1},
     "calibrate": {"objects_per_material": 6, "sentence_draws": 2},
     "generate": {
-        "agents": {"paper": ["bayes", "sound_rule"], "extended": []},
+        "agents": {"paper": ["bayes", "sound_rule"], "extended": [], "paraphrased": []},
         "sound_modes": ["distinct"],
         "episodes": 2,
         "workers": 1,
     },
-    # the fine-tuned agent's stages run too (generate depends on models/agent): a few steps on 4 episodes
-    "finetune": {"demo_objects": [2], "demo_episodes": 2, "lora_rank": 4, "lora_layers": 2, "batch_size": 2},
+    # the fine-tuned agent's stages run too (generate depends on models/agent): a few steps on 4
+    # episodes, 2 under each protocol
+    "finetune": {
+        "demo_objects": [2],
+        "demo_weight_modes": ["numeric"],
+        "demo_episodes": 2,
+        "lora_rank": 4,
+        "lora_layers": 2,
+        "batch_size": 2,
+    },
 }
 
 

@@ -77,13 +77,6 @@ def completion_reply(text: str) -> dict:
     return {"choices": [{"text": text}], "usage": {"prompt_tokens": 11, "completion_tokens": 4}}
 
 
-def unused_port() -> int:
-    """A port on 127.0.0.1 that nobody listens on (a dead server)."""
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        return probe.getsockname()[1]
-
-
 @contextmanager
 def trickling_server(part: str = "headers", interval_s: float = 1.0) -> Iterator[str]:
     """A hostile server on 127.0.0.1 that answers every request one byte per `interval_s`, for ever:

@@ -35,7 +35,7 @@ from pipeline.world.scenario import sample_scenario
 
 ARTIFACTS = ("models/perception.json", "models/sound.pt", "datasets/ycb_impact/clips.parquet")
 SEEDS = range(1000, 1006)
-PROTOCOLS = tuple(Protocol)
+PROTOCOLS = (Protocol.PAPER, Protocol.EXTENDED)  # planners do not run under paraphrased (its own tests)
 
 
 class EventLog(NullObserver):

@@ -5,8 +5,9 @@ from __future__ import annotations
 from collections.abc import Iterator
 
 import pytest
-from helpers_llm_server import Script, completion_reply, scripted_server, unused_port
+from helpers_llm_server import Script, completion_reply, scripted_server
 
+from benchmarks.llama_server import free_port
 from pipeline.agent.backends.base import CompletionRequest, LLMBackendError, LLMServerDown
 from pipeline.agent.backends.openai_server import OpenAIBackend
 from pipeline.params import OpenAIParams
@@ -117,7 +118,7 @@ def test_timeout_is_reported(server: tuple[str, Script]) -> None:
 
 
 def test_connection_refused_is_reported() -> None:
-    port = unused_port()
+    port = free_port()
     with pytest.raises(LLMServerDown, match=rf"127\.0\.0\.1:{port}.*cannot connect.*OPENAI_BASE_URL"):
         backend(f"http://127.0.0.1:{port}/v1", retries=1).complete(REQUEST)
 

@@ -232,6 +232,36 @@ def test_bayes_breaks_ties_in_scene_order_and_says_what_it_concluded() -> None:
         assert commands[-1].skill == "pick_up"
 
 
+class BothModesLikelihood(TableLikelihood):
+    """TableLikelihood, and indistinct knocks that tell glass from the rest."""
+
+    def likelihood(self, skill: str, sentence: str) -> dict[str, float]:
+        if skill == "knock_on" and sentence.startswith("It sounds "):
+            glassy = sentence == "It sounds tinkling."
+            return {m: 0.6 if (m == "glass") == glassy else 0.1 for m in MATERIALS}
+        return super().likelihood(skill, sentence)
+
+
+def test_bayes_without_the_sound_mode_plans_with_the_mode_its_first_knock_named() -> None:
+    """Before a knock the knock table mixes both sound modes; once a knock sentence names the mode
+    (here distinct: "It is probably made of ..."), the planner plans with that mode's table only."""
+    distinct = set(vocabulary_sentences("knock_on", "distinct"))
+    knocked = 0
+    for seed in range(10):
+        planner = BayesPlanner(BothModesLikelihood(), knows_sound_mode=False)
+        planner.start(EpisodeContext(seed=seed, sound_mode="distinct"))
+        assert not set(planner.tables["knock_on"].sentences) <= distinct  # the mixture of both modes
+        result = play(planner, seed)
+        heard = [o for o in result.transcript.observations if o.command.skill == "knock_on"]
+        if heard:
+            knocked += 1
+            assert planner.heard_sound_mode(result.transcript) == "distinct"
+            assert set(planner.tables["knock_on"].sentences) <= distinct
+        else:
+            assert planner.heard_sound_mode(result.transcript) is None
+    assert knocked > 0
+
+
 def test_bayes_is_seeded() -> None:
     first = [
         [t.text for t in play(BayesPlanner(TableLikelihood()), seed).transcript.turns] for seed in (3, 3)

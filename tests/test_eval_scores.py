@@ -189,6 +189,33 @@ def test_bits_per_action_come_from_the_calibration_or_the_protocols_rules():
     assert "| touch | 1.71 | 2.32 | 1.71 |" in report
 
 
+def test_held_out_wording_rows_get_a_table_of_their_own_in_the_report_and_the_readme(index):
+    from eval.readme import BEGIN, END, with_results
+
+    frame = pd.concat(
+        [index, pd.DataFrame([_row("paraphrased-finetuned-distinct", s, success=s < 3) for s in (1, 2, 3)])]
+    )
+    report = render_report(
+        score_settings(frame), failure_confusion(frame), Baselines(None), "x", bits_rows(calibration())
+    )
+    titles = [line for line in report.splitlines() if line.startswith("## ")]
+    assert titles[:3] == [
+        "## Paper protocol: the authors' code, rule by rule",
+        "## Extended protocol: the project's extension (not comparable with the paper's rows)",
+        "## Held-out wording (paraphrased sentences, never trained on): an extension",
+    ]
+    held_out = section(report, "Held-out wording")
+    assert "paraphrased sentences the fine-tuned agent never saw" in held_out
+    finetuned = next(line for line in held_out.splitlines() if line.startswith("| `finetuned` |"))
+    assert "ours, paraphrased protocol" in finetuned and "66.67% [20.8, 93.9] (2/3)" in finetuned
+    assert "| `finetuned` |" not in section(report, "Extended protocol")
+    bits = section(report, "Bits per action")
+    assert "extended protocol (bits)" in bits and "paraphrased" not in bits  # the extended sentences reworded
+    readme = with_results(f"## Results\n\n{BEGIN}\n{END}\n", report)
+    assert "### Held-out wording (paraphrased sentences, never trained on)" in readme
+    assert finetuned in readme
+
+
 def test_agents_with_a_prompt_of_their_own_get_a_table_of_their_own(index):
     from eval.report import official_prompt_hash
 
@@ -256,3 +283,37 @@ def test_readme_results_are_rebuilt_between_the_markers_only():
     assert "# Results\n\nScored" not in rebuilt
     with pytest.raises(ValueError, match="results:begin"):
         with_results("# no markers\n", report)
+
+
+def test_every_finetuned_row_says_how_its_agent_was_trained(index):
+    """From the agent folder's `trained_on`: demonstrator, episodes, protocols, objects, sound modes;
+    an `hf:<dir>` row, whose folder may be another, keeps the generic label."""
+    from eval.paper import fine_tuned_training
+
+    trained_on = {
+        "demonstrators": ["bayes"],
+        "successful_only": True,
+        "episodes": 812,
+        "protocols": {"paper": 405, "extended": 407},
+        "objects": {"2": 270, "3": 271, "4": 271},
+        "sound_modes": {"distinct": 406, "indistinct": 406},
+    }
+    how = fine_tuned_training(trained_on)
+    assert how == (
+        "on 812 successful bayes demonstrations (protocols: paper 405, extended 407; 2, 3, 4 objects;"
+        " sound modes: distinct, indistinct)"
+    )
+    rows = [
+        _row("paper-finetuned-distinct", 1, success=True),
+        _row("extended-finetuned-distinct", 1, success=True),
+        _row("paraphrased-finetuned-distinct", 1, success=True),
+        _row("extended-hf:models/other-distinct", 1, success=True),
+    ]
+    frame = pd.DataFrame([{**row, "prompt_hash": "f" * 64} for row in rows])
+    report = render_report(
+        score_settings(frame), failure_confusion(frame), Baselines(None), "x", bits_rows(None), how
+    )
+    finetuned = [line for line in report.splitlines() if line.startswith("| `finetuned` |")]
+    assert len(finetuned) == 3 and all(f"fine-tuned {how} (models/agent)" in line for line in finetuned)
+    other = next(line for line in report.splitlines() if line.startswith("| `hf:models/other` |"))
+    assert "fine-tuned on our bayes demonstrations (models/other)" in other

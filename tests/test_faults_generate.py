@@ -20,8 +20,9 @@ from pathlib import Path
 import pytest
 import yaml
 from helpers_damage import flip_bit, largest_chunk_middle, reads_through
-from helpers_llm_server import completion_reply, scripted_server, trickling_server, unused_port
+from helpers_llm_server import completion_reply, scripted_server, trickling_server
 
+from benchmarks.llama_server import free_port
 from benchmarks.workspace import matcha, merge, run_dvc, tool_environment
 from pipeline.episodes.episode import code_version
 from pipeline.episodes.output import FINGERPRINT_FILE, is_complete
@@ -187,7 +188,7 @@ def test_a_dead_server_stops_the_setting_and_the_resume_runs_the_rest(calibrated
     changed = params_file(calibrated_repo, tmp_path, updates)
     out = tmp_path / "openai"
     args = ["--params", str(changed), "generate", *OPENAI, "--episodes", "5", "--out", str(out)]
-    dead = tool_environment() | {"OPENAI_BASE_URL": f"http://127.0.0.1:{unused_port()}/v1"}
+    dead = tool_environment() | {"OPENAI_BASE_URL": f"http://127.0.0.1:{free_port()}/v1"}
     stopped = matcha(calibrated_repo, *args, env=dead)
     assert stopped.returncode == 1
     assert "stopped after 2 episode(s) in a row found the LLM server down" in stopped.stderr

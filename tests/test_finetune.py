@@ -1,5 +1,6 @@
 """The `finetune` stage on a handful of real episodes: the loss falls, the saved agent reloads and
-answers an executable command in a scene it never saw; the `finetuned` / `hf:<dir>` specs."""
+answers an executable command in a scene it never saw; the `finetuned` / `hf:<dir>` specs, which load
+nothing but agent folders."""
 
 from __future__ import annotations
 
@@ -10,11 +11,12 @@ import pytest
 from test_export import pipeline_root, recorded  # noqa: F401  (fixtures: real recorded episodes)
 
 from finetune.train import run_finetune
-from pipeline.agent.agent_folder import AGENT_MANIFEST
+from pipeline.agent.agent_folder import AGENT_MANIFEST, NotAnAgentFolder, Serving, serving
 from pipeline.agent.grammar import parse_command
 from pipeline.agent.spec import build_agent, parse_agent_spec
 from pipeline.agent.transcript import Transcript
 from pipeline.cli import main
+from pipeline.digests import file_sha256
 from pipeline.params import AgentParams, FinetuneParams, HFParams, ProtocolsParams
 from pipeline.paths import PERCEPTION_CALIBRATION
 from pipeline.protocols import protocol_rules
@@ -48,6 +50,10 @@ def test_the_loss_falls_and_everything_is_written(trained: tuple[Path, dict]) ->
     dataset = json.loads((folder / "dataset" / "dataset.json").read_text())
     assert manifest["dataset"]["sha256"] == dataset["sha256"]
     assert len(manifest["base_model"]["sha256"]) == 64 and manifest["training"]["seed"] == 7
+    trained_on = manifest["trained_on"]
+    assert trained_on["episodes"] == 12 == sum(trained_on["sound_modes"].values())
+    assert sum(trained_on["protocols"].values()) == 12 == sum(trained_on["objects"].values())
+    assert serving(manifest) == Serving("chat", dataset["prompt"]["name"], dataset["prompt"]["sha256"])
     written = json.loads((folder / "finetune.json").read_text())
     assert written["steps"] == 18 and not any("seconds" in key or "per_s" in key for key in written)
     assert (folder / "plots" / "finetune_loss.png").stat().st_size > 0
@@ -104,6 +110,27 @@ def test_the_gguf_holds_the_merged_weights_in_llama_cpp_layout(trained: tuple[Pa
     assert abs(written.data.reshape(expected.shape) - expected).max() < 1e-6
 
 
+def test_a_second_run_on_the_same_machine_writes_the_same_agent_byte_for_byte(
+    trained: tuple[Path, dict],
+) -> None:
+    """Adapter, merged GGUF and manifest are the same bytes when the fine-tune runs again with the
+    same data, parameters and seed."""
+    folder, _ = trained
+    again = folder / "again"
+    run_finetune(folder / "dataset", again / "agent", again / "finetune.json", again / "plots", TINY, seed=7)
+    first, second = (
+        sorted(p.relative_to(root) for p in root.rglob("*") if p.is_file())
+        for root in (folder / "agent", again / "agent")
+    )
+    assert first == second and any(p.name.endswith(".safetensors") for p in first)
+    differing = [
+        str(path)
+        for path in first
+        if file_sha256(folder / "agent" / path) != file_sha256(again / "agent" / path)
+    ]
+    assert not differing, f"not byte-identical across two runs: {differing}"
+
+
 def test_specs() -> None:
     assert parse_agent_spec("finetuned").kind == "finetuned"
     assert parse_agent_spec("hf:models/other").argument == "models/other"
@@ -113,3 +140,18 @@ def test_specs() -> None:
     with pytest.raises(FileNotFoundError, match="matcha finetune"):
         params = AgentParams(hf=HFParams(model_dir=Path("no/such/agent")))
         build_agent(parse_agent_spec("finetuned"), PAPER.agent_setup(params, Path()))
+
+
+@pytest.mark.parametrize("runtime", ["llama_cpp", "transformers"])
+def test_hf_refuses_a_model_folder_that_finetune_did_not_write(tmp_path: Path, runtime: str) -> None:
+    from transformers import LlamaConfig
+
+    folder = tmp_path / "downloaded-model"  # a transformers model folder, without agent.json
+    LlamaConfig(
+        hidden_size=16, intermediate_size=32, num_hidden_layers=1, num_attention_heads=2
+    ).save_pretrained(folder)
+    params = AgentParams(cache=False, hf=HFParams(runtime=runtime))  # type: ignore[arg-type]
+    with pytest.raises(
+        NotAnAgentFolder, match=f"{folder} is not a fine-tuned agent folder: it has no agent.json"
+    ):
+        build_agent(parse_agent_spec(f"hf:{folder}"), PAPER.agent_setup(params, Path()))

@@ -15,19 +15,22 @@ def test_agents_per_protocol_span_the_settings_in_params_order():
         {
             **BASE,
             "generate": {
-                "agents": {"paper": ["bayes", "gguf"], "extended": ["random"]},
+                "agents": {"paper": ["bayes", "gguf"], "extended": ["random"], "paraphrased": ["finetuned"]},
                 "sound_modes": ["distinct"],
             },
         }
     )
-    assert params.generate.protocols == (Protocol.PAPER, Protocol.EXTENDED)
+    assert params.generate.protocols == (Protocol.PAPER, Protocol.EXTENDED, Protocol.PARAPHRASED)
     assert params.generate.settings() == [
         (Protocol.PAPER, "bayes", SoundMode.DISTINCT),
         (Protocol.PAPER, "gguf", SoundMode.DISTINCT),
         (Protocol.EXTENDED, "random", SoundMode.DISTINCT),
+        (Protocol.PARAPHRASED, "finetuned", SoundMode.DISTINCT),
     ]
-    only_paper = params_from_mapping({**BASE, "generate": {"agents": {"extended": []}}})
+    only_paper = params_from_mapping({**BASE, "generate": {"agents": {"extended": [], "paraphrased": []}}})
     assert only_paper.generate.protocols == (Protocol.PAPER,)
+    held_out = params_from_mapping({**BASE, "generate": {"agents": {"paper": [], "extended": []}}})
+    assert held_out.generate.settings()[0] == (Protocol.PARAPHRASED, "finetuned", SoundMode.DISTINCT)
 
 
 def test_bad_protocol_agent_lists_name_the_key():
@@ -42,7 +45,7 @@ def test_bad_protocol_agent_lists_name_the_key():
 def test_each_protocol_has_its_prompt(repo_root):
     params = load_params(repo_root / "params.yaml")
     assert params.protocols.paper.prompt == "official"  # prompts.txt verbatim
-    assert params.protocols.extended.prompt == "matcha_5shot"
+    assert params.protocols.extended.prompt == "matcha_5shot"  # paraphrased reads protocols.extended too
     assert params.world.objects == 3
 
 

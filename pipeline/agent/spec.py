@@ -122,6 +122,15 @@ def _openai(spec: AgentSpec, params: AgentParams) -> Backend:
     return OpenAIBackend.from_params(str(spec.argument), params.openai)
 
 
+def _openai_agent(spec: AgentSpec, setup: AgentSetup) -> Agent:
+    """An `openai:<model>` agent; one that serves a fine-tuned agent folder with another mode or prompt
+    than the folder needs warns (`pipeline.agent.serving.AgentPairingWarning`)."""
+    from pipeline.agent.serving import check_pairing
+
+    check_pairing(str(spec.argument), setup.params.openai, setup.prompt, str(setup.rules.name))
+    return _llm(_openai)(spec, setup)
+
+
 def _replay(spec: AgentSpec, params: AgentParams) -> Backend:
     from pipeline.agent.backends.replay import ReplayBackend
 
@@ -134,9 +143,10 @@ def fine_tuned_folder(spec: AgentSpec, params: AgentParams) -> Path:
 
 
 def _fine_tuned(spec: AgentSpec, setup: AgentSetup) -> Agent:
-    """A fine-tuned agent folder, reading the prompt template it was trained with (a template
-    changed since is an error)."""
-    from pipeline.agent.agent_folder import is_agent_folder, trained_template
+    """A fine-tuned agent folder (written by `matcha finetune`; any other folder is a
+    `NotAnAgentFolder`), reading the prompt template it was trained with (a template changed since
+    is an error)."""
+    from pipeline.agent.agent_folder import trained_template
     from pipeline.agent.backends.cache import CachedBackend
     from pipeline.agent.backends.gguf import GGUFChatBackend
     from pipeline.agent.backends.hf import HFBackend
@@ -144,14 +154,13 @@ def _fine_tuned(spec: AgentSpec, setup: AgentSetup) -> Agent:
 
     params = setup.params
     folder = fine_tuned_folder(spec, params)
-    backend: Backend
-    if params.hf.runtime == "llama_cpp" and is_agent_folder(folder):
-        backend = GGUFChatBackend(folder, n_ctx=params.gguf.n_ctx, n_threads=params.hf.n_threads)
+    model: GGUFChatBackend | HFBackend
+    if params.hf.runtime == "llama_cpp":
+        model = GGUFChatBackend(folder, n_ctx=params.gguf.n_ctx, n_threads=params.hf.n_threads)
     else:
-        backend = HFBackend(folder, n_threads=params.hf.n_threads)
-    template = setup.prompt if backend.manifest is None else trained_template(folder, backend.manifest)
-    if params.cache:
-        backend = CachedBackend(backend, params.cache_dir)
+        model = HFBackend(folder, n_threads=params.hf.n_threads)
+    template = trained_template(folder, model.manifest)
+    backend: Backend = CachedBackend(model, params.cache_dir) if params.cache else model
     return LLMAgent(spec.text, backend, template, setup.rules)
 
 
@@ -173,7 +182,7 @@ AGENT_KINDS: dict[str, AgentKind] = {
     "sound_rule": AgentKind(_sound_rule),
     "random": AgentKind(_random),
     "gguf": AgentKind(_llm(_gguf), argument="path", grammar=True),
-    "openai": AgentKind(_llm(_openai), argument="model", argument_required=True, grammar=True),
+    "openai": AgentKind(_openai_agent, argument="model", argument_required=True, grammar=True),
     "replay": AgentKind(_llm(_replay, cached=False), argument="file", argument_required=True),
     "finetuned": AgentKind(_fine_tuned),  # agent.hf.model_dir
     "hf": AgentKind(_fine_tuned, argument="dir", argument_required=True),

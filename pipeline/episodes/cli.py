@@ -42,7 +42,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     protocols = [str(protocol) for protocol in Protocol]
     protocol_help = (
         "paper: the authors' code, rule by rule (prompt, lines, sentences, lenient invalid commands); "
-        "extended: the project's measured sentences, prompt and strict rejection (default: paper)"
+        "extended: the project's measured sentences, prompt and strict rejection; "
+        "paraphrased: extended in held-out wording, every sentence paraphrased (default: paper)"
     )
     episode = sub.add_parser(
         "episode",

@@ -186,12 +186,15 @@ class SplitSummary:
     assistant_turns: int
     settings: dict[str, int] = field(default_factory=dict)
     seed_range: tuple[int, int] | None = None
+    objects: dict[str, int] = field(default_factory=dict)  # episodes per object count
 
     @classmethod
     def of(cls, conversations: list[Conversation]) -> SplitSummary:
         settings: dict[str, int] = {}
+        objects: dict[str, int] = {}
         for c in conversations:
             settings[c.setting] = settings.get(c.setting, 0) + 1
+            objects[str(c.objects)] = objects.get(str(c.objects), 0) + 1
         seeds = [c.seed for c in conversations]
         return cls(
             episodes=len(conversations),
@@ -199,6 +202,7 @@ class SplitSummary:
             assistant_turns=sum(c.assistant_turns for c in conversations),
             settings=settings,
             seed_range=(min(seeds), max(seeds)) if seeds else None,
+            objects=dict(sorted(objects.items())),
         )
 
 

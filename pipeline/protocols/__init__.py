@@ -2,22 +2,26 @@
 
 `protocol_rules(name, params)` builds the `ProtocolRules` of a protocol from the `protocols`
 section of params.yaml; `paper` is the authors' code rule by rule (`pipeline.protocols.paper`),
-`extended` the project's extension (`pipeline.protocols.extended`).
+`extended` the project's extension (`pipeline.protocols.extended`), `paraphrased` the extended
+protocol in held-out wording (`pipeline.protocols.paraphrased`).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import replace
 
 from pipeline.params import ProtocolsParams
 from pipeline.perception.measured import MeasuredSentences
 from pipeline.protocols.base import ProtocolRules
 from pipeline.protocols.extended import ExtendedChat
 from pipeline.protocols.paper import PaperChat, PaperSentences
+from pipeline.protocols.paraphrased import ParaphrasedSentences, Paraphrases
 from pipeline.types import PaperSoundWords, Protocol
 
 PAPER_TITLE = "Paper protocol: the authors' code, rule by rule"
 EXTENDED_TITLE = "Extended protocol: the project's extension (not comparable with the paper's rows)"
+PARAPHRASED_TITLE = "Held-out wording (paraphrased sentences, never trained on): an extension"
 
 
 def paper_protocol(params: ProtocolsParams) -> ProtocolRules:
@@ -56,9 +60,27 @@ def extended_protocol(params: ProtocolsParams) -> ProtocolRules:
     )
 
 
+def paraphrased_protocol(params: ProtocolsParams) -> ProtocolRules:
+    extended = extended_protocol(params)
+    return replace(
+        extended,
+        name=Protocol.PARAPHRASED,
+        title=PARAPHRASED_TITLE,
+        summary=(
+            "Held-out wording: the extended protocol with paraphrased sentences the fine-tuned agent never"
+            " saw. Its rules, prompt, readings and seeds are the extended protocol's (`protocols.extended`);"
+            " every feedback sentence is replaced by its paraphrase from"
+            " `pipeline/protocols/paraphrases.tsv`. Planners do not run under it. No target: the figure is"
+            " reported."
+        ),
+        sentences=ParaphrasedSentences(extended.sentences, Paraphrases.load()),
+    )
+
+
 PROTOCOLS: dict[Protocol, Callable[[ProtocolsParams], ProtocolRules]] = {
     Protocol.PAPER: paper_protocol,
     Protocol.EXTENDED: extended_protocol,
+    Protocol.PARAPHRASED: paraphrased_protocol,
 }
 
 

@@ -1,14 +1,14 @@
-"""`finetuned` / `hf:<dir>`: a local fine-tuned causal LM, decoded greedily in chat mode.
+"""`finetuned` / `hf:<dir>`: a fine-tuned agent folder written by `matcha finetune`, decoded greedily
+in chat mode. A folder without its `agent.json` (any other model folder) is refused: `NotAnAgentFolder`.
 
 Two runtimes (`agent.hf.runtime`), the same model and the same tokens (the ChatML layout of
 `pipeline.agent.backends.chat_format`, shared with the fine-tune):
 - `llama_cpp`: the agent folder's `agent.gguf` (the adapter merged into the base, written by
   `matcha finetune`) through llama.cpp (`pipeline.agent.backends.gguf.GGUFChatBackend`), the
   conversation rendered as ChatML text;
-- `transformers`: the LoRA adapter merged into the base model at load (or, for a folder that is
-  not a fine-tuned agent, any `from_pretrained` model). One model per folder lives for the whole
-  process, and the key/value cache of the previous call is kept: a turn evaluates only the tokens
-  after the longest common prefix with the last call.
+- `transformers`: the LoRA adapter merged into the base model at load. One model per folder lives
+  for the whole process, and the key/value cache of the previous call is kept: a turn evaluates
+  only the tokens after the longest common prefix with the last call.
 
 A model folder never runs code of its own: a folder whose configuration asks for it (transformers'
 `auto_map`, read with `trust_remote_code`) is refused before anything is loaded, and every load
@@ -23,7 +23,7 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
-from pipeline.agent.agent_folder import AGENT_MANIFEST, folder_digest, is_agent_folder
+from pipeline.agent.agent_folder import folder_digest
 from pipeline.agent.backends.base import Completion, CompletionRequest, LLMBackendError
 
 # keys of a model folder's configuration files that name Python code of the folder to load it with
@@ -48,24 +48,12 @@ def refuse_code_of(folder: Path) -> None:
 
 
 @lru_cache(maxsize=2)
-def _load(model_dir: str) -> tuple[Any, Any, dict[str, Any] | None]:
+def _load(model_dir: str) -> tuple[Any, Any, dict[str, Any]]:
     from pipeline.agent.backends.hf_model import load_agent_model
 
     folder = Path(model_dir)
-    refuse_code_of(folder)
-    if is_agent_folder(folder):
-        return load_agent_model(folder)
-    from transformers import AutoModelForCausalLM, AutoTokenizer
-
-    if not (folder / "config.json").is_file():
-        raise FileNotFoundError(
-            f"{folder} is neither a fine-tuned agent ({AGENT_MANIFEST}) nor a transformers model "
-            "(config.json)"
-        )
-    local = {"trust_remote_code": False, "local_files_only": True}
-    model = AutoModelForCausalLM.from_pretrained(folder, **local)
-    model.eval()
-    return model, AutoTokenizer.from_pretrained(folder, **local), None
+    refuse_code_of(folder)  # before anything is read as a model
+    return load_agent_model(folder)  # a folder without agent.json: NotAnAgentFolder
 
 
 def common_prefix(a: list[int], b: list[int]) -> int:
@@ -87,16 +75,12 @@ class HFBackend:
         import torch
 
         folder = Path(model_dir)
-        if not folder.is_dir():
-            raise FileNotFoundError(
-                f"model folder {folder} not found (run `matcha finetune` or pass hf:<dir>)"
-            )
         torch.set_num_threads(int(n_threads))
+        self._model, self._tokenizer, self.manifest = _load(str(folder.resolve()))
         self.folder = folder
         self.model = f"{folder.name}@{folder_digest(folder)}"
         self.server = str(folder.resolve())  # the model folder
         self.request_settings: dict[str, Any] = {"runtime": "transformers"}
-        self._model, self._tokenizer, self.manifest = _load(str(folder.resolve()))
         self._fed: list[int] = []  # the tokens whose keys and values are in the cache
         self._cache: Any = None
 

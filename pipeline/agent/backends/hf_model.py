@@ -49,6 +49,8 @@ def load_agent_model(model_dir: Path) -> tuple[Any, Any, dict[str, Any]]:
             f"installed {base_path.name} differs; re-run `matcha finetune`"
         )
     base, tokenizer = load_base(base_path)
+    # reads adapter_config.json and the weights only: peft has no remote code (trust_remote_code is
+    # an AutoPeftModel argument, never used here)
     model = PeftModel.from_pretrained(base, str(model_dir)).merge_and_unload()
     model.eval()
     return model, tokenizer, manifest

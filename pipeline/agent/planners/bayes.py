@@ -67,6 +67,7 @@ class BayesPlanner(Planner):
         self.knows_sound_mode = bool(knows_sound_mode)
         self._tables_by_mode: dict[tuple[str, str], dict[str, OutcomeTable]] = {}
         self.tables: dict[str, OutcomeTable] = {}
+        self._weight_mode: str | None = None
         self.target_probability = np.zeros(0)
         self._picked_reason = ""
 
@@ -74,15 +75,30 @@ class BayesPlanner(Planner):
         super().start(context)
         self._picked_reason = ""
         self.target_probability = np.zeros(0)
+        self._weight_mode = context.weight_mode
         sound_mode = context.sound_mode if self.knows_sound_mode else None
         self.tables = self._outcome_tables(sound_mode, context.weight_mode)
+
+    def heard_sound_mode(self, transcript: Transcript) -> str | None:
+        """The sound mode the knocks heard so far name: the one mode whose knock sentences include
+        every knock sentence of the transcript (None before a knock, or while more than one fits)."""
+        heard = {o.feedback for o in transcript.observations if o.command.skill == "knock_on"}
+        if not heard:
+            return None
+        fitting = [
+            mode
+            for mode in SoundMode
+            if heard <= set(candidate_sentences(self.likelihood, "knock_on", str(mode)))
+        ]
+        return str(fitting[0]) if len(fitting) == 1 else None
 
     def _outcome_tables(self, sound_mode: str | None, weight_mode: str | None) -> dict[str, OutcomeTable]:
         """The informative skills' outcome tables for these description modes (computed once).
 
-        Without a sound mode (`knows_sound_mode: false`) a knock is planned as if either mode were
-        as likely: its table mixes both modes' sentences, as an agent that has not heard a knock yet
-        must (the feedback sentences name the mode, so the posterior is the same either way).
+        Without a sound mode (`knows_sound_mode: false`, before a knock has named one) a knock is
+        planned as if either mode were as likely: its table mixes both modes' sentences, as an agent
+        that has not heard a knock yet must (the feedback sentences name the mode, so the posterior
+        is the same either way). Once a knock has been heard, `next` plans with the mode it names.
         """
         key = (str(sound_mode), str(weight_mode))
         if key not in self._tables_by_mode:
@@ -168,6 +184,8 @@ class BayesPlanner(Planner):
 
     def next(self, transcript: Transcript) -> str:
         names = transcript.names
+        if not self.knows_sound_mode:
+            self.tables = self._outcome_tables(self.heard_sound_mode(transcript), self._weight_mode)
         post, configs, targets = self.posterior(transcript)
         self.target_probability = self._target_marginal(post, targets, len(names))
         best = int(np.argmax(self.target_probability))
