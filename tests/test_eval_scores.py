@@ -300,7 +300,8 @@ def test_every_finetuned_row_says_how_its_agent_was_trained(index):
     }
     how = fine_tuned_training(trained_on)
     assert how == (
-        "on 812 successful bayes demonstrations (protocols: paper 405, extended 407; 2, 3, 4 objects;"
+        "on the train split of 812 successful bayes demonstrations (protocols: paper 405, extended 407;"
+        " 2, 3, 4 objects;"
         " sound modes: distinct, indistinct)"
     )
     rows = [
