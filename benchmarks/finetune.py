@@ -124,9 +124,13 @@ def main() -> None:
     seeds = range(args.first_seed, args.first_seed + args.episodes)
     unused_seeds(loaded, seeds)
     print(f"seeds {seeds.start}-{seeds.stop - 1} in every cell ({args.runtime}, {args.threads} thread(s))")
+    runtimes = {  # one a scene size: it loads the models and agents once for every cell of that size
+        objects: EpisodeRuntime(benchmark_params(loaded, args.threads, args.runtime, objects), render=False)
+        for objects in args.objects
+    }
     latencies: list[float] = []
     for protocol, mode, objects in product(map(Protocol, args.protocols), args.sound_modes, args.objects):
-        runtime = EpisodeRuntime(benchmark_params(loaded, args.threads, args.runtime, objects), render=False)
+        runtime = runtimes[objects]
         if not latencies:
             print(f"fine-tuned agent loaded in {load_time(runtime, protocol):.1f} s")
         tuned = run_range(runtime, FINETUNED, mode, seeds, protocol)

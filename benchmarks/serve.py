@@ -23,7 +23,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from benchmarks.finetune import benchmark_params, unused_seeds
+from benchmarks.finetune import FINETUNED, benchmark_params, unused_seeds
 from benchmarks.llama_server import served
 from pipeline.agent.agent_folder import AGENT_GGUF, read_manifest, serving
 from pipeline.agent.observers import EpisodeEvents
@@ -34,7 +34,6 @@ from pipeline.episodes.spec import EpisodeSpec
 from pipeline.params import Params, load_params
 from pipeline.types import EpisodeOutcome, Protocol
 
-FINETUNED = "finetuned"
 PROMPTED_PROTOCOLS = (Protocol.PAPER, Protocol.EXTENDED)  # the protocols with a prompt setting of their own
 
 

@@ -67,7 +67,6 @@ class BayesPlanner(Planner):
         self.knows_sound_mode = bool(knows_sound_mode)
         self._tables_by_mode: dict[tuple[str, str], dict[str, OutcomeTable]] = {}
         self.tables: dict[str, OutcomeTable] = {}
-        self._weight_mode: str | None = None
         self.target_probability = np.zeros(0)
         self._picked_reason = ""
 
@@ -75,7 +74,6 @@ class BayesPlanner(Planner):
         super().start(context)
         self._picked_reason = ""
         self.target_probability = np.zeros(0)
-        self._weight_mode = context.weight_mode
         sound_mode = context.sound_mode if self.knows_sound_mode else None
         self.tables = self._outcome_tables(sound_mode, context.weight_mode)
 
@@ -185,7 +183,7 @@ class BayesPlanner(Planner):
     def next(self, transcript: Transcript) -> str:
         names = transcript.names
         if not self.knows_sound_mode:
-            self.tables = self._outcome_tables(self.heard_sound_mode(transcript), self._weight_mode)
+            self.tables = self._outcome_tables(self.heard_sound_mode(transcript), self.context.weight_mode)
         post, configs, targets = self.posterior(transcript)
         self.target_probability = self._target_marginal(post, targets, len(names))
         best = int(np.argmax(self.target_probability))
