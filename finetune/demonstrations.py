@@ -15,7 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from pipeline.episodes.generate import GeneratePlan, generate_setting
+from pipeline.episodes.generate import GeneratePlan, generate_setting, plan_executor
 from pipeline.episodes.spec import EpisodeSpec, setting_name
 from pipeline.params import Params
 from pipeline.types import ClipPool, Protocol, SoundMode, WeightMode
@@ -90,8 +90,11 @@ def demonstration_seeds(params: Params) -> range:
 
 
 def record_demonstrations(params: Params, out_root: Path) -> int:
-    """Record every demonstration cell into `out_root/<folder>/`; 1 when some episode is incomplete."""
+    """Record every demonstration cell into `out_root/<folder>/`, all on one executor (its worker
+    processes start once); 1 when some episode is incomplete."""
+    plans = demonstration_plans(params)
     status = 0
-    for folder, setting, scoped, plan in demonstration_plans(params):
-        status = max(status, generate_setting(plan, scoped, out_root / folder, setting))
+    with plan_executor(plans[0][3], params) as executor:
+        for folder, setting, scoped, plan in plans:
+            status = max(status, generate_setting(plan, scoped, out_root / folder, setting, executor))
     return status

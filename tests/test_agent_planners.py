@@ -8,7 +8,7 @@ import pytest
 from pipeline.agent.base import EpisodeContext
 from pipeline.agent.grammar import parse_command
 from pipeline.agent.loop import ActionReport, ChatResult, ChatSession, run_chat
-from pipeline.agent.planners.bayes import BayesPlanner
+from pipeline.agent.planners.bayes import COUNT_WORDS, BayesPlanner
 from pipeline.agent.planners.outcomes import outcome_table, vocabulary_sentences
 from pipeline.agent.planners.random_planner import RandomPlanner
 from pipeline.agent.planners.sound_rule import SoundRulePlanner
@@ -22,7 +22,7 @@ from pipeline.perception.vocabulary import (
 from pipeline.protocols.extended import ExtendedChat
 from pipeline.protocols.paper import PaperSentences, percent, ranked_classes
 from pipeline.types import SoundMode
-from training.predict import SoundPrediction
+from training.prediction import SoundPrediction
 
 MATERIALS = ["metal", "glass", "ceramic", "plastic", "fibre"]
 WEIGHT = {
@@ -211,24 +211,30 @@ def test_bayes_and_sound_rule_handle_two_and_four_objects(objects: int) -> None:
     assert sum(r.success for r in bayes) >= 16
 
 
-def test_bayes_breaks_ties_in_scene_order_and_says_what_it_concluded() -> None:
+@pytest.mark.parametrize("objects", [2, 3, 4])
+def test_bayes_breaks_ties_in_scene_order_and_says_what_it_concluded(objects: int) -> None:
     """Equally informative knocks go to the first object not yet heard; before each command the
     planner names the material it looks for (first line), then the most probable material of the
-    object it observed last and whether that is the target, in a few tokens."""
+    object it observed last and whether that is the target, and counts the objects that may still
+    be the target, in a few tokens."""
     for seed in range(30):
-        result = play(BayesPlanner(TableLikelihood()), seed)
+        result = play(BayesPlanner(TableLikelihood()), seed, objects)
         target = result.transcript.target_material
         lines = [t.text for t in result.transcript.turns if t.speaker == "ai"]
         commands = [parse_command(line, result.transcript.names).command for line in lines]
-        assert lines[0].startswith(f"{target}? > robot.") and commands[0].object_name == COLOURS[0]
+        assert lines[0].startswith(f"{target}? {COUNT_WORDS[objects]} > robot.")
+        assert commands[0].object_name == COLOURS[0]
         for line, before in zip(lines[1:], result.transcript.observations, strict=False):
-            material, verdict = line.split(" > ", 1)[0].split(" ")
+            material, verdict, count = line.split(" > ", 1)[0].split(" ")
             assert material in MATERIALS and verdict in ("yes", "no", "maybe")
+            assert count in COUNT_WORDS[1 : objects + 1]
             if verdict == "yes":  # sure of the object it observed last: it picks that one
-                assert material == target
+                assert material == target and count == "one"
                 assert line.endswith(f"> robot.pick_up({before.command.object_name})")
             if material != target:  # another material is the likeliest: not sure it is the target
                 assert verdict != "yes"
+            if verdict == "no" and count != "one":  # a ruled-out object, others still open: it explores
+                assert "pick_up" not in line
         assert commands[-1].skill == "pick_up"
 
 

@@ -29,7 +29,7 @@ from pipeline.types import (
     Trajectory,
     WeighReadings,
 )
-from training.predict import SoundPrediction
+from training.prediction import SoundPrediction
 
 MASS_G = {"fibre": 10.0, "plastic": 30.0, "ceramic": 100.0, "glass": 150.0, "metal": 300.0}
 # touch features per material: (log10 stiffness, temperature drop °C, friction)

@@ -64,6 +64,27 @@ def test_process_pool_gives_the_serial_results_and_reuses_worker_state():
     assert {v[1] for v in serial.values()} == {os.getpid()}
 
 
+def test_one_local_executor_keeps_its_processes_across_runs_and_rebuilds_a_changed_job():
+    """Several batches on one executor (the demonstration cells): the same worker processes, the
+    job rebuilt for another factory and kept for an equal one, a worker dead in one run replaced
+    in the next."""
+    with make_executor("local", 2, RayParams()) as executor:
+        first = dict(executor.run(SeededJob(salt=5), list(range(6))))
+        again = dict(executor.run(SeededJob(salt=5), list(range(6, 12))))
+        other = dict(executor.run(SeededJob(salt=6), list(range(6))))
+        pids = {v[1] for v in first.values()}
+        assert {v[1] for v in again.values()} == {v[1] for v in other.values()} == pids
+        for pid in pids:  # an equal factory goes on counting; another one starts again
+            assert max(v[2] for v in again.values() if v[1] == pid) > max(
+                v[2] for v in first.values() if v[1] == pid
+            )
+        assert min(v[2] for v in other.values()) == 1
+        assert {i: v[0] for i, v in other.items()} != {i: v[0] for i, v in first.items()}
+        with pytest.raises(RuntimeError, match="worker process died"):
+            dict(executor.run(DyingJob(), list(range(6))))
+        assert sorted(dict(executor.run(SeededJob(salt=5), list(range(4))))) == [0, 1, 2, 3]
+
+
 def test_a_worker_that_dies_is_an_error_naming_the_item():
     with (
         make_executor("local", 2, RayParams()) as executor,

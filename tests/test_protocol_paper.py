@@ -28,7 +28,7 @@ from pipeline.types import (
     TouchReadings,
     WeighReadings,
 )
-from training.predict import NO_CLEAR_IMPACT, SoundPrediction
+from training.prediction import NO_CLEAR_IMPACT, SoundPrediction
 
 NAMES = ("red block", "green block on the left", "green block on the right")
 # sha256 of prompts.txt at the reference commit

@@ -6,6 +6,8 @@ import os
 import subprocess
 import sys
 
+import pytest
+
 SCRIPT = """
 from pipeline.params import load_params
 from pipeline.perception.scene import observe_scene
@@ -35,3 +37,35 @@ def test_rendering_without_a_display(repo_root):
     )
     assert done.returncode == 0, done.stderr[-2000:]
     assert "rendered egl" in done.stdout
+
+
+def test_the_offscreen_renderer_draws_what_mujocos_renderer_draws_across_scenes():
+    """One GL context for every scene (a new model each reset): colour, segmentation and depth as
+    `mujoco.Renderer` makes them with a context of its own, scene after scene."""
+    import mujoco
+    import numpy as np
+
+    from pipeline.params import load_params
+    from pipeline.world.mjcf import CAMERA
+    from pipeline.world.world import World
+
+    world = World(load_params("params.yaml").world, render=True)
+    for seed in (3, 4):
+        world.reset(seed)
+        world.execute("weigh", world.scenario.objects[0].object_id)  # the arm and an object moved
+        ours = world._require_renderer()
+        with mujoco.Renderer(world.model, ours.height, ours.width) as theirs:
+            theirs.update_scene(world.data, camera=CAMERA)
+            assert np.array_equal(ours.rgb(world.data, CAMERA), theirs.render())
+            theirs.enable_segmentation_rendering()
+            segmentation = ours.segmentation(world.data, CAMERA)
+            assert np.array_equal(segmentation, theirs.render())
+            assert len(np.unique(segmentation[..., 0])) > 5  # table, arm links, objects, background
+            theirs.disable_segmentation_rendering()
+            theirs.enable_depth_rendering()
+            depth = ours.depth(world.data, CAMERA)
+            assert np.array_equal(depth, theirs.render())
+            assert 0.3 < float(np.median(depth)) < 3.0  # metres from the camera
+    world.close()
+    with pytest.raises(RuntimeError, match=r"call World\.reset first"):
+        world.render()

@@ -8,7 +8,8 @@ import numpy as np
 
 from pipeline.audio.reader import impact_level_db
 from pipeline.stats import wilson_interval
-from training.predict import NO_CLEAR_IMPACT, SoundClassifier
+from training.predict import SoundClassifier
+from training.prediction import NO_CLEAR_IMPACT
 
 
 def score(actual: list[str], predicted: list[str], classes: list[str]) -> dict[str, Any]:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -13,14 +12,7 @@ from pipeline.audio.reader import impact_level_db
 from training.checkpoint import FOLDS_FORMAT, check_expectations, load_checkpoint
 from training.features import FeatureConfig, fit_window
 from training.model import SoundCNN, SoundEnsemble
-
-NO_CLEAR_IMPACT = "no clear impact"  # the classifier's answer for a clip below its silence gate
-
-
-@dataclass(frozen=True)
-class SoundPrediction:
-    material: str | None  # None means "no clear impact"
-    probabilities: dict[str, float]  # every class and NO_CLEAR_IMPACT
+from training.prediction import NO_CLEAR_IMPACT, SoundPrediction
 
 
 class SoundClassifier:

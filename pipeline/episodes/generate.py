@@ -9,7 +9,7 @@ Everything printed that came from elsewhere (errors quoting a server, file names
 from __future__ import annotations
 
 import sys
-from contextlib import closing
+from contextlib import closing, nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -30,6 +30,7 @@ from pipeline.episodes.output import (
 )
 from pipeline.episodes.spec import EpisodeSpec
 from pipeline.executors import make_executor
+from pipeline.executors.base import Executor
 from pipeline.params import Params, as_plain
 from pipeline.paths import DATASET_DIR, PERCEPTION_CALIBRATION, SOUND_FOLDS, SOUND_MODEL
 from pipeline.printable import printable
@@ -80,10 +81,21 @@ class BatchResult:
     stopped: bool = False
 
 
+def plan_executor(plan: GeneratePlan, params: Params) -> Executor:
+    """The executor `plan` asks for, its workers set up to render."""
+    return make_executor(plan.executor, plan.workers, params.ray, RENDERING_ENVIRONMENT)
+
+
 def record_episodes(
-    plan: GeneratePlan, todo: list[EpisodeSpec], params: Params, out_dir: Path, setting: str
+    plan: GeneratePlan,
+    todo: list[EpisodeSpec],
+    params: Params,
+    out_dir: Path,
+    setting: str,
+    executor: Executor | None = None,
 ) -> BatchResult:
-    """Run the episodes on the executor with a progress bar; write each recording as it arrives.
+    """Run the episodes on `executor` (default: a new one of the plan's) with a progress bar; write
+    each recording as it arrives.
 
     Stops early (episodes in flight still finish) once `plan.stop_after_failures` episodes in a row
     found their LLM server down.
@@ -92,7 +104,7 @@ def record_episodes(
     down_in_a_row = 0
     factory = EpisodeWorkerFactory(params, partial_folder(out_dir.resolve()), code_version(), plan.pool)
     with (
-        make_executor(plan.executor, plan.workers, params.ray, RENDERING_ENVIRONMENT) as executor,
+        plan_executor(plan, params) if executor is None else nullcontext(executor) as executor,
         tqdm(total=len(todo), desc=setting, unit="episode", dynamic_ncols=True, file=sys.stderr) as progress,
         closing(executor.run(factory, todo)) as results,  # a stop releases the workers before the executor
     ):
@@ -117,8 +129,11 @@ def _say(message: str) -> None:
     print(f"matcha generate: {printable(message)}", file=sys.stderr)
 
 
-def generate_setting(plan: GeneratePlan, params: Params, out_dir: Path, setting: str) -> int:
-    """Record the planned episodes of one setting into `out_dir` (resuming), holding its lock.
+def generate_setting(
+    plan: GeneratePlan, params: Params, out_dir: Path, setting: str, executor: Executor | None = None
+) -> int:
+    """Record the planned episodes of one setting into `out_dir` (resuming), holding its lock; on
+    `executor` when given (a caller recording several settings keeps its workers), else on a new one.
 
     Returns 0 when all are complete, 1 when some are incomplete or the setting stopped early,
     CONFLICT_STATUS when `out_dir` holds recordings that are not this setting's or another run is
@@ -128,13 +143,15 @@ def generate_setting(plan: GeneratePlan, params: Params, out_dir: Path, setting:
         with folder_lock(out_dir) as lock_notes:
             for note in lock_notes:
                 _say(note)
-            return _generate_locked(plan, params, out_dir, setting)
+            return _generate_locked(plan, params, out_dir, setting, executor)
     except FolderBusy as busy:
         _say(str(busy))
         return CONFLICT_STATUS
 
 
-def _generate_locked(plan: GeneratePlan, params: Params, out_dir: Path, setting: str) -> int:
+def _generate_locked(
+    plan: GeneratePlan, params: Params, out_dir: Path, setting: str, executor: Executor | None
+) -> int:
     agent_files = agent_model_files(plan.specs[0].agent, params.agent) if plan.specs else []
     try:
         done, notes = prepare_output(
@@ -155,7 +172,7 @@ def _generate_locked(plan: GeneratePlan, params: Params, out_dir: Path, setting:
         f"running {len(todo)} with {plan.workers} {plan.executor} worker(s) into {out_dir}",
         file=sys.stderr,
     )
-    batch = record_episodes(plan, todo, params, out_dir, setting) if todo else BatchResult()
+    batch = record_episodes(plan, todo, params, out_dir, setting, executor) if todo else BatchResult()
     clean_partials(out_dir)
     failures = batch.failures
     print(

@@ -61,6 +61,12 @@ class EpisodeWorker:
         self.partial_dir = partial_dir
         self.version = version
 
+    def close(self) -> None:
+        """Free the world's renderer (an executor calls this before it builds another job)."""
+        world = self.runtime.__dict__.get("world")  # built on first use: nothing to free otherwise
+        if world is not None:
+            world.close()
+
     def _scratch_path(self, spec: EpisodeSpec) -> Path:
         """A new, empty scratch file in the partial folder that only this call writes."""
         self.partial_dir.mkdir(parents=True, exist_ok=True)

@@ -1,5 +1,9 @@
 """The local executor: the calling process for one worker, `spawn`ed processes for more.
 
+The processes outlive one `run`: a caller with several batches (one per demonstration cell) keeps
+one executor and pays for the processes' start (imports, torch) once. Every item travels with its
+job factory; a worker builds the job when the factory differs from its last one.
+
 A worker exits by itself when its driver is gone: a driver killed with `kill -9` never closes the
 queue its workers wait on, so each worker watches its parent process (`PARENT_CHECK_S`).
 """
@@ -17,7 +21,7 @@ from typing import Any
 
 from pipeline.executors.base import JobFactory, JobFunction
 
-_worker_job: JobFunction | None = None  # the job function of this worker process
+_worker_job: tuple[JobFactory, JobFunction] | None = None  # this worker's job and its factory
 PARENT_CHECK_S = 0.5  # how often a worker looks whether its driver still runs
 ORPHAN_EXIT_STATUS = 3
 
@@ -29,23 +33,27 @@ def _exit_when_orphaned(parent: int) -> None:
     os._exit(ORPHAN_EXIT_STATUS)  # nobody is left to take a result; an episode in flight is abandoned
 
 
-def _start_worker(factory: JobFactory, parent: int) -> None:
-    global _worker_job
+def _start_worker(parent: int) -> None:
     threading.Thread(target=_exit_when_orphaned, args=(parent,), name="parent-watch", daemon=True).start()
-    _worker_job = factory()
 
 
-def _run_in_worker(item: Any) -> Any:
-    assert _worker_job is not None, "worker initialiser did not run"
-    return _worker_job(item)
+def _run_in_worker(factory: JobFactory, item: Any) -> Any:
+    """Run `item` with the job of `factory`, built on its first item here (the previous job, of
+    another factory, is closed first if it can be)."""
+    global _worker_job
+    if _worker_job is None or _worker_job[0] != factory:
+        if _worker_job is not None and callable(close := getattr(_worker_job[1], "close", None)):
+            close()
+        _worker_job = (factory, factory())
+    return _worker_job[1](item)
 
 
 class LocalExecutor:
     """Runs items on this machine: in-process with one worker, else in a process pool.
 
-    Worker processes are started with `spawn` (no forked MuJoCo/torch/OpenGL state) and each
-    builds its own job state once. At most `workers` items are in flight, so an interrupted run
-    loses only those.
+    Worker processes are started with `spawn` (no forked MuJoCo/torch/OpenGL state), once for
+    every `run` until the executor exits, and each builds its job state once per factory. At most
+    `workers` items are in flight, so an interrupted run loses only those.
     """
 
     def __init__(self, workers: int) -> None:
@@ -72,12 +80,14 @@ class LocalExecutor:
         yield from self._run_in_pool(factory, items)
 
     def _run_in_pool(self, factory: JobFactory, items: Sequence[Any]) -> Iterator[tuple[int, Any]]:
-        pool = self._pool = ProcessPoolExecutor(
-            max_workers=min(self.workers, len(items)),
-            mp_context=multiprocessing.get_context("spawn"),
-            initializer=_start_worker,
-            initargs=(factory, os.getpid()),
-        )
+        if self._pool is None:
+            self._pool = ProcessPoolExecutor(
+                max_workers=self.workers,
+                mp_context=multiprocessing.get_context("spawn"),
+                initializer=_start_worker,
+                initargs=(os.getpid(),),
+            )
+        pool = self._pool
         pending: dict[Future, int] = {}  # in flight: future → item index
         queue = iter(enumerate(items))
         submitted = 0
@@ -85,7 +95,7 @@ class LocalExecutor:
         def submit_next() -> None:
             nonlocal submitted
             for index, item in queue:
-                pending[pool.submit(_run_in_worker, item)] = index
+                pending[pool.submit(_run_in_worker, factory, item)] = index
                 submitted += 1
                 return
 
@@ -99,8 +109,13 @@ class LocalExecutor:
                     yield pending.pop(future), result
                     submit_next()
         except BrokenProcessPool as error:
+            pool.shutdown(wait=False)
+            self._pool = None  # a later run starts new processes
             in_flight = ", ".join(repr(items[i]) for i in sorted(pending.values()))
             raise RuntimeError(
                 f"a worker process died while running {in_flight}; {len(items) - submitted} more item(s) "
                 "not started (results already yielded are kept)"
             ) from error
+        finally:  # a caller that stops early leaves no queued item of this run behind
+            for future in pending:
+                future.cancel()

@@ -26,7 +26,8 @@ def run_predict(args: argparse.Namespace, params: Params | None) -> int:
 
     from pipeline.audio.reader import AudioReadError, read_impact_window
     from pipeline.perception.vocabulary import distinct_sound_sentence, indistinct_sound_sentence
-    from training.predict import NO_CLEAR_IMPACT, SoundClassifier
+    from training.predict import SoundClassifier
+    from training.prediction import NO_CLEAR_IMPACT
 
     torch.set_num_threads(1)  # one small clip at a time: extra threads only contend
     classifier = SoundClassifier.load(args.model)

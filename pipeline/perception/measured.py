@@ -28,7 +28,7 @@ from pipeline.types import (
     TouchReadings,
     WeighReadings,
 )
-from training.predict import SoundPrediction
+from training.prediction import SoundPrediction
 
 # distinct sentences name the most probable class first
 _MADE_OF = re.compile(r"(?:^|\. )it is (?:probably )?made of (?P<material>\w+)")

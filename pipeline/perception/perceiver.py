@@ -31,7 +31,7 @@ from pipeline.types import (
     TouchReadings,
     WeighReadings,
 )
-from training.predict import SoundPrediction
+from training.prediction import SoundPrediction
 
 POOL_SPLITS: dict[ClipPool, tuple[str, ...]] = {
     ClipPool.EVALUATION: ("test",),

@@ -23,7 +23,7 @@ from pipeline.types import (
     TouchReadings,
     WeighReadings,
 )
-from training.predict import SoundPrediction
+from training.prediction import SoundPrediction
 
 T = TypeVar("T")
 

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from training.predict import NO_CLEAR_IMPACT
+from training.prediction import NO_CLEAR_IMPACT
 
 
 @dataclass(frozen=True)

@@ -40,7 +40,7 @@ from pipeline.types import (
     Turn,
     WeighReadings,
 )
-from training.predict import NO_CLEAR_IMPACT, SoundPrediction
+from training.prediction import NO_CLEAR_IMPACT, SoundPrediction
 
 # ---- main.py and managers.py LLM: limits and decoding ----------------------------------------
 MAX_ROUNDS = 15  # main.py: --rounds 15

@@ -23,7 +23,7 @@ from pipeline.perception.calibration import Calibration
 from pipeline.perception.sentences import CountedTable, DescriptionContext, SentenceRules, SentenceTable
 from pipeline.perception.sound import ImpactClip, ImpactSounds
 from pipeline.types import KnockReadings, SceneObject, SkillResult, TouchReadings, WeighReadings
-from training.predict import SoundPrediction
+from training.prediction import SoundPrediction
 
 PARAPHRASES = Path(__file__).with_name("paraphrases.tsv")
 _FIELD = re.compile(r"\{(\w+)\}")

@@ -6,6 +6,8 @@ import pipeline.world.gl  # noqa: F401  # isort: skip  (headless GL setup before
 import mujoco
 import numpy as np
 
+from pipeline.world.offscreen import OffscreenRenderer
+
 
 def _unproject(
     model: mujoco.MjModel, data: mujoco.MjData, camera: str, depth: np.ndarray, mask: np.ndarray
@@ -23,24 +25,16 @@ def _unproject(
     return data.cam_xpos[cam.id] + local @ rotation.T
 
 
-def _render(renderer: mujoco.Renderer, data: mujoco.MjData, camera: str, mode: str) -> np.ndarray:
-    getattr(renderer, f"enable_{mode}_rendering")()
-    renderer.update_scene(data, camera=camera)
-    image = renderer.render().copy()
-    getattr(renderer, f"disable_{mode}_rendering")()
-    return image
-
-
 def object_pixels(
     model: mujoco.MjModel,
     data: mujoco.MjData,
-    renderer: mujoco.Renderer,
+    renderer: OffscreenRenderer,
     camera: str,
     object_ids: list[str],
 ) -> list[tuple[np.ndarray, np.ndarray]]:
     """(pixel mask, world points) of each object (in `object_ids` order) as seen from `camera`."""
-    segmentation = _render(renderer, data, camera, "segmentation")
-    depth = _render(renderer, data, camera, "depth")
+    segmentation = renderer.segmentation(data, camera)
+    depth = renderer.depth(data, camera)
     is_geom = segmentation[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM)
     seen = []
     for object_id in object_ids:

@@ -147,7 +147,10 @@ ARM = """
 
 
 def build_mjcf(scenario: Scenario, timestep: float, width: int, height: int) -> str:
-    """The MJCF XML of `scenario` with the given physics timestep and offscreen frame size."""
+    """The MJCF XML of `scenario` with the given physics timestep and offscreen frame size.
+
+    No light casts a shadow, so the renderer gets no shadow map (`shadowsize="0"`: the default
+    4096² map took 50 ms of software GL a scene to allocate, for the same pixels)."""
     objects = "".join(_object_body(spec) for spec in scenario.objects)
     pairs = "\n    ".join(_finger_pairs(spec) for spec in scenario.objects)
     xyaxes = camera_xyaxes(CAMERA_POS, CAMERA_TARGET)
@@ -157,7 +160,7 @@ def build_mjcf(scenario: Scenario, timestep: float, width: int, height: int) -> 
   <option timestep="{timestep:g}" integrator="implicitfast" cone="elliptic" impratio="10"/>
   <visual>
     <global offwidth="{max(width, 640)}" offheight="{max(height, 480)}"/>
-    <quality offsamples="0"/>
+    <quality offsamples="0" shadowsize="0"/>
   </visual>
   <default>
     <joint armature="0.01" damping="0.5"/>

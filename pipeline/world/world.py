@@ -19,6 +19,7 @@ from pipeline.types import (
 )
 from pipeline.world.camera import object_pixels
 from pipeline.world.mjcf import ARM_JOINTS, CAMERA, FINGER_JOINTS, LINKS, build_mjcf
+from pipeline.world.offscreen import OffscreenRenderer
 from pipeline.world.recording import StateRecorder
 from pipeline.world.robot import Arm, Unreachable
 from pipeline.world.scenario import ObjectSpec, Scenario, sample_scenario
@@ -40,7 +41,7 @@ class World:
         self.mjcf = ""
         self.joint_names = [*ARM_JOINTS, *FINGER_JOINTS]
         self.link_names = list(LINKS)
-        self._renderer: mujoco.Renderer | None = None
+        self._renderer: OffscreenRenderer | None = None  # one GL context for every scene
         self._calls = 0
 
     @property
@@ -50,7 +51,6 @@ class World:
 
     def reset(self, seed: int) -> Scenario:
         """Sample the scenario of `seed`, build it and let it settle; the clock restarts at 0."""
-        self.close()
         p = self.params
         self.scenario = scenario = sample_scenario(seed, p.cylinder_fraction, p.objects)
         self.mjcf = build_mjcf(scenario, p.timestep, p.camera_width, p.camera_height)
@@ -65,7 +65,9 @@ class World:
         self.data.time = 0.0
         self._recorder.take()
         self._calls = 0
-        self._renderer = mujoco.Renderer(self.model, p.camera_height, p.camera_width)
+        if self._renderer is None:
+            self._renderer = OffscreenRenderer(p.camera_width, p.camera_height)
+        self._renderer.bind(self.model)
         return scenario
 
     def camera_view(self) -> CameraView:
@@ -136,16 +138,15 @@ class World:
         return self._frame(self._require_renderer())
 
     def close(self) -> None:
-        """Free the renderer of the current scene."""
+        """Free the renderer (a later reset makes a new one)."""
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
 
-    def _frame(self, renderer: mujoco.Renderer) -> CameraFrame:
-        renderer.update_scene(self.data, camera=CAMERA)
-        return CameraFrame(time=self.sim_time, rgb=renderer.render().copy(), camera=CAMERA)
+    def _frame(self, renderer: OffscreenRenderer) -> CameraFrame:
+        return CameraFrame(time=self.sim_time, rgb=renderer.rgb(self.data, CAMERA), camera=CAMERA)
 
-    def _require_renderer(self) -> mujoco.Renderer:
+    def _require_renderer(self) -> OffscreenRenderer:
         if self._renderer is None:
             raise RuntimeError("the world has no scene to render: call World.reset first")
         return self._renderer

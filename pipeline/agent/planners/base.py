@@ -31,6 +31,6 @@ class Planner:
 
     @staticmethod
     def say(skill: str, object_name: str, note: str = "") -> str:
-        """The command line, after a short `note` if there is one (`glass? no > robot.…`)."""
+        """The command line, after a short `note` if there is one (`glass? three > robot.…`)."""
         command = Command(skill, object_name).text
         return f"{note} {command}" if note else command

@@ -40,6 +40,11 @@ def first_best(gains: np.ndarray, tolerance: float = 1e-9) -> int:
     return int(np.flatnonzero(gains >= gains.max() - tolerance)[0])
 
 
+# a note's count of candidates (scenes hold 2-4 objects): one token each in SmolLM2's vocabulary,
+# where a digit takes two
+COUNT_WORDS = ("none", "one", "two", "three", "four")
+
+
 def _entropy(p: np.ndarray, axis: int = -1) -> np.ndarray:
     q = np.clip(p, 1e-300, None)
     return -(p * np.log(q)).sum(axis=axis)
@@ -213,16 +218,18 @@ class BayesPlanner(Planner):
         self, transcript: Transcript, explored: list[Observation], post: np.ndarray, configs: np.ndarray
     ) -> str:
         """What the planner concluded, said before its command in a few tokens (the paper protocol's
-        answers get 16): before any observation the material it looks for (`glass?`), afterwards the
-        most probable material of the object it observed last and whether that object is the target
-        (`plastic no`, `glass maybe`, `glass yes`)."""
+        answers get 16): before any observation the material it looks for (`glass? three`),
+        afterwards the most probable material of the object it observed last and whether that
+        object is the target (`plastic no two`, `glass maybe three`, `glass yes one`); the closing
+        word counts the objects that may still be the target."""
+        candidates = COUNT_WORDS[int((self.target_probability > 1 - self.confidence).sum())]
         if not explored:
-            return f"{transcript.target_material}?"
+            return f"{transcript.target_material}? {candidates}"
         obj = transcript.names.index(explored[-1].command.object_name)
         material = np.bincount(configs[:, obj], weights=post, minlength=len(self.materials))
         p = self.target_probability[obj]
         verdict = "yes" if p >= self.confidence else "no" if p <= 1 - self.confidence else "maybe"
-        return f"{self.materials[int(np.argmax(material))]} {verdict}"
+        return f"{self.materials[int(np.argmax(material))]} {verdict} {candidates}"
 
     def explain(self, transcript: Transcript) -> str:
         if not len(self.target_probability):
