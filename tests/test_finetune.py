@@ -26,7 +26,7 @@ PAPER = protocol_rules(Protocol.PAPER, ProtocolsParams())
 
 # a few steps on a handful of conversations: enough to learn the commands, small enough for 2 cores
 TINY = FinetuneParams(
-    epochs=3, batch_size=2, learning_rate=0.01, warmup_steps=1, lora_rank=8, lora_layers=6, threads=2
+    epochs=4, batch_size=2, learning_rate=0.01, warmup_steps=1, lora_rank=8, lora_layers=6, threads=2
 )
 UNSEEN = ("blue block on the left", "blue block on the right", "green block")  # not a trained scene
 
@@ -44,7 +44,7 @@ def trained(recorded: Path, tmp_path_factory: pytest.TempPathFactory) -> tuple[P
 def test_the_loss_falls_and_everything_is_written(trained: tuple[Path, dict]) -> None:
     folder, metrics = trained
     losses = [row["train_loss"] for row in metrics["curve"]]
-    assert len(losses) == 18 and losses[-1] < losses[0]
+    assert len(losses) == 24 and losses[-1] < losses[0]
     assert metrics["train_episodes"] == 12 and metrics["train_tokens"] > 0
     manifest = json.loads((folder / "agent" / AGENT_MANIFEST).read_text())
     dataset = json.loads((folder / "dataset" / "dataset.json").read_text())
@@ -55,7 +55,7 @@ def test_the_loss_falls_and_everything_is_written(trained: tuple[Path, dict]) ->
     assert sum(trained_on["protocols"].values()) == 12 == sum(trained_on["objects"].values())
     assert serving(manifest) == Serving("chat", dataset["prompt"]["name"], dataset["prompt"]["sha256"])
     written = json.loads((folder / "finetune.json").read_text())
-    assert written["steps"] == 18 and not any("seconds" in key or "per_s" in key for key in written)
+    assert written["steps"] == 24 and not any("seconds" in key or "per_s" in key for key in written)
     assert (folder / "plots" / "finetune_loss.png").stat().st_size > 0
     assert (folder / "plots" / "finetune_loss.csv").read_text().startswith("step,epoch,train_loss")
 
