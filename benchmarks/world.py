@@ -1,9 +1,10 @@
 """World benchmark: episode cost against bare physics, and physics ordering on sampled scenes.
 
 Prints (1) the wall time of a knock+touch+weigh+pick episode without frames, the wall time of bare
-`mj_step` replaying the same commands for the same number of steps, their ratio, and the episode
-with five 320x240 frames; (2) on N sampled scenes: weighing error, soft/hard stiffness ordering and
-pick_up success when the arm is told the right object.
+`mj_step` replaying the same commands for the same number of steps, their ratio, the median
+reset (scene built, settled and bound to the renderer) and the episode with five 320x240 frames;
+(2) on N sampled scenes: weighing error, soft/hard stiffness ordering and pick_up success when the
+arm is told the right object.
 
     .venv/bin/python -m benchmarks.world [--scenes 100] [--timing-seeds 5]
 
@@ -63,6 +64,11 @@ def timing(world_params: WorldParams, seeds: list[int]) -> None:
         bare.append(bare_physics(world, steps))
     world.close()
     rendering = World(world_params, render=True)
+    resets = []  # one GL context for every scene: only the first reset makes it
+    for seed in seeds:
+        start = time.perf_counter()
+        rendering.reset(seed)
+        resets.append(time.perf_counter() - start)
     for seed in seeds:
         framed.append(episode(rendering, seed, frames=5)[0])
     rendering.close()
@@ -72,6 +78,10 @@ def timing(world_params: WorldParams, seeds: list[int]) -> None:
         f"{len(seeds)} scenes"
     )
     print(f"  bare mj_step replay      {statistics.median(bare):.3f} s")
+    print(
+        f"  reset (build, settle, render context) {statistics.median(resets):.3f} s "
+        f"(first, with the GL context: {resets[0]:.3f} s)"
+    )
     print(
         f"  episode, no frames       {statistics.median(plain):.3f} s"
         f"  = {statistics.median(ratio):.2f}x bare "
