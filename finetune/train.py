@@ -24,7 +24,6 @@ from finetune.gguf_export import merged_tensors, write_merged_gguf
 from pipeline.agent.agent_folder import AGENT_GGUF, AGENT_MANIFEST, agent_manifest, write_manifest
 from pipeline.agent.backends.chat_format import IGNORE
 from pipeline.agent.backends.gguf import default_model_path
-from pipeline.agent.backends.hf import common_prefix
 from pipeline.agent.backends.hf_model import load_base
 from pipeline.atomic import folder_written_atomically, write_atomically
 from pipeline.params import FinetuneParams, as_plain
@@ -46,43 +45,16 @@ class FinetuneResult:
     timing: dict[str, float]
 
 
-def shared_prefix_length(examples: list[Example]) -> int:
-    """How many leading tokens every conversation of `examples` shares before the position that
-    predicts its first scored token (at least the system message): evaluated once for the batch."""
-    if len(examples) < 2:
-        return 0
-    shared = min(common_prefix(examples[0].ids, example.ids) for example in examples[1:])
-    first_scored = min(
-        next((i for i, label in enumerate(e.labels) if label != IGNORE), len(e.labels)) for e in examples
-    )
-    return max(0, min(shared, first_scored - 1))
-
-
 def assistant_loss(
-    model: Any, examples: list[Example], pad_id: int
+    model: Any, batch: dict[str, torch.Tensor]
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """Summed cross-entropy over the assistant tokens, correct greedy predictions and their count.
 
-    The batch's shared prefix runs once, its keys and values repeated for every row (the same
-    loss and gradients as a forward pass per row); the output layer runs only where a token is
-    scored (a third of the positions), not everywhere.
+    The output layer runs only where a token is scored (a third of the positions), not everywhere.
     """
-    from transformers import DynamicCache
-
     causal = model.get_base_model()
-    prefix = shared_prefix_length(examples)
-    cache = None
-    if prefix:
-        cache = DynamicCache()
-        causal.model(input_ids=torch.tensor([examples[0].ids[:prefix]]), cache=cache, use_cache=True)
-        cache.batch_repeat_interleave(len(examples))
-    batch = collate([Example(e.ids[prefix:], e.labels[prefix:]) for e in examples], pad_id)
-    seen = torch.ones((len(examples), prefix), dtype=batch["attention_mask"].dtype)
     hidden = causal.model(
-        input_ids=batch["input_ids"],
-        attention_mask=torch.cat([seen, batch["attention_mask"]], dim=1),
-        cache=cache,
-        use_cache=cache is not None,
+        input_ids=batch["input_ids"], attention_mask=batch["attention_mask"]
     ).last_hidden_state
     labels = batch["labels"][:, 1:]
     scored = labels != IGNORE
@@ -93,14 +65,12 @@ def assistant_loss(
 
 
 def evaluate(model: Any, examples: list[Example], batch_size: int, pad_id: int) -> dict[str, float]:
-    """Mean loss and token accuracy over the assistant tokens of `examples` (teacher forcing; in
-    batches of similar lengths, so that little of the work is padding)."""
+    """Mean loss and token accuracy over the assistant tokens of `examples` (teacher forcing)."""
     total_loss = correct = counted = 0.0
-    by_length = sorted(examples, key=lambda example: len(example.ids))
     model.eval()
     with torch.no_grad():
-        for start in range(0, len(by_length), batch_size):
-            loss, right, count = assistant_loss(model, by_length[start : start + batch_size], pad_id)
+        for start in range(0, len(examples), batch_size):
+            loss, right, count = assistant_loss(model, collate(examples[start : start + batch_size], pad_id))
             total_loss, correct, counted = (
                 total_loss + float(loss),
                 correct + float(right),
@@ -142,12 +112,13 @@ def train_adapter(
                 step = len(curve)
                 for group in optimiser.param_groups:
                     group["lr"] = learning_rate_at(step, total_steps, params)
-                summed, _, count = assistant_loss(model, batch_examples, pad_id)
+                batch = collate(batch_examples, pad_id)
+                summed, _, count = assistant_loss(model, batch)
                 loss = summed / count
                 loss.backward()
                 optimiser.step()
                 optimiser.zero_grad(set_to_none=True)
-                tokens += sum(len(example.ids) for example in batch_examples)
+                tokens += int(batch["attention_mask"].sum())
                 rate = tokens / (time.perf_counter() - started)
                 curve.append(
                     {"step": step + 1, "epoch": epoch, "train_loss": float(loss.detach()), "tokens": tokens}
