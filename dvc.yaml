@@ -144,6 +144,8 @@ stages:
       - datasets/demonstrations
       - finetune
       - pipeline/agent/backends/gguf.py   # where the base model file is found
+      - pipeline/agent/backends/gguf_llama.py   # how it is read (the weights trained from)
+      - pipeline/agent/backends/hf_model.py
     params:
       - seed
       - finetune

@@ -21,8 +21,9 @@ def run_finetune_command(args: argparse.Namespace, params: Params) -> int:
     losses = f"train loss {m['first_train_loss']:.3f} -> {m['last_train_loss']:.3f}, val loss {m['val_loss']}"
     print(
         f"finetune: {m['steps']} steps on {m['train_episodes']} episodes, {m['train_tokens']} tokens at "
-        f"{t['tokens_per_s']:.0f} tokens/s ({t['train_seconds']:.0f} s training, {t['stage_seconds']:.0f} s "
-        f"in all); {losses}; agent written to {args.out}"
+        f"{t['tokens_per_s']:.0f} tokens/s ({t['load_seconds']:.0f} s reading the data and the base model, "
+        f"{t['train_seconds']:.0f} s training, {t['stage_seconds']:.0f} s in all); {losses}; "
+        f"agent written to {args.out}"
     )
     return 0
 

@@ -2,9 +2,9 @@
 
 Every tensor the adapter does not touch is copied byte for byte from the base GGUF (still
 quantised); each adapted projection is written in float32 as base + LoRA delta, which are exactly
-the weights the agent was trained with (the base de-quantised by `transformers`). `transformers`
-un-permutes the query and key rows of llama models when it reads a GGUF; they are permuted back
-here, as llama.cpp's converter does.
+the weights the agent was trained with (the base de-quantised by `pipeline.agent.backends.gguf_llama`,
+from the same parse of the base file). That reading un-permutes the query and key rows of llama
+models; they are permuted back here, as llama.cpp's converter does.
 """
 
 from __future__ import annotations
@@ -15,28 +15,10 @@ from typing import Any
 
 import numpy as np
 
+from pipeline.agent.backends.gguf_llama import PROJECTION_NAMES, permute_for_gguf
 from pipeline.atomic import written_atomically
 
-# transformers module name → GGUF tensor name inside `blk.<n>.`
-GGUF_NAMES = {
-    "self_attn.q_proj": "attn_q",
-    "self_attn.k_proj": "attn_k",
-    "self_attn.v_proj": "attn_v",
-    "self_attn.o_proj": "attn_output",
-    "mlp.gate_proj": "ffn_gate",
-    "mlp.up_proj": "ffn_up",
-    "mlp.down_proj": "ffn_down",
-}
 _MODULE = re.compile(r"layers\.(?P<layer>\d+)\.(?P<module>self_attn\.\w+|mlp\.\w+)$")
-
-
-def permute_for_gguf(weight: np.ndarray, n_head: int) -> np.ndarray:
-    """Rows of a query/key projection in llama.cpp's rotary layout (the inverse of transformers')."""
-    return (
-        weight.reshape(n_head, 2, weight.shape[0] // n_head // 2, *weight.shape[1:])
-        .swapaxes(1, 2)
-        .reshape(weight.shape)
-    )
 
 
 def merged_tensors(peft_model: Any) -> dict[str, np.ndarray]:
@@ -46,22 +28,28 @@ def merged_tensors(peft_model: Any) -> dict[str, np.ndarray]:
     tensors: dict[str, np.ndarray] = {}
     for name, module in peft_model.named_modules():
         match = _MODULE.search(name)
-        if match is None or not hasattr(module, "get_delta_weight") or match["module"] not in GGUF_NAMES:
+        if (
+            match is None
+            or not hasattr(module, "get_delta_weight")
+            or match["module"] not in PROJECTION_NAMES
+        ):
             continue
         adapter = module.active_adapters[0]
         weight = (module.base_layer.weight + module.get_delta_weight(adapter)).detach().float().numpy()
-        gguf_name = GGUF_NAMES[match["module"]]
+        gguf_name = PROJECTION_NAMES[match["module"]]
         if gguf_name in heads:
             weight = permute_for_gguf(weight, heads[gguf_name])
         tensors[f"blk.{match['layer']}.{gguf_name}.weight"] = np.ascontiguousarray(weight, dtype=np.float32)
     return tensors
 
 
-def write_merged_gguf(base_path: Path, replacements: dict[str, np.ndarray], out_path: Path) -> None:
-    """Copy `base_path` to `out_path` with the tensors named in `replacements` replaced (float32)."""
+def write_merged_gguf(
+    reader: Any, base_path: Path, replacements: dict[str, np.ndarray], out_path: Path
+) -> None:
+    """Copy the base GGUF (`reader`: `base_path` parsed) to `out_path`, the tensors named in
+    `replacements` replaced (float32)."""
     import gguf
 
-    reader = gguf.GGUFReader(str(base_path))
     unknown = set(replacements) - {tensor.name for tensor in reader.tensors}
     if unknown:
         raise ValueError(f"{base_path} has no tensor(s) {sorted(unknown)[:3]}")

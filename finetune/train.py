@@ -24,6 +24,7 @@ from finetune.gguf_export import merged_tensors, write_merged_gguf
 from pipeline.agent.agent_folder import AGENT_GGUF, AGENT_MANIFEST, agent_manifest, write_manifest
 from pipeline.agent.backends.chat_format import IGNORE
 from pipeline.agent.backends.gguf import default_model_path
+from pipeline.agent.backends.gguf_llama import read_gguf
 from pipeline.agent.backends.hf_model import load_base
 from pipeline.atomic import folder_written_atomically, write_atomically
 from pipeline.params import FinetuneParams, as_plain
@@ -145,7 +146,9 @@ def run_finetune(
     torch.set_num_threads(params.threads)
     torch.manual_seed(seed)
     base_path = default_model_path()
-    model, tokenizer = load_base(base_path)
+    base = read_gguf(base_path)  # parsed once: the model's weights, then the merged GGUF's copy
+    model, tokenizer = load_base(base_path, base)
+    load_seconds = time.perf_counter() - started
     pad_id = int(tokenizer.pad_token_id if tokenizer.pad_token_id is not None else tokenizer.eos_token_id)
     config = LoraConfig(
         r=params.lora_rank,
@@ -168,7 +171,7 @@ def run_finetune(
         training={**as_plain(params), "seed": seed},
         trained_on=trained_on(manifest),
     )
-    _write_agent_folder(model, written, out_dir)
+    _write_agent_folder(model, written, out_dir, base, base_path)
     tokens = curve[-1]["tokens"] if curve else 0
     metrics = {
         "train_episodes": len(train),
@@ -185,15 +188,20 @@ def run_finetune(
     write_atomically(metrics_path, json.dumps(metrics, indent=2) + "\n")
     timing = {
         "tokens_per_s": tokens / train_seconds if train_seconds else 0.0,
+        "load_seconds": load_seconds,
         "train_seconds": train_seconds,
         "stage_seconds": time.perf_counter() - started,
     }
     return FinetuneResult(metrics, curve, timing)
 
 
-def _write_agent_folder(model: Any, manifest: dict[str, Any], out_dir: Path) -> None:
-    """Save adapter, merged GGUF and agent.json under a temporary name, then replace `out_dir` (ours)."""
+def _write_agent_folder(
+    model: Any, manifest: dict[str, Any], out_dir: Path, base: Any, base_path: Path
+) -> None:
+    """Save adapter, merged GGUF (from `base`, the parsed `base_path`) and agent.json under a
+    temporary name, then replace `out_dir` (ours)."""
     with folder_written_atomically(out_dir) as staging:
-        model.save_pretrained(str(staging))
-        write_merged_gguf(default_model_path(), merged_tensors(model), staging / AGENT_GGUF)
+        # the embeddings are never trained: saying so spares peft its look for the base's config on the Hub
+        model.save_pretrained(str(staging), save_embedding_layers=False)
+        write_merged_gguf(base, base_path, merged_tensors(model), staging / AGENT_GGUF)
         write_manifest(staging, manifest)

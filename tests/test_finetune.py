@@ -88,9 +88,9 @@ def test_the_gguf_holds_the_merged_weights_in_llama_cpp_layout(trained: tuple[Pa
     import gguf
     from peft import PeftModel
 
-    from finetune.gguf_export import permute_for_gguf
     from pipeline.agent.agent_folder import AGENT_GGUF
     from pipeline.agent.backends.gguf import default_model_path
+    from pipeline.agent.backends.gguf_llama import permute_for_gguf
     from pipeline.agent.backends.hf_model import load_base
 
     folder, _ = trained

@@ -12,6 +12,7 @@ driver's code version is recorded, whatever the executor.
 from __future__ import annotations
 
 import os
+import sys
 import tempfile
 import time
 from dataclasses import dataclass
@@ -50,13 +51,21 @@ def server_was_down(outcome: EpisodeOutcome) -> bool:
     return not outcome.complete and (outcome.error or "").startswith(f"{LLMServerDown.__name__}:")
 
 
+def limit_torch_threads(threads: int) -> None:
+    """`threads` torch threads in this process, without importing torch where it is not loaded yet
+    (the sound model is read at the first knock, and most workers never knock)."""
+    torch = sys.modules.get("torch")
+    if torch is not None:
+        torch.set_num_threads(threads)
+    else:
+        os.environ["OMP_NUM_THREADS"] = str(threads)  # read by torch when it is imported
+
+
 class EpisodeWorker:
     """Runs episodes in one process with one runtime; call it with an EpisodeSpec."""
 
     def __init__(self, params: Params, partial_dir: Path, version: str, pool: ClipPool) -> None:
-        import torch
-
-        torch.set_num_threads(TORCH_THREADS)
+        limit_torch_threads(TORCH_THREADS)
         self.runtime = EpisodeRuntime(params, pool=pool)
         self.partial_dir = partial_dir
         self.version = version

@@ -27,8 +27,9 @@ from pipeline.perception.calibration import (
     touch_density,
     weight_density,
 )
+from pipeline.perception.lazy_classifier import ClipClassifier
 from pipeline.perception.likelihood import canonical_sentence
-from pipeline.perception.perceiver import POOL_SPLITS, ClipClassifier, Perceiver, PerceptionModels
+from pipeline.perception.perceiver import POOL_SPLITS, Perceiver, PerceptionModels
 from pipeline.perception.scene import observe_scene
 from pipeline.perception.sentences import DescriptionContext, SentenceRules
 from pipeline.perception.sound import ImpactSounds

@@ -10,14 +10,16 @@ from __future__ import annotations
 
 import zlib
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 
 from pipeline.paths import DATASET_DIR, PERCEPTION_CALIBRATION, SOUND_FOLDS, SOUND_MODEL
 from pipeline.perception.calibration import Calibration
 from pipeline.perception.haptics import ADJECTIVES, adjective_holds, touch_material
+from pipeline.perception.lazy_classifier import ClassifierOnFirstUse, ClipClassifier
 from pipeline.perception.sentences import DescriptionContext, SentenceRules
 from pipeline.perception.sound import ImpactSounds
 from pipeline.perception.weight import weight_band
@@ -31,20 +33,11 @@ from pipeline.types import (
     TouchReadings,
     WeighReadings,
 )
-from training.prediction import SoundPrediction
 
 POOL_SPLITS: dict[ClipPool, tuple[str, ...]] = {
     ClipPool.EVALUATION: ("test",),
     ClipPool.HELD_OUT: ("train", "val"),
 }
-
-
-class ClipClassifier(Protocol):
-    """A sound model that names the material of a recorded clip (`clip_id`: which recording it is)."""
-
-    sample_rate: int
-
-    def predict(self, audio: np.ndarray, clip_id: str | None = None) -> SoundPrediction: ...
 
 
 @dataclass(frozen=True)
@@ -69,20 +62,23 @@ class PerceptionModels:
         cls, calibration_path: Path, sound_model_path: Path, dataset_dir: Path, pool: ClipPool
     ) -> PerceptionModels:
         """The models from their files (`sound_model_path`: the final model for the evaluation pool,
-        the out-of-fold models for the held-out pool)."""
-        from training.predict import OutOfFoldClassifier, SoundClassifier
-
+        the out-of-fold models for the held-out pool; read at the first knock)."""
         calibration = Calibration.load(calibration_path)
         expect = {"sample_rate": calibration.sample_rate}
-        classifier: ClipClassifier
-        if pool is ClipPool.EVALUATION:
-            classifier = SoundClassifier.load(sound_model_path, expect=expect)
-        else:
-            classifier = OutOfFoldClassifier.load(sound_model_path, expect=expect)
+        load = partial(_load_classifier, sound_model_path, pool, expect)
+        classifier = ClassifierOnFirstUse(sound_model_path, load, calibration.sample_rate)
         sounds = ImpactSounds(
-            dataset_dir, POOL_SPLITS[pool], classifier.sample_rate, calibration.thud_level_db
+            dataset_dir, POOL_SPLITS[pool], calibration.sample_rate, calibration.thud_level_db
         )
         return cls(calibration, classifier, sounds, pool)
+
+
+def _load_classifier(path: Path, pool: ClipPool, expect: dict[str, Any]) -> ClipClassifier:
+    """The final model (evaluation pool) or the out-of-fold models (held-out pool) at `path`."""
+    from training.predict import OutOfFoldClassifier, SoundClassifier
+
+    loader = SoundClassifier if pool is ClipPool.EVALUATION else OutOfFoldClassifier
+    return loader.load(path, expect=expect)
 
 
 class Perceiver:

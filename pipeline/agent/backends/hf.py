@@ -129,7 +129,7 @@ class HFBackend:
         with torch.inference_mode():
             while True:
                 logits = self._model(
-                    input_ids=torch.tensor([pending]), past_key_values=self._cache, use_cache=True
+                    input_ids=torch.tensor([pending]), cache=self._cache, use_cache=True
                 ).logits
                 token = int(logits[0, -1].argmax())
                 if token == end or len(generated) >= max_tokens:
