@@ -144,11 +144,11 @@ def run_finetune(
     started = time.perf_counter()
     manifest, splits = read_training_set(dataset_dir)
     torch.set_num_threads(params.threads)
-    torch.manual_seed(seed)
     base_path = default_model_path()
     base = read_gguf(base_path)  # parsed once: the model's weights, then the merged GGUF's copy
     model, tokenizer = load_base(base_path, base)
     load_seconds = time.perf_counter() - started
+    torch.manual_seed(seed)  # after the load, whose module construction draws from torch's generator
     pad_id = int(tokenizer.pad_token_id if tokenizer.pad_token_id is not None else tokenizer.eos_token_id)
     config = LoraConfig(
         r=params.lora_rank,
