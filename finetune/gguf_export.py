@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from pipeline.agent.backends.gguf_llama import PROJECTION_NAMES, permute_for_gguf
+from pipeline.agent.backends.gguf_llama import PROJECTION_NAMES, permute_for_gguf, rotary_heads
 from pipeline.atomic import written_atomically
 
 _MODULE = re.compile(r"layers\.(?P<layer>\d+)\.(?P<module>self_attn\.\w+|mlp\.\w+)$")
@@ -23,8 +23,7 @@ _MODULE = re.compile(r"layers\.(?P<layer>\d+)\.(?P<module>self_attn\.\w+|mlp\.\w
 
 def merged_tensors(peft_model: Any) -> dict[str, np.ndarray]:
     """GGUF name → float32 weight (base + LoRA delta, llama.cpp layout) of every adapted projection."""
-    config = peft_model.get_base_model().config
-    heads = {"attn_q": config.num_attention_heads, "attn_k": config.num_key_value_heads}
+    heads = rotary_heads(peft_model.get_base_model().config)
     tensors: dict[str, np.ndarray] = {}
     for name, module in peft_model.named_modules():
         match = _MODULE.search(name)

@@ -74,6 +74,11 @@ def unpermute_from_gguf(weight: np.ndarray, n_head: int) -> np.ndarray:
     )
 
 
+def rotary_heads(config: Any) -> dict[str, int]:
+    """GGUF projection name → the head count its rows are permuted by (query and key only)."""
+    return {"attn_q": config.num_attention_heads, "attn_k": config.num_key_value_heads}
+
+
 def read_gguf(path: Path) -> Any:
     """The parsed GGUF file at `path` (a `gguf.GGUFReader`: metadata, and tensors mapped from disk)."""
     import gguf
@@ -130,7 +135,7 @@ def llama_state_dict(reader: Any, config: Any, path: Path) -> dict[str, Any]:
     import gguf
     import torch
 
-    heads = {"attn_q": config.num_attention_heads, "attn_k": config.num_key_value_heads}
+    heads = rotary_heads(config)
     state: dict[str, Any] = {}
     for tensor in reader.tensors:
         weight = gguf.dequantize(tensor.data, tensor.tensor_type)

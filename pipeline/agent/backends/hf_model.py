@@ -29,15 +29,13 @@ def load_base(path: Path | None = None, reader: Any = None) -> tuple[Any, Any]:
     from pipeline.agent.backends.gguf_llama import llama_model, read_gguf
 
     path = Path(path) if path else default_model_path()
-    if not path.is_file():
-        raise FileNotFoundError(f"base model file {path} not found")
+    reader = reader if reader is not None else read_gguf(path)  # a missing file: FileNotFoundError
     hf_logging.set_verbosity_error()
     hf_logging.disable_progress_bar()
     logging.getLogger("transformers").setLevel(logging.ERROR)
     local = {"gguf_file": path.name, "trust_remote_code": False, "local_files_only": True}
     tokenizer = AutoTokenizer.from_pretrained(path.parent, **local)
-    model = llama_model(reader if reader is not None else read_gguf(path), path)
-    return model, tokenizer
+    return llama_model(reader, path), tokenizer
 
 
 def load_agent_model(model_dir: Path) -> tuple[Any, Any, dict[str, Any]]:
