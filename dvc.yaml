@@ -119,6 +119,7 @@ stages:
       - finetune.demo_episodes
       - finetune.demo_first_seed
       - finetune.demo_knows_sound_mode
+      - finetune.demo_slip_rate
     outs:
       - demonstrations:
           persist: true   # a re-run resumes, as generate does (one folder per object count and sound mode)

@@ -135,6 +135,8 @@ agent:
     confidence: 0.95         # pick up once P(this object is the target) reaches this
     max_actions: 8           # ... or after this many exploring actions
     knows_sound_mode: true   # false: plan knocks as if either sound mode were possible (demonstrations)
+    slip_rate: 0.0           # chance a command names its object wrongly where the scene's look-alikes allow a
+                             # slip (pipeline/agent/planners/slips.py), once an episode at most (demonstrations)
   random:
     max_actions: 2           # 0..max_actions random explorations before a random pick
 
@@ -182,6 +184,8 @@ finetune:                  # demonstrations -> export -> LoRA fine-tune of SmolL
   demo_first_seed: 100000    # seeds demo_first_seed, +1, ... (disjoint from every evaluation seed)
   demo_knows_sound_mode: false  # agent.bayes.knows_sound_mode of the demonstrator: the student cannot know
                                 # the sound mode before its first knock, so the teacher does not use it either
+  demo_slip_rate: 0.15       # agent.bayes.slip_rate of the demonstrator under the extended protocol: its rejected
+                             # slips and their corrections teach recovery (the slips carry no loss)
   prompt: finetuned          # template whose preamble is the system message (pipeline/agent/prompts/)
   val_fraction: 0.1          # share of the demonstration seeds held out for the validation loss
   lora_rank: 16              # LoRA on every attention and MLP projection ...

@@ -23,7 +23,7 @@ class Example:
     labels: list[int]
 
 
-def read_training_set(dataset_dir: Path) -> tuple[dict[str, Any], dict[str, list[list[dict[str, str]]]]]:
+def read_training_set(dataset_dir: Path) -> tuple[dict[str, Any], dict[str, list[list[dict[str, Any]]]]]:
     """The manifest and the train/val message lists of a `matcha export` folder."""
     manifest_path = Path(dataset_dir) / MANIFEST
     if not manifest_path.is_file():
@@ -61,8 +61,8 @@ def trained_on(dataset_manifest: dict[str, Any]) -> dict[str, Any]:
     }
 
 
-def tokenize(tokenizer: Any, conversations: list[list[dict[str, str]]]) -> list[Example]:
-    """Every conversation as token ids with assistant-only labels."""
+def tokenize(tokenizer: Any, conversations: list[list[dict[str, Any]]]) -> list[Example]:
+    """Every conversation as token ids with assistant-only labels (none on a rejected line)."""
     return [Example(*encode_conversation(tokenizer, messages)) for messages in conversations]
 
 

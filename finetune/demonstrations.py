@@ -50,9 +50,12 @@ def demonstration_cells(params: Params) -> list[DemonstrationCell]:
 
 
 def cell_params(params: Params, cell: DemonstrationCell) -> Params:
-    """The parameters of one cell: its object count, its weight mode, the demonstrator's belief."""
+    """The parameters of one cell: its object count, its weight mode, the demonstrator's belief and
+    slips (under the extended protocol only: its strict rules reject a slip and list the valid names,
+    where the paper's rules would act on a random object instead)."""
     demo = params.finetune
-    bayes = replace(params.agent.bayes, knows_sound_mode=demo.demo_knows_sound_mode)
+    slip_rate = demo.demo_slip_rate if cell.protocol is Protocol.EXTENDED else 0.0
+    bayes = replace(params.agent.bayes, knows_sound_mode=demo.demo_knows_sound_mode, slip_rate=slip_rate)
     protocols = params.protocols
     if cell.weight_mode is not None:
         protocols = replace(protocols, extended=replace(protocols.extended, weight_mode=cell.weight_mode))

@@ -507,10 +507,12 @@ class BayesParams:
     confidence: float = 0.95
     max_actions: int = 8
     knows_sound_mode: bool = True  # False: plan knocks over both sound modes (the fine-tune's demonstrations)
+    slip_rate: float = 0.0  # chance a command names its object wrongly, once an episode at most (demos)
 
     def __post_init__(self) -> None:
         _require(0.0 < self.confidence <= 1.0, "confidence", f"must be in (0, 1], got {self.confidence}")
         _at_least(self.max_actions, 0, "max_actions")
+        _probability(self.slip_rate, "slip_rate")
 
 
 @dataclass(frozen=True)
@@ -629,6 +631,7 @@ class FinetuneParams:
     demo_episodes: int = 50  # per cell: protocol (and weight mode), object count, sound mode
     demo_first_seed: int = 100000  # far from every evaluation seed
     demo_knows_sound_mode: bool = False  # the demonstrator plans as the student must: before any knock
+    demo_slip_rate: float = 0.15  # agent.bayes.slip_rate of the demonstrator under the extended protocol
     prompt: str = "finetuned"  # template whose preamble is the system message
     val_fraction: float = 0.1
     lora_rank: int = 16
@@ -645,6 +648,7 @@ class FinetuneParams:
         for name in ("demo_episodes", "lora_rank", "lora_layers", "epochs", "batch_size", "threads"):
             _at_least(getattr(self, name), 1, name)
         _at_least(self.demo_first_seed, 0, "demo_first_seed")
+        _probability(self.demo_slip_rate, "demo_slip_rate")
         _require(len(self.demo_protocols) > 0, "demo_protocols", "must list at least one protocol")
         _require(
             Protocol.PARAPHRASED not in self.demo_protocols,

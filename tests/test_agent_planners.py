@@ -11,6 +11,7 @@ from pipeline.agent.loop import ActionReport, ChatResult, ChatSession, run_chat
 from pipeline.agent.planners.bayes import COUNT_WORDS, BayesPlanner
 from pipeline.agent.planners.outcomes import outcome_table, vocabulary_sentences
 from pipeline.agent.planners.random_planner import RandomPlanner
+from pipeline.agent.planners.slips import slipped_names
 from pipeline.agent.planners.sound_rule import SoundRulePlanner
 from pipeline.params import ExtendedProtocolParams
 from pipeline.perception.measured import MeasuredSentences
@@ -60,8 +61,10 @@ COLOURS = ("red block", "blue block", "green block", "purple block")
 class SimulatedTable:
     """Objects with hidden materials; knocks and weighs are drawn from the table above."""
 
-    def __init__(self, materials: list[str], rng: np.random.Generator) -> None:
-        self.materials = dict(zip(COLOURS[: len(materials)], materials, strict=True))
+    def __init__(
+        self, materials: list[str], rng: np.random.Generator, names: tuple[str, ...] = COLOURS
+    ) -> None:
+        self.materials = dict(zip(names[: len(materials)], materials, strict=True))
         self.rng = rng
         self.sim_time = 0.0
         self.likelihood = TableLikelihood()
@@ -80,14 +83,14 @@ class SimulatedTable:
         return ActionReport("It feels hard.")
 
 
-def play(planner: object, seed: int, objects: int = 3) -> ChatResult:
+def play(planner: object, seed: int, objects: int = 3, names: tuple[str, ...] = COLOURS) -> ChatResult:
     rng = np.random.default_rng(seed)
     target = MATERIALS[seed % 5]
     others = [m for m in MATERIALS if m != target]
     materials = [str(m) for m in rng.choice(others, size=objects - 1)]
     position = int(rng.integers(objects))
     materials.insert(position, target)
-    env = SimulatedTable(materials, rng)
+    env = SimulatedTable(materials, rng, names)
     names = tuple(env.materials)
     planner.start(EpisodeContext(seed=seed, sound_mode="distinct"))
     session = ChatSession(
@@ -273,6 +276,60 @@ def test_bayes_is_seeded() -> None:
         [t.text for t in play(BayesPlanner(TableLikelihood()), seed).transcript.turns] for seed in (3, 3)
     ]
     assert first[0] == first[1]
+
+
+LOOK_ALIKES = (
+    "yellow block on the left",
+    "yellow block in the middle",
+    "yellow block on the right",
+    "red block",
+)
+
+
+def test_slips_mix_up_look_alikes_and_are_never_a_name_of_the_scene() -> None:
+    assert slipped_names("yellow block on the right", LOOK_ALIKES) == [
+        "yellow block",
+        "yellow block in the right",
+        "yellow block on the middle",
+    ]
+    assert slipped_names("red block", LOOK_ALIKES) == [
+        "red block in the middle",
+        "red block on the left",
+        "red block on the right",
+    ]
+    assert slipped_names("red block", COLOURS) == []  # distinct colours: a swapped word names another block
+
+
+def test_bayes_slips_where_look_alikes_allow_and_then_says_the_command_rightly() -> None:
+    """A slip is rejected by the strict rules, changes no observation, and the next line is the
+    command the planner would have said without it: the episode is the slip-free one plus one
+    rejected line at most."""
+    slips = 0
+    for seed in range(20):
+        plain = play(BayesPlanner(TableLikelihood()), seed, 4, LOOK_ALIKES)
+        slipping = play(BayesPlanner(TableLikelihood(), slip_rate=0.5), seed, 4, LOOK_ALIKES)
+        turns = slipping.transcript.turns
+        kept = []
+        for index, turn in enumerate(turns):
+            if turn.speaker == "system":
+                slip, correction = turns[index - 1].text, turns[index + 1].text
+                intended = parse_command(correction, LOOK_ALIKES).command
+                said = slip.split("(", 1)[1].rstrip(")")
+                assert said in slipped_names(intended.object_name, LOOK_ALIKES)
+                assert slip.replace(said, intended.object_name) == correction
+                kept.pop()
+                slips += 1
+            else:
+                kept.append(turn.text)
+        assert kept == [t.text for t in plain.transcript.turns]
+        assert (
+            slipping.success == plain.success and slipping.invalid_commands == slipping.rounds - plain.rounds
+        )
+    assert slips > 5
+    distinct = [
+        play(BayesPlanner(TableLikelihood(), slip_rate=1.0), seed).invalid_commands for seed in range(5)
+    ]
+    assert distinct == [0] * 5
 
 
 def test_bayes_beats_sound_rule_and_spends_fewer_actions_per_success() -> None:

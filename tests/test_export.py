@@ -4,16 +4,19 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from types import SimpleNamespace
 
 import pandas as pd
 import pytest
 
+from pipeline.agent.backends.chat_format import IGNORE, encode_conversation
 from pipeline.agent.prompt import PromptTemplate
+from pipeline.agent.transcript import Transcript
 from pipeline.cli import main
 from pipeline.episodes.episode import run_episode
 from pipeline.episodes.runtime import EpisodeRuntime
 from pipeline.episodes.spec import EpisodeSpec
-from pipeline.export.conversation import read_conversation, transcript_of
+from pipeline.export.conversation import conversation_messages, read_conversation, transcript_of
 from pipeline.export.dataset import ExportFilter, collect, episode_files, read_jsonl, split_by_seed
 from pipeline.params import ProtocolsParams, load_params
 from pipeline.paths import PERCEPTION_CALIBRATION
@@ -131,3 +134,66 @@ def test_skips_recordings_generate_moved_aside_or_is_writing(recorded: Path, tmp
             (folder / hidden / path.name).write_bytes(path.read_bytes())
     (folder / originals[0].name).write_bytes(originals[0].read_bytes())
     assert episode_files([folder]) == [folder / originals[0].name]
+
+
+NAMES = ("yellow block on the left", "yellow block on the right")
+
+
+def rejected_then_corrected() -> Transcript:
+    """A scene line, a slip the strict rules reject, its correction, the pick and the explanation."""
+    transcript = Transcript(instruction="pick up the glass block", names=NAMES)
+    slip, fixed = (
+        "glass? two > robot.weigh(yellow block)",
+        "glass? two > robot.weigh(yellow block on the left)",
+    )
+    for speaker, text in [
+        ("human", "scene"),
+        ("ai", slip),
+        ("system", "Invalid command: 'yellow block' is not an object in the scene."),
+        ("ai", fixed),
+        ("feedback", "It weighs 150g."),
+        ("ai", "glass yes one > robot.pick_up(yellow block on the left)"),
+        ("feedback", "It is in the container."),
+        ("human", "Explain in one sentence why you picked up the yellow block on the left."),
+        ("explanation", "It weighs as glass does."),
+    ]:
+        transcript.add(1, speaker, text, 0.0)
+    return transcript
+
+
+def rejected_messages(template: str) -> list[dict]:
+    return conversation_messages(
+        PromptTemplate.load(template), chat_rules("extended"), rejected_then_corrected()
+    )
+
+
+@pytest.mark.parametrize("template", ["finetuned", "matcha_5shot"])
+def test_a_rejected_line_is_kept_with_weight_zero(template: str) -> None:
+    """Only the line the loop rejected gets `"weight": 0`, also after a template's example lines."""
+    messages = conversation_messages(
+        PromptTemplate.load(template), chat_rules("extended"), rejected_then_corrected()
+    )
+    weighted = [m["content"] for m in messages if "weight" in m]
+    assert weighted == ["glass? two > robot.weigh(yellow block)"]
+    assert all(m["weight"] == 0 and m["role"] == "assistant" for m in messages if "weight" in m)
+    assert sum(m["role"] == "assistant" and "weight" not in m for m in messages[-6:]) == 3
+
+
+class CharacterTokenizer:
+    """One token per character (a unit-test stand-in for SmolLM2's tokenizer)."""
+
+    def __call__(self, text: str, add_special_tokens: bool = False) -> SimpleNamespace:
+        return SimpleNamespace(input_ids=[ord(character) for character in text])
+
+
+def test_a_fine_tune_learns_the_correction_not_the_rejected_line() -> None:
+    messages = conversation_messages(
+        PromptTemplate.load("finetuned"), chat_rules("extended"), rejected_then_corrected()
+    )
+    ids, labels = encode_conversation(CharacterTokenizer(), messages)
+    learnt = "".join(chr(label) for label in labels if label != IGNORE)
+    assert "robot.weigh(yellow block on the left)" in learnt and "weigh(yellow block)" not in learnt
+    unweighted = [{key: value for key, value in m.items() if key != "weight"} for m in messages]
+    _, all_labels = encode_conversation(CharacterTokenizer(), unweighted)
+    assert "weigh(yellow block)" in "".join(chr(label) for label in all_labels if label != IGNORE)
+    assert len(ids) == len(labels) == len(all_labels)

@@ -43,11 +43,13 @@ def test_each_cell_runs_its_own_conditions_on_seeds_of_its_own(repo_root) -> Non
         assert scoped.world.objects == cell.objects
         assert scoped.agent.bayes.knows_sound_mode is params.finetune.demo_knows_sound_mode
         assert setting == f"{cell.protocol}-bayes-{cell.sound_mode}" and folder.startswith(setting)
-        if cell.protocol is Protocol.EXTENDED:
+        if cell.protocol is Protocol.EXTENDED:  # its strict rules reject a slip: the demonstrator may slip
             assert scoped.protocols.extended.weight_mode is cell.weight_mode
             assert folder == f"{setting}-{cell.weight_mode}-{cell.objects}obj"
+            assert scoped.agent.bayes.slip_rate == params.finetune.demo_slip_rate > 0
         else:
             assert folder == f"{setting}-{cell.objects}obj"
+            assert scoped.agent.bayes.slip_rate == 0
         folders.add(folder)
     assert len(folders) == len(demonstration_cells(params))
     assert seen == set(demonstration_seeds(params))

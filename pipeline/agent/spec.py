@@ -89,6 +89,7 @@ def _bayes(spec: AgentSpec, setup: AgentSetup) -> Agent:
         confidence=bayes.confidence,
         max_actions=bayes.max_actions,
         knows_sound_mode=bayes.knows_sound_mode,
+        slip_rate=bayes.slip_rate,
     )
 
 

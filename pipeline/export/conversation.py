@@ -3,7 +3,9 @@
 The messages are those `PromptTemplate.chat` renders for the LLM agents: the template's preamble
 as the system message, every agent line (and the explanation) as an assistant message, the other
 turns as user messages written as the recording's protocol writes them, consecutive ones merged.
-The turn texts are exactly as recorded.
+The turn texts are exactly as recorded. An agent line the loop rejected (answered by its `system`
+turn) carries `"weight": 0`, as in OpenAI's fine-tuning format: it stays in the conversation, and a
+fine-tune learns the correction that follows it, not the mistake.
 """
 
 from __future__ import annotations
@@ -14,12 +16,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from pipeline.agent.prompt import PromptTemplate
-from pipeline.agent.rules import ChatRules, chat_turns
+from pipeline.agent.rules import ASSISTANT_SPEAKERS, ChatRules, chat_turns
 from pipeline.agent.transcript import Transcript
 from pipeline.record import topics as s
 from pipeline.record.reader import EpisodeRecord, read_episode
 
-Message = dict[str, str]
+Message = dict[str, str | int]
 DEFAULT_PROTOCOL = "extended"  # recordings made before the paper protocol existed
 
 
@@ -40,6 +42,10 @@ class Conversation:
     @property
     def assistant_turns(self) -> int:
         return sum(message["role"] == "assistant" for message in self.messages)
+
+    @property
+    def rejected_turns(self) -> int:
+        return sum(message.get("weight") == 0 for message in self.messages)
 
 
 def transcript_of(record: EpisodeRecord) -> Transcript:
@@ -77,5 +83,29 @@ def conversation_of(
         objects=len(json.loads(scene.get("names", "[]"))),
         seed=episode.seed,
         success=outcome.success,
-        messages=tuple(template.chat(chat_turns(chat_rules(protocol), transcript_of(record)))),
+        messages=tuple(conversation_messages(template, chat_rules(protocol), transcript_of(record))),
     )
+
+
+def rejected_lines(transcript: Transcript) -> list[bool]:
+    """For every assistant turn in order, whether the loop rejected it (its reply is a `system` turn)."""
+    turns = transcript.turns
+    return [
+        index + 1 < len(turns) and turns[index + 1].speaker == "system"
+        for index, turn in enumerate(turns)
+        if turn.speaker in ASSISTANT_SPEAKERS
+    ]
+
+
+def conversation_messages(
+    template: PromptTemplate, rules: ChatRules, transcript: Transcript
+) -> list[Message]:
+    """The chat messages of a transcript, its rejected lines with `"weight": 0` (the template's
+    examples come first, so the transcript's assistant lines are the last ones)."""
+    messages: list[Message] = list(template.chat(chat_turns(rules, transcript)))
+    rejected = rejected_lines(transcript)
+    assistant = [i for i, message in enumerate(messages) if message["role"] == "assistant"]
+    for index, is_rejected in zip(assistant[len(assistant) - len(rejected) :], rejected, strict=True):
+        if is_rejected:
+            messages[index] = {**messages[index], "weight": 0}
+    return messages

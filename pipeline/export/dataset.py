@@ -18,6 +18,7 @@ import sys
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Any
 
 import pandas as pd
 from tqdm import tqdm
@@ -165,7 +166,7 @@ def parquet_bytes(conversations: list[Conversation]) -> bytes:
     return buffer.getvalue()
 
 
-def read_jsonl(path: Path) -> list[list[dict[str, str]]]:
+def read_jsonl(path: Path) -> list[list[dict[str, Any]]]:
     """The message lists of a chat-format JSON Lines file (bad lines are errors naming file and line)."""
     conversations = []
     for number, line in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1):
@@ -184,6 +185,7 @@ class SplitSummary:
     episodes: int
     successful: int
     assistant_turns: int
+    rejected_turns: int  # assistant turns the loop rejected: `"weight": 0`, no loss
     settings: dict[str, int] = field(default_factory=dict)
     seed_range: tuple[int, int] | None = None
     objects: dict[str, int] = field(default_factory=dict)  # episodes per object count
@@ -200,6 +202,7 @@ class SplitSummary:
             episodes=len(conversations),
             successful=sum(c.success for c in conversations),
             assistant_turns=sum(c.assistant_turns for c in conversations),
+            rejected_turns=sum(c.rejected_turns for c in conversations),
             settings=settings,
             seed_range=(min(seeds), max(seeds)) if seeds else None,
             objects=dict(sorted(objects.items())),
@@ -285,7 +288,8 @@ def dataset_card(manifest: dict, splits: dict[str, list[Conversation]]) -> str:
         "",
         'Chat-format conversations (`{"messages": [...]}` a line) of recorded Matcha episodes, as the',
         "LLM agents see them: the instruction and scene, the commands, the feedback and the closing",
-        "explanation. Written by `matcha export`; the turn texts are exactly as recorded.",
+        "explanation. Written by `matcha export`; the turn texts are exactly as recorded. An assistant",
+        'turn the loop rejected carries `"weight": 0` (no loss; the correction after it is learnt).',
         "",
         f"- Sources: {', '.join(manifest['sources'])}",
         f"- System message: prompt template `{manifest['prompt']['name']}` "
@@ -296,8 +300,8 @@ def dataset_card(manifest: dict, splits: dict[str, list[Conversation]]) -> str:
         f"- Incomplete episodes skipped: {manifest['incomplete_skipped']}",
         f"- Data sha256: {manifest['sha256']}",
         "",
-        "| Split | Setting | Objects | Episodes | Seeds | Successful | Assistant turns |",
-        "| --- | --- | --- | --- | --- | --- | --- |",
+        "| Split | Setting | Objects | Episodes | Seeds | Successful | Assistant turns | Rejected turns |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for name in SPLITS:
         for setting, objects in sorted({(c.setting, c.objects) for c in splits[name]}):
@@ -307,6 +311,6 @@ def dataset_card(manifest: dict, splits: dict[str, list[Conversation]]) -> str:
             rate = summary.successful / summary.episodes
             lines.append(
                 f"| {name} | `{setting}` | {objects} | {summary.episodes} | {low}-{high} | "
-                f"{summary.successful} ({rate:.1%}) | {summary.assistant_turns} |"
+                f"{summary.successful} ({rate:.1%}) | {summary.assistant_turns} | {summary.rejected_turns} |"
             )
     return "\n".join(lines) + "\n"

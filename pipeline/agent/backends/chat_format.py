@@ -38,15 +38,17 @@ def header_ids(tokenizer: Any, role: str) -> list[int]:
     return _ids(tokenizer, header_text(role))
 
 
-def encode_conversation(tokenizer: Any, messages: Sequence[dict[str, str]]) -> tuple[list[int], list[int]]:
-    """Token ids and labels of a whole conversation (labels: the assistant contents and their end)."""
+def encode_conversation(tokenizer: Any, messages: Sequence[dict[str, Any]]) -> tuple[list[int], list[int]]:
+    """Token ids and labels of a whole conversation (labels: the assistant contents and their end,
+    except those of a message with `"weight": 0`, a line the loop rejected)."""
     ids: list[int] = []
     labels: list[int] = []
     for message in messages:
         header = header_ids(tokenizer, message["role"])
         body = _ids(tokenizer, body_text(message["content"]))
+        trained = message["role"] == "assistant" and message.get("weight", 1) != 0
         ids += header + body
-        labels += [IGNORE] * len(header) + (body if message["role"] == "assistant" else [IGNORE] * len(body))
+        labels += [IGNORE] * len(header) + (body if trained else [IGNORE] * len(body))
     return ids, labels
 
 

@@ -26,6 +26,7 @@ from pipeline.agent.planners.outcomes import (
     mixture,
     outcome_table,
 )
+from pipeline.agent.planners.slips import slipped_names
 from pipeline.agent.transcript import Observation, Transcript
 from pipeline.types import EXPLORING_SKILLS, SoundMode
 
@@ -62,6 +63,7 @@ class BayesPlanner(Planner):
         max_actions: int = 8,
         min_gain: float = 1e-3,
         knows_sound_mode: bool = True,
+        slip_rate: float = 0.0,
     ) -> None:
         super().__init__(spec)
         self.likelihood = likelihood
@@ -70,6 +72,8 @@ class BayesPlanner(Planner):
         self.max_actions = int(max_actions)
         self.min_gain = float(min_gain)
         self.knows_sound_mode = bool(knows_sound_mode)
+        self.slip_rate = float(slip_rate)
+        self._slipped = False
         self._tables_by_mode: dict[tuple[str, str], dict[str, OutcomeTable]] = {}
         self.tables: dict[str, OutcomeTable] = {}
         self.target_probability = np.zeros(0)
@@ -78,6 +82,7 @@ class BayesPlanner(Planner):
     def start(self, context: EpisodeContext) -> None:
         super().start(context)
         self._picked_reason = ""
+        self._slipped = False
         self.target_probability = np.zeros(0)
         sound_mode = context.sound_mode if self.knows_sound_mode else None
         self.tables = self._outcome_tables(sound_mode, context.weight_mode)
@@ -197,10 +202,10 @@ class BayesPlanner(Planner):
         note = self.note(transcript, explored, post, configs)
         if self.target_probability[best] >= self.confidence:
             self._picked_reason = "confident"
-            return self.say("pick_up", names[best], note)
+            return self.line("pick_up", best, note, names)
         if len(explored) >= self.max_actions:
             self._picked_reason = "out of budget"
-            return self.say("pick_up", names[best], note)
+            return self.line("pick_up", best, note, names)
         options = [
             (skill, i)
             for i in range(len(names))
@@ -210,9 +215,19 @@ class BayesPlanner(Planner):
         gains = np.array([self.expected_gain(post, configs, targets, skill, obj) for skill, obj in options])
         if gains.max() < self.min_gain:
             self._picked_reason = "nothing more to learn"
-            return self.say("pick_up", names[best], note)
+            return self.line("pick_up", best, note, names)
         skill, obj = options[first_best(gains)]
-        return self.say(skill, names[obj], note)
+        return self.line(skill, obj, note, names)
+
+    def line(self, skill: str, obj: int, note: str, names: tuple[str, ...]) -> str:
+        """The command on object `obj`. With `slip_rate`, where the scene allows a slip
+        (`pipeline.agent.planners.slips`), it names that object wrongly with this probability, at
+        most once an episode (the strict rules' `max_invalid` never ends a demonstration); the
+        line after the rejected slip is the same command, named rightly."""
+        slips = slipped_names(names[obj], names) if self.slip_rate and not self._slipped else []
+        slipping = bool(slips) and self.rng.random() < self.slip_rate
+        self._slipped = self._slipped or slipping
+        return self.say(skill, self.choose(slips) if slipping else names[obj], note)
 
     def note(
         self, transcript: Transcript, explored: list[Observation], post: np.ndarray, configs: np.ndarray
