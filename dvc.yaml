@@ -120,6 +120,7 @@ stages:
       - finetune.demo_first_seed
       - finetune.demo_knows_sound_mode
       - finetune.demo_slip_rate
+      - finetune.demo_crowded_share
     outs:
       - demonstrations:
           persist: true   # a re-run resumes, as generate does (one folder per object count and sound mode)

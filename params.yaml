@@ -186,6 +186,8 @@ finetune:                  # demonstrations -> export -> LoRA fine-tune of SmolL
                                 # the sound mode before its first knock, so the teacher does not use it either
   demo_slip_rate: 0.15       # agent.bayes.slip_rate of the demonstrator under the extended protocol: its rejected
                              # slips and their corrections teach recovery (the slips carry no loss)
+  demo_crowded_share: 0.25   # share of each cell's scenes that are crowded: as many look-alikes as the scene
+                             # allows, up to three (names told apart only by their place phrases)
   prompt: finetuned          # template whose preamble is the system message (pipeline/agent/prompts/)
   val_fraction: 0.1          # share of the demonstration seeds held out for the validation loss
   lora_rank: 16              # LoRA on every attention and MLP projection ...

@@ -59,14 +59,18 @@ def base_agent(agent: str) -> str:
 def fine_tuned_training(trained_on: dict[str, Any]) -> str:
     """How a fine-tuned agent was trained, in words, from its manifest's `trained_on` entry (which
     counts the training set's train and validation episodes): 'on the train split of 812 successful
-    bayes demonstrations (protocols: paper 405, extended 407; 2, 3, 4 objects; ...)'."""
+    bayes demonstrations (protocols: paper 405, extended 407; 2, 3, 4 objects; ...; 91 rejected
+    lines, no loss on them)'."""
     kind = "successful " if trained_on.get("successful_only") else ""
     protocols = ", ".join(f"{name} {count}" for name, count in trained_on["protocols"].items())
     objects = ", ".join(trained_on["objects"])
+    rejected = trained_on.get("rejected_lines", 0)
+    rejected_note = f"; {rejected} rejected lines, no loss on them" if rejected else ""
     return (
         f"on the train split of {trained_on['episodes']} {kind}{'/'.join(trained_on['demonstrators'])}"
         " demonstrations"
-        f" (protocols: {protocols}; {objects} objects; sound modes: {', '.join(trained_on['sound_modes'])})"
+        f" (protocols: {protocols}; {objects} objects; sound modes: {', '.join(trained_on['sound_modes'])}"
+        f"{rejected_note})"
     )
 
 

@@ -38,7 +38,8 @@ def read_training_set(dataset_dir: Path) -> tuple[dict[str, Any], dict[str, list
 def trained_on(dataset_manifest: dict[str, Any]) -> dict[str, Any]:
     """What a training set holds, for the agent folder's manifest and the report's rows: the
     demonstrators, whether only successful episodes were kept, the episodes (train + val) and their
-    counts per protocol, object count and sound mode (from the export's `dataset.json`)."""
+    counts per protocol, object count and sound mode, and the rejected lines they hold (from the
+    export's `dataset.json`)."""
     protocols: Counter[str] = Counter()
     agents: Counter[str] = Counter()
     sound_modes: Counter[str] = Counter()
@@ -58,6 +59,7 @@ def trained_on(dataset_manifest: dict[str, Any]) -> dict[str, Any]:
         "protocols": dict(protocols),
         "objects": dict(sorted(objects.items())),
         "sound_modes": dict(sorted(sound_modes.items())),
+        "rejected_lines": sum(split["rejected_turns"] for split in dataset_manifest["splits"].values()),
     }
 
 

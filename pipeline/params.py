@@ -632,6 +632,7 @@ class FinetuneParams:
     demo_first_seed: int = 100000  # far from every evaluation seed
     demo_knows_sound_mode: bool = False  # the demonstrator plans as the student must: before any knock
     demo_slip_rate: float = 0.15  # agent.bayes.slip_rate of the demonstrator under the extended protocol
+    demo_crowded_share: float = 0.25  # of each cell's scenes: crowded ones (up to three look-alikes)
     prompt: str = "finetuned"  # template whose preamble is the system message
     val_fraction: float = 0.1
     lora_rank: int = 16
@@ -649,6 +650,7 @@ class FinetuneParams:
             _at_least(getattr(self, name), 1, name)
         _at_least(self.demo_first_seed, 0, "demo_first_seed")
         _probability(self.demo_slip_rate, "demo_slip_rate")
+        _probability(self.demo_crowded_share, "demo_crowded_share")
         _require(len(self.demo_protocols) > 0, "demo_protocols", "must list at least one protocol")
         _require(
             Protocol.PARAPHRASED not in self.demo_protocols,

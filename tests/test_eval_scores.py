@@ -304,6 +304,9 @@ def test_every_finetuned_row_says_how_its_agent_was_trained(index):
         " 2, 3, 4 objects;"
         " sound modes: distinct, indistinct)"
     )
+    assert fine_tuned_training({**trained_on, "rejected_lines": 91}) == (
+        f"{how[:-1]}; 91 rejected lines, no loss on them)"
+    )
     rows = [
         _row("paper-finetuned-distinct", 1, success=True),
         _row("extended-finetuned-distinct", 1, success=True),

@@ -53,6 +53,8 @@ def test_the_loss_falls_and_everything_is_written(trained: tuple[Path, dict]) ->
     trained_on = manifest["trained_on"]
     assert trained_on["episodes"] == 12 == sum(trained_on["sound_modes"].values())
     assert sum(trained_on["protocols"].values()) == 12 == sum(trained_on["objects"].values())
+    rejected = sum(split["rejected_turns"] for split in dataset["splits"].values())
+    assert trained_on["rejected_lines"] == rejected
     assert serving(manifest) == Serving("chat", dataset["prompt"]["name"], dataset["prompt"]["sha256"])
     written = json.loads((folder / "finetune.json").read_text())
     assert written["steps"] == 24 and not any("seconds" in key or "per_s" in key for key in written)
