@@ -147,6 +147,14 @@ def test_a_model_served_under_an_alias_is_checked_through_agent_folder(agent_fol
         build_agent(parse_agent_spec("openai:my-agent"), paper_setup(wrong))
 
 
+def test_a_grammar_constrained_served_agent_warns(agent_folder: Path) -> None:
+    """The in-process agent decodes unconstrained: +grammar makes the served one another agent."""
+    params = AgentParams(cache=False, openai=OpenAIParams(mode="chat"))
+    with pytest.warns(AgentPairingWarning, match=r"configured with \+grammar .*drop \+grammar") as caught:
+        build_agent(parse_agent_spec(f"{served_spec(agent_folder)}+grammar"), paper_setup(params))
+    assert "mode 'completion'" not in str(caught[0].message)  # the mode and prompt are right
+
+
 def test_agent_folder_must_name_an_agent_folder(tmp_path: Path) -> None:
     params = AgentParams(cache=False, openai=OpenAIParams(mode="chat", agent_folder=tmp_path))
     with pytest.raises(NotAnAgentFolder, match=f"{tmp_path} is not a fine-tuned agent folder"):

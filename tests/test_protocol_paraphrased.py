@@ -24,6 +24,7 @@ from benchmarks.common import every_skill_script
 from pipeline.agent.observers import EpisodeEvents
 from pipeline.agent.planners.outcomes import vocabulary_sentences
 from pipeline.agent.spec import build_agent, parse_agent_spec
+from pipeline.cli import main
 from pipeline.episodes.episode import run_episode
 from pipeline.episodes.runtime import EpisodeRuntime
 from pipeline.episodes.spec import EpisodeSpec
@@ -176,6 +177,20 @@ def test_planners_under_paraphrased_are_an_error(tmp_path: Path):
         build_agent(parse_agent_spec("bayes"), setup)
     with pytest.raises(ValueError, match="run bayes and sound_rule under 'extended'"):
         setup.materials_heard("The knock sounds glassy.")  # what sound_rule reads each knock by
+
+
+@pytest.mark.parametrize("command", ["generate", "episode"])
+@pytest.mark.parametrize("planner", ["bayes", "sound_rule", "random"])
+def test_a_planner_under_paraphrased_is_refused_before_anything_runs(
+    command: str, planner: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+):
+    out = tmp_path / ("out" if command == "generate" else "episode.mcap")
+    seed = ["--episodes", "1"] if command == "generate" else ["--seed", "1"]
+    arguments = ["--agent", planner, "--protocol", "paraphrased", "--sound-mode", "distinct", *seed]
+    status = main(["--params", str(REPO_ROOT / "params.yaml"), command, *arguments, "--out", str(out)])
+    assert status == 2 and not out.exists()
+    error = capsys.readouterr().err
+    assert f"--agent {planner} under --protocol paraphrased" in error and "under 'extended'" in error
 
 
 def perceivers(sound_mode: str, weight_mode: str, seed: int = 3) -> tuple[Perceiver, Perceiver]:

@@ -1,6 +1,7 @@
 """A fine-tuned agent served by an OpenAI-compatible server (`openai:<model>`): which agent folder it
 serves, and a warning when it is asked in another mode or with another prompt template than it was
-trained with (it then answers unlike the in-process `finetuned` agent).
+trained with, or grammar-constrained (it then answers unlike the in-process `finetuned` agent, which
+decodes unconstrained).
 
 llama.cpp's server names its model by the `--model` path unless `--model_alias` is given, so
 `openai:models/agent/agent.gguf` is recognised by its name; `agent.openai.agent_folder` names the
@@ -19,7 +20,7 @@ from pipeline.params import OpenAIParams
 
 class AgentPairingWarning(UserWarning):
     """An `openai:<model>` agent that serves a fine-tuned agent folder with another mode or prompt
-    template than the folder needs."""
+    template than the folder needs, or with `+grammar`."""
 
 
 def served_agent_folder(model: str, configured: Path | None) -> Path | None:
@@ -33,10 +34,14 @@ def served_agent_folder(model: str, configured: Path | None) -> Path | None:
     return None
 
 
-def mispairings(needs: Serving, mode: str, template: PromptTemplate, protocol: str) -> list[str]:
-    """What of the configured mode and prompt template differs from what the agent needs, each with
-    the parameter to set."""
+def mispairings(
+    needs: Serving, mode: str, template: PromptTemplate, protocol: str, grammar: bool = False
+) -> list[str]:
+    """What of the configured mode, prompt template and grammar differs from what the agent needs,
+    each with the parameter to set."""
     found = []
+    if grammar:
+        found.append("+grammar (the in-process agent decodes unconstrained: drop +grammar)")
     if mode != needs.mode:
         found.append(f"mode {mode!r} (set agent.openai.mode: {needs.mode})")
     if template.sha256 != needs.prompt_sha256:
@@ -52,15 +57,17 @@ def mispairings(needs: Serving, mode: str, template: PromptTemplate, protocol: s
     return found
 
 
-def check_pairing(model: str, params: OpenAIParams, template: PromptTemplate, protocol: str) -> None:
+def check_pairing(
+    model: str, params: OpenAIParams, template: PromptTemplate, protocol: str, grammar: bool = False
+) -> None:
     """Warn (`AgentPairingWarning`) when `openai:<model>` serves a fine-tuned agent folder with another
     mode (`params.mode`) or prompt template (`template`, of protocol `protocol`) than the folder
-    needs. A model that serves no agent folder is not checked."""
+    needs, or grammar-constrained (`grammar`). A model that serves no agent folder is not checked."""
     folder = served_agent_folder(model, params.agent_folder)
     if folder is None:
         return
     needs = serving(read_manifest(folder))
-    found = mispairings(needs, params.mode, template, protocol)
+    found = mispairings(needs, params.mode, template, protocol, grammar)
     if found:
         warnings.warn(
             f"openai:{model} serves the fine-tuned agent of {folder}, which needs mode {needs.mode!r} and "

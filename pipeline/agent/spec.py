@@ -125,10 +125,12 @@ def _openai(spec: AgentSpec, params: AgentParams) -> Backend:
 
 def _openai_agent(spec: AgentSpec, setup: AgentSetup) -> Agent:
     """An `openai:<model>` agent; one that serves a fine-tuned agent folder with another mode or prompt
-    than the folder needs warns (`pipeline.agent.serving.AgentPairingWarning`)."""
+    than the folder needs, or with +grammar, warns (`pipeline.agent.serving.AgentPairingWarning`)."""
     from pipeline.agent.serving import check_pairing
 
-    check_pairing(str(spec.argument), setup.params.openai, setup.prompt, str(setup.rules.name))
+    check_pairing(
+        str(spec.argument), setup.params.openai, setup.prompt, str(setup.rules.name), grammar=spec.grammar
+    )
     return _llm(_openai)(spec, setup)
 
 

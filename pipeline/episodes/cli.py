@@ -13,6 +13,7 @@ from pipeline.paths import EPISODES_DIR
 from pipeline.types import EpisodeObserver, EpisodeOutcome, Protocol, SoundMode
 
 if TYPE_CHECKING:
+    from pipeline.agent.spec import AgentSpec
     from pipeline.episodes.runtime import EpisodeRuntime
     from pipeline.episodes.spec import EpisodeSpec
 
@@ -94,6 +95,18 @@ def register(sub: argparse._SubParsersAction) -> None:
     generate.set_defaults(handler=run_generate)
 
 
+def runnable_agent(text: str, protocol: Protocol) -> AgentSpec:
+    """The agent of `--agent`, refused before anything is built when it cannot run here or, a
+    planner, cannot read `protocol`'s sentences (the held-out wording)."""
+    from pipeline.agent.spec import PLANNER_KINDS, parse_agent_spec
+    from pipeline.protocols.paraphrased import NO_PLANNERS
+
+    agent = parse_agent_spec(text, runnable=True)
+    if protocol is Protocol.PARAPHRASED and agent.kind in PLANNER_KINDS:
+        raise ValueError(f"--agent {agent.text} under --protocol {protocol}: {NO_PLANNERS}")
+    return agent
+
+
 def outcome_summary(outcome: EpisodeOutcome) -> dict[str, object]:
     """The JSON line `matcha episode` ends with."""
     fields = ("success", "rounds", "invalid_commands", "actions", "target", "picked", "end_reason", "error")
@@ -137,20 +150,15 @@ def record_episode(
 def run_episode_command(args: argparse.Namespace, params: Params) -> int:
     """Handler of `matcha episode`: 0 when the episode completed (successfully or not), 1 on error."""
     from pipeline.agent.observers import TranscriptPrinter
-    from pipeline.agent.spec import parse_agent_spec
     from pipeline.episodes.episode import run_episode
     from pipeline.episodes.runtime import EpisodeRuntime
     from pipeline.episodes.spec import EpisodeSpec
 
-    agent = parse_agent_spec(args.agent, runnable=True)  # a usage error, before anything is built
+    protocol = Protocol(args.protocol)
+    agent = runnable_agent(args.agent, protocol)  # a usage error, before anything is built
     if args.out is not None:
         refuse_to_overwrite(args.out, args.force, "nothing was run")
-    spec = EpisodeSpec(
-        agent=agent,
-        sound_mode=SoundMode(args.sound_mode),
-        seed=args.seed,
-        protocol=Protocol(args.protocol),
-    )
+    spec = EpisodeSpec(agent=agent, sound_mode=SoundMode(args.sound_mode), seed=args.seed, protocol=protocol)
     runtime = EpisodeRuntime(params, render=args.out is not None)
     printer = TranscriptPrinter(turn_line=runtime.protocol(spec.protocol).chat.turn_line)
     if args.out is None:
@@ -168,15 +176,14 @@ def run_generate(args: argparse.Namespace, params: Params) -> int:
 
     prepare_worker_environment(RENDERING_ENVIRONMENT)  # before anything imports numpy, mujoco or OpenGL
 
-    from pipeline.agent.spec import parse_agent_spec
     from pipeline.episodes.generate import GeneratePlan, generate_setting
     from pipeline.episodes.spec import EpisodeSpec, setting_name
 
-    agent = parse_agent_spec(args.agent, runnable=True)
+    mode, protocol = SoundMode(args.sound_mode), Protocol(args.protocol)
+    agent = runnable_agent(args.agent, protocol)
     defaults = params.generate
     episodes = defaults.episodes if args.episodes is None else args.episodes
     first_seed = defaults.first_seed if args.first_seed is None else args.first_seed
-    mode, protocol = SoundMode(args.sound_mode), Protocol(args.protocol)
     plan = GeneratePlan(
         specs=[EpisodeSpec(agent, mode, first_seed + i, protocol) for i in range(episodes)],
         workers=args.workers or defaults.workers,
