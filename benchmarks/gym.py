@@ -40,7 +40,7 @@ from pipeline.params import load_params
 from pipeline.record.writer import McapRecorder
 from pipeline.types import ClipPool, SoundMode
 
-DEMONSTRATION_EPISODES = 900  # finetune.demo_episodes (150) × demo_objects (3) × sound modes (2)
+DEMONSTRATION_EPISODES = 900  # finetune.demo_episodes (50) × 18 cells (finetune/demonstrations.py)
 
 
 def lines_for(names: list[str]) -> list[str]:

@@ -31,6 +31,7 @@ from pipeline.params import FinetuneParams, as_plain
 
 # every attention and MLP projection of the adapted decoder layers
 LORA_TARGETS = ("q_proj", "k_proj", "v_proj", "o_proj", "gate_proj", "up_proj", "down_proj")
+ADAPTER_CONFIG = "adapter_config.json"  # what peft's save_pretrained writes beside the weights
 
 
 @dataclass
@@ -69,9 +70,10 @@ def evaluate(model: Any, examples: list[Example], batch_size: int, pad_id: int) 
     """Mean loss and token accuracy over the assistant tokens of `examples` (teacher forcing)."""
     total_loss = correct = counted = 0.0
     model.eval()
+    by_length = sorted(examples, key=lambda example: len(example.ids))  # batches of like lengths pad less
     with torch.no_grad():
-        for start in range(0, len(examples), batch_size):
-            loss, right, count = assistant_loss(model, collate(examples[start : start + batch_size], pad_id))
+        for start in range(0, len(by_length), batch_size):
+            loss, right, count = assistant_loss(model, collate(by_length[start : start + batch_size], pad_id))
             total_loss, correct, counted = (
                 total_loss + float(loss),
                 correct + float(right),
@@ -195,6 +197,16 @@ def run_finetune(
     return FinetuneResult(metrics, curve, timing)
 
 
+def sort_target_modules(config_path: Path) -> None:
+    """Sort the `target_modules` of a saved adapter config. peft keeps them in a set and writes
+    them in its iteration order, which changes with the process's string hashing, so two runs
+    would write different bytes."""
+    config = json.loads(config_path.read_text(encoding="utf-8"))
+    if isinstance(config.get("target_modules"), list):
+        config["target_modules"] = sorted(config["target_modules"])
+    config_path.write_text(json.dumps(config, indent=2), encoding="utf-8")
+
+
 def _write_agent_folder(
     model: Any, manifest: dict[str, Any], out_dir: Path, base: Any, base_path: Path
 ) -> None:
@@ -203,5 +215,6 @@ def _write_agent_folder(
     with folder_written_atomically(out_dir) as staging:
         # the embeddings are never trained: saying so spares peft its look for the base's config on the Hub
         model.save_pretrained(str(staging), save_embedding_layers=False)
+        sort_target_modules(staging / ADAPTER_CONFIG)
         write_merged_gguf(base, base_path, merged_tensors(model), staging / AGENT_GGUF)
         write_manifest(staging, manifest)

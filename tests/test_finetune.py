@@ -5,6 +5,9 @@ nothing but agent folders."""
 from __future__ import annotations
 
 import json
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -25,8 +28,21 @@ from pipeline.types import Protocol
 PAPER = protocol_rules(Protocol.PAPER, ProtocolsParams())
 
 # a few steps on a handful of conversations: enough to learn the commands, small enough for 2 cores
-TINY = FinetuneParams(
-    epochs=4, batch_size=2, learning_rate=0.01, warmup_steps=1, lora_rank=8, lora_layers=6, threads=2
+TINY_FIELDS = {
+    "epochs": 4,
+    "batch_size": 2,
+    "learning_rate": 0.01,
+    "warmup_steps": 1,
+    "lora_rank": 8,
+    "lora_layers": 6,
+    "threads": 2,
+}
+TINY = FinetuneParams(**TINY_FIELDS)
+SECOND_RUN = (  # the fine-tune in a process of its own, whose string hashing differs from this one's
+    "import json, sys; from pathlib import Path; from finetune.train import run_finetune;"
+    " from pipeline.params import FinetuneParams; dataset, out = map(Path, sys.argv[1:3]);"
+    " run_finetune(dataset, out / 'agent', out / 'finetune.json', out / 'plots',"
+    " FinetuneParams(**json.loads(sys.argv[3])), seed=7)"
 )
 UNSEEN = ("blue block on the left", "blue block on the right", "green block")  # not a trained scene
 
@@ -56,6 +72,8 @@ def test_the_loss_falls_and_everything_is_written(trained: tuple[Path, dict]) ->
     rejected = sum(split["rejected_turns"] for split in dataset["splits"].values())
     assert trained_on["rejected_lines"] == rejected
     assert serving(manifest) == Serving("chat", dataset["prompt"]["name"], dataset["prompt"]["sha256"])
+    adapter = json.loads((folder / "agent" / "adapter_config.json").read_text())
+    assert adapter["target_modules"] == sorted(adapter["target_modules"])  # not a set's hash order
     written = json.loads((folder / "finetune.json").read_text())
     assert written["steps"] == 24 and not any("seconds" in key or "per_s" in key for key in written)
     assert (folder / "plots" / "finetune_loss.png").stat().st_size > 0
@@ -115,11 +133,19 @@ def test_the_gguf_holds_the_merged_weights_in_llama_cpp_layout(trained: tuple[Pa
 def test_a_second_run_on_the_same_machine_writes_the_same_agent_byte_for_byte(
     trained: tuple[Path, dict],
 ) -> None:
-    """Adapter, merged GGUF and manifest are the same bytes when the fine-tune runs again with the
-    same data, parameters and seed."""
+    """Adapter, merged GGUF and manifest are the same bytes when the fine-tune runs again, in another
+    process, with the same data, parameters and seed."""
     folder, _ = trained
     again = folder / "again"
-    run_finetune(folder / "dataset", again / "agent", again / "finetune.json", again / "plots", TINY, seed=7)
+    hashing = {**os.environ, "PYTHONHASHSEED": "1"}  # sets of strings iterate in another order
+    second = subprocess.run(
+        [sys.executable, "-c", SECOND_RUN, str(folder / "dataset"), str(again), json.dumps(TINY_FIELDS)],
+        env=hashing,
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert second.returncode == 0, second.stderr
     first, second = (
         sorted(p.relative_to(root) for p in root.rglob("*") if p.is_file())
         for root in (folder / "agent", again / "agent")
