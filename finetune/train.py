@@ -31,7 +31,6 @@ from pipeline.params import FinetuneParams, as_plain
 
 # every attention and MLP projection of the adapted decoder layers
 LORA_TARGETS = ("q_proj", "k_proj", "v_proj", "o_proj", "gate_proj", "up_proj", "down_proj")
-ADAPTER_CONFIG = "adapter_config.json"  # what peft's save_pretrained writes beside the weights
 
 
 @dataclass
@@ -212,9 +211,11 @@ def _write_agent_folder(
 ) -> None:
     """Save adapter, merged GGUF (from `base`, the parsed `base_path`) and agent.json under a
     temporary name, then replace `out_dir` (ours)."""
+    from peft.utils import CONFIG_NAME  # the adapter config's file name
+
     with folder_written_atomically(out_dir) as staging:
         # the embeddings are never trained: saying so spares peft its look for the base's config on the Hub
         model.save_pretrained(str(staging), save_embedding_layers=False)
-        sort_target_modules(staging / ADAPTER_CONFIG)
+        sort_target_modules(staging / CONFIG_NAME)
         write_merged_gguf(base, base_path, merged_tensors(model), staging / AGENT_GGUF)
         write_manifest(staging, manifest)

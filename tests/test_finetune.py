@@ -138,14 +138,14 @@ def test_a_second_run_on_the_same_machine_writes_the_same_agent_byte_for_byte(
     folder, _ = trained
     again = folder / "again"
     hashing = {**os.environ, "PYTHONHASHSEED": "1"}  # sets of strings iterate in another order
-    second = subprocess.run(
+    rerun = subprocess.run(
         [sys.executable, "-c", SECOND_RUN, str(folder / "dataset"), str(again), json.dumps(TINY_FIELDS)],
         env=hashing,
         capture_output=True,
         text=True,
         check=False,
     )
-    assert second.returncode == 0, second.stderr
+    assert rerun.returncode == 0, rerun.stderr
     first, second = (
         sorted(p.relative_to(root) for p in root.rglob("*") if p.is_file())
         for root in (folder / "agent", again / "agent")
