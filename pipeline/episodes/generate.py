@@ -19,7 +19,7 @@ from pipeline.agent.spec import agent_model_files
 from pipeline.atomic import write_atomically
 from pipeline.episodes.episode import code_version
 from pipeline.episodes.job import EpisodeWorkerFactory
-from pipeline.episodes.lock import FolderBusy, folder_lock
+from pipeline.episodes.lock import FolderBusy, LockUnusable, folder_lock
 from pipeline.episodes.output import (
     OutputConflict,
     clean_partials,
@@ -144,7 +144,7 @@ def generate_setting(
             for note in lock_notes:
                 _say(note)
             return _generate_locked(plan, params, out_dir, setting, executor)
-    except FolderBusy as busy:
+    except (FolderBusy, LockUnusable) as busy:
         _say(str(busy))
         return CONFLICT_STATUS
 
