@@ -31,9 +31,7 @@ def _race(folder: str, attempts: int, refusals: multiprocessing.Queue) -> None:
 def test_racing_runs_are_always_told_who_holds_the_lock(tmp_path):
     refusals: multiprocessing.Queue = multiprocessing.Queue()
     context = multiprocessing.get_context("fork")
-    racers = [
-        context.Process(target=_race, args=(str(tmp_path), RACE_ATTEMPTS, refusals)) for _ in range(3)
-    ]
+    racers = [context.Process(target=_race, args=(str(tmp_path), RACE_ATTEMPTS, refusals)) for _ in range(3)]
     for racer in racers:
         racer.start()
     busy, taken, finished = [], 0, 0
@@ -54,9 +52,11 @@ def test_racing_runs_are_always_told_who_holds_the_lock(tmp_path):
 
 def test_a_refusal_names_the_live_holder_and_leaves_nothing_behind(tmp_path):
     with folder_lock(tmp_path):
-        with pytest.raises(FolderBusy, match=f"pid {os.getpid()} on {socket.gethostname()}"):
-            with folder_lock(tmp_path):
-                pass
+        with (
+            pytest.raises(FolderBusy, match=f"pid {os.getpid()} on {socket.gethostname()}"),
+            folder_lock(tmp_path),
+        ):
+            pass
         assert [p.name for p in tmp_path.iterdir()] == [LOCK_FILE]
     assert list(tmp_path.iterdir()) == []
 
@@ -64,7 +64,9 @@ def test_a_refusal_names_the_live_holder_and_leaves_nothing_behind(tmp_path):
 def test_a_dead_holders_lock_is_taken_over_and_named(tmp_path):
     gone = subprocess.Popen([sys.executable, "-c", "pass"])
     gone.wait()
-    (tmp_path / LOCK_FILE).write_text(json.dumps({"pid": gone.pid, "host": socket.gethostname(), "started": "x"}))
+    (tmp_path / LOCK_FILE).write_text(
+        json.dumps({"pid": gone.pid, "host": socket.gethostname(), "started": "x"})
+    )
     with folder_lock(tmp_path) as notes:
         assert json.loads((tmp_path / LOCK_FILE).read_text())["pid"] == os.getpid()
     assert notes == [
@@ -79,23 +81,20 @@ def test_a_lock_path_that_links_outside_is_refused_and_the_target_untouched(tmp_
     folder.mkdir()
     outside.write_text("keep me")
     (folder / LOCK_FILE).symlink_to(outside)
-    with pytest.raises(LockUnusable, match=r"is a symbolic link .*nothing was changed"):
-        with folder_lock(folder):
-            pass
+    with pytest.raises(LockUnusable, match=r"is a symbolic link .*nothing was changed"), folder_lock(folder):
+        pass
     assert outside.read_text() == "keep me"
     assert [p.name for p in folder.iterdir()] == [LOCK_FILE]
 
 
 def test_a_symlink_loop_at_the_lock_path_is_a_named_error(tmp_path):
     (tmp_path / LOCK_FILE).symlink_to(tmp_path / LOCK_FILE)
-    with pytest.raises(LockUnusable, match=f"{LOCK_FILE} is a symbolic link"):
-        with folder_lock(tmp_path):
-            pass
+    with pytest.raises(LockUnusable, match=f"{LOCK_FILE} is a symbolic link"), folder_lock(tmp_path):
+        pass
 
 
 def test_a_folder_at_the_lock_path_is_a_named_error(tmp_path):
     (tmp_path / LOCK_FILE).mkdir()
-    with pytest.raises(LockUnusable, match=f"{LOCK_FILE} is a folder"):
-        with folder_lock(tmp_path):
-            pass
+    with pytest.raises(LockUnusable, match=f"{LOCK_FILE} is a folder"), folder_lock(tmp_path):
+        pass
     assert [p.name for p in tmp_path.iterdir()] == [LOCK_FILE]
