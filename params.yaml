@@ -21,8 +21,10 @@ audio:
     base_url: https://raw.githubusercontent.com/xf-zhao/Matcha-agent   # a clip's URL: <base_url>/<commit>/<release path>
     cache: null                               # folder the fetched clips are kept in; null: $MATCHA_AUDIO_CACHE, else
                                               # the user cache folder (~/.cache/matcha-pipeline/ycb_impact_sounds)
-    timeout_s: 30                             # seconds without an answer before a request fails
-    retries: 2                                # further tries of a failed download (1 s, then 2 s apart)
+    timeout_s: 30                             # deadline of each try of one clip (connect, ask, the whole file),
+                                              # not per read; a clip longer than the manifest's size is cut there
+    retries: 2                                # further tries of a failed download (1 s, then 2 s apart): a clip
+                                              # costs at most (retries + 1) x timeout_s + 3 s = 93 s
 
 split:
   val_fraction: 0.15
@@ -115,7 +117,9 @@ agent:
     # worst case per LLM call, so per episode, against a server that never answers (or trickles):
     # (retries + 1) x timeout_s + backoff_s x (2^retries - 1) = 3 x 15 + 1 + 2 = 48 s; after
     # generate.stop_after_failures such episodes in a row the setting stops. A reply of HTTP 429/5xx
-    # may make a retry wait for the server's Retry-After instead (at most 30 s).
+    # may make a retry wait for the server's Retry-After instead (at most 30 s). A reply longer than its
+    # max_tokens allows (256 characters a token; its body 64 KiB + 6 bytes a character) is cut there and
+    # refused, never cached.
     grammar_field: grammar                # request field for +grammar: grammar (llama.cpp), guided_grammar (vLLM)
     agent_folder: null                    # the fine-tuned agent folder (models/agent) the server serves, if its
                                           # model is not named .../agent.gguf: warns when mode or prompt do not

@@ -6,11 +6,12 @@ with scripted_server() as (url, script):
 
 from __future__ import annotations
 
+import contextlib
 import json
 import socket
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
@@ -78,24 +79,17 @@ def completion_reply(text: str) -> dict:
 
 
 @contextmanager
-def trickling_server(part: str = "headers", interval_s: float = 1.0) -> Iterator[str]:
-    """A hostile server on 127.0.0.1 that answers every request one byte per `interval_s`, for ever:
-    its status line and headers (`part="headers"`) or, after them, its body (`part="body"`).
-    Yields its base URL; the server stops (closing every connection) on exit."""
+def raw_server(answer: Callable[[socket.socket, threading.Event], None]) -> Iterator[str]:
+    """A server on 127.0.0.1 that calls `answer(connection, stop)` in a thread of its own for every
+    connection, after reading the request (small: one JSON body). Yields its base URL; on exit `stop`
+    is set, which `answer` must heed, and the server stops."""
     listener = socket.create_server(("127.0.0.1", 0))
     stop = threading.Event()
-    head = b"HTTP/1.1 200 OK\r\nContent-Type: application/json\r\nContent-Length: 1000000\r\n\r\n"
 
-    def answer(connection: socket.socket) -> None:
-        with connection:
-            connection.recv(65536)  # the request (small: one JSON body)
-            try:
-                if part == "body":
-                    connection.sendall(head)
-                while not stop.wait(interval_s):
-                    connection.sendall(b"H" if part == "headers" else b" ")
-            except OSError:
-                pass  # the client gave up
+    def handle(connection: socket.socket) -> None:
+        with connection, contextlib.suppress(OSError):  # OSError: the client gave up
+            connection.recv(65536)
+            answer(connection, stop)
 
     def serve() -> None:
         listener.settimeout(0.1)
@@ -106,7 +100,7 @@ def trickling_server(part: str = "headers", interval_s: float = 1.0) -> Iterator
                 continue
             except OSError:
                 return
-            threading.Thread(target=answer, args=(connection,), daemon=True).start()
+            threading.Thread(target=handle, args=(connection,), daemon=True).start()
 
     thread = threading.Thread(target=serve, daemon=True)
     thread.start()
@@ -116,3 +110,51 @@ def trickling_server(part: str = "headers", interval_s: float = 1.0) -> Iterator
         stop.set()
         thread.join()
         listener.close()
+
+
+@contextmanager
+def trickling_server(part: str = "headers", interval_s: float = 1.0) -> Iterator[str]:
+    """A hostile server on 127.0.0.1 that answers every request one byte per `interval_s`, for ever:
+    its status line and headers (`part="headers"`) or, after them, its body (`part="body"`).
+    Yields its base URL; the server stops (closing every connection) on exit."""
+    head = b"HTTP/1.1 200 OK\r\nContent-Type: application/json\r\nContent-Length: 1000000\r\n\r\n"
+
+    def answer(connection: socket.socket, stop: threading.Event) -> None:
+        if part == "body":
+            connection.sendall(head)
+        while not stop.wait(interval_s):
+            connection.sendall(b"H" if part == "headers" else b" ")
+
+    with raw_server(answer) as url:
+        yield url
+
+
+GIB = 2**30
+
+
+@dataclass
+class Flood:
+    """What a flooding server sent: bytes of body per connection, in order."""
+
+    sent: list[int] = field(default_factory=list)
+
+
+@contextmanager
+def flooding_server(gives_up_after: int = 32 * 2**20) -> Iterator[tuple[str, Flood]]:
+    """A server that ignores max_tokens: every reply claims a 1 GiB completion (`Content-Length`) and
+    sends its text as fast as the client reads, until the client hangs up or `gives_up_after` bytes
+    (then it closes the connection, so that a client reading it all ends too)."""
+    flood = Flood()
+    prefix = b'{"choices": [{"text": "'
+    head = f"HTTP/1.1 200 OK\r\nContent-Type: application/json\r\nContent-Length: {GIB}\r\n\r\n"
+
+    def answer(connection: socket.socket, stop: threading.Event) -> None:
+        flood.sent.append(0)
+        connection.sendall(head.encode() + prefix)
+        flood.sent[-1] = len(prefix)
+        while flood.sent[-1] < gives_up_after and not stop.is_set():
+            connection.sendall(b"a" * 2**16)
+            flood.sent[-1] += 2**16
+
+    with raw_server(answer) as url:
+        yield url, flood

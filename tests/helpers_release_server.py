@@ -3,6 +3,7 @@ is at the pinned commit (`<commit>/Sound/resources/<material>/train/Clip_N.wav`)
 
     with serve_release(release_copy(tmp_path / "www", release, shared_clips)) as server:
         server.corrupt.add(path); server.drops[path] = 1   # path: f"{commit}/{clip.release}"
+        server.endless.add(path); server.trickles.add(path)
         fetch = FetchParams(base_url=server.url, cache=tmp_path / "cache", retries=0)
 """
 
@@ -19,6 +20,9 @@ from pathlib import Path
 from urllib.parse import unquote, urlsplit
 
 from pipeline.audio.release import Release, ReleaseClip
+
+ENDLESS_GIVES_UP_BYTES = 64 * 2**20  # an endless file ends here, so that a client that reads it all ends too
+TRICKLE_INTERVAL_S = 0.05
 
 
 def release_copy(root: Path, release: Release, clips_folder: Path) -> Path:
@@ -43,6 +47,10 @@ class ReleaseServer:
     requests: Counter[str] = field(default_factory=Counter)  # GET requests per served path
     corrupt: set[str] = field(default_factory=set)  # served with one byte changed
     drops: Counter[str] = field(default_factory=Counter)  # times left to drop the connection mid-file
+    endless: set[str] = field(default_factory=set)  # the file, then zeros until the client hangs up
+    trickles: set[str] = field(default_factory=set)  # the file one byte per TRICKLE_INTERVAL_S
+    sent: Counter[str] = field(default_factory=Counter)  # bytes written per served path
+    stopped: threading.Event = field(default_factory=threading.Event)  # set when the server stops
 
 
 class ReleaseHandler(BaseHTTPRequestHandler):
@@ -61,14 +69,32 @@ class ReleaseHandler(BaseHTTPRequestHandler):
             data[len(data) // 2] ^= 0xFF
         self.send_response(200)
         self.send_header("Content-Type", "audio/wav")
-        self.send_header("Content-Length", str(len(data)))
+        if path not in state.endless:  # else the body ends when the connection does (HTTP/1.0)
+            self.send_header("Content-Length", str(len(data)))
         self.end_headers()
-        if state.drops[path] > 0:
-            state.drops[path] -= 1
-            self.wfile.write(data[: len(data) // 2])  # then the connection closes: half a file
-            self.close_connection = True
-            return
+        try:
+            if state.drops[path] > 0:
+                state.drops[path] -= 1
+                self.send(state, path, data[: len(data) // 2])  # then the connection closes: half a file
+            elif path in state.endless:
+                self.send(state, path, data)
+                while state.sent[path] < ENDLESS_GIVES_UP_BYTES and not state.stopped.is_set():
+                    self.send(state, path, bytes(2**16))
+            elif path in state.trickles:
+                for byte in data:
+                    if state.stopped.wait(TRICKLE_INTERVAL_S):
+                        break
+                    self.send(state, path, bytes([byte]))
+            else:
+                self.send(state, path, data)
+        except (BrokenPipeError, ConnectionResetError):
+            pass  # the client hung up
+        self.close_connection = True
+
+    def send(self, state: ReleaseServer, path: str, data: bytes) -> None:
         self.wfile.write(data)
+        self.wfile.flush()
+        state.sent[path] += len(data)
 
     def log_message(self, format: str, *args: object) -> None:
         """Quiet: the tests count requests instead."""
@@ -85,6 +111,7 @@ def serve_release(root: Path) -> Iterator[ReleaseServer]:
     try:
         yield state
     finally:
+        state.stopped.set()  # ends the endless and trickling answers
         httpd.shutdown()
         httpd.server_close()
         thread.join()

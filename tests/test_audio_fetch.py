@@ -18,7 +18,8 @@ import pytest
 import soundfile as sf
 import yaml
 from helpers_audio import knock, project_params, write_source
-from helpers_release_server import release_copy, serve_release, served_path
+from helpers_deadline import finishes_within
+from helpers_release_server import ENDLESS_GIVES_UP_BYTES, release_copy, serve_release, served_path
 
 from benchmarks.workspace import REPO_ROOT, copy_repo, merge, run_dvc
 from pipeline.audio.fetch import CACHE_ENV, FetchError, cache_root, fetch_release
@@ -187,12 +188,32 @@ def test_a_dropped_connection_is_retried(server, tmp_path):
     assert file_sha256(folder / DROPPED.path) == DROPPED.sha256
 
 
+def test_a_server_sending_more_than_the_manifests_size_is_cut_there_and_nothing_is_kept(server, tmp_path):
+    first = RELEASE.clips[0]
+    server.endless.add(served_path(RELEASE, first))  # the clip, then zeros without end
+    with pytest.raises(FetchError, match=rf"the server sent more than the manifest's {first.size} bytes"):
+        fetch_release(RELEASE, fetch_params(server, tmp_path))
+    # the client hung up at the manifest's size (what was sent past it is what the sockets buffered)
+    assert server.sent[served_path(RELEASE, first)] < ENDLESS_GIVES_UP_BYTES / 2
+    assert every_file(tmp_path / "cache") == {}
+
+
+def test_a_server_that_trickles_a_file_is_cut_at_the_deadline_of_one_try(server, tmp_path):
+    server.trickles.add(served_path(RELEASE, RELEASE.clips[0]))  # a byte every 50 ms: no read waits 1 s
+    fetch = fetch_params(server, tmp_path, timeout_s=1.0)
+    raised, seconds = finishes_within(10, lambda: fetch_release(RELEASE, fetch))
+    assert isinstance(raised, FetchError), raised
+    assert "not all of it within 1 s (audio.fetch.timeout_s, the deadline of one try)" in str(raised)
+    assert seconds < 1.0 + 2
+    assert every_file(tmp_path / "cache") == {}
+
+
 def test_offline_is_an_error_naming_the_url_and_the_local_copy_way(tmp_path):
     with socket.socket() as probe:  # a port nothing listens on
         probe.bind(("127.0.0.1", 0))
         closed = f"http://127.0.0.1:{probe.getsockname()[1]}"
     fetch = FetchParams(base_url=closed, cache=tmp_path / "cache", retries=0, timeout_s=5)
-    with pytest.raises(FetchError, match=r"ConnectionError") as caught:
+    with pytest.raises(FetchError, match=r"cannot connect \(ConnectError") as caught:
         fetch_release(RELEASE, fetch)
     message = str(caught.value)
     assert f"could not fetch {RELEASE.url(closed, RELEASE.clips[0])}" in message

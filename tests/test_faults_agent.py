@@ -6,17 +6,18 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-import threading
-import time
+import tracemalloc
 from pathlib import Path
 
 import pytest
-from helpers_llm_server import completion_reply, scripted_server, trickling_server
+from helpers_deadline import finishes_within
+from helpers_llm_server import completion_reply, flooding_server, scripted_server, trickling_server
 
 from benchmarks.workspace import REPO_ROOT
-from pipeline.agent.backends.base import CompletionRequest, LLMBackendError, LLMServerDown
+from pipeline.agent.backends.base import CompletionRequest, LLMBackendError, LLMServerDown, ReplyTooLong
 from pipeline.agent.backends.cache import CachedBackend
-from pipeline.agent.backends.openai_server import OpenAIBackend
+from pipeline.agent.backends.openai_server import MalformedAPIKey, OpenAIBackend, reply_bounds
+from pipeline.cli import main
 from pipeline.params import load_params
 
 REQUEST = CompletionRequest(prompt="Human: hi\nAI:", max_tokens=16, seed=3)
@@ -90,24 +91,6 @@ def test_an_hf_folder_asking_to_run_its_code_is_refused_even_when_stdin_says_yes
 
 
 # ---- 4. a whole-request deadline -----------------------------------------------------------------
-def finishes_within(seconds: float, call) -> tuple[BaseException | None, float]:
-    """Run `call` in a thread; (what it raised, its duration). Fails if it still runs after `seconds`."""
-    raised: list[BaseException | None] = [None]
-
-    def run() -> None:
-        try:
-            call()
-        except BaseException as error:
-            raised[0] = error
-
-    started = time.monotonic()
-    worker = threading.Thread(target=run, daemon=True)
-    worker.start()
-    worker.join(seconds)
-    assert not worker.is_alive(), f"still waiting for the server after {seconds} s"
-    return raised[0], time.monotonic() - started
-
-
 @pytest.mark.parametrize("part", ["headers", "body"])
 def test_a_server_that_trickles_one_byte_a_second_is_cut_at_the_request_deadline(part):
     with trickling_server(part, interval_s=0.3) as url:
@@ -177,3 +160,74 @@ def test_server_error_bodies_are_quoted_with_control_characters_visible(status):
     message = str(caught.value)
     assert not any(ord(c) < 32 or 0x7F <= ord(c) < 0xA0 for c in message), repr(message)
     assert "\\x1b[2J" in message and "\\x07" in message
+
+
+# ---- 5. a reply longer than its max_tokens allows is cut, named and never cached -------------------
+def test_a_server_that_sends_a_gibibyte_is_cut_at_the_reply_bound_and_nothing_is_cached(tmp_path):
+    _, max_bytes = reply_bounds(REQUEST.max_tokens)
+    with flooding_server() as (url, flood):
+        cached = CachedBackend(backend(url, retries=2), tmp_path / "cache")
+        tracemalloc.start()
+        try:
+            raised, _ = finishes_within(10, lambda: cached.complete(REQUEST))
+            _, peak = tracemalloc.get_traced_memory()
+        finally:
+            tracemalloc.stop()
+    assert isinstance(raised, ReplyTooLong), raised
+    assert f"sent more than the {max_bytes} bytes a reply for max_tokens=16 may have" in str(raised)
+    assert len(str(raised)) < 500
+    assert peak < 8 * 2**20, f"{peak} bytes held while reading a reply bound to {max_bytes}"
+    assert len(flood.sent) == 1, "a reply too long was asked again"
+    assert not (tmp_path / "cache").exists() or not list((tmp_path / "cache").rglob("*"))
+
+
+def test_an_answer_of_more_characters_than_max_tokens_allow_is_named_and_never_cached(tmp_path):
+    characters, _ = reply_bounds(REQUEST.max_tokens)
+    with scripted_server() as (url, script):
+        script.default = (200, completion_reply("a" * (characters + 1)), 0.0)
+        cached = CachedBackend(backend(url), tmp_path / "cache")
+        too_long = rf"an answer of {characters + 1} characters, more than the {characters}"
+        with pytest.raises(ReplyTooLong, match=too_long) as caught:
+            cached.complete(REQUEST)
+    assert len(str(caught.value)) < 500
+    assert not list((tmp_path / "cache").rglob("*.json"))
+
+
+# ---- 6. an API key a header cannot carry is refused before any request, and never shown ------------
+SECRET = "sk-live-abcdef123456"
+MALFORMED_KEYS = [
+    (SECRET + "\n", "ends with a line break"),
+    (SECRET + "\r\n", "ends with a line break"),
+    (SECRET[:7] + "\r\n" + SECRET[7:], "holds a line break (CR or LF) at character 8"),
+    (SECRET[:7] + " " + SECRET[7:], "holds a space, control or non-ASCII character at character 8"),
+    (SECRET + "é", "holds a space, control or non-ASCII character at character 21"),
+]
+
+
+@pytest.mark.parametrize(("key", "problem"), MALFORMED_KEYS)
+def test_a_malformed_api_key_is_a_named_error_before_any_request_and_never_shown(key, problem):
+    with scripted_server() as (url, script):
+        script.default = (200, completion_reply("robot.touch(red block)"), 0.0)
+        with pytest.raises(MalformedAPIKey) as caught:
+            backend(url, api_key=key).complete(REQUEST)
+        assert script.requests == []
+    message = str(caught.value)
+    assert message.startswith(f"OPENAI_API_KEY {problem}") and "the key is not shown" in message
+    assert SECRET[:7] not in message and SECRET[7:] not in message
+
+
+def test_matcha_episode_refuses_a_malformed_key_before_anything_runs(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("OPENAI_API_KEY", SECRET + "\n")
+    out = tmp_path / "episode.mcap"
+    arguments = ["--protocol", "paper", "--agent", "openai:m", "--sound-mode", "distinct", "--seed", "1"]
+    status = main(["--params", str(REPO_ROOT / "params.yaml"), "episode", *arguments, "--out", str(out)])
+    captured = capsys.readouterr()
+    assert status == 2 and "matcha episode: error: OPENAI_API_KEY ends with a line break" in captured.err
+    assert SECRET not in captured.out + captured.err
+    assert not out.exists()
+
+
+def test_a_server_url_holding_a_password_is_refused_without_showing_it():
+    with pytest.raises(ValueError, match=r"holds a user name or password") as caught:
+        backend(f"http://user:{SECRET}@127.0.0.1:9/v1")
+    assert SECRET not in str(caught.value)

@@ -60,6 +60,7 @@ class AgentKind:
     argument_required: bool = False
     grammar: bool = False  # may be constrained with +grammar
     runs_here: bool = True  # False: the agent lives outside the project (`matcha episode` cannot run it)
+    check: Callable[[], None] | None = None  # what must hold before one is built (raises saying why)
 
     def usage(self, name: str) -> str:
         if self.argument is None:
@@ -134,6 +135,13 @@ def _openai_agent(spec: AgentSpec, setup: AgentSetup) -> Agent:
     return _llm(_openai)(spec, setup)
 
 
+def _check_openai_key() -> None:
+    """Refuse an OPENAI_API_KEY that a header cannot carry before anything runs (the key never shown)."""
+    from pipeline.agent.backends.openai_server import api_key_from_environment
+
+    api_key_from_environment()
+
+
 def _replay(spec: AgentSpec, params: AgentParams) -> Backend:
     from pipeline.agent.backends.replay import ReplayBackend
 
@@ -185,7 +193,9 @@ AGENT_KINDS: dict[str, AgentKind] = {
     "sound_rule": AgentKind(_sound_rule),
     "random": AgentKind(_random),
     "gguf": AgentKind(_llm(_gguf), argument="path", grammar=True),
-    "openai": AgentKind(_openai_agent, argument="model", argument_required=True, grammar=True),
+    "openai": AgentKind(
+        _openai_agent, argument="model", argument_required=True, grammar=True, check=_check_openai_key
+    ),
     "replay": AgentKind(_llm(_replay, cached=False), argument="file", argument_required=True),
     "finetuned": AgentKind(_fine_tuned),  # agent.hf.model_dir
     "hf": AgentKind(_fine_tuned, argument="dir", argument_required=True),
@@ -202,8 +212,9 @@ def valid_agents() -> str:
 def parse_agent_spec(text: str, *, runnable: bool = False) -> AgentSpec:
     """Read `<kind>[:<argument>][+grammar]`; an invalid spec is an error saying what is valid.
 
-    `runnable=True` also refuses a kind that lives outside the project (`external:<name>`), for the
-    commands that would have to build the agent.
+    `runnable=True` also refuses a kind that lives outside the project (`external:<name>`), and runs
+    the kind's `check` (an OPENAI_API_KEY a header cannot carry), for the commands that would have
+    to build the agent.
     """
     body, grammar = text.strip(), False
     if body.endswith(GRAMMAR_SUFFIX):
@@ -223,6 +234,8 @@ def parse_agent_spec(text: str, *, runnable: bool = False) -> AgentSpec:
     spec = AgentSpec(text=text.strip(), kind=name, argument=argument or None, grammar=grammar)
     if runnable and not kind.runs_here:
         raise ValueError(external_refusal(spec))
+    if runnable and kind.check is not None:
+        kind.check()
     return spec
 
 

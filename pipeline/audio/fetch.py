@@ -2,7 +2,10 @@
 
 pooch downloads each file to a temporary name beside its final one, checks its sha256 against the
 release manifest and only then moves it into place, retrying a failed download; a clip already in
-the cache with the right sha256 is not downloaded again.
+the cache with the right sha256 is not downloaded again. Each try of a file is one request with one
+deadline for all of it (`audio.fetch.timeout_s`, `pipeline.http_deadline`), so a server that trickles
+cannot hold the fetch, and reads no more than the manifest's size of the clip, so a server that
+sends more costs neither memory nor disk.
 """
 
 from __future__ import annotations
@@ -13,13 +16,14 @@ import os
 from collections.abc import Iterator
 from pathlib import Path
 
+import httpcore
 import pooch
-import requests
 from tqdm import tqdm
 
 from pipeline.audio.release import RELEASE_MANIFEST, Release, ReleaseClip
 from pipeline.audio.sources import visible_files
 from pipeline.digests import file_sha256
+from pipeline.http_deadline import NO_ANSWER_ERRORS, DeadlineClient, ResponseTooLarge
 from pipeline.params import FetchParams
 
 CACHE_ENV = "MATCHA_AUDIO_CACHE"
@@ -31,6 +35,38 @@ LOCAL_COPY = (
 
 class FetchError(RuntimeError):
     """A release clip that could not be fetched or verified; the message names the URL or file."""
+
+
+class DownloadFailed(ValueError):
+    """One try of one download that failed, saying why (a ValueError: pooch tries again)."""
+
+
+class ClipDownloader:
+    """pooch's downloader of one clip: one request within `timeout_s`, at most the clip's manifest size."""
+
+    def __init__(self, client: DeadlineClient, clip: ReleaseClip, timeout_s: float) -> None:
+        self.client = client
+        self.clip = clip
+        self.timeout_s = timeout_s
+
+    def __call__(self, url: str, output_file: str, pooch_instance: object) -> None:
+        """Write the clip at `url` to `output_file`; DownloadFailed saying why it could not."""
+        try:
+            response = self.client.request("GET", url, self.timeout_s, max_bytes=self.clip.size)
+        except ResponseTooLarge as error:
+            raise DownloadFailed(
+                f"the server sent more than the manifest's {self.clip.size} bytes (HTTP {error.status}); "
+                "reading stopped there"
+            ) from None
+        except httpcore.TimeoutException:
+            raise DownloadFailed(
+                f"not all of it within {self.timeout_s:g} s (audio.fetch.timeout_s, the deadline of one try)"
+            ) from None
+        except NO_ANSWER_ERRORS as error:
+            raise DownloadFailed(f"cannot connect ({type(error).__name__}: {error})") from None
+        if response.status != 200:
+            raise DownloadFailed(f"the server answered HTTP {response.status} {response.reason}")
+        Path(output_file).write_bytes(response.content)
 
 
 def cache_root(fetch: FetchParams) -> Path:
@@ -101,24 +137,22 @@ def download(release: Release, clips: list[ReleaseClip], folder: Path, fetch: Fe
         retry_if_failed=fetch.retries,
         allow_updates=False,  # a clip with other bytes is never overwritten (is_cached reports it)
     )
-    downloader = pooch.HTTPDownloader(timeout=fetch.timeout_s)
+    client = DeadlineClient(fetch.base_url, {})
     total = sum(clip.size for clip in clips)
     label = f"fetching {len(clips)} clip(s) of {release.repository}@{release.commit[:7]}"
     with quiet(pooch.get_logger()), tqdm(total=total, desc=label, unit="B", unit_scale=True) as progress:
         for clip in clips:
             try:
-                cache.fetch(clip.path, downloader=downloader)
-            except (requests.RequestException, ValueError) as error:
+                cache.fetch(clip.path, downloader=ClipDownloader(client, clip, fetch.timeout_s))
+            except ValueError as error:
                 raise FetchError(failure(release, clip, urls[clip.path], error, fetch.retries)) from None
             progress.update(clip.size)
 
 
-def failure(release: Release, clip: ReleaseClip, url: str, error: Exception, retries: int) -> str:
+def failure(release: Release, clip: ReleaseClip, url: str, error: ValueError, retries: int) -> str:
     """What went wrong with one download, what was expected, and how to do without the network."""
-    if isinstance(error, requests.HTTPError) and error.response is not None:
-        what = f"the server answered HTTP {error.response.status_code} {error.response.reason}"
-    elif isinstance(error, requests.RequestException):
-        what = f"{type(error).__name__}: {error}"
+    if isinstance(error, DownloadFailed):
+        what = str(error)
     else:  # pooch's hash check
         what = f"the downloaded bytes are not the release's: {error}"
     return (

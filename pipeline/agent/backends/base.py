@@ -17,6 +17,11 @@ class MalformedReply(LLMBackendError):
     """
 
 
+class ReplyTooLong(MalformedReply):
+    """A reply longer than its request allows (a server that ignores `max_tokens`): reading stopped at
+    the bound, nothing of it is kept or cached, and the message quotes a few words at most."""
+
+
 class LLMServerDown(LLMBackendError):
     """The server never answered (refused connections, deadlines): every attempt failed without a
     complete reply.

@@ -4,9 +4,12 @@ Completion mode (as the paper) posts to `/completions`, chat mode to `/chat/comp
 has one deadline for the whole request (`agent.openai.timeout_s`, `http_deadline`), so a server that
 trickles its answer cannot hold an episode for ever. Transient failures (HTTP 429, 5xx, deadlines,
 refused connections) are retried with exponential backoff; when no attempt got a complete reply the
-error is `LLMServerDown`. A reply that is not an answer of the expected shape is a `MalformedReply`.
-The API key is sent as a header only and never appears in errors, records or `repr`; what the server
-sends back is quoted in errors with its control characters made visible.
+error is `LLMServerDown`. A reply that is not an answer of the expected shape is a `MalformedReply`;
+one longer than its `max_tokens` allows (in bytes of the HTTP body, in characters of the answer) is a
+`ReplyTooLong`, read no further than the bound. The API key is sent as a header only and never
+appears in errors, records or `repr`; a key that cannot be sent as it is (a line break, a space) is
+a `MalformedAPIKey` before any request, naming the variable, not the key. What the server sends back
+is quoted in errors with its control characters made visible.
 """
 
 from __future__ import annotations
@@ -14,6 +17,7 @@ from __future__ import annotations
 import json
 import os
 import time
+import urllib.parse
 from typing import Any
 
 import httpcore
@@ -24,14 +28,60 @@ from pipeline.agent.backends.base import (
     LLMBackendError,
     LLMServerDown,
     MalformedReply,
+    ReplyTooLong,
 )
-from pipeline.agent.backends.http_deadline import NO_ANSWER_ERRORS, DeadlineClient
+from pipeline.http_deadline import NO_ANSWER_ERRORS, BoundedResponse, DeadlineClient, ResponseTooLarge
 from pipeline.params import OpenAIParams
 from pipeline.printable import excerpt
 
 MODES = ("completion", "chat")
 QUOTED_CHARACTERS = 300  # of a server's reply, in an error message
 RETRY_AFTER_CAP_S = 30.0
+API_KEY_VARIABLE = "OPENAI_API_KEY"
+# the longest answer a server that honours max_tokens can send: no tokenizer's token spells more
+# characters than this; the reply's JSON holds the answer escaped (\uXXXX: 6 bytes a character) and
+# an envelope (ids, usage, finish reason) of a few hundred bytes
+CHARACTERS_PER_TOKEN = 256
+JSON_BYTES_PER_CHARACTER = 6
+REPLY_ENVELOPE_BYTES = 64 * 1024
+
+
+class MalformedAPIKey(ValueError):
+    """An API key that cannot be sent as it is (a line break, a space, a control or non-ASCII
+    character): the message says what and where, never the key."""
+
+
+def checked_api_key(key: str | None) -> str | None:
+    """`key` (None when empty) if an Authorization header can carry it as it is; else a
+    MalformedAPIKey that shows none of it."""
+    if not key:
+        return None
+    bad = [index for index, character in enumerate(key) if not "!" <= character <= "~"]
+    if not bad:
+        return key
+    first, hint = bad[0], ""
+    if set(key[first:]) <= {"\r", "\n"}:
+        problem = "ends with a line break (as `cat key.txt` leaves it)"
+        hint = '. Set it without one, e.g. export OPENAI_API_KEY="$(cat key.txt)"'
+    elif key[first] in "\r\n":
+        problem = f"holds a line break (CR or LF) at character {first + 1}"
+    else:
+        problem = f"holds a space, control or non-ASCII character at character {first + 1}"
+    raise MalformedAPIKey(
+        f"{API_KEY_VARIABLE} {problem}: an HTTP header cannot carry it, so nothing was sent and the key "
+        f"is not shown{hint}"
+    )
+
+
+def api_key_from_environment() -> str | None:
+    """OPENAI_API_KEY, checked (`checked_api_key`); None when it is not set."""
+    return checked_api_key(os.environ.get(API_KEY_VARIABLE))
+
+
+def reply_bounds(max_tokens: int) -> tuple[int, int]:
+    """The most characters of answer and bytes of reply body a request for `max_tokens` may get."""
+    characters = max_tokens * CHARACTERS_PER_TOKEN
+    return characters, REPLY_ENVELOPE_BYTES + JSON_BYTES_PER_CHARACTER * characters
 
 
 class OpenAIBackend:
@@ -55,6 +105,13 @@ class OpenAIBackend:
             raise ValueError(f"agent.openai.mode must be one of {', '.join(MODES)}, not {mode!r}")
         if not model:
             raise ValueError("openai agent spec needs a model name: openai:<model>")
+        api_key = checked_api_key(api_key)
+        if "@" in urllib.parse.urlsplit(base_url).netloc:
+            raise ValueError(
+                "the server's URL (OPENAI_BASE_URL or agent.openai.base_url) holds a user name or password "
+                "(user:password@host): this client sends none, and the URL is recorded with every "
+                "episode; give the key in OPENAI_API_KEY instead (the URL is not shown)"
+            )
         self.model = model
         self.mode = mode
         self.base_url = base_url.rstrip("/")
@@ -63,7 +120,7 @@ class OpenAIBackend:
         self.backoff_s = float(backoff_s)
         self.grammar_field = grammar_field
         self.request_settings: dict[str, Any] = {"grammar_field": grammar_field}
-        headers = {"Authorization": f"Bearer {api_key}"} if api_key else {}
+        headers = {"Accept": "application/json"} | ({"Authorization": f"Bearer {api_key}"} if api_key else {})
         self._client = DeadlineClient(self.base_url, headers)
         self.timeout_s = float(timeout_s)
 
@@ -76,7 +133,7 @@ class OpenAIBackend:
         return cls(
             model,
             base_url=base_url,
-            api_key=os.environ.get("OPENAI_API_KEY"),
+            api_key=os.environ.get(API_KEY_VARIABLE),
             mode=openai_params.mode,
             timeout_s=openai_params.timeout_s,
             retries=openai_params.retries,
@@ -120,8 +177,9 @@ class OpenAIBackend:
     def complete(self, request: CompletionRequest) -> Completion:
         """One completion; retries transient failures, then raises LLMBackendError saying why
         (LLMServerDown when no attempt got a complete reply, MalformedReply for a reply of the wrong
-        shape)."""
+        shape, its ReplyTooLong for one longer than `request.max_tokens` allows)."""
         url, body = self._body(request)
+        max_characters, max_bytes = reply_bounds(request.max_tokens)
         attempts = self.retries + 1
         problem = "no attempt made"
         replied = False
@@ -129,7 +187,13 @@ class OpenAIBackend:
         for attempt in range(attempts):
             delay = self.backoff_s * 2**attempt
             try:
-                response = self._client.post_json(url, body, self.timeout_s)
+                response = self._client.post_json(url, body, self.timeout_s, max_bytes)
+            except ResponseTooLarge as error:
+                raise ReplyTooLong(
+                    f"server {url} sent more than the {max_bytes} bytes a reply for max_tokens="
+                    f"{request.max_tokens} may have (HTTP {error.status}; a server that ignores "
+                    "max_tokens?): reading stopped there, nothing of it was kept"
+                ) from None
             except httpcore.TimeoutException:
                 problem = f"no complete answer within {self.timeout_s:g} s (agent.openai.timeout_s)"
             except NO_ANSWER_ERRORS as error:
@@ -146,7 +210,7 @@ class OpenAIBackend:
                         f"HTTP {response.status}: {excerpt(text, QUOTED_CHARACTERS)}"
                     )
                 else:
-                    return self._completion(text, url, time.perf_counter() - started)
+                    return self._completion(text, url, time.perf_counter() - started, max_characters)
             if attempt + 1 < attempts:
                 time.sleep(delay)
         error_class = LLMBackendError if replied else LLMServerDown
@@ -156,7 +220,7 @@ class OpenAIBackend:
             "Check that it is running, or set OPENAI_BASE_URL / agent.openai.base_url"
         )
 
-    def _completion(self, text: str, url: str, latency_s: float) -> Completion:
+    def _completion(self, text: str, url: str, latency_s: float, max_characters: int) -> Completion:
         try:
             answer, usage = _answer_and_usage(json.loads(text), self.mode)
         except (ValueError, MalformedReply) as error:
@@ -164,6 +228,12 @@ class OpenAIBackend:
             raise MalformedReply(
                 f"server {url} sent a malformed reply, {reason}: {excerpt(text, QUOTED_CHARACTERS)}"
             ) from None
+        if len(answer) > max_characters:
+            raise ReplyTooLong(
+                f"server {url} sent an answer of {len(answer)} characters, more than the {max_characters} "
+                f"its max_tokens allows ({CHARACTERS_PER_TOKEN} a token; a server that ignores max_tokens?): "
+                f"not kept. It begins {excerpt(answer, 60)}"
+            )
         return Completion(
             text=answer,
             latency_s=latency_s,
@@ -202,7 +272,7 @@ def _shown(value: Any) -> str:
     return f"{excerpt(repr(value), 60)} ({type(value).__name__})"
 
 
-def _retry_after(response: httpcore.Response) -> float:
+def _retry_after(response: BoundedResponse) -> float:
     """The server's Retry-After seconds (capped at 30 s), or 0."""
     for name, value in response.headers:
         if name.lower() == b"retry-after":

@@ -1,9 +1,12 @@
-"""HTTP with one deadline for the whole request: connecting, sending, the headers and the body.
+"""HTTP with one deadline for the whole request (connecting, sending, the headers and the body) and a
+bound on the body's length.
 
 A per-read timeout never fires on a server that trickles its answer a byte at a time. Here every
 network operation of a request gets at most the time left until the request's deadline, so a
-request ends by then whatever the server does. httpcore (the transport under httpx) with a network
-backend that enforces the deadline; proxies come from the environment as httpx takes them.
+request ends by then whatever the server does; and the body is read only up to the caller's bound,
+so a server that sends without end costs no more memory than that. httpcore (the transport under
+httpx) with a network backend that enforces the deadline; proxies come from the environment as
+httpx takes them. Used by the LLM client and the fetch of the release's clips.
 """
 
 from __future__ import annotations
@@ -13,7 +16,8 @@ import ssl
 import time
 import urllib.parse
 import urllib.request
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass
 from typing import Any
 
 import httpcore
@@ -109,30 +113,78 @@ def environment_proxy(url: str) -> httpcore.Proxy | None:
     return httpcore.Proxy(proxy if "://" in proxy else f"http://{proxy}")
 
 
+class ResponseTooLarge(Exception):
+    """A response whose body is longer than the caller's bound: reading stopped there (the connection
+    is closed, nothing more is read)."""
+
+    def __init__(self, status: int, max_bytes: int) -> None:
+        super().__init__(f"the body of the HTTP {status} response is longer than {max_bytes} bytes")
+        self.status = status
+        self.max_bytes = max_bytes
+
+
+@dataclass(frozen=True)
+class BoundedResponse:
+    """A whole response whose body was at most the bound it was read with."""
+
+    status: int
+    reason: str
+    headers: list[tuple[bytes, bytes]]
+    content: bytes
+
+
+def _read_at_most(chunks: Iterator[bytes], max_bytes: int, status: int) -> bytes:
+    """The body of `chunks`; ResponseTooLarge as soon as it exceeds `max_bytes` (one chunk past it
+    at most is held)."""
+    body = bytearray()
+    for chunk in chunks:
+        body += chunk
+        if len(body) > max_bytes:
+            raise ResponseTooLarge(status, max_bytes)
+    return bytes(body)
+
+
 class DeadlineClient:
-    """POSTs JSON to one server; each request ends within its `seconds`, whatever the server does."""
+    """Requests to one server; each ends within its `seconds` and reads at most its `max_bytes` of
+    body, whatever the server does."""
 
     def __init__(self, base_url: str, headers: dict[str, str]) -> None:
         self._deadline = _Deadline()
-        self._headers = {"Content-Type": "application/json", "Accept": "application/json", **headers}
+        self._headers = headers
         self._pool = httpcore.ConnectionPool(
             network_backend=_DeadlineBackend(self._deadline), proxy=environment_proxy(base_url)
         )
 
-    def post_json(self, url: str, body: Any, seconds: float) -> httpcore.Response:
-        """The server's whole response (status, headers, body) to `body`, within `seconds`.
+    def post_json(self, url: str, body: Any, seconds: float, max_bytes: int) -> BoundedResponse:
+        """The server's whole response to the JSON `body`, within `seconds` (see `request`)."""
+        headers = {"Content-Type": "application/json"}
+        return self.request("POST", url, seconds, max_bytes, json.dumps(body).encode(), headers)
+
+    def request(
+        self,
+        method: str,
+        url: str,
+        seconds: float,
+        max_bytes: int,
+        content: bytes | None = None,
+        headers: dict[str, str] | None = None,
+    ) -> BoundedResponse:
+        """The server's whole response (status, headers, body), within `seconds`.
 
         Raises httpcore.TimeoutException when the deadline passes first, NO_ANSWER_ERRORS when no
-        complete answer came.
+        complete answer came, ResponseTooLarge when the body is longer than `max_bytes`.
         """
         self._deadline.at = time.monotonic() + seconds
         try:
-            return self._pool.request(
-                "POST",
+            with self._pool.stream(
+                method,
                 url,
-                headers=self._headers,
-                content=json.dumps(body).encode(),
+                headers={**self._headers, **(headers or {})},
+                content=content,
                 extensions={"timeout": dict.fromkeys(TIMEOUT_KEYS, seconds)},
-            )
+            ) as response:
+                body = _read_at_most(response.iter_stream(), max_bytes, response.status)
+                reason = response.extensions.get("reason_phrase", b"").decode("ascii", errors="replace")
+                return BoundedResponse(response.status, reason, list(response.headers), body)
         finally:
             self._deadline.at = None
