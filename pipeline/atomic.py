@@ -3,12 +3,14 @@
 Everything is first written under a hidden temporary name of its own beside the target
 (`.<name>.<pid>-<random>.partial`, unique per process and call) and renamed when complete: a killed
 process leaves at most that temporary, two processes writing one target each rename a whole
-result of their own.
+result of their own. Nothing here follows a link: a link where a folder is to be replaced is an
+error, and `temporary_target` names only temporaries of that exact form.
 """
 
 from __future__ import annotations
 
 import os
+import re
 import secrets
 import shutil
 from collections.abc import Iterator
@@ -16,11 +18,28 @@ from contextlib import contextmanager
 from pathlib import Path
 
 TEMPORARY_SUFFIX = ".partial"
+_TEMPORARY_NAME = re.compile(rf"\.(?P<name>.+)\.[0-9]+-[0-9a-f]{{8}}{re.escape(TEMPORARY_SUFFIX)}")
 
 
 def unique_temporary_path(path: Path) -> Path:
     """A hidden name beside `path` that no other process writes: `.<name>.<pid>-<random>.partial`."""
     return path.with_name(f".{path.name}.{os.getpid()}-{secrets.token_hex(4)}{TEMPORARY_SUFFIX}")
+
+
+def temporary_target(path: Path) -> Path | None:
+    """The path a temporary of `unique_temporary_path` stands for; None for any other name."""
+    match = _TEMPORARY_NAME.fullmatch(path.name)
+    return path.with_name(match["name"]) if match else None
+
+
+def plain_file(path: Path) -> bool:
+    """Whether `path` is a regular file itself, not a link to one."""
+    return path.is_file() and not path.is_symlink()
+
+
+def plain_folder(path: Path) -> bool:
+    """Whether `path` is a folder itself, not a link to one."""
+    return path.is_dir() and not path.is_symlink()
 
 
 @contextmanager
@@ -55,8 +74,11 @@ def _created(path: Path) -> int:
 def folder_written_atomically(path: Path) -> Iterator[Path]:
     """A temporary folder to fill in place of the folder `path`; when the block ends, it replaces
     `path` (which must be the caller's own output: it is removed first), and when it raises it is
-    removed, leaving `path` as it was."""
+    removed, leaving `path` as it was. A `path` that is a link or not a folder is a ValueError
+    before anything is written."""
     path = Path(path)
+    if (path.exists() or path.is_symlink()) and not plain_folder(path):
+        raise ValueError(f"{path} is not a folder (a file or a link): it cannot be replaced")
     path.parent.mkdir(parents=True, exist_ok=True)
     temporary = unique_temporary_path(path)
     temporary.mkdir()

@@ -12,6 +12,10 @@ are moved to `.superseded/<UTC time>/`. Recordings that are not ours make the co
 what a killed run left there is cleaned at the start of the next one. A recording counts as
 complete only when every checksum of the file matches and its outcome says so: one that a disk or
 a second run damaged is recorded again.
+
+No link is ever followed: a link named like a recording is not ours (it is never read, and moved
+aside only as the link itself), only regular files with our names are cleaned, and a `.partial`
+or `.superseded` that is a link or a file makes the command refuse, changing nothing.
 """
 
 from __future__ import annotations
@@ -24,7 +28,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-from pipeline.atomic import TEMPORARY_SUFFIX, write_atomically
+from pipeline.atomic import TEMPORARY_SUFFIX, plain_file, plain_folder, temporary_target, write_atomically
 from pipeline.digests import file_sha256, tree_sha256
 from pipeline.episodes.spec import episode_id
 from pipeline.record.reader import DamagedRecording, EpisodeRecord, read_episode
@@ -101,7 +105,10 @@ def _read_checked(path: Path) -> tuple[EpisodeRecord | None, bool]:
 
 def read_recording(path: Path) -> Recording:
     """The setting, seed and completeness an episode file records (read through the recorder's
-    reader, every checksum checked: a damaged file is never complete)."""
+    reader, every checksum checked: a damaged file is never complete). A link is never read: it
+    identifies as nothing."""
+    if path.is_symlink():
+        return Recording(path, None, None, False)
     record, intact = _read_checked(path)
     if record is None:
         return Recording(path, None, None, False, intact)
@@ -150,16 +157,44 @@ def _move_aside(out_dir: Path, paths: list[Path]) -> Path:
     return folder
 
 
+def _check_own_folders(out_dir: Path) -> None:
+    """An OutputConflict unless `.partial` and `.superseded` in `out_dir` are absent or folders
+    themselves: through a link, cleaning or moving aside would reach files outside `out_dir`."""
+    for name in (PARTIAL_DIR, SUPERSEDED_DIR):
+        folder = out_dir / name
+        if (folder.exists() or folder.is_symlink()) and not plain_folder(folder):
+            raise OutputConflict(
+                f"{folder} is {'a link' if folder.is_symlink() else 'not a folder'}, not the folder "
+                f"`matcha generate` makes there; nothing was changed. Remove it or choose another --out"
+            )
+
+
+def _is_our_leftover(path: Path) -> bool:
+    """Whether `path` in an output folder is a temporary of our writers: a regular file named
+    `.<episode>.mcap.<pid>-<random>.partial` or `.generation.json.<pid>-<random>.partial` (or
+    `.<name>.partial`, the name older versions used)."""
+    target = temporary_target(path)
+    if target is not None:
+        name = target.name
+    elif path.name.startswith(".") and path.name.endswith(TEMPORARY_SUFFIX):
+        name = path.name[1 : -len(TEMPORARY_SUFFIX)]
+    else:
+        return False
+    return (name.endswith(EPISODE_SUFFIX) or name == FINGERPRINT_FILE) and plain_file(path)
+
+
 def clean_partials(out_dir: Path) -> None:
-    """Remove what a killed run of ours left: workers' scratch recordings and half-written files."""
+    """Remove what a killed run of ours left: workers' scratch recordings and half-written files
+    (regular files of our names only, never through a link)."""
     partial = out_dir / PARTIAL_DIR
-    for leftover in partial.glob(f"*{EPISODE_SUFFIX}"):
-        leftover.unlink()
-    if partial.is_dir() and not any(partial.iterdir()):
-        partial.rmdir()
-    # `.<name>.<pid>-<random>.partial` (and `.<name>.partial`, the name older versions used)
-    for pattern in (f".*{EPISODE_SUFFIX}*{TEMPORARY_SUFFIX}", f".{FINGERPRINT_FILE}*{TEMPORARY_SUFFIX}"):
-        for leftover in out_dir.glob(pattern):
+    if plain_folder(partial):
+        for leftover in partial.glob(f"*{EPISODE_SUFFIX}"):
+            if plain_file(leftover):
+                leftover.unlink()
+        if not any(partial.iterdir()):
+            partial.rmdir()
+    for leftover in out_dir.glob(".*"):
+        if _is_our_leftover(leftover):
             leftover.unlink()
 
 
@@ -183,9 +218,11 @@ def prepare_output(
 
     Raises OutputConflict, changing nothing, when recordings that are not ours are in the way
     (all of them when the folder has no fingerprint of this setting; else those under a planned
-    episode's name) unless `replace`, which moves them aside. Our stale recordings are moved aside;
-    everything else stays. Then cleans a killed run's partial files and writes the fingerprint.
+    episode's name) unless `replace`, which moves them aside, and when `.partial` or `.superseded`
+    is a link or a file. Our stale recordings are moved aside; everything else stays. Then cleans a
+    killed run's partial files and writes the fingerprint.
     """
+    _check_own_folders(out_dir)
     fingerprint_path = out_dir / FINGERPRINT_FILE
     previous = _read_fingerprint(fingerprint_path)
     # a fingerprint without a setting was written before fingerprints named theirs: the files say

@@ -18,6 +18,9 @@ Splits are the chat export's (by seed): `train` and `validation`. Each shard hol
 `EPISODES_PER_SHARD` episodes; rows are in the order of the episodes (setting, objects, seed), so
 exporting the same recordings twice gives identical files. A damaged recording is named and left
 out (as by `collect`); every file is written under a temporary name and renamed once complete.
+Exporting again into the folder removes only the earlier export's shards that it no longer writes,
+each only if it is still the regular file that export recorded (name and sha256 in `dataset.json`);
+a manifest listing anything but a shard name of ours is refused before anything is written.
 """
 
 from __future__ import annotations
@@ -28,6 +31,8 @@ import io
 import json
 import math
 import os
+import re
+import sys
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import asdict
 from pathlib import Path
@@ -39,7 +44,7 @@ from tqdm import tqdm
 
 from pipeline.agent.prompt import PromptTemplate
 from pipeline.agent.rules import ChatRules
-from pipeline.atomic import unique_temporary_path, write_atomically
+from pipeline.atomic import plain_file, plain_folder, unique_temporary_path, write_atomically
 from pipeline.export.actions import RecordedAction, read_media
 from pipeline.export.conversation import Conversation, conversation_of
 from pipeline.export.dataset import (
@@ -51,6 +56,7 @@ from pipeline.export.dataset import (
     previous_manifest,
 )
 from pipeline.perception.wrench import WRENCH_FIELDS
+from pipeline.printable import printable
 from pipeline.record import topics as t
 from pipeline.record.index import episode_row
 from pipeline.record.metadata import json_field
@@ -67,6 +73,9 @@ READING_COLUMNS = tuple(
     for field in dataclasses.fields(kind)
 )
 WRENCH_COLUMNS = tuple(f"wrench_{name}" for name in WRENCH_FIELDS)
+SHARD_NAME = re.compile(
+    rf"(?:{'|'.join(CONFIGS)})/(?:{'|'.join(SPLIT_NAMES.values())})-[0-9]{{5}}-of-[0-9]{{5}}\.parquet"
+)  # what `shard_names` gives
 
 
 def features() -> dict[str, Any]:
@@ -254,7 +263,7 @@ def write_hf_dataset(
     from datasets.utils.logging import disable_progress_bar
 
     check_output_folder(out_dir, HF_FORMAT)
-    earlier = previous_manifest(out_dir) or {}
+    earlier = earlier_shards(out_dir)
     disable_progress_bar()  # the export shows its own
     schema = features()
     written: dict[str, Path] = {}  # final name → the complete temporary file
@@ -291,8 +300,8 @@ def write_hf_dataset(
     hashes = {name: _sha256(temporary) for name, temporary in written.items()}
     for name, temporary in written.items():
         os.replace(temporary, out_dir / name)
-    for stale in set(earlier.get("files", {})) - set(written):  # shards the earlier export wrote
-        (out_dir / stale).unlink(missing_ok=True)
+    for stale in set(earlier) - set(written):
+        _remove_if_unchanged(out_dir / stale, earlier[stale])
     summaries = {SPLIT_NAMES[name]: SplitSummary.of([c for _, c in pairs]) for name, pairs in splits.items()}
     manifest = {
         "format": HF_FORMAT,
@@ -309,6 +318,42 @@ def write_hf_dataset(
     write_atomically(out_dir / CARD, dataset_card(manifest, data_files, schema))
     write_atomically(out_dir / MANIFEST, json.dumps(manifest, indent=2, sort_keys=True) + "\n")
     return manifest
+
+
+def earlier_shards(out_dir: Path) -> dict[str, str]:
+    """The shards (name → sha256) the earlier export into `out_dir` lists in its manifest.
+
+    A ValueError, before anything is written, when an entry is not a shard name of ours (`../x`,
+    `/abs/x`) or a configuration's folder is a link or a file: writing or removing there would
+    reach outside `out_dir`.
+    """
+    manifest = out_dir / MANIFEST
+    files = (previous_manifest(out_dir) or {}).get("files", {})
+    if not isinstance(files, dict):
+        raise ValueError(f"{manifest}: 'files' is not a table of shards; choose another --out")
+    for name in files:
+        if not SHARD_NAME.fullmatch(str(name)):
+            raise ValueError(
+                f"{manifest} lists {name!r}, which is not a shard `matcha export --format hf` writes; "
+                "nothing was changed. Choose another --out"
+            )
+    for config in CONFIGS:
+        folder = out_dir / config
+        if (folder.exists() or folder.is_symlink()) and not plain_folder(folder):
+            raise ValueError(f"{folder} is a link or a file, not a folder of shards; choose another --out")
+    return files
+
+
+def _remove_if_unchanged(path: Path, sha256: str) -> None:
+    """Remove a shard of the earlier export that this one does not write: only the regular file
+    with the content that export recorded; anything else is named on stderr and kept."""
+    if not (path.exists() or path.is_symlink()):
+        return
+    if plain_file(path) and _sha256(path) == sha256:
+        path.unlink()
+        return
+    note = f"export: kept {path}: the earlier export listed it, but it is not the file that export wrote"
+    print(printable(note), file=sys.stderr)
 
 
 def _sha256(path: Path) -> str:

@@ -4,7 +4,8 @@ The recorder is the project's (`pipeline.record.writer.McapRecorder`), fed by th
 (the environment's observers: scene and metadata, chat turns, skills with their trajectories,
 frames and audio, the outcome), so `matcha index` and `matcha evaluate` score the folder like any
 setting. Each file is `<folder>/<episode id>.mcap` (`<protocol>-external_<agent>-<sound mode>-s<seed>`),
-written under a hidden temporary name and renamed once the episode's outcome is in.
+written under a hidden temporary name and renamed once the episode's outcome is in; a process killed
+mid-episode leaves that file, which `matcha index` counts as the episode, incomplete.
 """
 
 from __future__ import annotations

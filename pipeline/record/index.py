@@ -2,7 +2,9 @@
 
 Re-indexing reuses the rows of files whose size and modification time are unchanged since the
 previous index at the same output path; only new or changed files are read. A damaged file (a
-checksum that does not match) is named on stderr and left out.
+checksum that does not match) is named on stderr and left out, and so is a link that leads out of
+the folder. What a killed writer left (`.<episode>.mcap.<pid>-<random>.partial`, never renamed to
+its episode's name) is indexed as that episode, incomplete: it reads up to the kill.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ from typing import Any
 import pandas as pd
 from tqdm import tqdm
 
-from pipeline.atomic import write_atomically
+from pipeline.atomic import TEMPORARY_SUFFIX, plain_file, temporary_target, write_atomically
 from pipeline.printable import printable
 from pipeline.record import topics as t
 from pipeline.record.metadata import json_field, parse_episode
@@ -188,17 +190,47 @@ def _previous(
     return rows, by_path
 
 
-def recording_files(folder: Path) -> list[Path]:
-    """The episode recordings under `folder`, sorted, outside hidden folders.
-
-    Hidden folders hold what `matcha generate` moved aside (`.superseded`) or is still writing
-    (`.partial`): neither is an episode of the folder's setting.
-    """
+def _outside_hidden_folders(folder: Path, pattern: str) -> list[Path]:
+    """The files under `folder` that match `pattern`, sorted, outside hidden folders."""
     return sorted(
         path
-        for path in Path(folder).rglob("*.mcap")
-        if not any(part.startswith(".") for part in path.relative_to(folder).parts)
+        for path in Path(folder).rglob(pattern)
+        if not any(part.startswith(".") for part in path.relative_to(folder).parts[:-1])
     )
+
+
+def recording_files(folder: Path) -> list[Path]:
+    """The episode recordings under `folder`, sorted, outside hidden folders and hidden files.
+
+    Hidden folders hold what `matcha generate` moved aside (`.superseded`) or is still writing
+    (`.partial`): neither is an episode of the folder's setting. A link that leads out of `folder`
+    is not one either: it is named on stderr and left out.
+    """
+    inside = Path(folder).resolve()
+    files = []
+    for path in _outside_hidden_folders(folder, "*.mcap"):
+        if path.name.startswith("."):
+            continue
+        if not path.resolve().is_relative_to(inside):
+            note = f"skipped {path}: a link to {path.resolve()}, outside {folder}"
+            tqdm.write(printable(note), file=sys.stderr)
+            continue
+        files.append(path)
+    return files
+
+
+def killed_recordings(folder: Path) -> list[Path]:
+    """What a killed writer left under `folder` (outside hidden folders): the temporaries
+    `.<episode>.mcap.<pid>-<random>.partial` of recordings never renamed to `<episode>.mcap`,
+    regular files only."""
+    return [
+        path
+        for path in _outside_hidden_folders(folder, f".*.mcap.*{TEMPORARY_SUFFIX}")
+        if (target := temporary_target(path)) is not None
+        and target.suffix == ".mcap"
+        and not (target.exists() or target.is_symlink())
+        and plain_file(path)
+    ]
 
 
 def build_index(
@@ -214,7 +246,8 @@ def build_index(
     cached_rows, cached_turns = _previous(out, turns_out)
     rows: list[dict[str, Any]] = []
     turn_rows: list[dict[str, Any]] = []
-    files = recording_files(episode_dir)
+    killed = set(killed_recordings(episode_dir))
+    files = sorted([*recording_files(episode_dir), *killed])
     for path in tqdm(files, desc="index", unit="episode", disable=not progress or None):
         stat = path.stat()
         cached = cached_rows.get(str(path))
@@ -227,6 +260,9 @@ def build_index(
                 tqdm.write(printable(f"index: skipped {path}: {error.reason}"), file=sys.stderr)
                 continue
             except ValueError as error:
+                if path in killed:  # killed before it named its episode: nothing to index
+                    tqdm.write(printable(f"index: skipped {path}: {error}"), file=sys.stderr)
+                    continue
                 raise ValueError(f"cannot index {path}: {error}") from error
         rows.append({**row, "file_size": stat.st_size, "file_mtime_ns": stat.st_mtime_ns})
         turn_rows.extend(turns)
