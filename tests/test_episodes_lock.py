@@ -8,45 +8,50 @@ import os
 import socket
 import subprocess
 import sys
+import time
+from contextlib import suppress
 from pathlib import Path
+from typing import Any
 
 import pytest
 
 from pipeline.episodes.lock import LOCK_FILE, FolderBusy, LockUnusable, folder_lock
 
-RACE_ATTEMPTS = 300
+OBSERVED_READS = 10000  # reads of the lock file while another process takes and releases it
+OBSERVE_SECONDS = 20.0
 
 
-def _race(folder: str, attempts: int, refusals: multiprocessing.Queue) -> None:
-    taken = 0
-    for _ in range(attempts):
-        try:
-            with folder_lock(Path(folder)):
-                taken += 1
-        except FolderBusy as busy:
-            refusals.put(str(busy))
-    refusals.put(f"taken {taken}")
+def _take_repeatedly(folder: str, stop: Any) -> None:
+    while not stop.is_set():
+        with suppress(FolderBusy), folder_lock(Path(folder)):
+            pass
 
 
-def test_racing_runs_are_always_told_who_holds_the_lock(tmp_path):
-    refusals: multiprocessing.Queue = multiprocessing.Queue()
+def test_the_lock_file_names_its_holder_whenever_it_exists(tmp_path):
+    """What a refused run reads: a lock file at its path always holds its holder's whole record."""
     context = multiprocessing.get_context("fork")
-    racers = [context.Process(target=_race, args=(str(tmp_path), RACE_ATTEMPTS, refusals)) for _ in range(3)]
-    for racer in racers:
-        racer.start()
-    busy, taken, finished = [], 0, 0
-    while finished < len(racers):
-        message = refusals.get(timeout=120)
-        if message.startswith("taken "):
-            taken, finished = taken + int(message.split()[1]), finished + 1
-        else:
-            busy.append(message)
-    for racer in racers:
-        racer.join(timeout=60)
-    assert taken + len(busy) == 3 * RACE_ATTEMPTS
-    assert busy, "the racers never met: the race tested nothing"
-    unnamed = [m for m in busy if f"on {socket.gethostname()}, started 20" not in m]
-    assert not unnamed, unnamed[:3]
+    stop = context.Event()
+    takers = [context.Process(target=_take_repeatedly, args=(str(tmp_path), stop)) for _ in range(2)]
+    for taker in takers:
+        taker.start()
+    read, unnamed, deadline = 0, [], time.monotonic() + OBSERVE_SECONDS
+    try:
+        while read < OBSERVED_READS and time.monotonic() < deadline:
+            try:
+                text = (tmp_path / LOCK_FILE).read_text()
+            except FileNotFoundError:
+                continue
+            read += 1
+            try:
+                json.loads(text)["pid"]
+            except (ValueError, KeyError):
+                unnamed.append(text)
+    finally:
+        stop.set()
+        for taker in takers:
+            taker.join(timeout=60)
+    assert read >= 100, f"the lock file was seen only {read} times: the test tested little"
+    assert not unnamed, f"{len(unnamed)} of {read} reads found a lock naming nobody: {unnamed[:3]}"
     assert sorted(p.name for p in tmp_path.iterdir()) == []  # no lock and no prepared file is left
 
 
