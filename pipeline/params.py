@@ -3,14 +3,17 @@
 `load_params(path)` reads the file once (at the CLI) and returns a `Params` value that is passed
 down; nothing below reads the file or falls back to defaults of its own. Every default is written
 here once. Unknown keys, wrong types and values out of range are a `ParamsError` naming the file
-and the dotted key (`params.yaml: agent.cach is not a parameter; ...`). YAML anchors and
-aliases are refused (a few lines of them expand into gigabytes), and an error quotes a bad value
-in a few words only.
+and the dotted key (`params.yaml: agent.cach is not a parameter; ...`); a number is finite (no
+`.inf`, no `.nan`). YAML anchors and aliases are refused (a few lines of them expand into
+gigabytes), and so are a key given twice in one mapping, nesting deeper than `MAX_NESTING` and
+integers longer than `MAX_INTEGER_DIGITS` digits: each names the file and the line. An error
+quotes a bad value in a few words only.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 import reprlib
 import types
 import typing
@@ -28,6 +31,9 @@ from pipeline.types import PaperSoundWords, Protocol, SoundMode, WeightMode
 
 DEFAULT_PARAMS = Path("params.yaml")
 QUOTED_KEY_CHARACTERS = 60
+MAX_NESTING = 32  # levels of lists and mappings in a parameter file (params.yaml has 4)
+MAX_INTEGER_DIGITS = 100  # a longer integer in a parameter file is refused before it is converted
+_MERGE_TAG = "tag:yaml.org,2002:merge"
 # how much of a bad value an error message shows: built without expanding the rest of it
 _QUOTE = reprlib.Repr()
 _QUOTE.maxlevel, _QUOTE.maxlist, _QUOTE.maxtuple, _QUOTE.maxdict = 2, 4, 4, 4
@@ -56,11 +62,17 @@ def _probability(value: float, key: str) -> None:
     _require(0.0 <= value <= 1.0, key, f"must be a probability in [0, 1], got {value}")
 
 
+def _finite(value: float, key: str) -> None:
+    _require(not isinstance(value, float) or math.isfinite(value), key, f"must be finite, got {value}")
+
+
 def _positive(value: float, key: str) -> None:
+    _finite(value, key)
     _require(value > 0, key, f"must be greater than 0, got {value}")
 
 
 def _at_least(value: float, low: float, key: str) -> None:
+    _finite(value, key)
     _require(value >= low, key, f"must be at least {low}, got {value}")
 
 
@@ -711,24 +723,72 @@ class Params:
 
 
 # ---- loading --------------------------------------------------------------------------------
-class _NoAliasLoader(yaml.SafeLoader):
-    """PyYAML's safe loader without aliases: a parameter file cannot grow as it is read."""
+class _StrictLoader(yaml.SafeLoader):
+    """PyYAML's safe loader, strict: no aliases (a parameter file cannot grow as it is read), no
+    nesting deeper than `MAX_NESTING`, no key twice in a mapping, no integer of more than
+    `MAX_INTEGER_DIGITS` digits; each refusal is a YAML error marking the line."""
+
+    def __init__(self, stream: str) -> None:
+        super().__init__(stream)
+        self.depth = 0
 
     def compose_node(self, parent: Any, index: Any) -> Any:
         if self.check_event(yaml.AliasEvent):
             raise yaml.composer.ComposerError(
                 None, None, "anchors and aliases (&name, *name) are not allowed", self.peek_event().start_mark
             )
-        return super().compose_node(parent, index)
+        if self.depth >= MAX_NESTING:
+            raise yaml.composer.ComposerError(
+                None, None, f"nested more than {MAX_NESTING} levels deep", self.peek_event().start_mark
+            )
+        self.depth += 1
+        try:
+            return super().compose_node(parent, index)
+        finally:
+            self.depth -= 1
+
+    def construct_mapping(self, node: Any, deep: bool = False) -> Any:
+        first_lines: dict[Any, int] = {}
+        for key_node, _ in node.value:
+            if not isinstance(key_node, yaml.ScalarNode) or key_node.tag == _MERGE_TAG:
+                continue  # a key that is not a scalar is refused by the constructor itself
+            key = self.construct_object(key_node)
+            if key in first_lines:
+                raise yaml.constructor.ConstructorError(
+                    None,
+                    None,
+                    f"duplicate key {_quoted(key)} (first at line {first_lines[key]})",
+                    key_node.start_mark,
+                )
+            first_lines[key] = key_node.start_mark.line + 1
+        return super().construct_mapping(node, deep=deep)
+
+    def construct_yaml_int(self, node: Any) -> int:
+        digits = sum(character.isalnum() for character in node.value)
+        if digits > MAX_INTEGER_DIGITS:
+            raise yaml.constructor.ConstructorError(
+                None, None, f"an integer of {digits} digits (at most {MAX_INTEGER_DIGITS})", node.start_mark
+            )
+        return super().construct_yaml_int(node)
+
+
+_StrictLoader.add_constructor("tag:yaml.org,2002:int", _StrictLoader.construct_yaml_int)
 
 
 def load_params(path: str | Path = DEFAULT_PARAMS) -> Params:
-    """Read and validate the parameter file; any problem is a ParamsError naming the file and key."""
+    """Read and validate the parameter file; any problem is a ParamsError naming the file and key
+    (or the line, for a file that is not UTF-8 or not YAML a parameter file may hold)."""
     path = Path(path)
     if not path.is_file():
         raise ParamsError(f"parameter file {path} not found (run from the repository root or pass --params)")
+    data = path.read_bytes()
     try:
-        document = yaml.load(path.read_text(encoding="utf-8"), Loader=_NoAliasLoader)
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as error:
+        line = data[: error.start].count(b"\n") + 1
+        raise ParamsError(f"{path}: not UTF-8 text (byte 0x{data[error.start]:02x} at line {line})") from None
+    try:
+        document = yaml.load(text, Loader=_StrictLoader)
     except yaml.YAMLError as error:
         mark = getattr(error, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
@@ -828,7 +888,13 @@ def _scalar(hint: Any, value: Any, key: str, source: str) -> Any:
     if hint is float:
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise ParamsError(f"{source}: {key} must be a number, got {_shown(value)}")
-        return float(value)
+        try:
+            number = float(value)
+        except OverflowError:  # an integer beyond any float
+            number = math.inf
+        if not math.isfinite(number):
+            raise ParamsError(f"{source}: {key} must be a finite number, got {_quoted(value)}")
+        return number
     if hint is str:
         if not isinstance(value, str):
             raise ParamsError(f"{source}: {key} must be text, got {_shown(value)}")
