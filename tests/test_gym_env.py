@@ -14,10 +14,12 @@ import gymnasium
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
+from helpers_audio import REPO_PARAMS
 
 import pipeline.gym
 from pipeline.export.actions import read_media
 from pipeline.gym import ENV_ID, RecordEpisode
+from pipeline.gym.env import object_count
 from pipeline.params import load_params
 from pipeline.printable import printable
 from pipeline.protocols import protocol_rules
@@ -228,3 +230,10 @@ def test_misuse_is_refused_with_a_clear_error(root: Path) -> None:
         gymnasium.make(ENV_ID, protocol="papers", root=root)
     with pytest.raises(ValueError, match="objects"):
         gymnasium.make(ENV_ID, objects=7, root=root)
+
+
+@pytest.mark.parametrize("objects", [2.7, "many", True, 7])  # 2.7 was 2, "many" an int() error, True 1
+def test_a_bad_object_count_is_named_with_the_allowed_values(tmp_path: Path, objects: object) -> None:
+    with pytest.raises(ValueError, match=r"^objects must be one of 2, 3, 4 \(a whole number\), got "):
+        gymnasium.make(ENV_ID, objects=objects, root=tmp_path, params=load_params(REPO_PARAMS))
+    assert object_count(np.int64(4)) == 4  # a numpy integer is a whole number

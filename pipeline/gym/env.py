@@ -21,6 +21,7 @@ before it ended (reset or close mid-way) is recorded as incomplete.
 from __future__ import annotations
 
 import dataclasses
+import numbers
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -35,6 +36,7 @@ from pipeline.episodes.runtime import EpisodeRuntime
 from pipeline.episodes.spec import EpisodeSpec
 from pipeline.gym.spaces import ACTION_MAX_CHARACTERS, AnyText, ObservationLayout
 from pipeline.params import Params, load_params
+from pipeline.printable import excerpt
 from pipeline.types import (
     ClipPool,
     EndReason,
@@ -45,6 +47,7 @@ from pipeline.types import (
     SkillResult,
     SoundMode,
 )
+from pipeline.world.scenario import OBJECT_COUNTS
 
 MAX_SEED = 2**31  # seeds drawn by `reset()` without one lie in [0, MAX_SEED)
 
@@ -65,6 +68,15 @@ class _LastSkill(NullObserver):
 
     def on_skill(self, result: SkillResult, feedback: Feedback) -> None:
         self.result, self.feedback = result, feedback
+
+
+def object_count(objects: Any) -> int:
+    """The `objects` argument as a count of objects on the table; anything but a whole number among
+    `OBJECT_COUNTS` (2.7, "many", True) is a ValueError naming the argument and the allowed values."""
+    if isinstance(objects, numbers.Integral) and not isinstance(objects, bool) and objects in OBJECT_COUNTS:
+        return int(objects)
+    allowed = ", ".join(map(str, OBJECT_COUNTS))
+    raise ValueError(f"objects must be one of {allowed} (a whole number), got {excerpt(repr(objects), 40)}")
 
 
 class ChatTabletopEnv(gymnasium.Env[dict[str, Any], str]):
@@ -97,7 +109,7 @@ class ChatTabletopEnv(gymnasium.Env[dict[str, Any], str]):
         self.root = Path(root)
         loaded = params if isinstance(params, Params) else load_params(self._under_root(Path(params)))
         if objects is not None:
-            world = dataclasses.replace(loaded.world, objects=int(objects))
+            world = dataclasses.replace(loaded.world, objects=object_count(objects))
             loaded = dataclasses.replace(loaded, world=world)
         self.protocol = Protocol.parse(str(protocol), "protocol")
         self.sound_mode = SoundMode.parse(str(sound_mode), "sound mode")
