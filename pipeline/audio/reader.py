@@ -18,14 +18,14 @@ from pathlib import Path
 import numpy as np
 import soundfile as sf
 
+from pipeline.files import special_kind
+
 FRAME_SECONDS = 0.010  # frame length of the impact level measure
 BLOCK_FRAMES = 1 << 16  # source frames per block when streaming a file
 LENGTH_UNKNOWN = (0, 0xFFFFFFFF)  # data chunk sizes that streaming writers leave in a RIFF header
 PLAIN_WAVE_FORMATS = (0x0001, 0x0003, 0xFFFE)  # PCM, IEEE float, extensible: block_align bytes per frame
 WHOLE_FILE_SECONDS = 10.0  # `read_impact_window` reads files up to this long whole, as `read_clip` does
 WINDOW_MARGIN_S = 0.05  # audio kept on each side of an impact window, so that resampling it is exact inside
-NOT_REGULAR = {stat.S_ISFIFO: "a FIFO", stat.S_ISSOCK: "a socket", stat.S_ISCHR: "a character device",
-               stat.S_ISBLK: "a block device"}  # fmt: skip
 
 
 class AudioReadError(ValueError):
@@ -118,10 +118,8 @@ def not_a_file(path: Path) -> str | None:
         return f"cannot be read ({error.strerror})"
     if stat.S_ISDIR(mode):
         return "a folder, not an audio file"
-    if not stat.S_ISREG(mode):
-        kind = next((name for test, name in NOT_REGULAR.items() if test(mode)), "a special file")
-        return f"not a regular file ({kind}), so not an audio file"
-    return None
+    kind = special_kind(mode)
+    return None if kind is None else f"not a regular file ({kind}), so not an audio file"
 
 
 def probe(path: Path) -> SourceInfo:

@@ -39,9 +39,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _check_files(paths: list[Path]) -> None:
+    """Refuse a missing path, a folder, a FIFO or a device among `paths`, naming it (none is read)."""
+    from pipeline.record.reader import open_episode_file
+
     for path in paths:
-        if not path.is_file():
-            raise FileNotFoundError(f"episode file {path} not found")
+        open_episode_file(path).close()
 
 
 def browse_command(args: argparse.Namespace, params: object) -> int:

@@ -13,12 +13,13 @@ naming the file.
 from __future__ import annotations
 
 import json
+import os
 import struct
 from collections import Counter
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 from google.protobuf.message import DecodeError
@@ -28,6 +29,7 @@ from mcap.records import Attachment, Channel, Footer, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 from mcap_ros2.decoder import DecoderFactory as Ros2DecoderFactory
 
+from pipeline.files import open_regular
 from pipeline.record import topics as t
 from pipeline.record.checksums import CHUNK_ERRORS, MAGIC, DamagedRecording, check_finished, is_finished
 from pipeline.record.foxglove import turn_from_log
@@ -140,21 +142,30 @@ def _protobuf_class(schema: Schema) -> type:
     return message_factory.GetMessageClass(pool.FindMessageTypeByName(schema.name))
 
 
+def open_episode_file(path: Path) -> BinaryIO:
+    """`path` opened for reading: a missing file is a FileNotFoundError naming it, a folder, a FIFO
+    or a device a `NotARegularFile` saying which (`pipeline.files.open_regular`: never waited on)."""
+    try:
+        return open_regular(path)
+    except FileNotFoundError:
+        raise FileNotFoundError(f"episode file {path} not found") from None
+    except OSError as error:
+        raise ValueError(f"episode file {path} cannot be read ({error.strerror})") from None
+
+
 def read_episode(
     path: Path | str, topics: Iterable[str] | None = SUMMARY_TOPICS, *, check: bool = True
 ) -> EpisodeRecord:
     """Metadata, attachments and decoded messages of `topics` (None: every topic).
 
-    A missing file is a FileNotFoundError, a file that is not MCAP a ValueError, a damaged one a
-    DamagedRecording; all name it. `check=False` skips the checksums of a finished file (to learn
-    what a damaged file claims to be).
+    A missing file is a FileNotFoundError, a file that is not MCAP a ValueError (a folder, a FIFO
+    or a device a `NotARegularFile`, never read), a damaged one a DamagedRecording; all name it.
+    `check=False` skips the checksums of a finished file (to learn what a damaged file claims to be).
     """
     path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"episode file {path} not found")
     wanted = None if topics is None else set(topics)
-    size = path.stat().st_size
-    with path.open("rb") as stream:
+    with open_episode_file(path) as stream:
+        size = os.fstat(stream.fileno()).st_size
         if stream.read(len(MAGIC)) != MAGIC:
             what = "it is empty" if size == 0 else "it does not start with the MCAP magic bytes"
             raise ValueError(f"{path} is not an MCAP file ({what})")
