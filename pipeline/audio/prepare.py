@@ -71,6 +71,17 @@ class ClipWindow:
     frames: int
 
 
+def seconds_beside(seconds: float, limit: float, decimals: int) -> str:
+    """`seconds` printed with `decimals` decimals, or as many more as keep it on its side of `limit`:
+    a clip of 0.39998 s is not "0.400 s long, shorter than 0.4 s"."""
+    side = (seconds > limit) - (seconds < limit)
+    for places in range(decimals, 17):
+        text = f"{seconds:.{places}f}"
+        if (float(text) > limit) - (float(text) < limit) == side:
+            return text
+    return repr(seconds)
+
+
 def clip_windows(clip: SourceClip, info: SourceInfo, audio: AudioParams) -> list[ClipWindow]:
     """The whole file as one clip, or one clip per impact when it is longer than `max_clip_seconds`."""
     if info.seconds <= audio.max_clip_seconds:
@@ -79,7 +90,8 @@ def clip_windows(clip: SourceClip, info: SourceInfo, audio: AudioParams) -> list
     if not impacts:
         raise AudioReadError(
             clip.path,
-            f"{info.seconds:.1f} s long (more than audio.max_clip_seconds={audio.max_clip_seconds}) and "
+            f"{seconds_beside(info.seconds, audio.max_clip_seconds, 1)} s long (more than "
+            f"audio.max_clip_seconds={audio.max_clip_seconds}) and "
             f"no impact found in it (no 10 ms frame {audio.onsets.rise_db} dB above the ones before it "
             f"and louder than audio.silent_below_db={audio.silent_below_db})",
         )
@@ -125,8 +137,8 @@ def check_length(clip: SourceClip, info: SourceInfo, min_seconds: float) -> None
     if info.seconds < min_seconds:
         raise AudioReadError(
             clip.path,
-            f"{info.frames} frame(s) ({info.seconds:.3f} s) long, shorter than the classifier's window "
-            f"(train.clip_seconds={min_seconds} s)",
+            f"{info.frames} frame(s) ({seconds_beside(info.seconds, min_seconds, 3)} s) long, shorter than "
+            f"the classifier's window (train.clip_seconds={min_seconds} s)",
         )
 
 
