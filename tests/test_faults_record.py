@@ -178,6 +178,7 @@ def test_show_prints_the_scene_list_of_the_instruction(
 
 # ---- escape sequences in recorded text ----------------------------------------
 HOSTILE = "\x1b[2J\x1b]0;owned\x07\x1b]8;;http://evil.example\x1b\\click\x1b]8;;\x1b\\\r\x9b\u202e"
+LITERAL = " :thumbs_up: :smile: [bold]not bold[/bold]"  # Rich's emoji codes and markup, as text
 
 
 def has_control_characters(text: str) -> bool:
@@ -189,14 +190,15 @@ def has_control_characters(text: str) -> bool:
 
 @pytest.fixture(scope="module")
 def hostile(tmp_path_factory: pytest.TempPathFactory, episode: EpisodeEvents) -> Path:
-    """The episode with terminal escape sequences in every chat line and in its model name."""
+    """The episode with terminal escape sequences, emoji codes and console markup in every chat
+    line, in its model name and in its file name."""
     events = tuple(
-        (name, (dataclasses.replace(arguments[0], text=arguments[0].text + HOSTILE),))
+        (name, (dataclasses.replace(arguments[0], text=arguments[0].text + HOSTILE + LITERAL),))
         if name == "on_turn"
         else (name, arguments)
-        for name, arguments in episode.relabelled(**{"model": f"model{HOSTILE}"}).events
+        for name, arguments in episode.relabelled(**{"model": f"model{HOSTILE}{LITERAL}"}).events
     )
-    path = tmp_path_factory.mktemp("hostile") / "hostile.mcap"
+    path = tmp_path_factory.mktemp("hostile") / "hostile:thumbs_up:.mcap"
     with McapRecorder(path) as recorder:
         EpisodeEvents(events).replay(recorder)
     return path
@@ -208,6 +210,15 @@ def test_show_prints_escape_sequences_visibly(hostile: Path, capsys, monkeypatch
     out = capsys.readouterr().out
     assert not has_control_characters(out), repr(out[:500])
     assert "\\x1b[2J\\x1b]0;owned\\x07" in out and "\\u202e" in out
+
+
+def test_show_prints_emoji_codes_and_markup_as_recorded(hostile: Path, capsys, monkeypatch) -> None:
+    monkeypatch.setenv("COLUMNS", "400")
+    assert main(["show", str(hostile)]) == 0
+    out = capsys.readouterr().out
+    assert "\N{THUMBS UP SIGN}" not in out and "\N{SMILING FACE WITH OPEN MOUTH AND SMILING EYES}" not in out
+    assert out.count(LITERAL.strip()) >= 2  # the model name and every chat line, as recorded
+    assert "hostile:thumbs_up:.mcap" in out  # the file name in the heading too
 
 
 def test_the_transcript_printer_prints_escape_sequences_visibly(episode: EpisodeEvents) -> None:

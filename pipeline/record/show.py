@@ -2,8 +2,8 @@
 
 Every recorded text goes through `_shown` before it reaches Rich: its control characters are
 written as escapes (`pipeline.printable`: an ANSI or OSC sequence from an LLM is shown, not obeyed),
-and brackets in it (the scene list `[orange block, …]`) print as they are instead of being read as
-console markup.
+and it becomes a Rich `Text`, which Rich prints as it is: brackets (the scene list
+`[orange block, …]`) are not console markup and `:thumbs_up:` is not an emoji code.
 """
 
 from __future__ import annotations
@@ -11,9 +11,9 @@ from __future__ import annotations
 from pathlib import Path
 
 from rich.console import Console
-from rich.markup import escape
 from rich.panel import Panel
 from rich.table import Table
+from rich.text import Text
 
 from pipeline.printable import printable
 from pipeline.record import topics as t
@@ -21,9 +21,9 @@ from pipeline.record.metadata import json_field
 from pipeline.record.reader import EpisodeRecord, read_episode
 
 
-def _shown(text: str) -> str:
-    """Recorded text as Rich prints it literally: control characters visible, no markup."""
-    return escape(printable(text))
+def _shown(text: str, style: str = "") -> Text:
+    """Recorded text as Rich prints it literally: control characters visible, no markup, no emoji."""
+    return Text(printable(text), style=style)
 
 
 SPEAKER_STYLES = {
@@ -76,8 +76,7 @@ def _transcript(record: EpisodeRecord) -> Table:
     table.add_column("speaker")
     table.add_column("text", overflow="fold")
     for turn in record.turns:
-        style = SPEAKER_STYLES.get(turn.speaker, "")
-        speaker = f"[{style}]{_shown(turn.speaker)}[/]" if style else _shown(turn.speaker)
+        speaker = _shown(turn.speaker, SPEAKER_STYLES.get(turn.speaker, ""))
         table.add_row(f"{turn.sim_time:.2f}", str(turn.round), speaker, _shown(turn.text))
     return table
 
@@ -90,15 +89,17 @@ def _outcome_panel(record: EpisodeRecord) -> Panel:
     colour = "green" if outcome.success else "red"
     state = ("SUCCESS" if outcome.success else "FAILURE") + ("" if outcome.complete else ", INCOMPLETE")
     recorded = record.metadata[t.META_OUTCOME]  # every field as written, the LLM totals included
-    lines = [f"[bold]{_shown(key)}[/]: {_shown(value)}" for key, value in sorted(recorded.items())]
-    return Panel("\n".join(lines), title=f"outcome: {state}", border_style=colour)
+    lines = [
+        Text.assemble(_shown(key, "bold"), ": ", _shown(value)) for key, value in sorted(recorded.items())
+    ]
+    return Panel(Text("\n").join(lines), title=f"outcome: {state}", border_style=colour)
 
 
 def show_episode(path: Path, console: Console | None = None) -> EpisodeRecord:
     """Print one episode; returns what was read."""
     console = console or Console()
     record = read_episode(path)
-    console.rule(f"[bold]{_shown(str(path))}")
+    console.rule(_shown(str(path), "bold"))
     if record.truncated:
         console.print("[red]this file is truncated: showing everything up to the cut[/]")
     console.print(_key_values("episode", record.metadata.get(t.META_EPISODE, {})))
@@ -115,6 +116,6 @@ def show_episode(path: Path, console: Console | None = None) -> EpisodeRecord:
         )
     console.print(_outcome_panel(record))
     counts = ", ".join(f"{topic} {count}" for topic, count in sorted(record.message_counts.items()))
-    console.print(f"[dim]messages: {_shown(counts)}[/]")
-    console.print(f"[dim]attachments: {_shown(', '.join(sorted(record.attachments)) or 'none')}[/]")
+    console.print(_shown(f"messages: {counts}", "dim"))
+    console.print(_shown(f"attachments: {', '.join(sorted(record.attachments)) or 'none'}", "dim"))
     return record
