@@ -183,3 +183,27 @@ def test_hf_refuses_a_model_folder_that_finetune_did_not_write(tmp_path: Path, r
         NotAnAgentFolder, match=f"{folder} is not a fine-tuned agent folder: it has no agent.json"
     ):
         build_agent(parse_agent_spec(f"hf:{folder}"), PAPER.agent_setup(params, Path()))
+
+
+class Foreign:
+    """A Python object that only an unsafe (not weights-only) load would rebuild."""
+
+
+def test_hf_refuses_a_pickled_adapter_without_advising_an_unsafe_load(tmp_path: Path) -> None:
+    import torch
+    from peft import LoraConfig
+
+    from pipeline.agent.backends.gguf import default_model_path
+
+    folder = tmp_path / "agent"  # an agent folder for the installed base whose adapter is a pickle
+    LoraConfig(r=2, target_modules=["q_proj"]).save_pretrained(folder)
+    torch.save({"thing": Foreign()}, folder / "adapter_model.bin")
+    base = default_model_path()
+    manifest = {"base_model": {"file": base.name, "sha256": file_sha256(base)}}
+    (folder / AGENT_MANIFEST).write_text(json.dumps(manifest), encoding="utf-8")
+    params = AgentParams(cache=False, hf=HFParams(runtime="transformers"))
+    with pytest.raises(ValueError) as caught:  # was torch's advice to pass weights_only=False
+        build_agent(parse_agent_spec(f"hf:{folder}"), PAPER.agent_setup(params, Path()))
+    message = str(caught.value)
+    assert message.startswith(f"{folder / 'adapter_model.bin'}: a pickled adapter is not loaded")
+    assert "never unpickled" in message and "weights_only" not in message

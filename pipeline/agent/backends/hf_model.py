@@ -38,14 +38,35 @@ def load_base(path: Path | None = None, reader: Any = None) -> tuple[Any, Any]:
     return llama_model(reader, path), tokenizer
 
 
+def check_adapter(model_dir: Path) -> None:
+    """Refuse an agent folder whose adapter is not the safetensors file `matcha finetune` writes.
+
+    A pickled adapter (peft's `adapter_model.bin`) is named and never unpickled: peft would hand it
+    to `torch.load`, whose refusal advises loading it unsafely.
+    """
+    from peft.utils import SAFETENSORS_WEIGHTS_NAME, WEIGHTS_NAME
+
+    weights, pickled = Path(model_dir) / SAFETENSORS_WEIGHTS_NAME, Path(model_dir) / WEIGHTS_NAME
+    if weights.is_file():
+        return
+    if pickled.exists():
+        raise ValueError(
+            f"{pickled}: a pickled adapter is not loaded (a pickle can run code, so it is never "
+            f"unpickled); `matcha finetune` writes the adapter as {SAFETENSORS_WEIGHTS_NAME}"
+        )
+    raise FileNotFoundError(f"{weights} not found: the agent folder has no adapter (run `matcha finetune`)")
+
+
 def load_agent_model(model_dir: Path) -> tuple[Any, Any, dict[str, Any]]:
     """(model, tokenizer, manifest) of a fine-tuned agent folder, the adapter merged into the base.
 
-    The base model file must be the one the agent was trained on (same sha256).
+    The base model file must be the one the agent was trained on (same sha256); the adapter is read
+    from safetensors only (`check_adapter`).
     """
     from peft import PeftModel
 
     manifest = read_manifest(model_dir)
+    check_adapter(model_dir)
     base_path = default_model_path()
     expected = manifest["base_model"]["sha256"]
     if file_sha256(base_path) != expected:
@@ -54,8 +75,8 @@ def load_agent_model(model_dir: Path) -> tuple[Any, Any, dict[str, Any]]:
             f"installed {base_path.name} differs; re-run `matcha finetune`"
         )
     base, tokenizer = load_base(base_path)
-    # reads adapter_config.json and the weights only: peft has no remote code (trust_remote_code is
-    # an AutoPeftModel argument, never used here)
+    # reads adapter_config.json and the safetensors weights only: peft has no remote code
+    # (trust_remote_code is an AutoPeftModel argument, never used here)
     model = PeftModel.from_pretrained(base, str(model_dir)).merge_and_unload()
     model.eval()
     return model, tokenizer, manifest
