@@ -181,11 +181,11 @@ def main() -> None:
                 shutil.copy(path, path.with_name(f"{path.stem}-copy{copy}.mcap"))
         total = len(episodes) * args.copies
         out = folder / "episodes" / "index.parquet"
-        start = time.perf_counter()
-        build_index(folder / "episodes", out, progress=False)
+        start = time.perf_counter()  # the copies repeat their episodes' ids: every file indexed all the same
+        build_index(folder / "episodes", out, progress=False, keep_duplicates=True)
         cold = time.perf_counter() - start
         start = time.perf_counter()
-        build_index(folder / "episodes", out, progress=False)
+        build_index(folder / "episodes", out, progress=False, keep_duplicates=True)
         warm = time.perf_counter() - start
         print(
             f"index: {total} episodes in {cold:.2f} s = {total / cold:,.0f} episodes/s (target >= 200); "

@@ -80,8 +80,11 @@ def run_evaluate(args: argparse.Namespace, params: Params | None) -> int:
     from eval.source import load_episodes, read_sound_accuracy
     from pipeline.atomic import write_atomically
     from pipeline.perception.calibration import Calibration
+    from pipeline.printable import printable
 
-    episodes = load_episodes(args.source)
+    episodes, duplicates = load_episodes(args.source)
+    for duplicate in duplicates:
+        print(printable(f"matcha evaluate: {duplicate}"), file=sys.stderr)
     baselines = Baselines(sound_accuracy=read_sound_accuracy(args.sound_metrics))
     if baselines.sound_accuracy is None:
         print(
@@ -97,7 +100,13 @@ def run_evaluate(args: argparse.Namespace, params: Params | None) -> int:
     scores = score_settings(episodes, order=_setting_order(params))
     folder = args.agent_folder or (params.agent.hf.model_dir if params else None)
     report = render_report(
-        scores, failure_confusion(episodes), baselines, str(args.source), bits, fine_tuned_description(folder)
+        scores,
+        failure_confusion(episodes),
+        baselines,
+        str(args.source),
+        bits,
+        fine_tuned_description(folder),
+        duplicates=len(duplicates),
     )
     write_atomically(args.report, report)
     write_metrics(args.metrics, scores, baselines, bits)

@@ -298,8 +298,10 @@ def render_report(
     source: str,
     bits: list[BitsRow],
     fine_tuned: str | None = None,
+    duplicates: int = 0,
 ) -> str:
-    """The whole markdown report; `fine_tuned` says how the `finetuned` agent was trained."""
+    """The whole markdown report; `fine_tuned` says how the `finetuned` agent was trained,
+    `duplicates` how many recordings repeated an episode id and were left out."""
     incomplete = sum(s.incomplete for s in scores)
     modes = _sound_modes(scores)
     parts = [
@@ -349,6 +351,12 @@ def render_report(
     if incomplete:
         parts += [
             f"{incomplete} incomplete episode(s) are left out of the rates; re-run generate to resume.",
+            "",
+        ]
+    if duplicates:
+        parts += [
+            f"{duplicates} recording(s) repeat the episode id of one already counted (a copy under"
+            " another name) and are left out: each episode counts once.",
             "",
         ]
     return "\n".join(parts)

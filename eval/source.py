@@ -10,19 +10,19 @@ import pandas as pd
 
 from eval.scores import check_index
 from eval.stats import SoundAccuracy
+from pipeline.record.index import Duplicate, build_index, recording_files, unique_episodes
 
 SOUND_ACCURACY_KEYS = ("cv_accuracy", "cv_ci_low", "cv_ci_high")  # written by `matcha train`
 
 
-def load_episodes(source: Path) -> pd.DataFrame:
-    """The episode index at `source`: a parquet file, or a folder of .mcap files indexed now."""
+def load_episodes(source: Path) -> tuple[pd.DataFrame, list[Duplicate]]:
+    """The episode index at `source` (a parquet file, or a folder of .mcap files indexed now), one
+    row per episode id, and the rows left out because they repeat an episode id."""
     if source.is_dir():
-        from pipeline.record.index import build_index, recording_files
-
         if not recording_files(source):
             raise FileNotFoundError(f"no .mcap recordings under {source}")
         with tempfile.TemporaryDirectory(prefix="matcha-index-") as scratch:
-            episodes, _turns = build_index(source, Path(scratch) / "episodes.parquet")
+            episodes, _turns = build_index(source, Path(scratch) / "episodes.parquet", keep_duplicates=True)
     elif source.is_file():
         try:
             episodes = pd.read_parquet(source)
@@ -33,7 +33,7 @@ def load_episodes(source: Path) -> pd.DataFrame:
     check_index(episodes, str(source))
     if episodes.empty:
         raise ValueError(f"episode index {source} holds no episodes")
-    return episodes
+    return unique_episodes(episodes)
 
 
 def read_sound_accuracy(path: Path) -> SoundAccuracy | None:

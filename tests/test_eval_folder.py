@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 from contextlib import nullcontext
 from pathlib import Path
 
@@ -74,26 +75,18 @@ def recordings(tmp_path_factory) -> tuple[Path, str]:
     return folder, confusion
 
 
+def evaluate(source: Path, out: Path, *options: str) -> int:
+    """`matcha evaluate SOURCE` with its report, metrics and plots in `out`."""
+    outputs = ["--report", str(out / "table.md"), "--metrics", str(out / "episodes.json")]
+    return main(["evaluate", str(source), *outputs, "--plots-dir", str(out / "plots"), *options])
+
+
 def test_evaluate_scores_a_folder_with_an_incomplete_episode(recordings, tmp_path):
     recordings, confusion = recordings
     sound = tmp_path / "sound.json"
     sound.write_text(json.dumps({"cv_accuracy": 0.9, "cv_ci_low": 0.8, "cv_ci_high": 0.95}))
     out = tmp_path / "out"
-    code = main(
-        [
-            "evaluate",
-            str(recordings),
-            "--sound-metrics",
-            str(sound),
-            "--report",
-            str(out / "table.md"),
-            "--metrics",
-            str(out / "episodes.json"),
-            "--plots-dir",
-            str(out / "plots"),
-        ]
-    )
-    assert code == 0
+    assert evaluate(recordings, out, "--sound-metrics", str(sound)) == 0
     metrics = json.loads((out / "episodes.json").read_text())
     bayes = metrics["settings"]["paper-bayes-distinct"]
     assert bayes["protocol"] == "paper" and (bayes["episodes"], bayes["complete"]) == (3, 2)
@@ -142,3 +135,23 @@ def test_evaluate_refuses_sound_metrics_without_cv_accuracy(recordings, tmp_path
     )
     assert code == 2
     assert "cv_accuracy" in capsys.readouterr().err
+
+
+def test_a_recording_under_two_names_is_scored_once(recordings, tmp_path, capsys):
+    recordings, _ = recordings
+    folder = tmp_path / "recordings"
+    shutil.copytree(recordings, folder)
+    original = folder / "paper-bayes-distinct" / "paper-bayes-distinct-s0.mcap"
+    copy = folder / "backup" / "s0 again.mcap"
+    copy.parent.mkdir()
+    copy.write_bytes(original.read_bytes())
+    out = tmp_path / "out"
+    assert evaluate(folder, out) == 0
+    bayes = json.loads((out / "episodes.json").read_text())["settings"]["paper-bayes-distinct"]
+    assert (bayes["episodes"], bayes["complete"]) == (3, 2) and bayes["success_rate"] == pytest.approx(0.5)
+    said = capsys.readouterr()
+    assert (
+        f"left out {copy}: episode paper-bayes-distinct-s0 again ({original} is the one counted)" in said.err
+    )
+    assert "(1/2, 1 incomplete)" in said.out
+    assert "1 recording(s) repeat the episode id of one already counted" in (out / "table.md").read_text()

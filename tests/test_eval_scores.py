@@ -11,8 +11,10 @@ import pytest
 from eval.plots import success_frame
 from eval.report import Baselines, bits_rows, metrics_document, render_report
 from eval.scores import check_index, failure_confusion, score_settings
+from eval.source import load_episodes
 from eval.stats import SoundAccuracy, sound_only_success
 from pipeline.perception.calibration import Calibration
+from pipeline.record.index import Duplicate
 from pipeline.stats import wilson_interval
 
 
@@ -321,3 +323,21 @@ def test_every_finetuned_row_says_how_its_agent_was_trained(index):
     assert len(finetuned) == 3 and all(f"fine-tuned {how} (models/agent)" in line for line in finetuned)
     other = next(line for line in report.splitlines() if line.startswith("| `hf:models/other` |"))
     assert "fine-tuned on our bayes demonstrations (models/other)" in other
+
+
+def test_an_index_holding_an_episode_twice_scores_it_once(index, tmp_path):
+    twin = index.iloc[[0]].assign(complete=False, success=False)  # a cut copy of the first episode
+    path = tmp_path / "episodes.parquet"
+    pd.concat([twin, index], ignore_index=True).to_parquet(path)
+    episodes, duplicates = load_episodes(path)
+    pd.testing.assert_frame_equal(episodes, index)  # the complete recording is the one kept
+    assert duplicates == [Duplicate("paper-bayes-distinct-s1", "row 0", "row 1")]
+    bayes = score_settings(episodes, order=["paper-bayes-distinct"])[0]
+    assert (bayes.setting, bayes.episodes, bayes.complete, bayes.successes) == (
+        "paper-bayes-distinct",
+        4,
+        3,
+        2,
+    )
+    report = render_report([bayes], failure_confusion(episodes), Baselines(None), str(path), [], duplicates=1)
+    assert "1 recording(s) repeat the episode id of one already counted" in report

@@ -16,7 +16,12 @@ from pipeline.cli import main
 from pipeline.episodes.episode import run_episode
 from pipeline.episodes.runtime import EpisodeRuntime
 from pipeline.episodes.spec import EpisodeSpec
-from pipeline.export.conversation import conversation_messages, read_conversation, transcript_of
+from pipeline.export.conversation import (
+    IncompleteEpisode,
+    conversation_messages,
+    read_conversation,
+    transcript_of,
+)
 from pipeline.export.dataset import ExportFilter, collect, episode_files, read_jsonl, split_by_seed
 from pipeline.params import ProtocolsParams, load_params
 from pipeline.paths import PERCEPTION_CALIBRATION
@@ -119,10 +124,24 @@ def test_refuses_a_folder_it_did_not_write_and_skips_incomplete(recorded: Path, 
     cut.mkdir()
     whole = next(recorded.rglob("*.mcap"))
     (cut / whole.name).write_bytes(whole.read_bytes()[: len(whole.read_bytes()) // 2])
-    with pytest.raises(ValueError, match="incomplete"):
+    with pytest.raises(IncompleteEpisode, match="incomplete"):
         read_conversation(cut / whole.name, PromptTemplate.load("finetuned"), chat_rules)
     assert main(["export", str(cut), "--out", str(tmp_path / "none")]) == 1
     assert not (tmp_path / "none").exists()
+
+
+def test_a_path_that_says_incomplete_never_makes_junk_an_incomplete_episode(
+    recorded: Path, tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    folder = tmp_path / "incomplete"
+    folder.mkdir()
+    whole = next(recorded.rglob("*.mcap"))
+    (folder / whole.name).write_bytes(whole.read_bytes())
+    junk = folder / "junk.mcap"
+    junk.write_bytes(b"not a recording at all")
+    out = tmp_path / "set"
+    assert main(["export", str(folder), "--out", str(out)]) == 2
+    assert f"{junk} is not an MCAP file" in capsys.readouterr().err and not out.exists()
 
 
 def test_skips_recordings_generate_moved_aside_or_is_writing(recorded: Path, tmp_path: Path) -> None:

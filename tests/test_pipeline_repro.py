@@ -19,13 +19,14 @@ from PIL import Image
 
 from benchmarks.workspace import matcha, run_dvc, tool_environment
 from pipeline.episodes.output import is_complete
+from pipeline.record.index import CACHE_COLUMNS
 
 SETTINGS = [
     "paper-bayes-distinct",
     "paper-sound_rule-distinct",
 ]  # LLM settings: tests/test_agent_* (slow on 2 cores)
-# columns that measure the machine (time, file names), not the episode
-MACHINE_COLUMNS = ["wall_duration_s", "llm_latency_s", "path", "file_size", "file_mtime_ns"]
+# columns that measure the machine (times, file names, the bytes, which hold wall times), not the episode
+MACHINE_COLUMNS = ["wall_duration_s", "llm_latency_s", "path", *CACHE_COLUMNS]
 
 
 def index_of(repo: Path, folder: Path, scratch: Path) -> tuple[pd.DataFrame, pd.DataFrame]:

@@ -8,12 +8,14 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from helpers_damage import flip_bit, largest_chunk_middle, summary_start
 from helpers_episodes import planner_episode
 
 from pipeline.agent.observers import EpisodeEvents
 from pipeline.cli import main
+from pipeline.episodes.output import is_complete
 from pipeline.record import index as index_module
-from pipeline.record.index import EPISODE_COLUMNS, TRUNCATED_ERROR, build_index
+from pipeline.record.index import EPISODE_COLUMNS, SUMMARY_CUT_ERROR, TRUNCATED_ERROR, build_index
 from pipeline.record.writer import McapRecorder
 from pipeline.types import Skill
 
@@ -76,8 +78,10 @@ def episode_dir(tmp_path: Path) -> Path:
         raise RuntimeError("the backend went away")
     with pytest.raises(OSError), McapRecorder(bayes / "paper-bayes-distinct-s4.mcap"):
         raise OSError("the world could not be built")  # before on_scene: no episode metadata
-    data = (bayes / "paper-bayes-distinct-s0.mcap").read_bytes()
-    (bayes / "paper-bayes-distinct-s3.mcap").write_bytes(data[: int(len(data) * 0.6)])
+    cut = bayes / "paper-bayes-distinct-s3.mcap"
+    _record(cut, planner_episode("bayes", 3))
+    data = cut.read_bytes()
+    cut.write_bytes(data[: int(len(data) * 0.6)])
     return folder
 
 
@@ -124,7 +128,7 @@ def test_index_columns_and_values(episode_dir: Path) -> None:
     cut = rows["paper-bayes-distinct-s3"]
     assert not cut["complete"] and not cut["success"] and cut["end_reason"] == "truncated"
     assert cut["error"] == TRUNCATED_ERROR and sum(_actions(cut).values()) >= 1
-    assert 0 < cut["sim_duration_s"] < outcome.sim_duration_s
+    assert 0 < cut["sim_duration_s"] < planner_episode("bayes", 3).outcome.sim_duration_s
     assert set(turns.columns) >= {"episode_id", "round", "speaker", "text", "sim_time"}
     ok_turns = turns[turns["path"] == ok["path"]]
     assert list(ok_turns["speaker"]) == [turn.speaker for turn in bayes.turns]
@@ -173,3 +177,52 @@ def test_index_refuses_a_file_that_is_not_an_episode(tmp_path: Path) -> None:
         writer.finish()
     with pytest.raises(ValueError, match=r"other\.mcap"):
         build_index(tmp_path, tmp_path / "index.parquet", progress=False)
+
+
+def test_a_recording_under_two_names_is_indexed_once(
+    episode_dir: Path, capsys: pytest.CaptureFixture
+) -> None:
+    original = episode_dir / "paper-bayes-distinct" / "paper-bayes-distinct-s0.mcap"
+    (episode_dir / "backup").mkdir()
+    copy = episode_dir / "backup" / "a copy.mcap"
+    copy.write_bytes(original.read_bytes())
+    out = episode_dir / "index.parquet"
+    episodes, turns = build_index(episode_dir, out, progress=False)
+    assert len(episodes) == 5 and episodes["episode_id"].is_unique
+    assert episodes.set_index("episode_id").loc["paper-bayes-distinct-s0", "path"] == str(original)
+    assert str(copy) not in set(turns["path"]) and str(original) in set(turns["path"])
+    said = capsys.readouterr().err
+    assert f"left out {copy}: episode paper-bayes-distinct-s0 again ({original} is the one counted)" in said
+    assert main(["index", str(episode_dir), "--out", str(out)]) == 0
+    assert "indexed 5 episodes" in capsys.readouterr().out
+
+
+def test_a_file_damaged_in_place_with_its_times_restored_is_read_again(
+    episode_dir: Path, capsys: pytest.CaptureFixture
+) -> None:
+    out = episode_dir / "index.parquet"
+    damaged = episode_dir / "paper-random-distinct" / "paper-random-distinct-s0.mcap"
+    assert str(damaged) in set(build_index(episode_dir, out, progress=False)[0]["path"])
+    before = damaged.stat()
+    flip_bit(damaged, largest_chunk_middle(damaged))  # same size; its times put back below
+    os.utime(damaged, ns=(before.st_atime_ns, before.st_mtime_ns))
+    assert damaged.stat().st_mtime_ns == before.st_mtime_ns
+    capsys.readouterr()
+    episodes, turns = build_index(episode_dir, out, progress=False)
+    assert str(damaged) not in set(episodes["path"]) and str(damaged) not in set(turns["path"])
+    assert (
+        f"index: skipped {damaged}: the checksum of its data section does not match"
+        in capsys.readouterr().err
+    )
+    assert main(["show", str(damaged)]) == 2  # as `show` says
+
+
+def test_a_file_cut_inside_its_summary_is_incomplete_as_for_generate(episode_dir: Path) -> None:
+    cut = episode_dir / "paper-bayes-distinct" / "paper-bayes-distinct-s0.mcap"
+    data, summary = cut.read_bytes(), summary_start(cut)
+    cut.write_bytes(data[: (summary + len(data)) // 2])  # the data section whole, half the summary
+    assert not is_complete(cut)  # what `generate` decides: it records the episode again
+    episodes, _ = build_index(episode_dir, episode_dir / "index.parquet", progress=False)
+    row = episodes.set_index("path").loc[str(cut)]
+    assert not row["complete"] and not row["success"] and row["end_reason"] == "truncated"
+    assert row["error"] == SUMMARY_CUT_ERROR

@@ -106,14 +106,14 @@ def read_recording(path: Path) -> Recording:
     if record is None:
         return Recording(path, None, None, False, intact)
     try:
-        episode, outcome = record.episode, record.outcome
+        episode, complete = record.episode, record.complete
     except ValueError:  # an unreadable metadata record: not one of ours
         return Recording(path, None, None, False, intact)
     return Recording(
         path,
         episode.setting if episode else None,
         episode.seed if episode and episode.seed >= 0 else None,
-        intact and not record.truncated and outcome is not None and outcome.complete,
+        intact and complete,
         intact,
     )
 

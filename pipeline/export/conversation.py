@@ -25,6 +25,15 @@ Message = dict[str, str | int]
 DEFAULT_PROTOCOL = "extended"  # recordings made before the paper protocol existed
 
 
+class IncompleteEpisode(ValueError):
+    """An episode file of ours whose episode did not complete (cut short, crashed, or failed before
+    its scene): no conversation to learn from, skipped and counted by `matcha export`."""
+
+    def __init__(self, path: Path) -> None:
+        super().__init__(f"{path}: the episode is incomplete (no complete outcome record)")
+        self.path = Path(path)
+
+
 @dataclass(frozen=True)
 class Conversation:
     """One episode's identity and outcome, and its chat messages."""
@@ -65,14 +74,15 @@ def read_conversation(
 def conversation_of(
     record: EpisodeRecord, template: PromptTemplate, chat_rules: Callable[[str], ChatRules]
 ) -> Conversation:
-    """The conversation of a read episode file (its chat topic read); incomplete is an error."""
+    """The conversation of a read episode file (its chat topic read): an IncompleteEpisode when the
+    episode did not complete (`EpisodeRecord.complete`), a ValueError when it is no episode file."""
     path = record.path
     episode, outcome = record.episode, record.outcome
     scene = record.metadata.get(s.META_SCENE, {})
-    if episode is None:
+    if episode is None and outcome is None:
         raise ValueError(f"{path}: no '{s.META_EPISODE}' metadata record (not an episode file?)")
-    if record.truncated or outcome is None or not outcome.complete:
-        raise ValueError(f"{path}: the episode is incomplete (no complete outcome record)")
+    if episode is None or outcome is None or not record.complete:
+        raise IncompleteEpisode(path)
     protocol = episode.protocol or DEFAULT_PROTOCOL
     return Conversation(
         episode_id=episode.episode_id,

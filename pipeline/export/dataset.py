@@ -26,7 +26,7 @@ from tqdm import tqdm
 from pipeline.agent.prompt import PromptTemplate
 from pipeline.agent.rules import ChatRules
 from pipeline.atomic import write_atomically
-from pipeline.export.conversation import Conversation, read_conversation
+from pipeline.export.conversation import Conversation, IncompleteEpisode, read_conversation
 from pipeline.printable import printable
 from pipeline.record.index import recording_files
 from pipeline.record.reader import DamagedRecording
@@ -120,9 +120,7 @@ def collect_files(
         except DamagedRecording as error:
             tqdm.write(printable(f"export: skipped {path}: {error.reason}"), file=sys.stderr)
             continue
-        except ValueError as error:
-            if "incomplete" not in str(error):
-                raise
+        except IncompleteEpisode:
             incomplete += 1
             continue
         if selection.accepts(conversation):

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import io
 import mmap
+import os
 import struct
 import zlib
 from pathlib import Path
@@ -51,6 +52,14 @@ def _crc(stream: BinaryIO, start: int, end: int) -> int:
         whole[start:end] as part,
     ):
         return zlib.crc32(part)
+
+
+def file_crc32(path: Path) -> int:
+    """The CRC-32 of every byte of the file (mapped, not copied): what a re-index compares before it
+    reuses what it read from the file before."""
+    with Path(path).open("rb") as stream:
+        size = os.fstat(stream.fileno()).st_size
+        return _crc(stream, 0, size) if size else 0
 
 
 def is_finished(stream: BinaryIO, size: int) -> bool:

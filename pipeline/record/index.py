@@ -1,14 +1,16 @@
 """The episodes and turns tables, built from the MCAP files alone (`matcha index`).
 
-Re-indexing reuses the rows of files whose size and modification time are unchanged since the
-previous index at the same output path; only new or changed files are read. A damaged file (a
-checksum that does not match) is named on stderr and left out.
+Re-indexing reuses the rows of files whose size, modification time and CRC-32 (of every byte) are
+unchanged since the previous index at the same output path; only new or changed files are read. A
+damaged file (a checksum that does not match) is named on stderr and left out, and so is a second
+recording of an episode id already indexed (a copy under another name): each episode counts once.
 """
 
 from __future__ import annotations
 
 import io
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -18,6 +20,7 @@ from tqdm import tqdm
 from pipeline.atomic import write_atomically
 from pipeline.printable import printable
 from pipeline.record import topics as t
+from pipeline.record.checksums import file_crc32
 from pipeline.record.metadata import json_field, parse_episode
 from pipeline.record.reader import DamagedRecording, EpisodeRecord, read_episode
 from pipeline.types import SKILLS, EndReason, EpisodeMetadata, Protocol
@@ -54,10 +57,12 @@ EPISODE_COLUMNS = [
     "error",
     "path",
 ]
-CACHE_COLUMNS = ["file_size", "file_mtime_ns"]  # appended: how re-indexing recognises unchanged files
+# appended: how re-indexing recognises unchanged files (the CRC-32 of the whole file, not only its times)
+CACHE_COLUMNS = ["file_size", "file_mtime_ns", "file_crc32"]
 OPTIONAL_TEXT_COLUMNS = ["picked", "picked_material", "error"]
 TURN_COLUMNS = ["episode_id", "round", "speaker", "text", "sim_time", "path"]
 TRUNCATED_ERROR = "the file ends before the outcome record (the writer was killed or crashed)"
+SUMMARY_CUT_ERROR = "the file ends inside its summary section (the writer was killed while finishing it)"
 
 
 TURNS_FILE = "turns.parquet"
@@ -113,9 +118,11 @@ def episode_row(record: EpisodeRecord) -> tuple[dict[str, Any], list[dict[str, A
             "end_reason": str(outcome.end_reason),
             "sim_duration_s": outcome.sim_duration_s,
             "wall_duration_s": outcome.wall_duration_s,
-            "complete": outcome.complete,
+            "complete": record.complete,
             "error": outcome.error,
         }
+        if record.truncated:  # cut after its outcome, in the summary: not complete, as for `generate`
+            result.update(success=False, end_reason=str(EndReason.TRUNCATED), error=SUMMARY_CUT_ERROR)
     else:  # cut short: reconstruct what the messages tell
         actions = {skill: record.message_counts.get(t.TOPIC_READINGS_PREFIX + skill, 0) for skill in SKILLS}
         picked = None
@@ -202,9 +209,18 @@ def recording_files(folder: Path) -> list[Path]:
 
 
 def build_index(
-    episode_dir: Path, out: Path, turns_out: Path | None = None, progress: bool = True
+    episode_dir: Path,
+    out: Path,
+    turns_out: Path | None = None,
+    progress: bool = True,
+    *,
+    keep_duplicates: bool = False,
 ) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """Index every `*.mcap` under `episode_dir` into `out` (episodes) and the turns table beside it."""
+    """Index every `*.mcap` under `episode_dir` into `out` (episodes) and the turns table beside it.
+
+    One row per episode id: a second recording of an episode (a copy under another name) is named on
+    stderr and left out (`unique_episodes`), unless `keep_duplicates` (for a caller that says so itself).
+    """
     episode_dir, out = Path(episode_dir), Path(out)
     turns_out = Path(turns_out) if turns_out else turns_path_for(out)
     if not episode_dir.is_dir():
@@ -217,8 +233,10 @@ def build_index(
     files = recording_files(episode_dir)
     for path in tqdm(files, desc="index", unit="episode", disable=not progress or None):
         stat = path.stat()
+        # taken before the read: a file that changes while it is read is read again next time
+        seen = {"file_size": stat.st_size, "file_mtime_ns": stat.st_mtime_ns, "file_crc32": file_crc32(path)}
         cached = cached_rows.get(str(path))
-        if cached and cached["file_size"] == stat.st_size and cached["file_mtime_ns"] == stat.st_mtime_ns:
+        if cached and all(cached[column] == value for column, value in seen.items()):
             row, turns = cached, cached_turns.get(str(path), [])
         else:
             try:
@@ -228,15 +246,59 @@ def build_index(
                 continue
             except ValueError as error:
                 raise ValueError(f"cannot index {path}: {error}") from error
-        rows.append({**row, "file_size": stat.st_size, "file_mtime_ns": stat.st_mtime_ns})
+        rows.append({**row, **seen})
         turn_rows.extend(turns)
     episodes = _episodes_frame(rows)
     turns_frame = pd.DataFrame(turn_rows, columns=TURN_COLUMNS).astype(
         {"round": "int64", "sim_time": "float64"}
     )
+    if not keep_duplicates:
+        episodes, duplicates = unique_episodes(episodes)
+        for duplicate in duplicates:
+            tqdm.write(printable(f"index: {duplicate}"), file=sys.stderr)
+        turns_frame = turns_frame[turns_frame["path"].isin(episodes["path"])].reset_index(drop=True)
     write_atomically(turns_out, _parquet_bytes(turns_frame))
     write_atomically(out, _parquet_bytes(episodes))
     return episodes, turns_frame
+
+
+@dataclass(frozen=True)
+class Duplicate:
+    """A recording of an episode that another recording, the one counted, already holds."""
+
+    episode_id: str
+    left_out: str  # where the duplicate is (its path, or its row in an index without paths)
+    kept: str
+
+    def __str__(self) -> str:
+        return f"left out {self.left_out}: episode {self.episode_id} again ({self.kept} is the one counted)"
+
+
+def unique_episodes(episodes: pd.DataFrame) -> tuple[pd.DataFrame, list[Duplicate]]:
+    """One row per episode id, and the rows left out. The row kept is a complete one where there is
+    one, then the file named after the episode id, then the first by path (or by row)."""
+    where = (
+        episodes["path"].astype(str)
+        if "path" in episodes
+        else pd.Series([f"row {position}" for position in range(len(episodes))], index=episodes.index)
+    )
+    ranked = pd.DataFrame(
+        {
+            "episode_id": episodes["episode_id"].astype(str),
+            "incomplete": ~episodes["complete"].astype(bool),
+            "misnamed": [
+                Path(p).stem != e for p, e in zip(where, episodes["episode_id"].astype(str), strict=True)
+            ],
+            "where": where,
+        },
+        index=episodes.index,
+    ).sort_values(["episode_id", "incomplete", "misnamed", "where"], kind="stable")
+    repeated = ranked.duplicated("episode_id")
+    kept = ranked[~repeated].set_index("episode_id")["where"]
+    duplicates = [
+        Duplicate(row.episode_id, row.where, kept[row.episode_id]) for row in ranked[repeated].itertuples()
+    ]
+    return episodes[~episodes.index.isin(ranked.index[repeated])].reset_index(drop=True), duplicates
 
 
 def _parquet_bytes(frame: pd.DataFrame) -> bytes:
@@ -248,7 +310,7 @@ def _parquet_bytes(frame: pd.DataFrame) -> bytes:
 def _episodes_frame(rows: list[dict[str, Any]]) -> pd.DataFrame:
     frame = pd.DataFrame(rows, columns=EPISODE_COLUMNS + CACHE_COLUMNS)
     integer = ["seed", "rounds", "invalid_commands", *(f"actions_{k}" for k in SKILLS), "prompt_tokens"]
-    types = {column: "int64" for column in [*integer, "completion_tokens", "file_size", "file_mtime_ns"]}
+    types = {column: "int64" for column in [*integer, "completion_tokens", *CACHE_COLUMNS]}
     types.update({column: "float64" for column in ["sim_duration_s", "wall_duration_s", "llm_latency_s"]})
     types.update({"success": "bool", "complete": "bool"})
     frame = frame.astype(types)

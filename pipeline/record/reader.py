@@ -78,6 +78,14 @@ class EpisodeRecord:
         return None if record is None else _parsed(self.path, parse_outcome, record)
 
     @property
+    def complete(self) -> bool:
+        """Whether the file holds a finished episode: read to its end (a file cut anywhere, even in
+        its summary, is not) and with an outcome that says the episode completed. The one definition
+        of complete that `generate`, `index` and `export` share."""
+        outcome = self.outcome
+        return not self.truncated and outcome is not None and outcome.complete
+
+    @property
     def start_time_ns(self) -> int:
         """The wall clock (ns since 1970) at simulation time 0: log time = this + simulation time."""
         return start_time_ns(self.metadata)
