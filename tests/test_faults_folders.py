@@ -124,9 +124,10 @@ def test_a_link_out_of_the_episodes_folder_is_not_indexed_as_its_episode(tmp_pat
     (episodes / "borrowed.mcap").symlink_to(other / "precious.mcap")
     (episodes / "again.mcap").symlink_to(episodes / f"{EPISODE}.mcap")  # inside: a file of the folder
     index, _turns = build_index(episodes, tmp_path / "index.parquet", progress=False)
-    assert sorted(Path(path).name for path in index["path"]) == ["again.mcap", f"{EPISODE}.mcap"]
-    note = f"skipped {episodes / 'borrowed.mcap'}: a link to {other / 'precious.mcap'}"
-    assert note in capsys.readouterr().err
+    assert [Path(path).name for path in index["path"]] == [f"{EPISODE}.mcap"]  # the episode counts once
+    said = capsys.readouterr().err
+    assert f"skipped {episodes / 'borrowed.mcap'}: a link to {other / 'precious.mcap'}" in said
+    assert f"left out {episodes / 'again.mcap'}: episode {EPISODE} again" in said  # read, not refused
 
 
 def test_what_a_killed_writer_left_is_indexed_as_its_episode_incomplete(tmp_path, capsys):
