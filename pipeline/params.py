@@ -27,6 +27,11 @@ from pipeline.printable import excerpt, printable
 from pipeline.types import PaperSoundWords, Protocol, SoundMode, WeightMode
 
 DEFAULT_PARAMS = Path("params.yaml")
+# one run of a setting: its plan is held in memory and each episode is a file in one folder
+# (more: run again with a later first seed)
+MAX_EPISODES = 100_000
+# local worker processes, each with its own world and models (Ray's actors are capped by the cluster)
+MAX_LOCAL_WORKERS = 64
 QUOTED_KEY_CHARACTERS = 60
 # how much of a bad value an error message shows: built without expanding the rest of it
 _QUOTE = reprlib.Repr()
@@ -62,6 +67,10 @@ def _positive(value: float, key: str) -> None:
 
 def _at_least(value: float, low: float, key: str) -> None:
     _require(value >= low, key, f"must be at least {low}, got {value}")
+
+
+def _at_most(value: float, high: float, key: str, why: str = "") -> None:
+    _require(value <= high, key, f"must be at most {high}{why}, got {value}")
 
 
 def _ordered_range(bounds: tuple[float, float], key: str) -> None:
@@ -615,8 +624,13 @@ class GenerateParams:
 
     def __post_init__(self) -> None:
         _at_least(self.episodes, 0, "episodes")
+        _at_most(self.episodes, MAX_EPISODES, "episodes", " per setting and run")
         _at_least(self.first_seed, 0, "first_seed")
         _at_least(self.workers, 1, "workers")
+        if self.executor == "local":
+            _at_most(
+                self.workers, MAX_LOCAL_WORKERS, "workers", " with the local executor (one process each)"
+            )
         _at_least(self.stop_after_failures, 1, "stop_after_failures")
 
 
@@ -648,6 +662,7 @@ class FinetuneParams:
     def __post_init__(self) -> None:
         for name in ("demo_episodes", "lora_rank", "lora_layers", "epochs", "batch_size", "threads"):
             _at_least(getattr(self, name), 1, name)
+        _at_most(self.demo_episodes, MAX_EPISODES, "demo_episodes", " per cell")
         _at_least(self.demo_first_seed, 0, "demo_first_seed")
         _probability(self.demo_slip_rate, "demo_slip_rate")
         _probability(self.demo_crowded_share, "demo_crowded_share")

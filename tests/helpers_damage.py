@@ -1,12 +1,17 @@
-"""Damaging MCAP files the way a disk or a copy does: a flipped bit at a chosen place (test helpers)."""
+"""Damaging MCAP files the way a disk or a copy does (a flipped bit at a chosen place), or the way a
+hostile user would (sparse files of gigabytes that start like a recording): test helpers."""
 
 from __future__ import annotations
 
+import os
+import struct
 from pathlib import Path
 
 from mcap.reader import make_reader
 
 FOOTER_BYTES = 8 + 1 + 8 + 20  # magic, opcode, length, summary_start / summary_offset_start / summary_crc
+MAGIC = b"\x89MCAP0\r\n"
+HEADER_OPCODE, ATTACHMENT_OPCODE = 0x01, 0x09
 
 
 def flip_bit(path: Path, offset: int, bit: int = 0) -> None:
@@ -60,3 +65,25 @@ def reads_through(path: Path) -> bool:
     except Exception:
         return False
     return True
+
+
+def _record(opcode: int, body: bytes, claimed: int | None = None) -> bytes:
+    """One MCAP record: opcode, length (`claimed`, else the body's) and body."""
+    return struct.pack("<BQ", opcode, len(body) if claimed is None else claimed) + body
+
+
+def header_then_zeros(path: Path, size: int) -> Path:
+    """An MCAP file of `size` bytes: the magic and a Header record, then zeros up to `size` (a
+    sparse file: the zeros take no disk)."""
+    header_body = struct.pack("<I", 0) + struct.pack("<I", 4) + b"test"  # profile "", library "test"
+    path.write_bytes(MAGIC + _record(HEADER_OPCODE, header_body))
+    os.truncate(path, size)
+    return path
+
+
+def record_claiming(path: Path, claimed: int, size: int) -> Path:
+    """An MCAP file of `size` bytes whose first record (an attachment) claims `claimed` bytes, all
+    zeros but its header (a sparse file)."""
+    path.write_bytes(MAGIC + _record(ATTACHMENT_OPCODE, b"", claimed=claimed))
+    os.truncate(path, size)
+    return path

@@ -18,6 +18,7 @@ from gymnasium.utils.env_checker import check_env
 import pipeline.gym
 from pipeline.export.actions import read_media
 from pipeline.gym import ENV_ID, RecordEpisode
+from pipeline.gym.spaces import ACTION_MAX_CHARACTERS
 from pipeline.params import load_params
 from pipeline.printable import printable
 from pipeline.protocols import protocol_rules
@@ -197,6 +198,33 @@ def test_the_round_limit_truncates_and_rejections_terminate(root: Path) -> None:
     assert [step[2:4] for step in steps] == [(False, False)] * 4 + [(True, False)]
     assert steps[-1][4]["end_reason"] == "max_invalid" and steps[-1][1] == 0.0
     assert steps[-1][0]["text"].endswith("Explain in one sentence what you found out.")
+    env.close()
+
+
+def test_a_line_longer_than_the_action_space_is_refused_and_every_observation_stays_in_its_space(
+    root: Path,
+) -> None:
+    """A 1 MiB line came back quoted in the rejection, outside the observation space, and into
+    every later prompt; now it is refused before anything runs, and the longest allowed line is
+    quoted within the space."""
+    env = make(root, "extended")
+    _, info = env.reset(seed=SEED)
+    huge = "robot.fly(" + "x" * 2**20 + ")"
+    with pytest.raises(ValueError, match=f"at most {ACTION_MAX_CHARACTERS} characters"):
+        env.step(huge)
+    assert env.unwrapped.episode.session.rounds == 0  # nothing ran
+    longest = "y" * ACTION_MAX_CHARACTERS
+    observation, _, terminated, _, after = env.step(longest)
+    assert not terminated and longest in observation["text"]  # the rejection quotes it ...
+    assert env.observation_space.contains(observation)  # ... inside the space
+    grown = len(after["completion_prompt"]) - len(info["completion_prompt"])
+    assert grown < 2 * ACTION_MAX_CHARACTERS + 1000  # the line, and the rejection quoting it
+    while not terminated:
+        observation, _, terminated, _, _ = env.step("robot.fly(away)")
+        assert env.observation_space.contains(observation)
+    with pytest.raises(ValueError, match="ACTION_MAX_CHARACTERS"):
+        env.unwrapped.explain(huge)
+    assert env.unwrapped.explain("I found nothing.").end_reason == "max_invalid"
     env.close()
 
 

@@ -89,6 +89,9 @@ def test_a_typo_in_params_fails_every_command_naming_the_key(
             "protocols.paper.sound_words must be one of official, table1",
         ),
         ("generate", "executor", "slurm", "generate.executor must be one of local, ray"),
+        ("generate", "episodes", 10**12, "generate.episodes must be at most 100000 per setting and run"),
+        ("generate", "workers", 1000, "generate.workers must be at most 64 with the local executor"),
+        ("finetune", "demo_episodes", 10**12, "finetune.demo_episodes must be at most 100000 per cell"),
         ("split", "test_fraction", 0.9, "split.test_fraction plus val_fraction must leave clips"),
         ("augment", "noise", {"p": 0.5, "snr_db": [40, 10]}, "augment.noise.snr_db must be [low, high]"),
         ("train", "channels", [16, "wide"], "train.channels[1] must be an integer"),
@@ -109,6 +112,12 @@ def test_bad_values_name_the_field(section: str, key: str | None, value: object,
         doc[section][key] = value
     with pytest.raises(ParamsError, match=expected.replace("(", r"\(").replace("[", r"\[")):
         params_from_mapping(doc, source="p.yaml")
+
+
+def test_ray_actors_are_not_bounded_by_the_local_worker_limit() -> None:
+    doc = document()
+    doc["generate"] |= {"executor": "ray", "workers": 1000}  # capped at the cluster's CPUs instead
+    assert params_from_mapping(doc).generate.workers == 1000
 
 
 def test_an_unknown_nested_key_names_its_path() -> None:

@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from pipeline.params import Params
+from pipeline.params import MAX_EPISODES, MAX_LOCAL_WORKERS, FieldError, GenerateParams, Params
 from pipeline.paths import EPISODES_DIR
 from pipeline.types import EpisodeObserver, EpisodeOutcome, Protocol, SoundMode
 
@@ -76,12 +77,18 @@ def register(sub: argparse._SubParsersAction) -> None:
     generate.add_argument("--sound-mode", required=True, choices=modes)
     generate.add_argument("--protocol", choices=protocols, default=str(Protocol.PAPER), help=protocol_help)
     generate.add_argument(
-        "--episodes", type=non_negative, help="episodes to run (default: generate.episodes)"
+        "--episodes",
+        type=non_negative,
+        help=f"episodes to run, at most {MAX_EPISODES} (default: generate.episodes)",
     )
     generate.add_argument(
         "--first-seed", type=non_negative, help="seed of the first episode (default: generate.first_seed)"
     )
-    generate.add_argument("--workers", type=positive, help="parallel workers (default: generate.workers)")
+    generate.add_argument(
+        "--workers",
+        type=positive,
+        help=f"parallel workers, at most {MAX_LOCAL_WORKERS} local ones (default: generate.workers)",
+    )
     generate.add_argument("--executor", choices=("local", "ray"), help="default: generate.executor")
     generate.add_argument(
         "--out", type=Path, help=f"output folder (default: {EPISODES_DIR}/<protocol>-<agent>-<sound mode>)"
@@ -169,6 +176,20 @@ def run_episode_command(args: argparse.Namespace, params: Params) -> int:
     return 0 if outcome.complete else 1
 
 
+GENERATE_OPTIONS = ("episodes", "first_seed", "workers", "executor")  # options over `generate.<name>`
+
+
+def generate_options(args: argparse.Namespace, defaults: GenerateParams) -> GenerateParams:
+    """The `generate` parameters with the options given over them, checked as the parameter file
+    is: a value out of range is a ValueError naming the option (or the parameter it left as it was)."""
+    given = {name: getattr(args, name) for name in GENERATE_OPTIONS if getattr(args, name) is not None}
+    try:
+        return dataclasses.replace(defaults, **given)
+    except FieldError as error:
+        where = f"--{error.key.replace('_', '-')}" if error.key in given else f"generate.{error.key}"
+        raise ValueError(f"{where} {error.message}") from None
+
+
 def run_generate(args: argparse.Namespace, params: Params) -> int:
     """Handler of `matcha generate`."""
     from pipeline.executors.base import prepare_worker_environment
@@ -181,14 +202,12 @@ def run_generate(args: argparse.Namespace, params: Params) -> int:
 
     mode, protocol = SoundMode(args.sound_mode), Protocol(args.protocol)
     agent = runnable_agent(args.agent, protocol)
-    defaults = params.generate
-    episodes = defaults.episodes if args.episodes is None else args.episodes
-    first_seed = defaults.first_seed if args.first_seed is None else args.first_seed
+    options = generate_options(args, params.generate)
     plan = GeneratePlan(
-        specs=[EpisodeSpec(agent, mode, first_seed + i, protocol) for i in range(episodes)],
-        workers=args.workers or defaults.workers,
-        executor=args.executor or defaults.executor,
-        stop_after_failures=defaults.stop_after_failures,
+        specs=[EpisodeSpec(agent, mode, options.first_seed + i, protocol) for i in range(options.episodes)],
+        workers=options.workers,
+        executor=options.executor,
+        stop_after_failures=options.stop_after_failures,
         replace=args.replace,
     )
     setting = setting_name(protocol, agent, mode)

@@ -6,10 +6,13 @@ every `step` hands the line to that session (`ChatSession.step`: the protocol's 
 skill in MuJoCo, the sentence), and the outcome is the episode's own (`LiveEpisode.outcome`). So
 the same seed and the same lines give the same transcript as `matcha episode --agent replay:<file>`.
 
-An action is the agent's text; the protocol reads its line from it (`ChatRules.answer_line`, as it
-reads an LLM's completion). Reward is 1 on the step whose pick puts the target in the container,
-else 0. `terminated`: the episode ended by a pick (forced or not) or, under the extended protocol,
-by too many rejected commands; `truncated`: the protocol's round limit.
+An action is the agent's text, at most `ACTION_MAX_CHARACTERS` (a longer one, or a longer
+explanation, is a ValueError before anything runs: so every reply quoting it stays inside the
+observation space, and the prompts grow by at most one action and its reply per step); the
+protocol reads its line from it (`ChatRules.answer_line`, as it reads an LLM's completion). Reward
+is 1 on the step whose pick puts the target in the container, else 0. `terminated`: the episode
+ended by a pick (forced or not) or, under the extended protocol, by too many rejected commands;
+`truncated`: the protocol's round limit.
 
 The explanation. Once a step has ended the episode, its observation text holds the protocol's
 closing question (the extended protocol asks one; the paper's "Explain why." is the pick's
@@ -47,6 +50,18 @@ from pipeline.types import (
 )
 
 MAX_SEED = 2**31  # seeds drawn by `reset()` without one lie in [0, MAX_SEED)
+
+
+def _check_agent_text(text: Any, what: str) -> None:
+    """A TypeError or ValueError unless `text` lies in the action space: a string of at most
+    ACTION_MAX_CHARACTERS (so that every reply quoting it, and every prompt, stays bounded)."""
+    if not isinstance(text, str):
+        raise TypeError(f"{what} is the agent's text (str), got {type(text).__name__}")
+    if len(text) > ACTION_MAX_CHARACTERS:
+        raise ValueError(
+            f"{what} is at most {ACTION_MAX_CHARACTERS} characters (ACTION_MAX_CHARACTERS, the action "
+            f"space), got {len(text)}: nothing was done, the episode waits for a shorter one"
+        )
 
 
 class EpisodeAbandoned(RuntimeError):
@@ -168,8 +183,7 @@ class ChatTabletopEnv(gymnasium.Env[dict[str, Any], str]):
     def step(self, action: str) -> tuple[dict[str, Any], float, bool, bool, dict[str, Any]]:
         """One agent line: the protocol reads and resolves it, the skill runs, the reply comes back."""
         live = self._require_running()
-        if not isinstance(action, str):
-            raise TypeError(f"an action is the agent's text (str), got {type(action).__name__}")
+        _check_agent_text(action, "an action")
         session = live.session
         line = self.rules.chat.answer_line(action)
         said = len(session.transcript.turns)
@@ -214,8 +228,7 @@ class ChatTabletopEnv(gymnasium.Env[dict[str, Any], str]):
                 f"the episode is not over ({live.session.rounds} round(s) so far): explain() answers "
                 "the closing question after the step that terminated or truncated it"
             )
-        if not isinstance(text, str):
-            raise TypeError(f"an explanation is text (str), got {type(text).__name__}")
+        _check_agent_text(text, "an explanation")
         outcome = live.outcome(live.session.finish(self.rules.chat.answer_line(text)))
         self._send_outcome(outcome)
         return outcome

@@ -22,14 +22,14 @@ from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.reader import SeekingReader
 from mcap.records import Chunk
-from mcap.stream_reader import CRCValidationError, StreamReader, get_chunk_data_stream
+from mcap.stream_reader import CRCValidationError, get_chunk_data_stream
 
-MAGIC = b"\x89MCAP0\r\n"
+from pipeline.record.records import MAGIC, MAX_RECORD_BYTES, RECORD_HEADER, UnreadableRecord, iter_records
+
 FOOTER = struct.Struct("<BQQQI")  # opcode, record length, summary_start, summary_offset_start, summary_crc
 FOOTER_OPCODE, FOOTER_LENGTH = 0x02, 20
 DATA_END = struct.Struct("<BQI")  # opcode, record length, data_section_crc
 DATA_END_OPCODE, DATA_END_LENGTH = 0x0F, 4
-RECORD_HEADER = 1 + 8  # opcode, record length
 # what decoding a chunk whose bytes changed can raise, besides a CRC mismatch
 CHUNK_ERRORS = (CRCValidationError, zstandard.ZstdError, McapError, struct.error, ValueError)
 
@@ -82,7 +82,7 @@ def check_finished(path: Path, stream: BinaryIO, size: int) -> None:
             raise DamagedRecording(path, "the checksum of its data section does not match")
         return
     try:
-        _check_records(stream)
+        _check_records(stream, size)
     except CHUNK_ERRORS as error:
         raise DamagedRecording(
             path, f"a chunk does not match its checksum ({type(error).__name__})"
@@ -91,20 +91,23 @@ def check_finished(path: Path, stream: BinaryIO, size: int) -> None:
 
 def _record(stream: BinaryIO, offset: int, length: int) -> bytes:
     """The body of the record of `length` bytes (header included) at `offset`."""
+    if length > RECORD_HEADER.size + MAX_RECORD_BYTES:
+        raise UnreadableRecord(
+            f"the record at byte {offset} is indexed as {length} bytes, more than a recording's"
+        )
     stream.seek(offset)
     data = stream.read(length)
     if len(data) != length:
         raise McapError(f"a record at byte {offset} runs past the end of the file")
-    return data[RECORD_HEADER:]
+    return data[RECORD_HEADER.size :]
 
 
-def _check_records(stream: BinaryIO) -> None:
+def _check_records(stream: BinaryIO, size: int) -> None:
     """Check every chunk and attachment against its own CRC (a file without a data-section CRC)."""
     stream.seek(0)
     summary = SeekingReader(stream).get_summary()
     if summary is None or not summary.chunk_indexes:  # no index to find them by: read the file through
-        stream.seek(0)
-        for _record_read in StreamReader(stream, validate_crcs=True).records:
+        for _record_read in iter_records(stream, size, validate_crcs=True):
             pass
         return
     for index in summary.chunk_indexes:

@@ -25,13 +25,13 @@ from google.protobuf.message import DecodeError
 from mcap.exceptions import EndOfFile, McapError
 from mcap.reader import SeekingReader
 from mcap.records import Attachment, Channel, Footer, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader
 from mcap_ros2.decoder import DecoderFactory as Ros2DecoderFactory
 
 from pipeline.record import topics as t
 from pipeline.record.checksums import CHUNK_ERRORS, MAGIC, DamagedRecording, check_finished, is_finished
 from pipeline.record.foxglove import turn_from_log
 from pipeline.record.metadata import parse_episode, parse_outcome, start_time_ns
+from pipeline.record.records import MAX_RECORD_BYTES, UnreadableRecord, iter_records
 from pipeline.types import EpisodeMetadata, EpisodeOutcome, Turn
 
 # errors mcap raises at a cut: EndOfFile mid-record, struct.error in a partial footer
@@ -167,8 +167,7 @@ def read_episode(
                     return _read_indexed(path, stream, wanted)
                 except _TRUNCATION_ERRORS:  # e.g. a finished file without a summary
                     pass
-            stream.seek(0)
-            return _read_stream(path, stream, wanted, check)
+            return _read_stream(path, stream, size, wanted, check)
         except DamagedRecording:
             raise
         except _DECODING_ERRORS as error:
@@ -180,6 +179,7 @@ def _read_indexed(path: Path, stream: Any, wanted: set[str] | None) -> EpisodeRe
     summary = reader.get_summary()
     if summary is None:
         raise McapError(f"{path} has no summary section")
+    _refuse_oversized(summary)
     record = EpisodeRecord(path)
     record.metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
     record.attachments = {a.name: bytes(a.data) for a in reader.iter_attachments()}
@@ -197,6 +197,18 @@ def _read_indexed(path: Path, stream: Any, wanted: set[str] | None) -> EpisodeRe
     return record
 
 
+def _refuse_oversized(summary: Any) -> None:
+    """UnreadableRecord when the summary indexes a record larger than a recording holds (read
+    through the indexes, it would be loaded whole)."""
+    sizes = [(f"the chunk at byte {c.chunk_start_offset}", max(c.chunk_length, c.uncompressed_size))
+             for c in summary.chunk_indexes]  # fmt: skip
+    sizes += [(f"the attachment at byte {a.offset}", a.length) for a in summary.attachment_indexes]
+    sizes += [(f"the metadata at byte {m.offset}", m.length) for m in summary.metadata_indexes]
+    for what, size in sizes:
+        if size > MAX_RECORD_BYTES:
+            raise UnreadableRecord(f"{what} is indexed as {size} bytes, more than a recording's record")
+
+
 def _add_message(
     record: EpisodeRecord,
     decoders: MessageDecoders,
@@ -208,7 +220,7 @@ def _add_message(
     record.messages.setdefault(channel.topic, []).append((message.log_time, decoded))
 
 
-def _read_stream(path: Path, stream: Any, wanted: set[str] | None, check: bool) -> EpisodeRecord:
+def _read_stream(path: Path, stream: Any, size: int, wanted: set[str] | None, check: bool) -> EpisodeRecord:
     record = EpisodeRecord(path, truncated=True)
     schemas: dict[int, Schema] = {}
     channels: dict[int, Channel] = {}
@@ -216,7 +228,7 @@ def _read_stream(path: Path, stream: Any, wanted: set[str] | None, check: bool) 
     end_log_time = 0
     item: Any = None
     try:
-        for item in StreamReader(stream, validate_crcs=check).records:
+        for item in iter_records(stream, size, validate_crcs=check):
             if isinstance(item, Schema):
                 schemas[item.id] = item
             elif isinstance(item, Channel):
@@ -235,13 +247,17 @@ def _read_stream(path: Path, stream: Any, wanted: set[str] | None, check: bool) 
         pass  # the file ends here; everything before the cut has been read
     except CHUNK_ERRORS as error:
         if check:
-            why = (
-                "the magic bytes that end it are damaged"  # the whole file was read, its footer too
-                if isinstance(item, Footer)
-                else f"a record does not match its checksum or cannot be decoded ({type(error).__name__})"
-            )
-            raise DamagedRecording(path, why) from None
+            raise DamagedRecording(path, _damage(error, item)) from None
     else:
         record.truncated = False
     record._to_simulation_time(end_log_time)
     return record
+
+
+def _damage(error: Exception, last_read: Any) -> str:
+    """Why reading a file front to back failed, for DamagedRecording."""
+    if isinstance(error, UnreadableRecord):
+        return str(error)
+    if isinstance(last_read, Footer):  # the whole file was read, its footer too
+        return "the magic bytes that end it are damaged"
+    return f"a record does not match its checksum or cannot be decoded ({type(error).__name__})"
