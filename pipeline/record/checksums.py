@@ -25,6 +25,7 @@ from mcap.reader import SeekingReader
 from mcap.records import Chunk
 from mcap.stream_reader import CRCValidationError, get_chunk_data_stream
 
+from pipeline.files import open_regular
 from pipeline.record.records import MAGIC, MAX_RECORD_BYTES, RECORD_HEADER, UnreadableRecord, iter_records
 
 FOOTER = struct.Struct("<BQQQI")  # opcode, record length, summary_start, summary_offset_start, summary_crc
@@ -57,7 +58,7 @@ def _crc(stream: BinaryIO, start: int, end: int) -> int:
 def file_crc32(path: Path) -> int:
     """The CRC-32 of every byte of the file (mapped, not copied): what a re-index compares before it
     reuses what it read from the file before."""
-    with Path(path).open("rb") as stream:
+    with open_regular(Path(path)) as stream:  # a FIFO or a device is named, never read
         size = os.fstat(stream.fileno()).st_size
         return _crc(stream, 0, size) if size else 0
 

@@ -267,8 +267,11 @@ def build_index(
     files = sorted([*recording_files(episode_dir), *killed])
     for path in tqdm(files, desc="index", unit="episode", disable=not progress or None):
         stat = path.stat()
-        # taken before the read: a file that changes while it is read is read again next time
-        seen = {"file_size": stat.st_size, "file_mtime_ns": stat.st_mtime_ns, "file_crc32": file_crc32(path)}
+        try:  # taken before the read: a file that changes while it is read is read again next time
+            crc = file_crc32(path)
+        except ValueError as error:  # a FIFO or a device named .mcap
+            raise ValueError(f"cannot index {path}: {error}") from error
+        seen = {"file_size": stat.st_size, "file_mtime_ns": stat.st_mtime_ns, "file_crc32": crc}
         cached = cached_rows.get(str(path))
         if cached and all(cached[column] == value for column, value in seen.items()):
             row, turns = cached, cached_turns.get(str(path), [])
