@@ -52,7 +52,7 @@ class Tally:
         rate = 100 * (score.success_rate or 0.0)
         text = (
             f"  {label:<34} success {rate:6.2f}% ({score.successes}/{score.complete}), "
-            f"invalid {100 * score.invalid_commands / max(score.commands, 1):5.2f}% of commands, "
+            f"invalid {100 * (score.invalid_command_rate or 0.0):5.2f}% of command lines, "
             f"epistemic {self.epistemic:4.2f}/episode, incomplete {score.incomplete}"
         )
         if self.command_latencies:

@@ -9,7 +9,7 @@ from pathlib import Path
 import pandas as pd
 
 from eval.paper import PAPER_ROWS, base_agent
-from eval.report import Baselines, reads_own_prompt
+from eval.report import Baselines, own_setup
 from eval.scores import SettingScore
 from pipeline.atomic import write_atomically
 from pipeline.stats import wilson_interval
@@ -27,7 +27,7 @@ def source_of(score: SettingScore) -> str:
     """Where a row of ours stands beside the paper's."""
     if base_agent(score.agent) == "bayes":
         return "information limit"
-    return "ours, own prompt" if reads_own_prompt(score) else "ours"
+    return "ours, own set-up" if own_setup(score) else "ours"
 
 
 def success_frame(scores: list[SettingScore]) -> pd.DataFrame:

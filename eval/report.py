@@ -22,6 +22,7 @@ from eval.paper import (
     PAPER_SOUND_ONLY,
     SOUND_ONLY_ROW,
     agent_label,
+    base_agent,
 )
 from eval.scores import SettingScore
 from eval.stats import CHANCE_SUCCESS, SoundAccuracy
@@ -38,12 +39,22 @@ from pipeline.stats import wilson_interval
 from pipeline.types import SKILLS, PaperSoundWords, Protocol, SoundMode
 
 NO_PROMPT = hashlib.sha256(b"").hexdigest()  # what a planner (which reads no prompt) records
-OWN_PROMPT_TITLE = "Under the paper's environment rules, with an agent of our own (an extension)"
-OWN_PROMPT_NOTE = (
+COMPLETION = "completion"  # the code's set-up: the prompt as completion text (openai.Completion)
+OWN_SETUP_TITLE = "Under the paper's environment rules, in a set-up of our own (an extension)"
+OWN_SETUP_NOTE = (
     "These agents run under the paper protocol's rules (lines, command handling, sentences, clips) but"
-    " do not read the official prompt: a fine-tuned agent reads the one-line system message it was"
-    " trained with, in ChatML, and was trained on our own logs (successful `bayes` demonstrations)."
-    " They are not a reproduction of the paper's rows."
+    " do not read the official prompt as completion text, as the code's agents do: an agent in chat"
+    " mode reads it as chat messages (the mode is in its label); a fine-tuned agent reads the one-line"
+    " system message it was trained with, in ChatML, and was trained on our own logs (successful"
+    " `bayes` demonstrations). They are not a reproduction of the paper's rows."
+)
+SOUND_RULE_EXTENSION = "our extension"  # the paper defines its sound-only rule for distinct sentences only
+INVALID_RATE_NOTE = (
+    "Invalid command rate: invalid lines ÷ command lines, over complete episodes. A command line is an"
+    " agent line the protocol reads as a command. Under `paper` that is a line with ` robot.` (a line"
+    " without it is passed over, not counted), and it is invalid when its target names no object (it is"
+    " then run on a random one; the forced pick after five is not counted). Under `extended` and the"
+    " held-out wording every line is a command line, invalid when it is rejected."
 )
 
 
@@ -133,13 +144,23 @@ def official_prompt_hash() -> str:
     return PromptTemplate.load(OFFICIAL_PROMPT).sha256
 
 
-def reads_own_prompt(score: SettingScore) -> bool:
-    """A paper-protocol agent that read a prompt other than the official one (planners read none)."""
-    return score.protocol == Protocol.PAPER and score.prompt_hash not in (
-        "",
-        NO_PROMPT,
-        official_prompt_hash(),
-    )
+def reads_no_prompt(score: SettingScore) -> bool:
+    """A planner's row (or one indexed before prompts were recorded)."""
+    return score.prompt_hash in ("", NO_PROMPT)
+
+
+def own_setup(score: SettingScore) -> bool:
+    """A paper-protocol agent not in the paper's set-up: one that read another prompt than the official
+    one, or read it otherwise than as completion text (planners read none, and are in it)."""
+    if score.protocol != Protocol.PAPER or reads_no_prompt(score):
+        return False
+    return score.prompt_hash != official_prompt_hash() or score.llm_mode != COMPLETION
+
+
+def setup_label(score: SettingScore) -> str:
+    """How an own-set-up row read its prompt: 'official prompt, chat mode' or 'chat mode'."""
+    mode = f"{score.llm_mode or 'unrecorded'} mode"
+    return f"official prompt, {mode}" if score.prompt_hash == official_prompt_hash() else mode
 
 
 def _header(modes: list[str]) -> list[str]:
@@ -147,25 +168,40 @@ def _header(modes: list[str]) -> list[str]:
     return [_row(header), _row(["---"] * len(header))]
 
 
+def _cell(score: SettingScore | None) -> str:
+    """A row's cell; the sound-only rule's indistinct cell under the paper protocol says it is ours."""
+    cell = _ours(score)
+    extension = (
+        score is not None
+        and score.protocol == Protocol.PAPER
+        and base_agent(score.agent) == "sound_rule"
+        and score.sound_mode == SoundMode.INDISTINCT
+    )
+    return f"{cell}, {SOUND_RULE_EXTENSION}" if extension and cell != "—" else cell
+
+
 def _agent_rows(ours: list[SettingScore], source: str, modes: list[str], fine_tuned: str | None) -> list[str]:
     by_key = {(s.agent, s.sound_mode): s for s in ours}
     lines = []
     for agent in dict.fromkeys(s.agent for s in ours):
         label = agent_label(agent, fine_tuned)
-        if any(s.sound_words == PaperSoundWords.TABLE1 for s in ours if s.agent == agent):
+        rows = [s for s in ours if s.agent == agent]
+        if any(s.sound_words == PaperSoundWords.TABLE1 for s in rows):
             label += "; knock adjectives of the paper's Table 1 (an option, not the code's)"
+        if any(own_setup(s) for s in rows):
+            label += "; " + ", ".join(dict.fromkeys(setup_label(s) for s in rows))
         lines.append(
-            _row([f"`{agent}`", source, label] + [_ours(by_key.get((agent, mode))) for mode in modes])
+            _row([f"`{agent}`", source, label] + [_cell(by_key.get((agent, mode))) for mode in modes])
         )
     return lines
 
 
-def own_prompt_table(scores: list[SettingScore], modes: list[str], fine_tuned: str | None) -> list[str]:
-    """The paper protocol's agents that read a prompt of their own, in a table of their own."""
-    ours = [s for s in scores if reads_own_prompt(s)]
+def own_setup_table(scores: list[SettingScore], modes: list[str], fine_tuned: str | None) -> list[str]:
+    """The paper protocol's agents in a set-up of their own (`own_setup`), in a table of their own."""
+    ours = [s for s in scores if own_setup(s)]
     if not ours:
         return []
-    return _header(modes) + _agent_rows(ours, "ours, paper environment rules, own prompt", modes, fine_tuned)
+    return _header(modes) + _agent_rows(ours, "ours, paper environment rules, own set-up", modes, fine_tuned)
 
 
 def protocol_table(
@@ -176,12 +212,12 @@ def protocol_table(
     fine_tuned: str | None,
 ) -> list[str]:
     """One protocol's success table: our agents (and, for the paper protocol, the paper's rows; its
-    agents with a prompt of their own are left to `own_prompt_table`). `fine_tuned`: how the
+    agents in a set-up of their own are left to `own_setup_table`). `fine_tuned`: how the
     `finetuned` agent was trained (`eval.paper.fine_tuned_training`)."""
     lines = _header(modes)
     if protocol == Protocol.PAPER:
         lines += [_row(cells) for cells in paper_rows(modes)]
-    ours = [s for s in scores if s.protocol == protocol and not reads_own_prompt(s)]
+    ours = [s for s in scores if s.protocol == protocol and not own_setup(s)]
     lines += _agent_rows(ours, f"ours, {protocol} protocol", modes, fine_tuned)
     accuracy = baselines.sound_accuracy
     if accuracy is None:
@@ -266,7 +302,7 @@ def bits_table(rows: list[BitsRow]) -> list[str]:
 def statistics_table(scores: list[SettingScore]) -> list[str]:
     """Per-setting details: episodes, rounds, actions per skill, invalid commands, end reasons."""
     header = ["Setting", "Complete / recorded", "Success", "Mean rounds"]
-    header += [f"{skill} / ep." for skill in SKILLS] + ["Invalid command rate", "End reasons"]
+    header += [f"{skill} / ep." for skill in SKILLS] + ["Invalid lines / command lines", "End reasons"]
     lines = [_row(header), _row(["---"] * len(header))]
     for s in scores:
         reasons = ", ".join(f"{reason} {count}" for reason, count in s.end_reasons.items())
@@ -308,7 +344,7 @@ def render_report(
         f"Scored from `{source}`. Success rates count complete episodes; intervals are Wilson 95%.",
         f"The paper ran {PAPER_EPISODES_PER_SETTING} scenarios per setting with text-davinci-003 and"
         " text-ada-001. Every row says what it is: the paper's reported rows, our agents under the"
-        " paper protocol (the authors' code, rule by rule), agents of our own under its environment"
+        " paper protocol in the paper's set-up, agents in a set-up of our own under its environment"
         " rules, our agents under the project's extended protocol, and under the extended protocol in"
         " held-out wording, paraphrased sentences no agent was trained on (docs/protocols.md).",
         "",
@@ -325,9 +361,9 @@ def render_report(
                 f" {PAPER_EPISODES_PER_SETTING} scenarios per setting the paper says it ran.",
                 "",
             ]
-            own = own_prompt_table(scores, modes, fine_tuned)
+            own = own_setup_table(scores, modes, fine_tuned)
             if own:
-                parts += [f"### {OWN_PROMPT_TITLE}", "", OWN_PROMPT_NOTE, "", *own, ""]
+                parts += [f"### {OWN_SETUP_TITLE}", "", OWN_SETUP_NOTE, "", *own, ""]
     parts += [
         "## Bits per action",
         "",
@@ -338,6 +374,8 @@ def render_report(
         *bits_table(bits),
         "",
         "## Episodes per setting",
+        "",
+        INVALID_RATE_NOTE,
         "",
         *statistics_table(scores),
         "",

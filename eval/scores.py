@@ -47,10 +47,11 @@ class SettingScore:
     mean_rounds: float | None
     mean_actions: dict[str, float]  # skill → mean uses per complete episode
     invalid_commands: int
-    commands: int  # valid skill calls + invalid commands
+    command_lines: int | None  # the agent's lines read as commands (None: some were not counted)
     end_reasons: dict[str, int]
     prompt_hash: str = ""  # sha256 of the prompt the agent read ("" when the index predates it)
     sound_words: str = ""  # the paper protocol's knock adjectives (official | table1)
+    llm_mode: str = ""  # how an LLM agent read its prompt: completion | chat ("": a planner, or not recorded)
 
     @property
     def incomplete(self) -> int:
@@ -58,8 +59,10 @@ class SettingScore:
 
     @property
     def invalid_command_rate(self) -> float | None:
-        """Share of the agent's commands that were not executable."""
-        return self.invalid_commands / self.commands if self.commands else None
+        """Invalid lines ÷ command lines: the share of the agent's lines read as commands (executed,
+        substituted or rejected; not the paper protocol's lines without ` robot.`) whose command was
+        invalid, over complete episodes (None when there is none or they were not counted)."""
+        return self.invalid_commands / self.command_lines if self.command_lines else None
 
 
 def check_index(episodes: pd.DataFrame, source: str) -> None:
@@ -76,7 +79,8 @@ def score_setting(rows: pd.DataFrame) -> SettingScore:
     trials = len(complete)
     low, high = wilson_interval(successes, trials) if trials else (None, None)
     invalid = int(complete["invalid_commands"].sum())
-    valid = int(sum(complete[column].sum() for column in ACTION_COLUMNS))
+    lines = complete.get("command_lines")  # an older index lacks it
+    command_lines = None if lines is None or lines.isna().any() else int(lines.sum())
     first = rows.iloc[0]
     return SettingScore(
         setting=str(first["setting"]),
@@ -94,10 +98,11 @@ def score_setting(rows: pd.DataFrame) -> SettingScore:
             skill: float(complete[f"actions_{skill}"].mean()) if trials else 0.0 for skill in SKILLS
         },
         invalid_commands=invalid,
-        commands=valid + invalid,
+        command_lines=command_lines,
         end_reasons={str(k): int(v) for k, v in rows["end_reason"].value_counts().sort_index().items()},
         prompt_hash=str(first.get("prompt_hash", "") or ""),
         sound_words=str(first.get("sound_words", "") or ""),
+        llm_mode=str(first.get("llm_mode", "") or ""),
     )
 
 
@@ -118,6 +123,7 @@ def score_outcomes(
             "complete": outcome.complete,
             "rounds": outcome.rounds,
             "invalid_commands": outcome.invalid_commands,
+            "command_lines": outcome.command_lines,
             "end_reason": str(outcome.end_reason),
             "error": outcome.error,
             **{f"actions_{skill}": outcome.actions.get(skill, 0) for skill in SKILLS},

@@ -348,6 +348,7 @@ class EpisodeOutcome:
     error: str | None = None
     sim_duration_s: float = 0.0
     wall_duration_s: float = 0.0
+    command_lines: int | None = None  # the agent's lines read as commands (None: recorded before counted)
 
     @classmethod
     def incomplete(
@@ -357,6 +358,7 @@ class EpisodeOutcome:
         target: str = "",
         rounds: int = 0,
         invalid_commands: int = 0,
+        command_lines: int | None = None,
         actions: dict[str, int] | None = None,
         sim_duration_s: float = 0.0,
         wall_duration_s: float = 0.0,
@@ -367,6 +369,7 @@ class EpisodeOutcome:
             complete=False,
             rounds=rounds,
             invalid_commands=invalid_commands,
+            command_lines=command_lines,
             actions=dict(actions) if actions is not None else dict.fromkeys(SKILLS, 0),
             target=target,
             picked=None,
@@ -399,6 +402,7 @@ class EpisodeMetadata:
     clip_pool: str = "evaluation"  # which clips the knocks played (ClipPool)
     objects: int = 0  # objects on the table
     llm_server: str | None = None  # where an LLM agent's answers came from
+    llm_mode: str = ""  # how an LLM agent read the prompt: `completion` (text) or `chat` (messages); "": none
     prompt: str = ""  # the few-shot prompt the agent read ("" for planners)
     prompt_hash: str = ""  # sha256 of `prompt`
     params: dict[str, Any] = field(default_factory=dict)  # every parameter, as plain data

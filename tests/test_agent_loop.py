@@ -17,11 +17,13 @@ from pipeline.agent.rules import ChatRules, chat_turns
 from pipeline.agent.transcript import Transcript, instructed_material
 from pipeline.params import ExtendedProtocolParams
 from pipeline.protocols.extended import ExtendedChat
+from pipeline.protocols.paper import PaperChat
 from pipeline.types import EndReason, LLMCall, Skill, Turn
 
 NAMES = ("yellow block", "blue block", "green block")
 FEEDBACK = {"weigh": "It weighs light.", "knock_on": "It sounds tinkling.", "touch": "It feels hard."}
 EXTENDED = ExtendedChat(ExtendedProtocolParams())
+PAPER = PaperChat()
 
 
 class FakeEnvironment:
@@ -130,6 +132,7 @@ def test_invalid_commands_are_explained_counted_and_end_the_episode(tmp_path: Pa
     result, turns = play(agent, env)
     assert result.end_reason is EndReason.MAX_INVALID and not result.success
     assert result.invalid_commands == 5 and result.rounds == 5 and env.executed == []
+    assert result.command_lines == 5  # under the extended protocol every line is read as a command
     messages = [t.text for t in turns if t.speaker == "system"]
     assert "'metal block' is not an object in the scene" in messages[0]
     assert "names 2 objects" in messages[1]
@@ -201,6 +204,27 @@ def test_instruction_material_is_read_or_refused() -> None:
     assert instructed_material("pick up the fibre block") == "fibre"
     with pytest.raises(ValueError, match="not of the form"):
         instructed_material("bring me a coffee")
+
+
+def test_paper_lines_without_a_command_get_no_reply_and_each_command_line_counts_once(tmp_path: Path) -> None:
+    """managers.py: a line without ` robot.` is followed by the model's next line and nothing else;
+    a target without `)` keeps the line's newline, so it is invalid; a substitute is one command."""
+    lines = [
+        "Let me think.",
+        " > robot.weigh(nothing)",
+        " > robot.knock_on(blue block",
+        "> robot.pick_up(blue block)",
+    ]
+    agent, calls = replay_agent(tmp_path, [*lines, " Because."], PAPER)
+    env = FakeEnvironment()
+    result, turns = play(agent, env, PAPER)
+    speakers = [turn.speaker for turn in turns]
+    assert speakers == ["human", "ai", "ai", "system", "ai", "system", "ai", "feedback", "explanation"]
+    assert calls[1].prompt.endswith(
+        "in the scene that contains [yellow block, blue block, green block].\nLet me think.\n"
+    )
+    assert (result.rounds, result.invalid_commands, result.command_lines) == (4, 2, 3)
+    assert [skill for skill, _ in env.executed] == ["weigh", "knock_on", "pick_up"]
 
 
 def test_a_session_takes_no_line_once_over_and_keeps_its_counts(tmp_path: Path) -> None:

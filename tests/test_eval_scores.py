@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 
 import numpy as np
@@ -15,6 +16,9 @@ from eval.stats import SoundAccuracy, sound_only_success
 from pipeline.perception.calibration import Calibration
 from pipeline.stats import wilson_interval
 
+NO_PROMPT_HASH = hashlib.sha256(b"").hexdigest()  # what a planner records
+MODES = ("distinct", "indistinct")
+
 
 def _row(
     setting: str,
@@ -25,6 +29,7 @@ def _row(
     picked_material: str | None = None,
     rounds: int = 3,
     invalid: int = 0,
+    command_lines: int | None = None,
     knocks: int = 1,
     touches: int = 0,
     weighs: int = 1,
@@ -42,6 +47,7 @@ def _row(
         "complete": complete,
         "rounds": rounds,
         "invalid_commands": invalid,
+        "command_lines": rounds if command_lines is None else command_lines,
         "target_material": "glass",
         "picked_material": "glass" if success else picked_material,
         "end_reason": "picked" if complete else "error",
@@ -59,7 +65,9 @@ def index() -> pd.DataFrame:
         [
             _row("paper-bayes-distinct", 1, success=True, rounds=2),
             _row("paper-bayes-distinct", 2, success=True, rounds=4),
-            _row("paper-bayes-distinct", 3, success=False, picked_material="metal", invalid=2),
+            _row(
+                "paper-bayes-distinct", 3, success=False, picked_material="metal", invalid=2, command_lines=2
+            ),
             _row("paper-bayes-distinct", 4, success=False, complete=False),
             _row("extended-random-indistinct", 1, success=False, picked_material="metal"),
             _row("extended-random-indistinct", 2, success=False, picked_material="metal"),
@@ -75,11 +83,29 @@ def test_scores_count_complete_episodes_only(index):
     assert (bayes.ci_low, bayes.ci_high) == pytest.approx(wilson_interval(2, 3))
     assert bayes.mean_rounds == pytest.approx(3.0)
     assert bayes.mean_actions == pytest.approx({"knock_on": 1.0, "touch": 0.0, "weigh": 1.0, "pick_up": 1.0})
-    # 9 valid skill calls + 2 invalid commands over the complete episodes
-    assert bayes.invalid_command_rate == pytest.approx(2 / 11)
+    # 2 invalid lines of 2 + 4 + 2 command lines over the complete episodes (a substitute's action is
+    # not a second command)
+    assert bayes.invalid_command_rate == pytest.approx(2 / 8)
     assert bayes.end_reasons == {"error": 1, "picked": 3}
     assert random.success_rate == 0.0
     assert (bayes.protocol, random.protocol) == ("paper", "extended")
+
+
+def test_the_invalid_rate_is_unknown_where_command_lines_were_not_counted(index):
+    (bayes, _random) = score_settings(index.drop(columns=["command_lines"]), order=["paper-bayes-distinct"])
+    assert bayes.invalid_commands == 2 and bayes.command_lines is None and bayes.invalid_command_rate is None
+    older = index.astype({"command_lines": "Int64"})
+    older.loc[0, "command_lines"] = pd.NA  # one episode recorded before the lines were counted
+    assert score_settings(older, order=["paper-bayes-distinct"])[0].invalid_command_rate is None
+
+
+def test_the_report_defines_the_invalid_rate_per_protocol(index):
+    report = render_report(score_settings(index), failure_confusion(index), Baselines(None), "x", [])
+    episodes = section(report, "Episodes per setting")
+    assert "Invalid command rate: invalid lines ÷ command lines" in episodes
+    assert "Under `paper` that is a line with ` robot.`" in episodes and "Under `extended`" in episodes
+    bayes = next(line for line in episodes.splitlines() if line.startswith("| `paper-bayes-distinct` |"))
+    assert "| 25.00% |" in bayes
 
 
 def test_an_index_from_before_protocols_counts_as_extended(index):
@@ -216,26 +242,51 @@ def test_held_out_wording_rows_get_a_table_of_their_own_in_the_report_and_the_re
     assert finetuned in readme
 
 
-def test_agents_with_a_prompt_of_their_own_get_a_table_of_their_own(index):
+def test_only_the_official_prompt_as_completion_text_stands_beside_the_papers_rows(index):
     from eval.report import official_prompt_hash
 
+    official = {"prompt_hash": official_prompt_hash()}
     rows = [
-        {**_row("paper-gguf-distinct", 1, success=True), "prompt_hash": official_prompt_hash()},
-        {**_row("paper-finetuned-distinct", 1, success=True), "prompt_hash": "f" * 64},
+        {**_row("paper-gguf-distinct", 1, success=True), **official, "llm_mode": "completion"},
+        {**_row("paper-openai:gpt-4o-mini-distinct", 1, success=True), **official, "llm_mode": "completion"},
+        {**_row("paper-openai:gpt-4o-distinct", 1, success=True), **official, "llm_mode": "chat"},
+        {**_row("paper-finetuned-distinct", 1, success=True), "prompt_hash": "f" * 64, "llm_mode": "chat"},
+        {**_row("paper-bayes-distinct", 1, success=True), "prompt_hash": NO_PROMPT_HASH, "llm_mode": ""},
     ]
     frame = pd.DataFrame(rows)
     report = render_report(
         score_settings(frame), failure_confusion(frame), Baselines(None), "x", bits_rows(None)
     )
     paper = section(report, "Paper protocol")
-    main, own = paper.split("### Under the paper's environment rules, with an agent of our own")
-    assert "| `gguf` |" in main and "| `finetuned` |" not in main
+    main, own = paper.split("### Under the paper's environment rules, in a set-up of our own")
+    for agent in ("gguf", "openai:gpt-4o-mini", "bayes"):
+        assert f"| `{agent}` |" in main and f"| `{agent}` |" not in own
+    for agent in ("openai:gpt-4o", "finetuned"):
+        assert f"| `{agent}` |" not in main and f"| `{agent}` |" in own
+    chat = next(line for line in own.splitlines() if line.startswith("| `openai:gpt-4o` |"))
+    assert "paper environment rules, own set-up" in chat and "official prompt, chat mode" in chat
     finetuned = next(line for line in own.splitlines() if line.startswith("| `finetuned` |"))
-    assert "paper environment rules, own prompt" in finetuned and "trained on our logs" in finetuned
+    assert "trained on our logs" in finetuned and finetuned.count("chat mode") == 1
     assert "not a reproduction of the paper's rows" in own
-    assert success_frame(score_settings(frame)).set_index("setting").loc[
-        "paper-finetuned-distinct", "source"
-    ] == ("ours, own prompt")
+    sources = success_frame(score_settings(frame)).set_index("setting")["source"]
+    assert (
+        sources["paper-finetuned-distinct"] == sources["paper-openai:gpt-4o-distinct"] == "ours, own set-up"
+    )
+    assert sources["paper-openai:gpt-4o-mini-distinct"] == "ours"
+
+
+def test_the_sound_rules_indistinct_cell_under_the_paper_protocol_is_labelled_our_extension():
+    rows = [_row(f"{p}-sound_rule-{m}", 1, success=True) for p in ("paper", "extended") for m in MODES]
+    frame = pd.DataFrame(rows)
+    report = render_report(score_settings(frame), failure_confusion(frame), Baselines(None), "x", [])
+
+    def cells(title: str) -> list[str]:
+        line = next(row for row in section(report, title).splitlines() if row.startswith("| `sound_rule` |"))
+        return line.split(" | ")[-2:]
+
+    distinct, indistinct = cells("Paper protocol")
+    assert "extension" not in distinct and indistinct.endswith("(1/1), our extension |")
+    assert all("extension" not in cell for cell in cells("Extended protocol"))  # all of that table is
 
 
 def test_success_plot_data_has_the_papers_rows_of_their_own(index):

@@ -164,7 +164,7 @@ def test_observations_carry_what_the_recording_holds(root: Path, tmp_path: Path)
         if action.skill == "weigh":
             assert obs["weight"][0] == np.float32(action.readings["mass_g"])
     thinking = next(step for step in steps if step[4]["skill"] is None)
-    assert thinking[0]["text"] == "Human: go on." and thinking[0]["wrench_present"] == 0
+    assert thinking[0]["text"] == "" and thinking[0]["wrench_present"] == 0  # the paper's: no reply
     recorded = read_episode(env.recorded[0], topics=(t.TOPIC_AUDIO,)).messages[t.TOPIC_AUDIO]
     assert np.allclose(audio_samples(recorded[0][1]), media.actions[0].audio / PCM_SCALE)
 

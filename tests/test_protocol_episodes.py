@@ -69,11 +69,12 @@ def test_invalid_targets_a_forced_pick_and_the_explanation_are_the_codes_transcr
     outcome, calls, skills = play(tmp_path, lines)
     assert outcome.complete and outcome.end_reason is EndReason.FORCED_PICK
     assert (outcome.rounds, outcome.invalid_commands, outcome.picked) == (9, 5, names[2])
+    assert outcome.command_lines == 8  # every line but the first, each substitute counted once
     assert outcome.success == (names[2] == scene.by_id(scene.target_id).name)
     material = {obj.name: obj.truth.material for obj in scene.objects}
     expected = (
         'Human: "{instruction}" in the scene that contains [{objects}].\n'
-        "Let me think.\nHuman: go on.\nAI:"
+        "Let me think.\n"  # no reply: the model's next line follows
         "AI: > robot.knock on({n0})\nHuman: {distinct}\nAI:"
         " > robot.touch_on({n1})\nHuman: It feels {touch}.\nAI:"
         + (
@@ -124,7 +125,8 @@ def test_at_the_round_limit_the_agent_gets_one_more_line_and_explain_raises_the_
     outcome, calls, skills = play(tmp_path, lines)
     assert outcome.end_reason is EndReason.MAX_ROUNDS and outcome.rounds == 15 and not skills
     assert outcome.invalid_commands == 0 and outcome.explanation == "the end" and outcome.picked is None
-    assert calls[-1].prompt.endswith("hmm\nHuman: go on.\nAI:") and "Explain why" not in calls[-1].prompt
+    assert calls[-1].prompt.endswith("later.\n" + "hmm\n" * 13) and "Explain why" not in calls[-1].prompt
+    assert "Human: go on." not in calls[-1].prompt and outcome.command_lines == 0
     # "explain" in the agent's own second line: 128 tokens from the third call on
     assert [call.parameters["max_tokens"] for call in calls] == [16, 16] + [128] * 14
     quiet, calls, _ = play(tmp_path, ["hmm"] * 15 + ["the end"], SoundMode.INDISTINCT)

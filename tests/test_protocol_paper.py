@@ -101,10 +101,11 @@ def test_command_lines_are_read_as_managers_py_reads_them(line: str, skill: str,
 @pytest.mark.parametrize(
     "line", ["I will knock first.", ">robot.knock_on(red block)", "", "robot.touch(red block)"]
 )
-def test_a_line_without_space_robot_dot_is_answered_go_on_and_not_counted(line: str) -> None:
+def test_a_line_without_space_robot_dot_gets_no_reply_and_is_not_counted(line: str) -> None:
+    # managers.py 163-164: the description is "" (explain()'s "go on." is the discarded explanation)
     resolution = resolve(PaperCommands(seed=1), line, invalid_so_far=5)  # not forced either
-    assert resolution.command is None and not resolution.invalid
-    assert (resolution.reply, resolution.reply_speaker) == ("go on.", "feedback")
+    assert resolution.command is None and not resolution.invalid and resolution.reply is None
+    assert not resolution.command_line
 
 
 @pytest.mark.parametrize(
@@ -115,6 +116,8 @@ def test_a_line_without_space_robot_dot_is_answered_go_on_and_not_counted(line: 
         '> robot.knock_on("red block")',
         "> robot.knock_on(blue block)",
         "> robot.knock_on",  # no "(": the code raises IndexError; our deviation: an invalid target
+        "> robot.knock_on(red block",  # no ")": the code's target is "red block\n", no name
+        "> robot.knock_on[red block",
     ],
 )
 def test_an_unknown_target_is_a_random_object_counted_invalid(line: str) -> None:
@@ -123,6 +126,7 @@ def test_an_unknown_target_is_a_random_object_counted_invalid(line: str) -> None
     assert command is not None and resolution.invalid and not resolution.forced
     assert command.skill == "knock_on" and command.object_name in NAMES
     assert resolution.note == f"Invalid target. Randomly knock on the {command.object_name} instead."
+    assert resolution.command_line
 
 
 def test_the_substitute_is_seeded_per_episode() -> None:
@@ -165,7 +169,6 @@ def test_the_prompt_is_prompts_txt_a_newline_and_the_episode_as_the_code_concate
         (1, "ai", "AI: > robot.knock_on(red block)"),
         (1, "feedback", "It is made of metal."),
         (2, "ai", " thinking"),
-        (2, "feedback", "go on."),
         (3, "ai", " > robot.pick_up(green block on the left)"),
         (3, "feedback", "Explain why."),
     )
@@ -176,7 +179,6 @@ def test_the_prompt_is_prompts_txt_a_newline_and_the_episode_as_the_code_concate
         "AI: > robot.knock_on(red block)\n"
         "Human: It is made of metal.\nAI:"
         " thinking\n"
-        "Human: go on.\nAI:"
         " > robot.pick_up(green block on the left)\n"
         "Human: Explain why.\nAI:"
     )
@@ -188,7 +190,7 @@ def test_answers_get_16_tokens_until_explain_is_in_the_episode_then_128_at_tempe
     scene = (0, "human", chat.scene_text("pick up the glass block", NAMES))
     assert chat.decoding(transcript_with(scene), explaining=False).max_tokens == 16
     assert chat.decoding(transcript_with(scene), explaining=True).max_tokens == 16  # only the text decides
-    mentioned = transcript_with(scene, (1, "ai", "I will EXPLAIN later"), (1, "feedback", "go on."))
+    mentioned = transcript_with(scene, (1, "ai", "I will EXPLAIN later"))
     assert chat.decoding(mentioned, explaining=False).max_tokens == 128
     picked = transcript_with(scene, (1, "ai", "> robot.pick_up(red block)"), (1, "feedback", "Explain why."))
     decoding = chat.decoding(picked, explaining=True)
@@ -331,3 +333,17 @@ def test_exact_likelihoods_are_the_uniform_draw_of_each_materials_list() -> None
     for table in (touch, weigh):
         for material in TOUCH:
             assert sum(row.get(material, 0.0) for row in table.values()) == pytest.approx(1.0)
+
+
+def test_each_setting_runs_the_papers_50_episodes_not_main_pys_30(repo_root) -> None:
+    """main.py runs --episodes 30 (seeds episode, and episode + 1000 for indistinct); the paper says 50
+    scenarios per setting, and we run 50, seeds first_seed.. in both sound modes (docs/protocols.md)."""
+    from eval.paper import PAPER_EPISODES_PER_SETTING
+    from pipeline.params import load_params
+
+    generate = load_params(repo_root / "params.yaml").generate
+    assert generate.episodes == PAPER_EPISODES_PER_SETTING == 50
+    assert (generate.first_seed, set(generate.sound_modes)) == (
+        1000,
+        {SoundMode.DISTINCT, SoundMode.INDISTINCT},
+    )

@@ -30,6 +30,7 @@ BRIEF_COLUMNS = [
     "sound_words",
     "clip_pool",
     "prompt_hash",
+    "llm_mode",
     "seed",
     "instruction",
     "target",
@@ -40,6 +41,7 @@ BRIEF_COLUMNS = [
     "picked_material",
     "rounds",
     "invalid_commands",
+    "command_lines",
     "actions_knock_on",
     "actions_touch",
     "actions_weigh",
@@ -103,6 +105,8 @@ def test_index_columns_and_values(episode_dir: Path) -> None:
     assert ok["success"] and ok["complete"] and ok["picked"] == outcome.picked
     assert ok["picked_material"] == scene.target_material
     assert _actions(ok) == outcome.actions and ok["rounds"] == outcome.rounds
+    assert ok["command_lines"] == outcome.command_lines == outcome.rounds  # every bayes line is a command
+    assert ok["llm_mode"] == ""  # a planner reads no prompt
     assert ok["end_reason"] == "picked" and ok["error"] is None
     assert ok["prompt_tokens"] == ok["completion_tokens"] == 0 and ok["llm_latency_s"] == 0.0  # a planner
     assert ok["sim_duration_s"] == pytest.approx(outcome.sim_duration_s)
@@ -124,6 +128,7 @@ def test_index_columns_and_values(episode_dir: Path) -> None:
     cut = rows["paper-bayes-distinct-s3"]
     assert not cut["complete"] and not cut["success"] and cut["end_reason"] == "truncated"
     assert cut["error"] == TRUNCATED_ERROR and sum(_actions(cut).values()) >= 1
+    assert 1 <= cut["command_lines"] <= outcome.command_lines  # the rounds answered before the cut
     assert 0 < cut["sim_duration_s"] < outcome.sim_duration_s
     assert set(turns.columns) >= {"episode_id", "round", "speaker", "text", "sim_time"}
     ok_turns = turns[turns["path"] == ok["path"]]

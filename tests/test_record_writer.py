@@ -176,6 +176,7 @@ def test_metadata_and_attachments(recorded: Path, episode: EpisodeEvents) -> Non
     assert outcome == episode.outcome  # the typed outcome, read back whole
     written = record.metadata[t.META_OUTCOME]
     assert written["success"] == "true" and "error" not in written and written["llm_calls"] == "5"
+    assert written["command_lines"] == "4" and recorded_episode["llm_mode"] == "completion"  # replay's
     assert record.attachments[t.ATTACHMENT_MJCF].decode() == scene.mjcf
     assert record.attachments[t.ATTACHMENT_PROMPT].decode() == metadata.prompt
     assert record.episode == dataclasses.replace(metadata, params={})  # the parameters: a record of their own

@@ -42,6 +42,7 @@ class ChatResult:
     success: bool
     rounds: int
     invalid_commands: int
+    command_lines: int  # the agent's lines read as commands (the denominator of the invalid rate)
     actions: dict[str, int]
     picked: str | None
     end_reason: EndReason
@@ -74,6 +75,7 @@ class ChatSession:
         self.emit = emit
         self.rounds = 0
         self.invalid = 0
+        self.command_lines = 0
         self.actions = dict.fromkeys(SKILLS, 0)
         self.picked: str | None = None
         self.success = False
@@ -94,17 +96,21 @@ class ChatSession:
         """The human's first turn: the instruction and the scene's objects."""
         return self.say("human", self.rules.scene_text(self.transcript.instruction, self.transcript.names))
 
-    def step(self, line: str) -> Turn:
-        """One agent line: resolve it, execute what it leads to, say the reply; returns that reply."""
+    def step(self, line: str) -> Turn | None:
+        """One agent line: resolve it, execute what it leads to, say the reply; returns that reply
+        (None when the line is passed over without one: the paper's line without a command)."""
         if self.over:
             raise RuntimeError(f"the episode is over ({self.end_reason}); no more lines are taken")
         self.rounds += 1
         self.say("ai", line)
         resolution = self.commands.resolve(line, self.transcript.names, self.invalid)
         self.invalid += resolution.invalid
+        self.command_lines += resolution.command_line
         command = resolution.command
+        reply: Turn | None = None
         if command is None:
-            reply = self.say(resolution.reply_speaker, str(resolution.reply))
+            if resolution.reply is not None:
+                reply = self.say("system", resolution.reply)
             if resolution.invalid and self.invalid >= self.rules.limits.max_invalid:
                 self.end_reason = EndReason.MAX_INVALID
         else:
@@ -141,6 +147,7 @@ class ChatSession:
             success=self.success,
             rounds=self.rounds,
             invalid_commands=self.invalid,
+            command_lines=self.command_lines,
             actions=dict(self.actions),
             picked=self.picked,
             end_reason=self.end_reason or EndReason.ERROR,

@@ -11,7 +11,7 @@ from typing import Protocol
 from pipeline.agent.grammar import Command
 from pipeline.agent.transcript import Transcript
 from pipeline.types import Protocol as ProtocolName
-from pipeline.types import Speaker, Turn
+from pipeline.types import Turn
 
 
 @dataclass(frozen=True)
@@ -26,12 +26,17 @@ class ChatLimits:
 class Resolution:
     """What one agent line leads to."""
 
-    command: Command | None  # what is executed; None: nothing, `reply` is said instead
+    command: Command | None  # what is executed; None: nothing, `reply` (if any) is said instead
     invalid: bool  # the line counts as an invalid command
-    reply: str | None = None  # said instead of executing (a rejection, or the paper's "go on.")
-    reply_speaker: Speaker = "system"  # "system": the loop's own message about an invalid line
+    reply: str | None = None  # the loop's rejection, said instead of executing (None: nothing is said)
     note: str | None = None  # said before the feedback of the executed command
     forced: bool = False  # the paper's forced pick_up after too many invalid lines
+
+    @property
+    def command_line(self) -> bool:
+        """The line was read as a command (executed, substituted or rejected), not passed over as
+        text without one (the paper's line without ` robot.`)."""
+        return self.command is not None or self.invalid
 
 
 class CommandRules(Protocol):

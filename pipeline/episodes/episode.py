@@ -85,16 +85,21 @@ def code_version() -> str:
 
 @dataclass(frozen=True)
 class AgentIdentity:
-    """What a recording says of its agent: the model, the prompt it read, where answers came from."""
+    """What a recording says of its agent: the model, the prompt it read and how (completion text or
+    chat messages; "" for a planner or when not known), where answers came from."""
 
     model: str
     prompt_text: str
     llm_server: str | None = None
+    llm_mode: str = ""
 
     @classmethod
     def of(cls, agent: Agent) -> AgentIdentity:
-        """The identity of an agent of the project (LLM agents name their backend's server)."""
-        return cls(agent.model, agent.prompt_text, getattr(getattr(agent, "backend", None), "server", None))
+        """The identity of an agent of the project (LLM agents name their backend's server and mode)."""
+        backend = getattr(agent, "backend", None)
+        return cls(
+            agent.model, agent.prompt_text, getattr(backend, "server", None), getattr(backend, "mode", "")
+        )
 
 
 def episode_metadata(
@@ -127,6 +132,7 @@ def episode_metadata(
         clip_pool=str(pool),
         objects=len(scene.objects),
         llm_server=agent.llm_server,
+        llm_mode=agent.llm_mode,
         prompt=agent.prompt_text,
         prompt_hash=hashlib.sha256(agent.prompt_text.encode("utf-8")).hexdigest(),
         params=as_plain(params),
@@ -170,6 +176,7 @@ class LiveEpisode:
             complete=True,
             rounds=chat.rounds,
             invalid_commands=chat.invalid_commands,
+            command_lines=chat.command_lines,
             actions=chat.actions,
             target=self.target,
             picked=chat.picked,
@@ -186,6 +193,7 @@ class LiveEpisode:
             target=self.target,
             rounds=self.session.rounds,
             invalid_commands=self.session.invalid,
+            command_lines=self.session.command_lines,
             actions=self.session.actions,
             sim_duration_s=self.environment.sim_time,
             wall_duration_s=time.perf_counter() - self.started,

@@ -120,17 +120,24 @@ class ChatTabletopEnv(gymnasium.Env[dict[str, Any], str]):
 
     # ---- who drives it, who listens ---------------------------------------------------------
     def use_agent(
-        self, name: str, *, model: str | None = None, prompt: str | None = None, llm_server: str | None = None
+        self,
+        name: str,
+        *,
+        model: str | None = None,
+        prompt: str | None = None,
+        llm_server: str | None = None,
+        llm_mode: str = "",
     ) -> None:
         """Name the agent of the next episodes (`external:<name>` in recordings and settings).
 
         `model` is what the recording calls the model (default: `name`), `prompt` the prompt text
         the agent reads (default: the protocol's, which `info["prompt"]` hands out; "" for none),
-        `llm_server` where its answers come from.
+        `llm_server` where its answers come from, `llm_mode` how it reads the prompt: `completion`
+        (`info["completion_prompt"]`) or `chat` (`info["messages"]`); "" when not said.
         """
         self.agent = parse_agent_spec(f"{EXTERNAL_KIND}:{name}")
         text = self.rules.prompt.text if prompt is None else prompt
-        self.identity = AgentIdentity(model or name, text, llm_server)
+        self.identity = AgentIdentity(model or name, text, llm_server, llm_mode)
 
     def add_observer(self, observer: EpisodeObserver) -> None:
         """Send every event of the next episodes to `observer` too (a recorder, a printer)."""

@@ -23,9 +23,11 @@ from pipeline.types import EpisodeMetadata, EpisodeOutcome, Feedback, LLMCall, S
 class RecordEpisode(gymnasium.Wrapper):
     """Records the episodes of a `ChatTabletopEnv` into `folder`, the agent named `agent`.
 
-    `model`, `prompt` and `llm_server` go into the recordings' metadata (`ChatTabletopEnv.use_agent`:
-    the prompt defaults to the protocol's, the one `info["prompt"]` hands out; pass what your agent
-    read, "" for none, so the report files the row under the right table). `episode_trigger(index)`
+    `model`, `prompt`, `llm_server` and `llm_mode` go into the recordings' metadata
+    (`ChatTabletopEnv.use_agent`: the prompt defaults to the protocol's, the one `info["prompt"]`
+    hands out; pass what your agent read, "" for none, and how, `completion` or `chat`, so the report
+    files the row under the right table: only the official prompt read as completion text stands
+    beside the paper's rows). `episode_trigger(index)`
     says which episodes (counted from 0) to record, every one by default. An existing recording of
     the same episode is an error unless `overwrite=True`.
     """
@@ -39,6 +41,7 @@ class RecordEpisode(gymnasium.Wrapper):
         model: str | None = None,
         prompt: str | None = None,
         llm_server: str | None = None,
+        llm_mode: str = "",
         episode_trigger: Callable[[int], bool] | None = None,
         overwrite: bool = False,
     ) -> None:
@@ -46,7 +49,7 @@ class RecordEpisode(gymnasium.Wrapper):
         base = env.unwrapped
         if not isinstance(base, ChatTabletopEnv):
             raise TypeError(f"RecordEpisode records a ChatTabletopEnv, not a {type(base).__name__}")
-        base.use_agent(agent, model=model, prompt=prompt, llm_server=llm_server)
+        base.use_agent(agent, model=model, prompt=prompt, llm_server=llm_server, llm_mode=llm_mode)
         self.folder = Path(folder)
         self.episode_trigger = episode_trigger or (lambda index: True)
         self.overwrite = overwrite

@@ -33,9 +33,9 @@ def paper_protocol(params: ProtocolsParams) -> ProtocolRules:
         summary=(
             "The rules of the authors' code: its prompt verbatim, its `Human:` / `AI:` lines and 16/128-token"
             " answers; each object gets one Table 1 phrase per modality of its material and one recorded"
-            " clip; knocks are phrased as the code does; a line without a command is answered"
-            ' "go on.", an unknown target is replaced by a random object, and after 5 of those a'
-            f" pick_up is forced.{sound}"
+            " clip; knocks are phrased as the code does; a line without a command gets no reply (the"
+            " model's next line follows it), an unknown target is replaced by a random object, and after"
+            f" 5 of those a pick_up is forced.{sound}"
         ),
         chat=PaperChat(),
         sentences=PaperSentences(words),

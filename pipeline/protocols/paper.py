@@ -53,9 +53,9 @@ OFFICIAL_PROMPT = "official"  # prompts.txt verbatim (pipeline/agent/prompts/off
 # ---- managers.py: lines --------------------------------------------------------------------
 HUMAN = "Human:"
 AI = "AI:"
-GO_ON = "go on."  # Agent.explain: the reply to a line without a command
 EXPLAIN_WHY = "Explain why."  # Agent.pick_up: the reply to every pick
 ACTION_INDICATOR = " robot."  # Agent.action_indicator (note the space)
+LINE_END = "\n"  # LLM.feed: the command is the completion's first line and a newline
 
 # ---- managers.py Agent.execute: skill names ---------------------------------------------------
 OFFICIAL_SKILLS = ("ask_human", "knock_on", "touch", "pick_up", "weigh")  # managers.py SKILLS
@@ -95,9 +95,12 @@ def _verb(skill: str) -> str:
 class PaperCommands:
     """`managers.py` Agent.execute: nothing is rejected.
 
-    A line without ` robot.` gets "go on." (a round used up, nothing counted). Otherwise the text after
-    the first ` robot.` up to `(` is the skill (aliases mapped, anything else becomes `knock_on`, not
-    counted) and the text up to `)` the target, matched exactly. A target not in the scene is replaced
+    A line without ` robot.` is passed over: no command, no reply (the code's description is "";
+    the "go on." of `Agent.explain` lands in the explanation that `main.py` discards), a round used
+    up, nothing counted. Otherwise the line with its newline is read: the text after the first
+    ` robot.` up to `(` is the skill (aliases mapped, anything else becomes `knock_on`, not counted)
+    and the text up to `)` the target, matched exactly; without a `)` the target keeps the line's
+    newline and matches no name. A target not in the scene is replaced
     by a random object and counted invalid ("Invalid target. Randomly <skill> the <object> instead.");
     once 5 were counted, the next command line becomes a pick_up of the object it names (a random one
     if that name is invalid too): "Too many invalid actions. Randomly pick up the <object> instead."
@@ -110,10 +113,12 @@ class PaperCommands:
 
     def resolve(self, line: str, names: Sequence[str], invalid_so_far: int) -> Resolution:
         if ACTION_INDICATOR not in line:
-            return Resolution(None, False, reply=GO_ON, reply_speaker="feedback")
-        parts = line.replace("[", "(").replace("]", ")").split(ACTION_INDICATOR)[1].split("(")
-        skill = official_skill(parts[0].lower())
-        target = parts[1].split(")")[0] if len(parts) > 1 else None  # the code raises IndexError here
+            return Resolution(None, False)
+        command = (line + LINE_END).replace("[", "(").replace("]", ")")
+        skill_text, *rest = command.split(ACTION_INDICATOR)[1].split("(")
+        # without "(" the code raises IndexError (a deviation: an invalid target of the named skill)
+        skill = official_skill(skill_text.removesuffix(LINE_END).lower())
+        target = rest[0].split(")")[0] if rest else None
         valid = target in names
         chosen = str(target) if valid else names[int(self.rng.integers(len(names)))]
         if invalid_so_far >= ACTION_TOLERANCE:
@@ -211,7 +216,9 @@ class PaperSentences:
         CountedTable(Skill.KNOCK_ON, "distinct", SoundMode.DISTINCT, "table1"),
         CountedTable(Skill.KNOCK_ON, "indistinct", SoundMode.INDISTINCT, "table1"),
     )
-    repeatable: frozenset[Skill] = frozenset()  # one clip per object, phrases fixed per object
+    # phrases fixed per object; a knock re-crops the object's one clip, which our classifier hears
+    # the same (benchmarks/reknock.py: no heard material changed; docs/protocols.md rule 22)
+    repeatable: frozenset[Skill] = frozenset()
 
     def __init__(self, sound_words: PaperSoundWords = PaperSoundWords.OFFICIAL) -> None:
         self.sound_words = PaperSoundWords(sound_words)

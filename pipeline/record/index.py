@@ -33,6 +33,7 @@ EPISODE_COLUMNS = [
     "sound_words",
     "clip_pool",
     "prompt_hash",
+    "llm_mode",
     "seed",
     "instruction",
     "target",
@@ -43,6 +44,7 @@ EPISODE_COLUMNS = [
     "picked_material",
     "rounds",
     "invalid_commands",
+    "command_lines",
     *(f"actions_{skill}" for skill in SKILLS),
     "end_reason",
     "sim_duration_s",
@@ -110,6 +112,7 @@ def episode_row(record: EpisodeRecord) -> tuple[dict[str, Any], list[dict[str, A
             "success": outcome.success,
             "rounds": outcome.rounds,
             "invalid_commands": outcome.invalid_commands,
+            "command_lines": outcome.command_lines,
             "end_reason": str(outcome.end_reason),
             "sim_duration_s": outcome.sim_duration_s,
             "wall_duration_s": outcome.wall_duration_s,
@@ -123,6 +126,8 @@ def episode_row(record: EpisodeRecord) -> tuple[dict[str, Any], list[dict[str, A
             "success": False,
             "rounds": max((turn.round for turn in turns), default=0),
             "invalid_commands": sum(turn.speaker == "system" for turn in turns),
+            # a line read as a command is answered in its round (feedback or the loop's message)
+            "command_lines": len({turn.round for turn in turns if turn.speaker in ("feedback", "system")}),
             "end_reason": str(EndReason.TRUNCATED),
             "sim_duration_s": record.sim_end_ns / 1e9,
             "wall_duration_s": float("nan"),
@@ -140,6 +145,7 @@ def episode_row(record: EpisodeRecord) -> tuple[dict[str, Any], list[dict[str, A
         "sound_words": episode.sound_words or "",
         "clip_pool": episode.clip_pool,
         "prompt_hash": episode.prompt_hash,
+        "llm_mode": episode.llm_mode,
         "seed": episode.seed if episode.seed >= 0 else int(scene.get("seed", -1)),
         "instruction": episode.instruction or scene.get("instruction", ""),
         "target": scene.get("target", outcome.target if outcome else ""),
@@ -250,7 +256,7 @@ def _episodes_frame(rows: list[dict[str, Any]]) -> pd.DataFrame:
     integer = ["seed", "rounds", "invalid_commands", *(f"actions_{k}" for k in SKILLS), "prompt_tokens"]
     types = {column: "int64" for column in [*integer, "completion_tokens", "file_size", "file_mtime_ns"]}
     types.update({column: "float64" for column in ["sim_duration_s", "wall_duration_s", "llm_latency_s"]})
-    types.update({"success": "bool", "complete": "bool"})
+    types.update({"success": "bool", "complete": "bool", "command_lines": "Int64"})  # None: not counted
     frame = frame.astype(types)
     frame["materials"] = frame["materials"].map(list)
     for column in OPTIONAL_TEXT_COLUMNS:

@@ -103,11 +103,13 @@ def parse_episode(record: dict[str, str], prompt: str = "") -> EpisodeMetadata:
 
 def parse_outcome(record: dict[str, str]) -> EpisodeOutcome:
     """The EpisodeOutcome an 'outcome' record says (an invalid field is an error naming it)."""
+    lines = json_field(record, "command_lines", None)  # absent from recordings made before it was counted
     return EpisodeOutcome(
         success=bool(json_field(record, "success", False)),
         complete=bool(json_field(record, "complete", False)),
         rounds=int(json_field(record, "rounds", 0)),
         invalid_commands=int(json_field(record, "invalid_commands", 0)),
+        command_lines=None if lines is None else int(lines),
         actions={str(k): int(v) for k, v in json_field(record, "actions", {}).items()},
         target=record.get("target", ""),
         picked=record.get("picked"),
@@ -160,6 +162,7 @@ def outcome_record(outcome: EpisodeOutcome, llm_totals: dict[str, float]) -> dic
         "complete": outcome.complete,
         "rounds": outcome.rounds,
         "invalid_commands": outcome.invalid_commands,
+        "command_lines": outcome.command_lines,
         "actions": outcome.actions,
         "target": outcome.target,
         "picked": outcome.picked,
