@@ -32,6 +32,7 @@ BRIEF_COLUMNS = [
     "sound_words",
     "clip_pool",
     "prompt_hash",
+    "llm_mode",
     "seed",
     "instruction",
     "target",
@@ -42,6 +43,7 @@ BRIEF_COLUMNS = [
     "picked_material",
     "rounds",
     "invalid_commands",
+    "command_lines",
     "actions_knock_on",
     "actions_touch",
     "actions_weigh",
@@ -107,6 +109,8 @@ def test_index_columns_and_values(episode_dir: Path) -> None:
     assert ok["success"] and ok["complete"] and ok["picked"] == outcome.picked
     assert ok["picked_material"] == scene.target_material
     assert _actions(ok) == outcome.actions and ok["rounds"] == outcome.rounds
+    assert ok["command_lines"] == outcome.command_lines == outcome.rounds  # every bayes line is a command
+    assert ok["llm_mode"] == ""  # a planner reads no prompt
     assert ok["end_reason"] == "picked" and ok["error"] is None
     assert ok["prompt_tokens"] == ok["completion_tokens"] == 0 and ok["llm_latency_s"] == 0.0  # a planner
     assert ok["sim_duration_s"] == pytest.approx(outcome.sim_duration_s)
@@ -128,7 +132,9 @@ def test_index_columns_and_values(episode_dir: Path) -> None:
     cut = rows["paper-bayes-distinct-s3"]
     assert not cut["complete"] and not cut["success"] and cut["end_reason"] == "truncated"
     assert cut["error"] == TRUNCATED_ERROR and sum(_actions(cut).values()) >= 1
-    assert 0 < cut["sim_duration_s"] < planner_episode("bayes", 3).outcome.sim_duration_s
+    cut_outcome = planner_episode("bayes", 3).outcome
+    assert 1 <= cut["command_lines"] <= cut_outcome.command_lines  # the rounds answered before the cut
+    assert 0 < cut["sim_duration_s"] < cut_outcome.sim_duration_s
     assert set(turns.columns) >= {"episode_id", "round", "speaker", "text", "sim_time"}
     ok_turns = turns[turns["path"] == ok["path"]]
     assert list(ok_turns["speaker"]) == [turn.speaker for turn in bayes.turns]
