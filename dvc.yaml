@@ -1,7 +1,7 @@
 stages:
-  # audio.source lies outside the repository and may not exist (then the release's clips are fetched
-  # into the user cache), so DVC cannot depend on it: this cheap stage runs every time and lists the
-  # files prepare reads with their sha256; prepare re-runs only when that listing changes.
+  # audio.source and audio.test_source lie outside the repository and may not exist (then the release's
+  # clips are fetched into the user cache), so DVC cannot depend on them: this cheap stage runs every
+  # time and lists the files prepare reads with their sha256; prepare re-runs only when that listing changes.
   source:
     cmd: matcha source
     always_changed: true
@@ -59,7 +59,9 @@ stages:
       - models/sound_folds.pt   # out-of-fold models over the train + val clips (calibration, demonstrations)
       - plots/sound_curves.csv   # drawn by the top-level plot "Sound classifier training curves"
     metrics:
-      - metrics/sound.json   # cv_accuracy, cv_ci_low, cv_ci_high first; no wall-clock times (those go to the log)
+      # cv_accuracy, cv_ci_low, cv_ci_high first; no wall-clock times (those go to the log); never a
+      # test clip: the stage reads the train and val clips only (the test split: stage test-sound)
+      - metrics/sound_train.json
     plots:
       - plots/sound_confusion.csv:
           template: confusion
@@ -74,6 +76,21 @@ stages:
       - plots/sound_curves.png
       - plots/sound_confusion.png
       - plots/sound_shift.png
+
+  # the sound module's headline: the final model on the test clips (the release's 15), read here only
+  test-sound:
+    cmd: matcha test-sound
+    deps:
+      - models/sound.pt
+      - datasets/ycb_impact/clips.parquet
+      - datasets/ycb_impact/clips
+      - training
+      - pipeline/audio/manifest.py
+      - pipeline/stats.py  # the Wilson interval
+    params:
+      - audio.sample_rate
+    metrics:
+      - metrics/sound.json   # test_accuracy, test_ci_low, test_ci_high, test_correct / test_clips, the paper's 14/15
 
   calibrate:
     cmd: matcha calibrate

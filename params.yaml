@@ -2,8 +2,11 @@
 seed: 20230315
 
 audio:
-  source: ../shared/data/ycb_impact_sounds   # folder of <material>/Clip_N.wav (or <material>/{train,test}/...);
-                                              # when it does not exist, the release's clips are fetched (fetch below)
+  source: ../shared/data/ycb_impact_sounds   # folder of <material>/Clip_N.wav (or <material>/{train,test}/...):
+                                              # the clips trained and validated on (cross-validation, out-of-fold
+                                              # models); when it does not exist, the release's train clips are fetched
+  test_source: ../shared/data/ycb_impact_test # the release's 15 test clips (split.test: release), read only by the
+                                              # final evaluation; when it does not exist, they are fetched too
   sample_rate: 16000                          # project rate: every clip is decoded to mono float32 at this rate
   materials: [metal, glass, ceramic, plastic, fibre]   # names accepted as class folders
   skip_bad: false                             # true: log and record unreadable clips instead of failing
@@ -25,8 +28,9 @@ audio:
     retries: 2                                # further tries of a failed download (1 s, then 2 s apart)
 
 split:
-  val_fraction: 0.15
-  test_fraction: 0.25
+  test: release           # release: the test split is audio.test_source; seeded: drawn from audio.source too
+  val_fraction: 0.15      # of audio.source, seeded, stratified, grouped (watched only, never chosen on)
+  test_fraction: 0.25     # of audio.source, under test: seeded only
 
 augment:
   copies: 8               # augmented copies per clip (every clip: each CV fold trains on its own clips' copies)

@@ -26,6 +26,7 @@ import soundfile as sf
 import torchaudio.functional  # noqa: F401  (imported before measuring: see the docstring)
 
 from pipeline.audio.prepare import prepare_dataset
+from pipeline.audio.sources import SourceFolders
 from pipeline.params import load_params
 
 RATE = 48000
@@ -87,8 +88,9 @@ def main() -> None:
         print(f"peak RSS before prepare: {peak_rss_mb():.0f} MiB")
         audio = dataclasses.replace(params.audio, source=source)
         started = time.perf_counter()
+        seeded = dataclasses.replace(params.split, test="seeded")  # one folder: the seeded split
         manifest = prepare_dataset(
-            source, Path(folder) / "out", audio, params.split, params.seed, False
+            SourceFolders(source), Path(folder) / "out", audio, seeded, params.seed, False
         ).manifest
         print(f"prepare time: {time.perf_counter() - started:.1f} s")
         print(f"peak RSS after prepare: {peak_rss_mb():.0f} MiB")

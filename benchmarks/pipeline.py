@@ -18,8 +18,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from benchmarks.workspace import REPO_ROOT, copy_repo, tool_environment
-from pipeline.params import load_params
+from benchmarks.workspace import copy_repo, shared_sources, tool_environment
 
 PLANNERS = ("bayes", "sound_rule", "random")
 
@@ -127,7 +126,7 @@ def report_results(repo: Path) -> None:
     if theory is not None:
         print(
             f"  sound-only theory {100 * theory:.2f}% at"
-            f" cross-validated p = {100 * metrics['baselines']['sound_cv_accuracy']:.2f}%"
+            f" p on the test clips = {100 * metrics['baselines']['sound_test_accuracy']:.2f}%"
             " (paper 89.18% at p = 93.33%)"
         )
 
@@ -148,8 +147,7 @@ def main() -> None:
     args = parser.parse_args()
     os.environ.setdefault("MUJOCO_GL", "egl")  # as the Makefile does
 
-    source = load_params(REPO_ROOT / "params.yaml").audio.source
-    overrides: dict = {"audio": {"source": str((REPO_ROOT / source).resolve())}}
+    overrides: dict = {"audio": shared_sources()}
     agents = {"paper": args.agents, "extended": args.agents} if args.agents else None
     generate = {k: v for k, v in {"episodes": args.episodes, "agents": agents}.items() if v is not None}
     if generate:

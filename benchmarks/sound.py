@@ -29,17 +29,18 @@ from benchmarks.common import measure, timed
 from pipeline.audio.augment import augment_dataset
 from pipeline.audio.manifest import MANIFEST_FILE, load_decoded, read_manifest
 from pipeline.audio.prepare import prepare_dataset
+from pipeline.audio.sources import SourceFolders
 from pipeline.params import Params, load_params, params_from_mapping
 from pipeline.paths import DATASET_DIR
 from training.crossval import cross_validate
 from training.data import class_order, load_clip_set
-from training.evaluation import predicted_names
 from training.features import FeatureConfig
+from training.final_evaluation import score_test_split
 from training.nested import Candidate, Selection, nested_cross_validate
 from training.predict import SoundClassifier
 from training.recipe import fit_classifiers
 from training.shift import SESSION, ShiftedClips
-from training.train import final_job, run_training
+from training.train import final_job, run_training, trained_on
 
 SPEC_AUGMENT = {"p": 0.8, "freq_masks": 2, "max_bands": 8, "time_masks": 2, "max_frames": 6}
 # The recipes compared, as changes to params.yaml (which holds the new one). "current" is the
@@ -127,16 +128,16 @@ def predict_latency_ms(model_path: Path, clips: list[np.ndarray], repeats: int) 
 def prepared(params: Params, root: Path, label: str = "") -> tuple[Path, pd.DataFrame]:
     """Prepare and augment the clips with `params` (its seed is the split seed) into `root`."""
     dataset = root / f"dataset-{params.seed}{label}"
-    manifest = prepare_dataset(
-        params.audio.source, dataset, params.audio, params.split, params.seed, False
-    ).manifest
+    test_source = params.audio.test_source if params.split.test == "release" else None
+    sources = SourceFolders(params.audio.source, test_source)
+    manifest = prepare_dataset(sources, dataset, params.audio, params.split, params.seed, False).manifest
     augment_dataset(manifest, dataset, params.augment, params.audio.sample_rate, params.seed)
     return dataset, manifest
 
 
 def run_once(params: Params, root: Path) -> None:
     """The whole train stage with params.yaml, timed, with its figures and predict's latency."""
-    dataset, _ = timed("prepare + augment time", lambda: prepared(params, root))
+    dataset, manifest = timed("prepare + augment time", lambda: prepared(params, root))
     model = root / "sound.pt"
     run = run_training(dataset, model, root / "folds.pt", root / "metrics.json", root / "plots", params)
     seconds = ", ".join(f"{name} {value:.1f}" for name, value in run.seconds.items())
@@ -155,9 +156,10 @@ def run_once(params: Params, root: Path) -> None:
     )
     for condition, figures in metrics["shift"]["conditions"].items():
         print(f"  {condition}: {figures['accuracy']:.4f}")
+    tested = score_test_split(run.final.classifier, manifest, dataset)
     print(
-        f"final model test accuracy: {metrics['test_accuracy']:.4f} "
-        f"({metrics['test']['n_clips']} real test clips)"
+        f"final model test accuracy: {tested['test_correct']}/{tested['test_clips']} = "
+        f"{tested['test_accuracy']:.4f} (the paper: 14/15)"
     )
     print_latency(model, dataset)
 
@@ -186,8 +188,9 @@ def shifted_clips(data: Any, params: Params) -> ShiftedClips:
     )
 
 
-def candidates_for(params_path: Path, seed: int, root: Path) -> list[Candidate]:
-    """Each recipe with its own clips and copies for split seed `seed`."""
+def candidates_for(params_path: Path, seed: int, root: Path) -> list[tuple[Candidate, Path, pd.DataFrame]]:
+    """Each recipe with its own train and val clips and copies for split seed `seed`, and the dataset
+    folder and clip manifest they come from (the test clips: read only to score a final model)."""
     candidates, datasets = [], {}
     for name in RECIPES:
         params = recipe_params(params_path, name, seed)
@@ -197,8 +200,8 @@ def candidates_for(params_path: Path, seed: int, root: Path) -> list[Candidate]:
         dataset, manifest = datasets[key]
         classes = class_order(manifest, list(params.audio.materials))
         features = FeatureConfig.from_params(params.audio.sample_rate, params.train)
-        data = load_clip_set(manifest, dataset, classes, features, use_augmented=True)
-        candidates.append(Candidate(name, data, features, params.train))
+        data = load_clip_set(trained_on(manifest), dataset, classes, features, use_augmented=True)
+        candidates.append((Candidate(name, data, features, params.train), dataset, manifest))
     return candidates
 
 
@@ -210,7 +213,7 @@ def run_compare(params_path: Path, params: Params, split_seeds: list[int], root:
     """The old, current and new recipes: plain CV, session-shift CV and nested CV on the split seed
     of params.yaml, then each recipe's final model per split seed under the session shift."""
     torch.set_num_threads(params.train.threads)
-    candidates = candidates_for(params_path, params.seed, root)
+    candidates = [candidate for candidate, _, _ in candidates_for(params_path, params.seed, root)]
     classes = class_order(candidates[0].data.manifest, list(params.audio.materials))
     shifted = shifted_clips(candidates[0].data, params)
     report = timed(
@@ -238,26 +241,23 @@ def run_compare(params_path: Path, params: Params, split_seeds: list[int], root:
     if not split_seeds:
         return
     print(
-        "\nfinal models (train split only) per split seed: session-shift accuracy on the val + test clips "
+        "\nfinal models (train split only) per split seed: session-shift accuracy on the val clips "
         f"({params.shift.versions} shifted versions each), plain test accuracy"
     )
     rows = {name: [] for name in RECIPES}
     for seed in split_seeds:
         seeded = candidates_for(params_path, seed, root / f"split-{seed}")
         seed_params = recipe_params(params_path, "new", seed)
-        held_shift = shifted_clips(seeded[0].data, seed_params)
-        jobs = [final_job(c.data, c.features, c.train, seed) for c in seeded]
+        held_shift = shifted_clips(seeded[0][0].data, seed_params)
+        jobs = [final_job(c.data, c.features, c.train, seed) for c, _, _ in seeded]
         fitted = fit_classifiers(jobs, classes, workers, f"split seed {seed}: final models")
-        for candidate, result in zip(seeded, fitted, strict=True):
+        for (candidate, dataset, manifest), result in zip(seeded, fitted, strict=True):
             data = candidate.data
-            held = np.flatnonzero(data.manifest["split"].to_numpy() != "train")
-            test = data.rows("test")
+            held = data.rows("val")
             share = held_shift.accuracy(result.classifier, held, data.materials(held))[SESSION]
-            plain = np.mean(
-                np.array(predicted_names(result.classifier, [data.clips[i] for i in test]))
-                == np.array(data.materials(test))
-            )
-            rows[candidate.name].append((seed, float(share.mean()), len(held), float(plain), len(test)))
+            tested = score_test_split(result.classifier, manifest, dataset)
+            row = (seed, float(share.mean()), len(held), tested["test_accuracy"], tested["test_clips"])
+            rows[candidate.name].append(row)
     print("| recipe | " + " | ".join(f"seed {s}" for s in split_seeds) + " | mean | worst |")
     print("|---|" + "---|" * (len(split_seeds) + 2))
     for name, values in rows.items():
@@ -279,7 +279,7 @@ def run_ablation(params_path: Path, params: Params, root: Path) -> None:
         dataset, manifest = prepared(step, root, f"-{len(rows)}")
         classes = class_order(manifest, list(step.audio.materials))
         features = FeatureConfig.from_params(step.audio.sample_rate, step.train)
-        data = load_clip_set(manifest, dataset, classes, features, use_augmented=True)
+        data = load_clip_set(trained_on(manifest), dataset, classes, features, use_augmented=True)
         shifted = shifted_clips(data, step)
         run = measure(partial(cross_validate, data, classes, features, step.train, step.seed, shifted))
         cv = run.value

@@ -1,7 +1,7 @@
 """Throw-away copies of the repository to run DVC and `matcha` in (the pipeline benchmark and the
 end-to-end tests of the stages).
 
-    repo = copy_repo(tmp_path, params={"audio": {"source": str(shared_clips)}, "train": {"epochs": 2}})
+    repo = copy_repo(tmp_path, params={"audio": shared_sources(), "train": {"epochs": 2}})
     run_dvc(repo, "repro", "train")
 
 The copy holds the files git knows about (tracked, plus untracked ones that are not ignored), so it
@@ -33,6 +33,13 @@ def repository_files(root: Path = REPO_ROOT) -> list[str]:
         text=True,
     ).stdout
     return [name for name in listed.split("\0") if name and (root / name).is_file()]
+
+
+def shared_sources() -> dict[str, str]:
+    """`audio.source` and `audio.test_source` of the checkout's params.yaml as absolute paths, for a
+    copy made elsewhere (the folders lie beside the checkout)."""
+    audio = yaml.safe_load((REPO_ROOT / "params.yaml").read_text(encoding="utf-8"))["audio"]
+    return {key: str((REPO_ROOT / audio[key]).resolve()) for key in ("source", "test_source")}
 
 
 def merge(base: dict[str, Any], updates: dict[str, Any]) -> dict[str, Any]:

@@ -31,7 +31,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--sound-metrics",
         type=Path,
         default=SOUND_METRICS,
-        help="classifier metrics with the cross-validated accuracy (cv_accuracy) for the sound-only baseline",
+        help="classifier metrics with the accuracy on the test clips (test_accuracy, test_correct, "
+        "test_clips: `matcha test-sound`) for the sound-only baseline",
     )
     parser.add_argument(
         "--calibration",

@@ -49,9 +49,9 @@ OWN_PROMPT_NOTE = (
 
 @dataclass(frozen=True)
 class Baselines:
-    """The two reference rates; the sound-only theory needs the classifier's cross-validated accuracy."""
+    """The two reference rates; the sound-only theory needs the classifier's test accuracy."""
 
-    sound_accuracy: SoundAccuracy | None  # cross-validated p of our classifier, None when unknown
+    sound_accuracy: SoundAccuracy | None  # p of our classifier on the test clips, None when unknown
 
     @property
     def chance(self) -> float:
@@ -189,7 +189,7 @@ def protocol_table(
     else:
         rate, low, high = accuracy.sound_only()
         p_text = (
-            f"cross-validated p = {_percent(accuracy.p)} "
+            f"p on the test clips = {_percent(accuracy.p)} ({accuracy.correct}/{accuracy.clips}) "
             f"[{100 * accuracy.ci_low:.1f}, {100 * accuracy.ci_high:.1f}]"
         )
         theory = f"{_percent(rate)} [{100 * low:.1f}, {100 * high:.1f}]"
@@ -373,15 +373,14 @@ def metrics_document(scores: list[SettingScore], baselines: Baselines, bits: lis
             "invalid_command_rate": _number(s.invalid_command_rate),
             **{f"actions_{skill}": _number(s.mean_actions[skill]) for skill in SKILLS},
         }
+    accuracy = baselines.sound_accuracy
     return {
         "baselines": {
             "chance": _number(baselines.chance),
             "sound_only_theory": _number(baselines.sound_only),
-            "sound_cv_accuracy": _number(baselines.sound_accuracy.p if baselines.sound_accuracy else None),
-            "sound_cv_ci_low": _number(baselines.sound_accuracy.ci_low if baselines.sound_accuracy else None),
-            "sound_cv_ci_high": _number(
-                baselines.sound_accuracy.ci_high if baselines.sound_accuracy else None
-            ),
+            "sound_test_accuracy": _number(accuracy.p if accuracy else None),
+            "sound_test_ci_low": _number(accuracy.ci_low if accuracy else None),
+            "sound_test_ci_high": _number(accuracy.ci_high if accuracy else None),
         },
         "bits_per_action": {
             row.label: {

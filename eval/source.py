@@ -11,7 +11,9 @@ import pandas as pd
 from eval.scores import check_index
 from eval.stats import SoundAccuracy
 
-SOUND_ACCURACY_KEYS = ("cv_accuracy", "cv_ci_low", "cv_ci_high")  # written by `matcha train`
+# written by `matcha test-sound`: the final model on the test clips
+SOUND_ACCURACY_KEYS = ("test_accuracy", "test_ci_low", "test_ci_high")
+SOUND_COUNT_KEYS = ("test_correct", "test_clips")
 
 
 def load_episodes(source: Path) -> pd.DataFrame:
@@ -37,18 +39,20 @@ def load_episodes(source: Path) -> pd.DataFrame:
 
 
 def read_sound_accuracy(path: Path) -> SoundAccuracy | None:
-    """The cross-validated accuracy and its interval from the sound metrics file; None without the file."""
+    """The test accuracy, its interval and counts from the sound metrics file; None without the file."""
     if not path.is_file():
         return None
+    keys = (*SOUND_ACCURACY_KEYS, *SOUND_COUNT_KEYS)
     try:
         document = json.loads(path.read_text())
         values = [float(document[key]) for key in SOUND_ACCURACY_KEYS]
+        counts = [int(document[key]) for key in SOUND_COUNT_KEYS]
     except (json.JSONDecodeError, KeyError, TypeError, ValueError) as error:
         raise ValueError(
-            f"{path}: needs numeric top-level {', '.join(SOUND_ACCURACY_KEYS)} ({error!r}); "
-            "(metrics written before cross-validation lack them: re-run `dvc repro train`)"
+            f"{path}: needs numeric top-level {', '.join(keys)} ({error!r}); "
+            "(metrics written before the test-sound stage lack them: re-run `dvc repro test-sound`)"
         ) from error
     try:
-        return SoundAccuracy(*values)
+        return SoundAccuracy(*values, *counts)
     except ValueError as error:
         raise ValueError(f"{path}: {error}") from error

@@ -19,17 +19,24 @@ def sound_only_success(accuracy: float) -> float:
 
 @dataclass(frozen=True)
 class SoundAccuracy:
-    """The sound classifier's cross-validated accuracy p and its 95% interval, as fractions."""
+    """The sound classifier's accuracy p on the test clips and its 95% interval, as fractions, with
+    the counts it was measured on (`correct` of `clips`)."""
 
     p: float
     ci_low: float
     ci_high: float
+    correct: int
+    clips: int
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.ci_low <= self.p <= self.ci_high <= 1.0:
             raise ValueError(
                 f"sound accuracy needs 0 <= ci_low <= p <= ci_high <= 1, got "
                 f"{self.ci_low}, {self.p}, {self.ci_high}"
+            )
+        if not 0 <= self.correct <= self.clips or abs(self.correct - self.p * self.clips) > 1e-6:
+            raise ValueError(
+                f"sound accuracy p = {self.p} is not {self.correct} correct of {self.clips} clips"
             )
 
     def sound_only(self) -> tuple[float, float, float]:

@@ -19,7 +19,7 @@ from pipeline.printable import printable
 
 COMMAND_MODULES = (
     "pipeline.audio.cli",  # prepare, augment
-    "training.cli",  # train
+    "training.cli",  # train, test-sound
     "pipeline.perception.cli",  # predict, world demo
     "pipeline.protocols.cli",  # calibrate
     "pipeline.record.cli",  # browse, show, index

@@ -125,9 +125,14 @@ class FetchParams:
 
 @dataclass(frozen=True)
 class AudioParams:
-    """Where the clips come from and how they are decoded (`audio`)."""
+    """Where the clips come from and how they are decoded (`audio`).
+
+    `source` holds the clips the classifier is trained and validated on; `test_source` the clips
+    of the test split under `split.test: release` (read by the final evaluation alone).
+    """
 
     source: Path
+    test_source: Path | None = None
     sample_rate: int = 16000
     materials: tuple[str, ...] = ("metal", "glass", "ceramic", "plastic", "fibre")
     skip_bad: bool = False
@@ -149,8 +154,14 @@ class AudioParams:
 
 @dataclass(frozen=True)
 class SplitParams:
-    """Fractions of the clips held out for validation and test (`split`)."""
+    """Where the test split comes from, and the fractions held out (`split`).
 
+    `test: release`: the clips of `audio.test_source` are the test split (the release's own test
+    clips) and val is drawn from `audio.source`; `test: seeded`: val and test are both drawn from
+    `audio.source` (`test_fraction` of it), for recordings that come without a test set.
+    """
+
+    test: Literal["release", "seeded"] = "release"
     val_fraction: float = 0.15
     test_fraction: float = 0.25
 
@@ -704,6 +715,11 @@ class Params:
 
     def __post_init__(self) -> None:
         _at_least(self.seed, 0, "seed")
+        _require(
+            self.split.test != "release" or self.audio.test_source is not None,
+            "audio.test_source",
+            "must name the folder of the test clips when split.test is release (or set split.test: seeded)",
+        )
 
     def section(self, name: str) -> Any:
         """A section by name (for recording and fingerprints)."""

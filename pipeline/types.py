@@ -297,6 +297,21 @@ class SkillResult:
         return self.failure_kind is None
 
 
+@dataclass(frozen=True)
+class KnockRecording:
+    """Which recording a knock played, so that a reader can tell which clip gave which sentence
+    (recorded on /audio/recording). A synthesised thud (a material without recordings) has empty
+    `clip_id`, `source`, `path` and `sha256`."""
+
+    object_id: str
+    clip_id: str  # the clip of the dataset (datasets/ycb_impact/clips.parquet)
+    source: str  # the parameter naming the file's folder: audio.source or audio.test_source
+    path: str  # the file below that folder, e.g. "glass/Clip_3.wav"
+    sha256: str  # of that file
+    crop_start_s: float  # where in that file the audio played starts
+    gain: float  # the amplitude factor the clip was played with
+
+
 @dataclass
 class Feedback:
     """A perception module's sentence for one skill, and what it was based on."""
@@ -306,6 +321,7 @@ class Feedback:
     evidence: dict[str, Any] = field(default_factory=dict)
     audio: np.ndarray | None = None  # knock: the impact clip played (mono float32)
     audio_rate: int | None = None
+    recording: KnockRecording | None = None  # knock: the recording it played
 
 
 @dataclass

@@ -8,11 +8,10 @@ import pytest
 from helpers_episodes import use_models_of
 
 import pipeline.world.gl  # noqa: F401  (MUJOCO_GL=egl, and triton before any GL context: see there)
-from benchmarks.workspace import copy_repo, run_dvc
-from pipeline.params import load_params
+from benchmarks.workspace import copy_repo, run_dvc, shared_sources
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
-SHARED_CLIPS = (REPO_ROOT / load_params(REPO_ROOT / "params.yaml").audio.source).resolve()
+SHARED_CLIPS, SHARED_TEST_CLIPS = (Path(folder) for folder in shared_sources().values())
 
 # Small but real: enough training and calibration for planners to behave as they do at full size.
 SMALL_PIPELINE = {
@@ -53,11 +52,22 @@ def shared_clips() -> Path:
 
 
 @pytest.fixture(scope="session")
-def calibrated_repo(tmp_path_factory: pytest.TempPathFactory, shared_clips: Path) -> Path:
+def shared_test_clips() -> Path:
+    """The release's 15 test clips beside the checkout (the default `audio.test_source`)."""
+    if not SHARED_TEST_CLIPS.is_dir():
+        pytest.fail(f"real test clips not found at {SHARED_TEST_CLIPS}")
+    return SHARED_TEST_CLIPS
+
+
+@pytest.fixture(scope="session")
+def calibrated_repo(
+    tmp_path_factory: pytest.TempPathFactory, shared_clips: Path, shared_test_clips: Path
+) -> Path:
     """A copy of the repository where `dvc repro calibrate` ran on SMALL_PIPELINE parameters:
-    the dataset, a trained sound model and the perception calibration, made from the real clips."""
+    the dataset (the release split: the 15 test clips), a trained sound model, its test score and
+    the perception calibration, made from the real clips."""
     repo = copy_repo(
-        tmp_path_factory.mktemp("pipeline"), params={"audio": {"source": str(shared_clips)}, **SMALL_PIPELINE}
+        tmp_path_factory.mktemp("pipeline"), params={"audio": shared_sources(), **SMALL_PIPELINE}
     )
     run_dvc(repo, "repro", "calibrate")
     return repo

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
 import soundfile as sf
+import yaml
 
 from pipeline.params import Params, load_params
 
@@ -16,6 +18,20 @@ TONE_HZ = {"metal": 3000.0, "glass": 5000.0, "ceramic": 2000.0, "plastic": 500.0
 def project_params() -> Params:
     """The repository's params.yaml (tests change copies of its sections with dataclasses.replace)."""
     return load_params(REPO_PARAMS)
+
+
+def seeded_split(params: Params) -> Params:
+    """`params` with `split.test: seeded`: val and test both drawn from one source folder."""
+    return dataclasses.replace(params, split=dataclasses.replace(params.split, test="seeded"))
+
+
+def seeded_params_file(folder: Path) -> Path:
+    """A copy of params.yaml in `folder` with `split.test: seeded` (for `matcha prepare --source`)."""
+    document = yaml.safe_load(REPO_PARAMS.read_text(encoding="utf-8"))
+    document["split"]["test"] = "seeded"
+    path = folder / "params.yaml"
+    path.write_text(yaml.safe_dump(document), encoding="utf-8")
+    return path
 
 
 def knock(material: str, index: int, rate: int = 48000, seconds: float = 0.5) -> np.ndarray:

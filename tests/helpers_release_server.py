@@ -1,7 +1,8 @@
 """The authors' release served from 127.0.0.1: a copy of the real clips laid out as the repository
-is at the pinned commit (`<commit>/Sound/resources/<material>/train/Clip_N.wav`), with faults to order.
+is at the pinned commit (`<commit>/Sound/resources/<material>/{train,test}/Clip_N.wav`), with faults
+to order.
 
-    with serve_release(release_copy(tmp_path / "www", release, shared_clips)) as server:
+    with serve_release(release_copy(tmp_path / "www", release, shared_clips, shared_test_clips)) as server:
         server.corrupt.add(path); server.drops[path] = 1   # path: f"{commit}/{clip.release}"
         fetch = FetchParams(base_url=server.url, cache=tmp_path / "cache", retries=0)
 """
@@ -21,13 +22,14 @@ from urllib.parse import unquote, urlsplit
 from pipeline.audio.release import Release, ReleaseClip
 
 
-def release_copy(root: Path, release: Release, clips_folder: Path) -> Path:
-    """`root` holding the clips of `clips_folder` (laid out as `prepare` reads them) where the
-    release keeps them: `<commit>/<release path>`."""
-    for clip in release.clips:
-        target = root / served_path(release, clip)
-        target.parent.mkdir(parents=True, exist_ok=True)
-        shutil.copyfile(clips_folder / clip.path, target)
+def release_copy(root: Path, release: Release, clips_folder: Path, test_folder: Path) -> Path:
+    """`root` holding the train clips of `clips_folder` and the test clips of `test_folder` (laid
+    out as `prepare` reads them) where the release keeps them: `<commit>/<release path>`."""
+    for folder, clips in ((clips_folder, release.clips), (test_folder, release.test_clips)):
+        for clip in clips:
+            target = root / served_path(release, clip)
+            target.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(folder / clip.path, target)
     return root
 
 

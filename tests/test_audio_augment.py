@@ -1,18 +1,21 @@
-"""Stage augment: every clip, N copies, the same bytes on re-run, parameters recorded faithfully."""
+"""Stage augment: every train and val clip, N copies, the same bytes on re-run, parameters recorded
+faithfully; a test clip is never read."""
 
 from __future__ import annotations
 
 import dataclasses
 import json
+import shutil
 
 import numpy as np
 import pandas as pd
 import pytest
-from helpers_audio import project_params, write_source
+from helpers_audio import project_params, seeded_split, write_source
 
 from pipeline.audio.acoustics import background_level_db
 from pipeline.audio.augment import augment_clip, augment_dataset, load_augmented
 from pipeline.audio.prepare import prepare_dataset
+from pipeline.audio.sources import SourceFolders
 from pipeline.params import (
     AugmentParams,
     BackgroundNoise,
@@ -46,10 +49,12 @@ TRANSFORM_TYPES = {
 
 @pytest.fixture(scope="module")
 def dataset(tmp_path_factory):
-    params = project_params()
+    params = seeded_split(project_params())
     out = tmp_path_factory.mktemp("augment") / "dataset"
     source = write_source(out.parent / "src")
-    manifest = prepare_dataset(source, out, params.audio, params.split, 3, skip_bad=False).manifest
+    manifest = prepare_dataset(
+        SourceFolders(source), out, params.audio, params.split, 3, skip_bad=False
+    ).manifest
     return out, manifest
 
 
@@ -58,13 +63,21 @@ def only(name: str, **cfg) -> AugmentParams:
     return AugmentParams(copies=1, **{name: TRANSFORM_TYPES[name](p=1.0, **cfg)})
 
 
-def test_copies_of_every_clip_recorded_with_their_source(dataset):
-    out, manifest = dataset
+def test_copies_of_every_train_and_val_clip_recorded_with_their_source_and_no_test_clip_read(
+    dataset, tmp_path
+):
+    source, manifest = dataset
+    out = tmp_path / "dataset"
+    shutil.copytree(source, out)
+    tested = manifest.loc[manifest["split"] == "test", "clip_id"]
+    for clip_id in tested:
+        (out / "clips" / f"{clip_id}.wav").unlink()  # a test clip read would be a FileNotFoundError
     config = dataclasses.replace(project_params().augment, copies=3)
     augmented = augment_dataset(manifest, out, config, RATE, seed=11)
-    assert set(augmented["source_clip_id"]) == set(manifest["clip_id"])
-    assert set(manifest["split"]) == {"train", "val", "test"}
-    assert len(augmented) == 3 * len(manifest)
+    trained = manifest[manifest["split"] != "test"]
+    assert set(augmented["source_clip_id"]) == set(trained["clip_id"])
+    assert set(manifest["split"]) == {"train", "val", "test"} and len(tested) > 0
+    assert len(augmented) == 3 * len(trained)
     assert augmented.groupby("source_clip_id")["copy"].apply(lambda copies: sorted(copies) == [0, 1, 2]).all()
     stored = pd.read_parquet(out / "augmented.parquet")
     pd.testing.assert_frame_equal(stored, augmented)

@@ -1,5 +1,6 @@
-"""The release's clips when `audio.source` does not exist: pinned by the manifest, fetched into the
-cache, verified, kept only when complete, fetched once; every failure names the URL or file.
+"""The release's clips when `audio.source` (`audio.test_source`) does not exist: pinned by the
+manifest, fetched into the cache, verified, kept only when complete, fetched once; every failure
+names the URL or file.
 
 The release is served from 127.0.0.1 (helpers_release_server, a copy of the real clips laid out as
 the repository is); nothing here touches the internet or the real user cache.
@@ -24,8 +25,8 @@ from benchmarks.workspace import REPO_ROOT, copy_repo, merge, run_dvc
 from pipeline.audio.fetch import CACHE_ENV, FetchError, cache_root, fetch_release
 from pipeline.audio.prepare import prepare_dataset
 from pipeline.audio.release import RELEASE_MANIFEST, read_release
-from pipeline.audio.resolve import resolve_source, write_listing
-from pipeline.audio.sources import visible_files
+from pipeline.audio.resolve import resolve_folder, resolve_sources, write_listing
+from pipeline.audio.sources import SOURCE_KEY, TEST_SOURCE_KEY, SourceFolders, visible_files
 from pipeline.cli import main
 from pipeline.digests import file_sha256
 from pipeline.params import FetchParams
@@ -35,9 +36,9 @@ CORRUPT, MISSING, DROPPED = RELEASE.clips[5], RELEASE.clips[20], RELEASE.clips[4
 
 
 @pytest.fixture
-def server(tmp_path, shared_clips):
+def server(tmp_path, shared_clips, shared_test_clips):
     """The release at its commit, served from 127.0.0.1 (a fresh copy per test)."""
-    with serve_release(release_copy(tmp_path / "www", RELEASE, shared_clips)) as served:
+    with serve_release(release_copy(tmp_path / "www", RELEASE, shared_clips, shared_test_clips)) as served:
         yield served
 
 
@@ -61,23 +62,29 @@ def assert_only_verified_clips(folder: Path) -> None:
 # 1. the manifest -----------------------------------------------------------------------------
 
 
-def test_the_manifest_names_every_shared_clip_with_its_size_and_sha256(shared_clips):
+@pytest.mark.parametrize(("test", "count"), [(False, 64), (True, 15)])
+def test_the_manifest_names_every_shared_clip_with_its_size_and_sha256(
+    shared_clips, shared_test_clips, test, count
+):
     assert (RELEASE.repository, RELEASE.commit) == (
         "xf-zhao/Matcha-agent",
         "4b198ba531136ef0adeaca3c3ac94b2a732dafd1",
     )
-    shared = {p.relative_to(shared_clips).as_posix(): p for p in visible_files(shared_clips)}
-    assert sorted(clip.path for clip in RELEASE.clips) == sorted(shared)
-    for clip in RELEASE.clips:
+    folder = shared_test_clips if test else shared_clips
+    shared = {p.relative_to(folder).as_posix(): p for p in visible_files(folder)}
+    clips = RELEASE.part(test)
+    assert sorted(clip.path for clip in clips) == sorted(shared) and len(clips) == count
+    for clip in clips:
         material, name = clip.path.split("/")
-        assert clip.release == f"Sound/resources/{material}/train/{name}"
+        assert clip.release == f"Sound/resources/{material}/{'test' if test else 'train'}/{name}"
         assert (clip.size, clip.sha256) == (shared[clip.path].stat().st_size, file_sha256(shared[clip.path]))
 
 
-def test_the_manifest_script_rewrites_the_committed_manifest(shared_clips, tmp_path):
+def test_the_manifest_script_rewrites_the_committed_manifest(shared_clips, shared_test_clips, tmp_path):
     out = tmp_path / "release_clips.yaml"
+    script = [sys.executable, "scripts/release_manifest.py", str(shared_clips), str(shared_test_clips)]
     done = subprocess.run(
-        [sys.executable, "scripts/release_manifest.py", str(shared_clips), "--out", str(out)],
+        [*script, "--out", str(out)],
         cwd=REPO_ROOT,
         capture_output=True,
         text=True,
@@ -104,7 +111,9 @@ def test_a_clip_url_is_the_raw_file_of_the_release_at_its_commit():
         ({"clips": [{"path": "glass/Clip_1.wav"}]}, r"clips\[0\] must have exactly the keys"),
         ("sha256", r"clips\[1\]: sha256 must be 64 hex digits"),
         ("escape", r"clips\[1\]: path must be <material>/<file> below the source folder, got \.\./x\.wav"),
-        ("repeat", r"ceramic/Clip_1\.wav listed more than once"),
+        ("repeat", r"ceramic/Clip_1\.wav listed more than once in clips"),
+        ({"test_clips": []}, r"test_clips must be a non-empty list"),
+        ("no test clips", r"expected the keys repository, commit, clips, test_clips"),
     ],
 )
 def test_a_malformed_manifest_names_the_file_and_entry(tmp_path, damage, message):
@@ -115,6 +124,8 @@ def test_a_malformed_manifest_names_the_file_and_entry(tmp_path, damage, message
         document["clips"][1]["sha256"] = "abc"
     elif damage == "escape":
         document["clips"][1]["path"] = "../x.wav"
+    elif damage == "no test clips":
+        del document["test_clips"]
     else:
         document["clips"][1]["path"] = document["clips"][0]["path"]
     path = tmp_path / "manifest.yaml"
@@ -141,6 +152,30 @@ def test_fetch_gets_every_clip_verified_and_a_second_run_downloads_nothing(
     assert sum(server.requests.values()) == len(RELEASE.clips)  # not one request more
 
 
+def test_the_test_clips_are_fetched_verified_into_a_folder_of_their_own(server, tmp_path, shared_test_clips):
+    fetch = fetch_params(server, tmp_path)
+    folder = fetch_release(RELEASE, fetch, test=True)
+    assert folder == tmp_path / "cache" / f"{RELEASE.commit}-test"
+    assert every_file(folder) == {
+        clip.path: file_sha256(shared_test_clips / clip.path) for clip in RELEASE.test_clips
+    }
+    assert sorted(server.requests) == sorted(served_path(RELEASE, clip) for clip in RELEASE.test_clips)
+    assert all("/test/" in path for path in server.requests) and len(server.requests) == 15
+    assert not (tmp_path / "cache" / RELEASE.commit).exists()  # the train clips were not asked for
+    fetch_release(RELEASE, fetch, test=True)
+    assert sum(server.requests.values()) == 15  # nothing fetched twice
+
+
+def test_a_corrupt_test_clip_is_an_error_naming_its_url_and_is_not_kept(server, tmp_path):
+    corrupt = RELEASE.test_clips[3]
+    server.corrupt.add(served_path(RELEASE, corrupt))
+    with pytest.raises(FetchError, match=r"does not match the known hash") as caught:
+        fetch_release(RELEASE, fetch_params(server, tmp_path), test=True)
+    assert RELEASE.url(server.url, corrupt) in str(caught.value)
+    assert "/test/" in RELEASE.url(server.url, corrupt)
+    assert not (tmp_path / "cache" / f"{RELEASE.commit}-test" / corrupt.path).exists()
+
+
 def test_a_corrupt_file_is_an_error_naming_its_url_and_is_not_kept(server, tmp_path):
     server.corrupt.add(served_path(RELEASE, CORRUPT))
     with pytest.raises(FetchError) as caught:
@@ -148,7 +183,7 @@ def test_a_corrupt_file_is_an_error_naming_its_url_and_is_not_kept(server, tmp_p
     message = str(caught.value)
     assert f"could not fetch {RELEASE.url(server.url, CORRUPT)}" in message
     assert f"does not match the known hash: expected sha256:{CORRUPT.sha256}" in message
-    assert "set audio.source in params.yaml to a local copy" in message
+    assert "set audio.source (audio.test_source) in params.yaml to a local copy" in message
     folder = tmp_path / "cache" / RELEASE.commit
     assert not (folder / CORRUPT.path).exists()
     assert_only_verified_clips(folder)
@@ -196,7 +231,7 @@ def test_offline_is_an_error_naming_the_url_and_the_local_copy_way(tmp_path):
         fetch_release(RELEASE, fetch)
     message = str(caught.value)
     assert f"could not fetch {RELEASE.url(closed, RELEASE.clips[0])}" in message
-    assert "To work offline, set audio.source in params.yaml to a local copy of the clips" in message
+    assert "To work offline, set audio.source (audio.test_source) in params.yaml to a local copy" in message
     assert every_file(tmp_path / "cache") == {}
 
 
@@ -233,47 +268,71 @@ def test_the_cache_folder_is_the_parameter_else_the_environment_else_the_user_ca
 # 3. resolving audio.source, and the listing DVC watches ----------------------------------------
 
 
-def audio_with(source: Path, fetch: FetchParams):
-    return dataclasses.replace(project_params().audio, source=source, fetch=fetch)
+def params_with(source: Path, test_source: Path, fetch: FetchParams, split_test: str = "release"):
+    params = project_params()
+    audio = dataclasses.replace(params.audio, source=source, test_source=test_source, fetch=fetch)
+    return dataclasses.replace(params, audio=audio, split=dataclasses.replace(params.split, test=split_test))
 
 
-def test_an_existing_source_is_used_as_it_is_and_nothing_is_fetched(server, tmp_path):
-    local = write_source(tmp_path / "mine")  # not the release's clips: no manifest applies
-    assert resolve_source(audio_with(local, fetch_params(server, tmp_path))) == local
+def test_existing_sources_are_used_as_they_are_and_nothing_is_fetched(server, tmp_path):
+    local, tests = write_source(tmp_path / "mine"), write_source(tmp_path / "tests")  # no manifest applies
+    params = params_with(local, tests, fetch_params(server, tmp_path))
+    assert resolve_sources(params) == SourceFolders(local, tests)
     assert not server.requests and not (tmp_path / "cache").exists()
 
 
-def test_a_missing_source_means_the_release_fetched_into_the_cache(server, tmp_path):
-    folder = resolve_source(audio_with(tmp_path / "nowhere", fetch_params(server, tmp_path)))
-    assert folder == tmp_path / "cache" / RELEASE.commit
-    assert sum(server.requests.values()) == len(RELEASE.clips)
+def test_missing_sources_mean_the_release_fetched_into_the_cache(server, tmp_path):
+    params = params_with(tmp_path / "nowhere", tmp_path / "nowhere-test", fetch_params(server, tmp_path))
+    folders = resolve_sources(params)
+    assert folders == SourceFolders(
+        tmp_path / "cache" / RELEASE.commit, tmp_path / "cache" / f"{RELEASE.commit}-test"
+    )
+    assert sum(server.requests.values()) == len(RELEASE.clips) + len(RELEASE.test_clips)
+
+
+def test_under_the_seeded_split_the_test_source_is_neither_read_nor_fetched(server, tmp_path):
+    local = write_source(tmp_path / "mine")
+    params = params_with(local, tmp_path / "nowhere-test", fetch_params(server, tmp_path), "seeded")
+    assert resolve_sources(params) == SourceFolders(local, None)
+    assert not server.requests
 
 
 def test_with_fetch_disabled_a_missing_source_is_an_error(server, tmp_path):
-    audio = audio_with(tmp_path / "nowhere", fetch_params(server, tmp_path, enabled=False))
-    with pytest.raises(FileNotFoundError, match=r"nowhere does not exist and audio\.fetch\.enabled is false"):
-        resolve_source(audio)
+    audio = params_with(tmp_path / "nowhere", tmp_path, fetch_params(server, tmp_path, enabled=False)).audio
+    with pytest.raises(
+        FileNotFoundError,
+        match=r"nowhere does not exist and audio\.fetch\.enabled is false: set audio\.test_source",
+    ):
+        resolve_folder(audio, tmp_path / "nowhere", TEST_SOURCE_KEY)
     assert not server.requests
 
 
 def test_a_source_that_is_a_file_is_an_error_not_a_download(server, tmp_path):
     (tmp_path / "clips.zip").write_bytes(b"PK")
-    with pytest.raises(ValueError, match=r"clips\.zip is a file, not a folder of <material>/ clips"):
-        resolve_source(audio_with(tmp_path / "clips.zip", fetch_params(server, tmp_path)))
+    audio = params_with(tmp_path, tmp_path, fetch_params(server, tmp_path)).audio
+    with pytest.raises(
+        ValueError, match=r"audio\.source .*clips\.zip is a file, not a folder of <material>/ clips"
+    ):
+        resolve_folder(audio, tmp_path / "clips.zip", SOURCE_KEY)
     assert not server.requests
 
 
 def test_the_listing_changes_exactly_when_a_file_prepare_reads_changes(tmp_path):
-    source = write_source(tmp_path / "src")
+    source, tests = write_source(tmp_path / "src"), write_source(tmp_path / "tests", per_material=1)
     listing = tmp_path / "source.tsv"
 
     def listed() -> bytes:
-        write_listing(source, listing)
+        write_listing(SourceFolders(source, tests), listing)
         return listing.read_bytes()
 
     first = listed()
-    assert first.splitlines()[0] == b"path\tsize\tsha256" and len(first.splitlines()) == 17
-    assert b"glass/Clip_2.wav\t" in first
+    assert first.splitlines()[0] == b"source\tpath\tsize\tsha256" and len(first.splitlines()) == 21
+    assert b"audio.source\tglass/Clip_2.wav\t" in first and b"audio.test_source\tglass/Clip_1.wav\t" in first
+    (tests / "metal" / "Clip_1.wav").write_bytes((source / "metal" / "Clip_2.wav").read_bytes())
+    changed = listed()
+    assert changed != first
+    (tests / "metal" / "Clip_1.wav").write_bytes((source / "metal" / "Clip_1.wav").read_bytes())
+    assert listed() == first
     (source / ".DS_Store").write_bytes(b"hidden: prepare ignores it")
     (source / "glass" / "Clip_1.wav").touch()  # a new time, the same bytes
     assert listed() == first
@@ -306,30 +365,35 @@ def test_matcha_source_offline_fails_naming_the_url_and_writes_no_listing(tmp_pa
 
 
 @pytest.mark.slow
-def test_dvc_repro_prepare_without_the_source_folder_matches_the_shared_clips(server, tmp_path, shared_clips):
+def test_dvc_repro_prepare_without_the_source_folders_matches_the_shared_clips(
+    server, tmp_path, shared_clips, shared_test_clips
+):
     fetch = {"base_url": server.url, "cache": str(tmp_path / "cache"), "retries": 0}
-    repo = copy_repo(tmp_path, params={"audio": {"source": str(tmp_path / "absent"), "fetch": fetch}})
+    absent = {"source": str(tmp_path / "absent"), "test_source": str(tmp_path / "absent-test")}
+    repo = copy_repo(tmp_path, params={"audio": {**absent, "fetch": fetch}})
     printed = run_dvc(repo, "repro", "prepare").stdout
     assert "Running stage 'source'" in printed and "Running stage 'prepare'" in printed
-    assert sum(server.requests.values()) == len(RELEASE.clips)
+    fetched = len(RELEASE.clips) + len(RELEASE.test_clips)
+    assert sum(server.requests.values()) == fetched
 
     params = project_params()
     reference = tmp_path / "reference"
-    prepare_dataset(shared_clips, reference, params.audio, params.split, params.seed, False)
+    sources = SourceFolders(shared_clips, shared_test_clips)
+    prepare_dataset(sources, reference, params.audio, params.split, params.seed, False)
     dataset = repo / "datasets" / "ycb_impact"
     assert (dataset / "clips.parquet").read_bytes() == (reference / "clips.parquet").read_bytes()
     assert every_file(dataset / "clips") == every_file(reference / "clips")
 
     again = run_dvc(repo, "repro", "prepare").stdout
     assert "Stage 'prepare' didn't change, skipping" in again
-    assert sum(server.requests.values()) == len(RELEASE.clips)  # nothing downloaded again
+    assert sum(server.requests.values()) == fetched  # nothing downloaded again
     assert "up to date" in run_dvc(repo, "status", "prepare").stdout
 
 
 @pytest.mark.slow
 def test_dvc_notices_a_change_in_a_local_source_folder(tmp_path):
     source = write_source(tmp_path / "mine")
-    repo = copy_repo(tmp_path, params={"audio": {"source": str(source)}})
+    repo = copy_repo(tmp_path, params={"audio": {"source": str(source)}, "split": {"test": "seeded"}})
     run_dvc(repo, "repro", "prepare")
     manifest = repo / "datasets" / "ycb_impact" / "clips.parquet"
     assert len(pd.read_parquet(manifest)) == 16

@@ -6,16 +6,30 @@ import numpy as np
 import pandas as pd
 import pytest
 import soundfile as sf
-from helpers_audio import REPO_PARAMS, TONE_HZ, knock, project_params, write_source
+from helpers_audio import REPO_PARAMS, TONE_HZ, knock, project_params, seeded_split, write_source
 
 from pipeline.audio.manifest import MANIFEST_COLUMNS, load_decoded, manifest_hash, read_manifest
 from pipeline.audio.prepare import prepare_dataset
+from pipeline.audio.sources import SourceFolders
 from pipeline.cli import main
 
 
-def prepare(source, out, skip_bad=False, seed=7):
-    params = project_params()
-    return prepare_dataset(source, out, params.audio, params.split, seed, skip_bad)
+def write_test_source(root, per_material=2):
+    """A test folder of `<material>/Clip_N.wav` knocks other than those of `write_source`."""
+    for material in TONE_HZ:
+        (root / material).mkdir(parents=True)
+        for index in range(1, per_material + 1):
+            sf.write(
+                root / material / f"Clip_{index}.wav", knock(material, 10 + index), 48000, subtype="PCM_16"
+            )
+    return root
+
+
+def prepare(source, out, skip_bad=False, seed=7, test_source=None):
+    """prepare_dataset on `source`: the seeded split, or with `test_source` the release split."""
+    params = project_params() if test_source is not None else seeded_split(project_params())
+    sources = SourceFolders(source, test_source)
+    return prepare_dataset(sources, out, params.audio, params.split, seed, skip_bad)
 
 
 def test_flat_layout_gives_manifest_and_decoded_clips(tmp_path):
@@ -131,25 +145,60 @@ def test_missing_or_empty_source_folder_is_an_error(tmp_path):
 
 def test_cli_fails_naming_the_file_and_skip_bad_records_it(tmp_path, capsys):
     source = write_source(tmp_path / "src")
+    test_source = write_test_source(tmp_path / "test", per_material=1)
     (source / "metal" / "Clip_9.wav").write_bytes(b"RIFF....WAVEjunk")
     out = tmp_path / "out"
-    assert main(["--params", str(REPO_PARAMS), "prepare", "--source", str(source), "--out", str(out)]) == 2
+    command = ["--params", str(REPO_PARAMS), "prepare", "--source", str(source), "--out", str(out)]
+    assert main([*command, "--test-source", str(test_source)]) == 2
     assert "metal/Clip_9.wav: corrupt or unsupported audio" in capsys.readouterr().err
     assert not (out / "clips.parquet").exists()
-    assert (
-        main(
-            [
-                "--params",
-                str(REPO_PARAMS),
-                "prepare",
-                "--source",
-                str(source),
-                "--out",
-                str(out),
-                "--skip-bad",
-            ]
-        )
-        == 0
-    )
-    assert "16 clips written" in capsys.readouterr().out
+    assert main([*command, "--test-source", str(test_source), "--skip-bad"]) == 0
+    assert "20 clips written" in capsys.readouterr().out
     assert pd.read_parquet(out / "rejects.parquet")["source_path"].tolist() == ["metal/Clip_9.wav"]
+
+
+def test_cli_under_the_release_split_needs_the_test_source_beside_the_source(tmp_path, capsys):
+    source = write_source(tmp_path / "src")
+    out = tmp_path / "out"
+    assert main(["--params", str(REPO_PARAMS), "prepare", "--source", str(source), "--out", str(out)]) == 2
+    assert "--test-source exactly when split.test is release" in capsys.readouterr().err
+    assert not (out / "clips.parquet").exists()
+
+
+# ---- the release split: the test source is the test split ---------------------------------------------
+def test_release_split_tests_the_test_source_and_draws_val_from_the_source_alone(tmp_path):
+    source, test_source = write_source(tmp_path / "src"), write_test_source(tmp_path / "test")
+    manifest = prepare(source, tmp_path / "out", test_source=test_source).manifest
+    tested = manifest[manifest["split"] == "test"]
+    assert set(tested["source"]) == {"audio.test_source"} and len(tested) == 2 * len(TONE_HZ)
+    assert set(manifest.loc[manifest["split"] != "test", "source"]) == {"audio.source"}
+    assert (manifest["source"] == "audio.source").sum() == 4 * len(TONE_HZ)
+    row = tested.set_index("clip_id").loc["test-glass-clip_1"]
+    assert (row.source_path, row.group) == ("glass/Clip_1.wav", "test-glass/Clip_1")
+    assert manifest.set_index("clip_id").loc["glass-clip_1", "source_path"] == "glass/Clip_1.wav"
+    for _, rows in manifest[manifest["source"] == "audio.source"].groupby("material"):
+        assert set(rows["split"]) == {"train", "val"}  # val from the source, test none of it
+    assert (tmp_path / "out" / "clips" / "test-glass-clip_1.wav").is_file()
+
+
+def test_release_split_refuses_a_test_clip_with_the_bytes_of_a_source_clip(tmp_path):
+    source, test_source = write_source(tmp_path / "src"), write_test_source(tmp_path / "test")
+    (test_source / "glass" / "Clip_9.wav").write_bytes((source / "glass" / "Clip_3.wav").read_bytes())
+    with pytest.raises(
+        ValueError,
+        match=r"audio.test_source glass/Clip_9.wav holds the same bytes as audio.source glass/Clip_3",
+    ):
+        prepare(source, tmp_path / "out", test_source=test_source)
+    assert not (tmp_path / "out" / "clips.parquet").exists()
+
+
+def test_the_test_source_is_given_exactly_under_the_release_split(tmp_path):
+    source, test_source = write_source(tmp_path / "src"), write_source(tmp_path / "test", per_material=1)
+    params = project_params()
+    with pytest.raises(ValueError, match=r"split.test is release: prepare needs .*audio.test_source"):
+        prepare_dataset(SourceFolders(source), tmp_path / "out", params.audio, params.split, 7, False)
+    seeded = seeded_split(params)
+    with pytest.raises(ValueError, match=r"split.test is seeded .* audio.test_source .* would not be read"):
+        prepare_dataset(
+            SourceFolders(source, test_source), tmp_path / "out", seeded.audio, seeded.split, 7, False
+        )

@@ -66,3 +66,13 @@ def test_a_recording_cut_into_many_clips_cannot_fill_test_or_val(seed):
     glass = clips[clips["material"] == "glass"]
     assert glass.groupby("split").size().to_dict() == {"test": 8, "train": 20, "val": 4}
     assert set(glass.loc[glass["group"] == "glass/run", "split"]) == {"train"}
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_without_a_test_fraction_only_val_is_drawn_and_two_groups_suffice(seed):
+    clips = clip_table({**REAL_COUNTS, "fibre": 2})  # the test split comes from another folder
+    clips["split"] = assign_splits(clips, 0.15, 0.0, seed)
+    counts = clips.groupby(["material", "split"]).size().unstack(fill_value=0)
+    assert set(clips["split"]) == {"train", "val"}
+    assert counts.loc["ceramic"].to_dict() == {"train": 21, "val": 4}
+    assert counts.loc["fibre"].to_dict() == {"train": 1, "val": 1}

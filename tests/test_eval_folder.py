@@ -77,7 +77,8 @@ def recordings(tmp_path_factory) -> tuple[Path, str]:
 def test_evaluate_scores_a_folder_with_an_incomplete_episode(recordings, tmp_path):
     recordings, confusion = recordings
     sound = tmp_path / "sound.json"
-    sound.write_text(json.dumps({"cv_accuracy": 0.9, "cv_ci_low": 0.8, "cv_ci_high": 0.95}))
+    headline = {"test_accuracy": 0.9, "test_ci_low": 0.8, "test_ci_high": 0.95}
+    sound.write_text(json.dumps({**headline, "test_correct": 9, "test_clips": 10}))
     out = tmp_path / "out"
     code = main(
         [
@@ -102,7 +103,7 @@ def test_evaluate_scores_a_folder_with_an_incomplete_episode(recordings, tmp_pat
     assert metrics["settings"]["paper-gguf-indistinct"]["success_rate"] == 1.0
     baselines = metrics["baselines"]
     assert baselines["sound_only_theory"] == pytest.approx(sound_only_success(0.9), abs=1e-6)
-    assert baselines["sound_cv_accuracy"] == pytest.approx(0.9)
+    assert baselines["sound_test_accuracy"] == pytest.approx(0.9)
     report = (out / "table.md").read_text()
     assert f"| `paper-bayes-distinct` | 1 | {confusion} |" in report  # what was picked instead
     assert "## Paper protocol" in report and "## Extended protocol" not in report  # only paper episodes
@@ -113,7 +114,8 @@ def test_evaluate_scores_a_folder_with_an_incomplete_episode(recordings, tmp_pat
     ada = next(line for line in lines if line.startswith("| paper: text-ada-001 |"))
     assert "paper (reported)" in ada and "28.57%" in ada and "19.05%" in ada  # the paper's own row
     sound_only = next(line for line in lines if line.startswith("| sound-only baseline | ours"))
-    assert f"{100 * sound_only_success(0.9):.2f}%" in sound_only and "p = 90.00%" in sound_only
+    assert f"{100 * sound_only_success(0.9):.2f}%" in sound_only
+    assert "p on the test clips = 90.00% (9/10)" in sound_only
     assert "1 incomplete episode(s)" in report
     success = pd.read_csv(out / "plots" / "success.csv")
     ours = success[success["source"] != "paper (reported)"]
@@ -133,7 +135,7 @@ def test_evaluate_names_a_missing_source(tmp_path, capsys):
     assert not (tmp_path / "t.md").exists()
 
 
-def test_evaluate_refuses_sound_metrics_without_cv_accuracy(recordings, tmp_path, capsys):
+def test_evaluate_refuses_sound_metrics_without_test_accuracy(recordings, tmp_path, capsys):
     recordings, _ = recordings
     sound = tmp_path / "sound.json"
     sound.write_text(json.dumps({"accuracy": 0.9}))
@@ -141,4 +143,4 @@ def test_evaluate_refuses_sound_metrics_without_cv_accuracy(recordings, tmp_path
         ["evaluate", str(recordings), "--sound-metrics", str(sound), "--report", str(tmp_path / "t.md")]
     )
     assert code == 2
-    assert "cv_accuracy" in capsys.readouterr().err
+    assert "test_accuracy" in capsys.readouterr().err

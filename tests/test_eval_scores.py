@@ -133,7 +133,7 @@ def test_report_has_one_table_per_protocol_and_the_papers_rows_with_implied_coun
     report = render_report(
         scores,
         failure_confusion(index),
-        Baselines(sound_accuracy=SoundAccuracy(0.9333, 0.8, 0.98)),
+        Baselines(sound_accuracy=SoundAccuracy(14 / 15, 0.8, 0.98, 14, 15)),
         "index.parquet",
         bits_rows(None),
     )
@@ -159,7 +159,9 @@ def test_report_has_one_table_per_protocol_and_the_papers_rows_with_implied_coun
     random = next(line for line in extended.splitlines() if line.startswith("| `random` |"))
     assert "ours, extended protocol" in random and "chance, executed" in random
     theory = next(line for line in paper.splitlines() if line.startswith("| sound-only"))
-    assert "89.18%" in theory  # ours at p = 93.33% equals the paper's
+    # at p = 14/15 exactly (the paper's 89.18% was computed at p rounded to 93.33%)
+    assert "89.19%" in theory and f"{100 * sound_only_success(0.9333):.2f}%" == "89.18%"
+    assert "p on the test clips = 93.33% (14/15)" in theory
     low, high = sound_only_success(0.8), sound_only_success(0.98)
     assert f"[{100 * low:.1f}, {100 * high:.1f}]" in theory  # carried from the interval of p
     assert "| `extended-random-indistinct` | 3 / 3 | 0 |" in report

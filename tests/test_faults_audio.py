@@ -7,12 +7,13 @@ import dataclasses
 import numpy as np
 import pytest
 import soundfile as sf
-from helpers_audio import REPO_PARAMS, knock, project_params, write_source
+from helpers_audio import knock, project_params, seeded_params_file, seeded_split, write_source
 
 from pipeline.audio.manifest import MANIFEST_COLUMNS, load_decoded
 from pipeline.audio.prepare import prepare_dataset
 from pipeline.audio.reader import AudioReadError, SourceInfo, probe, read_clip, read_mono, stream_mono
 from pipeline.audio.segment import detect_onsets, frame_levels_db
+from pipeline.audio.sources import SourceFolders
 from pipeline.cli import main
 from pipeline.params import OnsetParams, ParamsError, params_from_mapping
 
@@ -45,8 +46,8 @@ def write_recording(path, seconds: float, impacts_s, noise_db: float = -50.0, ra
 
 
 def prepare(source, out, audio=None, skip_bad=False):
-    params = project_params()
-    return prepare_dataset(source, out, audio or params.audio, params.split, 7, skip_bad)
+    params = seeded_split(project_params())
+    return prepare_dataset(SourceFolders(source), out, audio or params.audio, params.split, 7, skip_bad)
 
 
 def data_offset(path) -> int:
@@ -266,7 +267,8 @@ def test_cli_reports_the_clips_cut_from_long_recordings(tmp_path, capsys):
     source = write_source(tmp_path / "src")
     write_recording(source / "plastic" / "run.wav", 8.0, impacts_s=(1.0, 4.5))
     out = tmp_path / "out"
-    assert main(["--params", str(REPO_PARAMS), "prepare", "--source", str(source), "--out", str(out)]) == 0
+    params = seeded_params_file(tmp_path)
+    assert main(["--params", str(params), "prepare", "--source", str(source), "--out", str(out)]) == 0
     assert (
         f"18 clips written to {out} (2 cut from 1 long recording(s)); 0 rejected" in capsys.readouterr().out
     )
@@ -278,16 +280,17 @@ def test_a_clip_shorter_than_the_classifiers_window_is_rejected_naming_it(tmp_pa
     sf.write(source / "glass" / "Clip_9.wav", np.full((1, 2), 0.5, np.float32), RATE, subtype="PCM_16")
     sf.write(source / "metal" / "Clip_9.wav", knock("metal", 9, seconds=0.3), RATE, subtype="PCM_16")
     out = tmp_path / "out"
-    assert main(["--params", str(REPO_PARAMS), "prepare", "--source", str(source), "--out", str(out)]) == 2
+    params_file = seeded_params_file(tmp_path)
+    assert main(["--params", str(params_file), "prepare", "--source", str(source), "--out", str(out)]) == 2
     window = project_params().train.clip_seconds
     assert (
         f"glass/Clip_9.wav: 1 frame(s) (0.000 s) long, shorter than the classifier's window "
         f"(train.clip_seconds={window} s)" in capsys.readouterr().err
     )
     assert not (out / "clips.parquet").exists() and not (out / "clips").exists()
-    params = project_params()
+    params = seeded_split(project_params())
     result = prepare_dataset(
-        source, out, params.audio, params.split, 7, skip_bad=True, min_clip_seconds=window
+        SourceFolders(source), out, params.audio, params.split, 7, skip_bad=True, min_clip_seconds=window
     )
     rejected = result.rejects.set_index("source_path")
     assert sorted(rejected.index) == ["glass/Clip_9.wav", "metal/Clip_9.wav"]

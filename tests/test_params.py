@@ -20,6 +20,7 @@ COMMANDS = {
     "prepare": [],
     "augment": [],
     "train": [],
+    "test-sound": [],
     "calibrate": [],
     "predict": ["clip.wav"],
     "world": ["demo", "--seed", "1"],
@@ -90,6 +91,8 @@ def test_a_typo_in_params_fails_every_command_naming_the_key(
         ),
         ("generate", "executor", "slurm", "generate.executor must be one of local, ray"),
         ("split", "test_fraction", 0.9, "split.test_fraction plus val_fraction must leave clips"),
+        ("split", "test", "random", "split.test must be one of release, seeded"),
+        ("audio", "test_source", None, "p.yaml: audio.test_source must name the folder of the test clips"),
         ("augment", "noise", {"p": 0.5, "snr_db": [40, 10]}, "augment.noise.snr_db must be [low, high]"),
         ("train", "channels", [16, "wide"], "train.channels[1] must be an integer"),
         ("agent", "grammar", "yes", "agent.grammar must be true or false"),
@@ -109,6 +112,14 @@ def test_bad_values_name_the_field(section: str, key: str | None, value: object,
         doc[section][key] = value
     with pytest.raises(ParamsError, match=expected.replace("(", r"\(").replace("[", r"\[")):
         params_from_mapping(doc, source="p.yaml")
+
+
+def test_the_seeded_split_needs_no_test_source() -> None:
+    doc = document()
+    doc["audio"]["test_source"], doc["split"]["test"] = None, "seeded"
+    params = params_from_mapping(doc)
+    assert params.audio.test_source is None and params.split.test == "seeded"
+    assert load_params(REPO_PARAMS).split.test == "release"  # the release's split is the default
 
 
 def test_an_unknown_nested_key_names_its_path() -> None:

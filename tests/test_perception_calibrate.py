@@ -1,5 +1,6 @@
-"""`matcha calibrate` end to end on real clips with a small trained sound model, then the Perceiver
-and SentenceLikelihood reading the file it wrote."""
+"""`matcha calibrate` end to end on real clips with a small trained sound model (the test clips'
+files away while it runs: it never opens one), then the Perceiver and SentenceLikelihood reading the
+file it wrote."""
 
 from __future__ import annotations
 
@@ -10,13 +11,16 @@ import numpy as np
 import pytest
 import yaml
 
+from pipeline.audio.manifest import MANIFEST_FILE, read_manifest
 from pipeline.audio.prepare import prepare_dataset
+from pipeline.audio.sources import SourceFolders
 from pipeline.cli import main
 from pipeline.params import ProtocolsParams, as_plain, load_params
 from pipeline.perception.measured import MeasuredSentences
-from pipeline.perception.perceiver import Perceiver, PerceptionModels
+from pipeline.perception.perceiver import POOL_SPLITS, Perceiver, PerceptionModels
 from pipeline.perception.scene import observe_scene
 from pipeline.perception.sentences import DescriptionContext
+from pipeline.perception.sound import ImpactSounds
 from pipeline.protocols import protocol_rules
 from pipeline.types import ClipPool, Protocol, SoundMode
 from pipeline.world.materials import MATERIALS
@@ -26,14 +30,15 @@ from training.data import class_order, load_clip_set
 from training.features import FeatureConfig
 from training.outoffold import collect_out_of_fold, out_of_fold_jobs
 from training.recipe import fit_classifiers
-from training.train import build_checkpoint, build_folds_checkpoint, train_classifier
+from training.train import build_checkpoint, build_folds_checkpoint, train_classifier, trained_on
 
 SMALL_MODEL = {"epochs": 4, "channels": (8, 16), "batch_size": 16}
 
 
 @pytest.fixture(scope="module")
-def calibrated(tmp_path_factory, shared_clips, repo_root):
-    """Real clips prepared, a small classifier trained on them, and a short calibration run by the CLI."""
+def calibrated(tmp_path_factory, shared_clips, shared_test_clips, repo_root):
+    """Real clips prepared (the release split), a small classifier trained on them, and a short
+    calibration run by the CLI while the decoded test clips were away."""
     root = tmp_path_factory.mktemp("calibrate")
     params = load_params(repo_root / "params.yaml")
     params = replace(
@@ -42,7 +47,8 @@ def calibrated(tmp_path_factory, shared_clips, repo_root):
         calibrate=replace(params.calibrate, objects_per_material=3, sentence_draws=2),
     )
     dataset = root / "dataset"
-    manifest = prepare_dataset(shared_clips, dataset, params.audio, params.split, params.seed, False).manifest
+    sources = SourceFolders(shared_clips, shared_test_clips)
+    manifest = prepare_dataset(sources, dataset, params.audio, params.split, params.seed, False).manifest
     result = train_classifier(
         manifest,
         dataset,
@@ -55,7 +61,7 @@ def calibrated(tmp_path_factory, shared_clips, repo_root):
     save_checkpoint(root / "sound.pt", build_checkpoint(result, params.train, manifest))
     classes = class_order(manifest, list(params.audio.materials))
     features = FeatureConfig.from_params(params.audio.sample_rate, params.train)
-    data = load_clip_set(manifest, dataset, classes, features, use_augmented=False)
+    data = load_clip_set(trained_on(manifest), dataset, classes, features, use_augmented=False)
     plan = out_of_fold_jobs(data, features, params.train, params.seed)
     folds = collect_out_of_fold(data, plan, fit_classifiers(plan.jobs, classes, 1, "out-of-fold models"))
     save_checkpoint(
@@ -63,6 +69,13 @@ def calibrated(tmp_path_factory, shared_clips, repo_root):
     )
     params_path = root / "params.yaml"
     params_path.write_text(yaml.safe_dump(as_plain(params)))
+    tested = [
+        dataset / "clips" / f"{clip_id}.wav" for clip_id in manifest.query("split == 'test'")["clip_id"]
+    ]
+    away = root / "away"
+    away.mkdir()
+    for path in tested:  # a test clip opened by the calibration would be a FileNotFoundError
+        path.rename(away / path.name)
     code = main(
         [
             "--params",
@@ -78,8 +91,22 @@ def calibrated(tmp_path_factory, shared_clips, repo_root):
             str(root / "cal.png"),
         ]
     )
+    for path in tested:
+        (away / path.name).rename(path)
     assert code == 0
     return {"root": root, "dataset": dataset, "params": params}
+
+
+def test_evaluation_knocks_play_the_test_clips_and_the_held_out_pool_the_others(calibrated):
+    manifest = read_manifest(calibrated["dataset"] / MANIFEST_FILE)
+    for pool, source in ((ClipPool.EVALUATION, "audio.test_source"), (ClipPool.HELD_OUT, "audio.source")):
+        sounds = ImpactSounds(calibrated["dataset"], POOL_SPLITS[pool], 16000, -40.0)
+        played = [clip for material in MATERIALS for clip in sounds.recordings(material)]
+        expected = manifest.loc[manifest["source"] == source, "clip_id"]
+        assert sorted(played) == sorted(expected)
+    assert (
+        len(ImpactSounds(calibrated["dataset"], POOL_SPLITS[ClipPool.EVALUATION], 16000, -40.0).origins) == 15
+    )
 
 
 def test_calibration_file_holds_thresholds_and_sentence_counts(calibrated):
@@ -118,7 +145,6 @@ def test_calibration_file_holds_thresholds_and_sentence_counts(calibrated):
 def test_calibration_knocks_only_clips_outside_the_test_split(calibrated):
     """The calibration hears the held-out pool through the out-of-fold models: a test clip would be
     refused by them, so counting sentences at all shows no test clip was played."""
-    from pipeline.audio.manifest import MANIFEST_FILE, read_manifest
     from training.predict import OutOfFoldClassifier
 
     manifest = read_manifest(calibrated["dataset"] / MANIFEST_FILE)
@@ -157,6 +183,7 @@ def _perceiver(calibrated, sound_mode="distinct", weight_mode="adjective", seed=
 
 def test_perceiver_describes_every_skill(calibrated, scene_results):
     scene, results = scene_results
+    manifest = read_manifest(calibrated["dataset"] / MANIFEST_FILE)
     perceiver = _perceiver(calibrated)
     numeric = _perceiver(calibrated, weight_mode="numeric")
     for (object_id, skill), result in results.items():
@@ -167,11 +194,18 @@ def test_perceiver_describes_every_skill(calibrated, scene_results):
                 feedback.modality == "sound" and feedback.audio is not None and feedback.audio_rate == 16000
             )
             assert feedback.audio.dtype == np.float32 and feedback.evidence["probabilities"]
+            recording = feedback.recording
+            assert recording.object_id == object_id and recording.gain == feedback.evidence["gain"]
             if obj.truth.material == "fibre":
                 assert feedback.evidence["clip_id"] is None
                 assert feedback.text == "There is no obvious impact sound."
-            else:
-                assert feedback.evidence["clip_id"].startswith(obj.truth.material)
+                assert (recording.clip_id, recording.path, recording.sha256) == ("", "", "")
+            else:  # an evaluation knock: one of the release's test clips, named by file and sha256
+                clip = manifest.set_index("clip_id").loc[feedback.evidence["clip_id"]]
+                assert recording.clip_id == feedback.evidence["clip_id"]
+                assert (recording.source, recording.path) == ("audio.test_source", clip["source_path"])
+                assert recording.path.startswith(f"{obj.truth.material}/")
+                assert recording.sha256 == clip["sha256"] and recording.crop_start_s == 0.0
             assert feedback.text.startswith(("It is probably made of", "It could be", "There is no"))
         elif skill == "touch":
             assert feedback.modality == "haptics" and feedback.text.startswith("It feels ")

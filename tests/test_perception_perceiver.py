@@ -21,6 +21,7 @@ from pipeline.types import (
     ClipPool,
     GroundTruth,
     KnockReadings,
+    KnockRecording,
     Protocol,
     SceneObject,
     SkillResult,
@@ -123,6 +124,12 @@ class ThreeClipSounds:
             return self.thud(gain, rng)
         return ImpactClip(self.audio(clips[0]), self.sample_rate, clips[int(rng.integers(3))], gain)
 
+    def recording(self, object_id: str, clip: ImpactClip) -> KnockRecording:
+        path = f"{clip.clip_id}.wav" if clip.clip_id else ""
+        return KnockRecording(
+            object_id, clip.clip_id or "", "audio.test_source", path, "", clip.start_s, clip.gain
+        )
+
 
 def calibration() -> Calibration:
     return Calibration(
@@ -202,6 +209,8 @@ def test_paper_knocks_replay_one_clip_per_object_cropped_to_one_second_from_its_
         assert feedback.audio.size == 16000 and feedback.evidence["gain"] == 1.0  # one second, as recorded
         start = int(np.flatnonzero(recording == feedback.audio[0])[0])
         assert 0 <= start <= recording.size // 10  # a random start within the first tenth
+        assert feedback.recording.crop_start_s == start / 16000  # the knock names where its crop starts
+        assert feedback.recording.clip_id == feedback.evidence["clip_id"]
         assert np.array_equal(feedback.audio[: recording.size - start], recording[start:])
     assert len({feedback.audio[0] for feedback in played}) > 1  # a new crop each knock
     extended = perceiver(Protocol.EXTENDED, seed=5)

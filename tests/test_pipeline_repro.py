@@ -60,8 +60,9 @@ def test_dvc_repro_makes_every_output_and_then_has_nothing_to_do(repo):
     assert set(pd.read_parquet(repo / "index/turns.parquet")["episode_id"]) == set(episodes["episode_id"])
     metrics = json.loads((repo / "metrics/episodes.json").read_text())
     assert set(metrics["settings"]) == set(SETTINGS)
-    accuracy = json.loads((repo / "metrics/sound.json").read_text())["cv_accuracy"]
-    assert metrics["baselines"]["sound_cv_accuracy"] == pytest.approx(accuracy, abs=1e-6)
+    sound = json.loads((repo / "metrics/sound.json").read_text())  # the final model on the 15 test clips
+    assert sound["test_clips"] == 15 and sound["test_accuracy"] == sound["test_correct"] / 15
+    assert metrics["baselines"]["sound_test_accuracy"] == pytest.approx(sound["test_accuracy"], abs=1e-6)
     table = (repo / "reports/table.md").read_text()
     assert (
         "| `bayes` | ours, paper protocol |" in table and "| `sound_rule` | ours, paper protocol |" in table

@@ -139,7 +139,10 @@ def test_one_clip_per_object_every_knock(tmp_path: Path) -> None:
     knocks = [feedback for result, feedback in skills if result.skill is Skill.KNOCK_ON]
     assert len({feedback.evidence["clip_id"] for feedback in knocks}) == 1
     assert knocks[0].evidence["clip_pool"] == "evaluation"
-    assert knocks[0].evidence["clip_id"].startswith(recorded.truth.material)
+    # one of the release's 15 test clips, as knocking.py reads Sound/resources/<material>/test/
+    assert len({(feedback.recording.path, feedback.recording.sha256) for feedback in knocks}) == 1
+    assert knocks[0].recording.source == "audio.test_source"
+    assert knocks[0].recording.path.startswith(f"{recorded.truth.material}/")
     assert all(re.fullmatch(r"It sounds .+\.", feedback.text) for feedback in knocks)
     assert outcome.picked in scene.names and outcome.invalid_commands == 1  # "x" is no object
 

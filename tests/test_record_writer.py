@@ -12,10 +12,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 import rerun.chunk as rc
+import soundfile as sf
 from helpers_episodes import scripted_episode
 from mcap.reader import make_reader
 
 from pipeline.agent.observers import EpisodeEvents
+from pipeline.cli import main
+from pipeline.digests import file_sha256
 from pipeline.poses import quat_multiply, quat_rotate
 from pipeline.record import topics as t
 from pipeline.record.foxglove import audio_samples
@@ -58,7 +61,7 @@ def test_every_topic_round_trips_through_the_mcap_reader(recorded: Path, episode
     assert by_topic[t.TOPIC_CAMERA_PREFIX + "scene_cam"] == frames + 1  # + the scene's frame at t = 0
     assert by_topic[t.TOPIC_CHAT] == len(episode.turns)
     assert by_topic[t.TOPIC_LLM] == len(episode.llm_calls) == 5
-    assert by_topic[t.TOPIC_AUDIO] == by_topic[t.TOPIC_SPECTROGRAM] == 1
+    assert by_topic[t.TOPIC_AUDIO] == by_topic[t.TOPIC_SPECTROGRAM] == by_topic[t.TOPIC_RECORDING] == 1
     assert by_topic[t.TOPIC_WEIGHT] == 1
     for skill in Skill:
         assert by_topic[t.TOPIC_READINGS_PREFIX + skill] == 1
@@ -103,6 +106,26 @@ def test_readings_weight_and_spectrogram_decode(recorded: Path, episode: Episode
     assert image.encoding == "mono8" and image.height == 129 and len(image.data) == image.width * image.height
     pixels = np.frombuffer(image.data, dtype=np.uint8).reshape(image.height, image.width)
     assert pixels.max() == 255 and pixels.min() < 128  # 80 dB of range from the loudest bin
+
+
+def test_the_knock_names_the_recording_it_played(
+    recorded: Path, episode: EpisodeEvents, shared_test_clips: Path, capsys: pytest.CaptureFixture
+) -> None:
+    knock, feedback = episode.skill(Skill.KNOCK_ON)
+    played = feedback.recording
+    ((sim_ns, message),) = read_episode(recorded).knock_recordings  # a summary topic: `show` reads it
+    assert sim_ns == round(knock.readings.impact_time * 1e9)
+    fields = ("object_id", "clip_id", "source", "path", "sha256", "crop_start_s", "gain")
+    assert {name: getattr(message, name) for name in fields} == dataclasses.asdict(played)
+    assert message.object_id == knock.object_id and message.clip_id == feedback.evidence["clip_id"]
+    # an evaluation episode under the paper protocol: one of the release's 15 test clips, cropped
+    assert message.source == "audio.test_source" and message.clip_id.startswith("test-")
+    assert message.sha256 == file_sha256(shared_test_clips / message.path)
+    duration = sf.info(shared_test_clips / message.path).duration
+    assert 0.0 <= message.crop_start_s <= duration / 10
+    assert main(["show", str(recorded)]) == 0
+    shown = capsys.readouterr().out
+    assert "knocks: the recordings played" in shown and message.path in shown
 
 
 def test_impact_audio_starts_at_the_first_contact_of_a_real_knock(

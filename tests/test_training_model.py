@@ -1,5 +1,6 @@
 """A short real training run (cross-validation + final model) on the real clips, reproducible bytes,
-the checkpoint round trip and `matcha predict`."""
+the checkpoint round trip, `matcha predict`, and the final model's score on the release's 15 test
+clips (`matcha test-sound`); the training never opens a test clip."""
 
 from __future__ import annotations
 
@@ -12,11 +13,12 @@ import pandas as pd
 import pytest
 import soundfile as sf
 import torch
-from helpers_audio import project_params
+from helpers_audio import REPO_PARAMS, project_params
 
 from pipeline.audio.augment import augment_dataset
 from pipeline.audio.manifest import load_decoded
 from pipeline.audio.prepare import prepare_dataset
+from pipeline.audio.sources import SourceFolders
 from pipeline.cli import main
 from pipeline.params import CrossValidation
 from pipeline.perception.vocabulary import NO_CLEAR_IMPACT
@@ -25,11 +27,12 @@ from training.crossval import cross_validate
 from training.data import load_clip_set
 from training.evaluation import calibrate_gate
 from training.features import FeatureConfig
+from training.final_evaluation import evaluate_final_model
 from training.fitting import log_mel_inputs
 from training.nested import Candidate, Selection, nested_cross_validate
 from training.predict import OutOfFoldClassifier, SoundClassifier
 from training.shift import CONDITIONS, SESSION, ShiftedClips
-from training.train import run_training
+from training.train import run_training, trained_on
 
 SHORT_TRAINING = {
     "epochs": 6,
@@ -61,8 +64,9 @@ def train_into(folder, dataset, params):
 
 
 @pytest.fixture(scope="module")
-def trained(tmp_path_factory, shared_clips):
-    """Real clips prepared, augmented once and cross-validated + trained with a small ensemble."""
+def trained(tmp_path_factory, shared_clips, shared_test_clips):
+    """Real clips prepared (the release split: the 15 test clips), augmented once and
+    cross-validated + trained with a small ensemble while the decoded test clips were away."""
     root = tmp_path_factory.mktemp("training")
     params = project_params()
     params = dataclasses.replace(
@@ -71,10 +75,31 @@ def trained(tmp_path_factory, shared_clips):
         augment=dataclasses.replace(params.augment, copies=1),
     )
     dataset = root / "dataset"
-    manifest = prepare_dataset(shared_clips, dataset, params.audio, params.split, params.seed, False).manifest
+    sources = SourceFolders(shared_clips, shared_test_clips)
+    manifest = prepare_dataset(sources, dataset, params.audio, params.split, params.seed, False).manifest
+    tested = [
+        dataset / "clips" / f"{clip_id}.wav" for clip_id in manifest.query("split == 'test'")["clip_id"]
+    ]
+    away = root / "away"
+    away.mkdir()
+    for path in tested:  # a test clip opened by augment or train would be a FileNotFoundError
+        path.rename(away / path.name)
     augment_dataset(manifest, dataset, params.augment, params.audio.sample_rate, params.seed)
     run = train_into(root, dataset, params)
+    for path in tested:
+        (away / path.name).rename(path)
     return {"root": root, "dataset": dataset, "manifest": manifest, "run": run, "params": params}
+
+
+def test_the_release_split_tests_the_15_clips_and_trains_and_validates_on_the_64(trained):
+    manifest = trained["manifest"]
+    tested = manifest.query("split == 'test'")
+    assert len(tested) == 15 and set(tested["source"]) == {"audio.test_source"}
+    assert tested.groupby("material").size().to_dict() == {"ceramic": 5, "glass": 5, "metal": 2, "plastic": 3}
+    rest = manifest.query("split != 'test'")
+    assert (
+        len(rest) == 64 and set(rest["source"]) == {"audio.source"} and set(rest["split"]) == {"train", "val"}
+    )
 
 
 def test_cross_validated_accuracy_covers_every_clip_with_its_interval(trained):
@@ -87,7 +112,7 @@ def test_cross_validated_accuracy_covers_every_clip_with_its_interval(trained):
     assert (metrics["cv_ci_low"], metrics["cv_ci_high"]) == pytest.approx((low, high))
     assert metrics["cv_ci_low"] <= metrics["cv_accuracy"] <= metrics["cv_ci_high"]
     assert set(cv["per_class_recall"]) == set(CLASSES)
-    majority = trained["manifest"]["material"].value_counts(normalize=True).max()
+    majority = trained_on(trained["manifest"])["material"].value_counts(normalize=True).max()
     assert metrics["cv_accuracy"] > majority + 0.1
 
 
@@ -108,20 +133,55 @@ def test_session_shift_figures_score_every_held_out_clip_under_every_condition(t
     low, high = wilson_interval(session["accuracy"] * 64, 64)  # one count per clip, not per version
     assert (session["ci_low"], session["ci_high"]) == pytest.approx((low, high))
     assert set(session["per_class_recall"]) == set(CLASSES)
-    assert set(metrics["test_shift"]) == set(CONDITIONS)
     table = pd.read_csv(trained["root"] / "plots" / "sound_shift.csv")
     assert table["condition"].tolist() == ["none (plain CV)", *CONDITIONS]
     assert table["accuracy"].iloc[0] == metrics["cv_accuracy"]
 
 
-def test_final_model_is_trained_on_the_train_split_and_scored_on_val_and_test(trained):
+def test_final_model_is_trained_on_the_train_split_and_watched_on_val_never_on_test(trained):
     metrics = json.loads((trained["root"] / "metrics.json").read_text())
     train_split = trained["manifest"].query("split == 'train'")
     assert metrics["train_clips"] == train_split["material"].value_counts().reindex(CLASSES).to_dict()
     assert metrics["train_examples"] == 2 * len(train_split)  # each train clip and its one copy
-    assert metrics["test"]["n_clips"] == 16 and metrics["test_accuracy"] == metrics["test"]["accuracy"]
     assert metrics["val_accuracy"] == metrics["val"]["accuracy"]
+    assert metrics["val"]["n_clips"] == len(trained["manifest"].query("split == 'val'"))
+    assert not [key for key in metrics if key.startswith("test")]  # the test split is test-sound's
     assert "seconds" not in json.dumps(metrics)  # wall time would change the bytes on every run
+
+
+def test_test_sound_scores_the_final_model_on_the_15_test_clips_beside_the_papers_14(
+    trained, tmp_path, capsys
+):
+    dataset, model = trained["dataset"], trained["root"] / "sound.pt"
+    out = tmp_path / "sound.json"
+    command = ["--params", str(REPO_PARAMS), "test-sound", "--dataset", str(dataset), "--model", str(model)]
+    assert main([*command, "--metrics", str(out)]) == 0
+    metrics = json.loads(out.read_text())
+    tested = trained["manifest"].query("split == 'test'")
+    classifier = trained["run"].final.classifier
+    answers = [classifier.predict(load_decoded(dataset, clip_id)).material for clip_id in tested["clip_id"]]
+    correct = sum(answer == truth for answer, truth in zip(answers, tested["material"], strict=True))
+    assert (metrics["test_correct"], metrics["test_clips"]) == (correct, 15)
+    assert metrics["test_accuracy"] == correct / 15
+    assert (metrics["test_ci_low"], metrics["test_ci_high"]) == pytest.approx(wilson_interval(correct, 15))
+    assert (metrics["paper_test_correct"], metrics["paper_test_clips"]) == (14, 15)
+    assert list(metrics)[:5] == ["test_accuracy", "test_ci_low", "test_ci_high", "test_correct", "test_clips"]
+    assert [clip["source_path"] for clip in metrics["clips"]] == list(tested["source_path"])
+    assert [clip["predicted"] for clip in metrics["clips"]] == answers
+    assert {clip["source"] for clip in metrics["clips"]} == {"audio.test_source"}
+    assert f"test accuracy {correct}/15" in capsys.readouterr().out
+    assert evaluate_final_model(model, dataset, 16000) == metrics
+
+
+def test_test_sound_refuses_a_model_trained_on_another_manifest(trained, tmp_path):
+    dataset = tmp_path / "dataset"
+    dataset.mkdir()
+    (dataset / "clips").symlink_to(trained["dataset"] / "clips")
+    other = trained["manifest"].copy()
+    other.loc[other["split"] == "val", "split"] = "train"
+    other.to_parquet(dataset / "clips.parquet", index=False)
+    with pytest.raises(ValueError, match=r"sound\.pt was trained with other parameters: manifest_hash="):
+        evaluate_final_model(trained["root"] / "sound.pt", dataset, 16000)
 
 
 def test_plot_files_hold_the_curves_and_the_pooled_confusion(trained):
@@ -131,7 +191,7 @@ def test_plot_files_hold_the_curves_and_the_pooled_confusion(trained):
     assert curves["train_loss"].iloc[-1] < curves["train_loss"].iloc[0]
     confusion = pd.read_csv(trained["root"] / "plots" / "sound_confusion.csv")
     assert list(confusion.columns) == ["actual", "predicted"] and len(confusion) == 2 * 64
-    expected = trained["manifest"]["material"].value_counts() * 2
+    expected = trained_on(trained["manifest"])["material"].value_counts() * 2
     assert confusion["actual"].value_counts().sort_index().equals(expected.sort_index())
     for name in ("sound_curves.png", "sound_confusion.png", "sound_shift.png"):
         assert (trained["root"] / "plots" / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -283,7 +343,7 @@ def test_a_clips_input_does_not_depend_on_its_batch_with_the_per_clip_floor(trai
 
 
 def test_nested_cross_validation_chooses_inside_and_shares_the_plain_cv_models(trained, tmp_path):
-    params, dataset, manifest = trained["params"], trained["dataset"], trained["manifest"]
+    params, dataset, manifest = trained["params"], trained["dataset"], trained_on(trained["manifest"])
     train = dataclasses.replace(params.train, epochs=2, ensemble=1, cv=CrossValidation(folds=3, repeats=1))
     features = FeatureConfig.from_params(16000, train)
     data = load_clip_set(manifest, dataset, CLASSES, features, use_augmented=True)

@@ -1,12 +1,20 @@
-"""Subcommand `matcha train` (DVC stage train)."""
+"""Subcommands `matcha train` and `matcha test-sound` (DVC stages train and test-sound)."""
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
 
+from pipeline.atomic import write_atomically
 from pipeline.params import Params
-from pipeline.paths import DATASET_DIR, PLOTS_DIR, SOUND_FOLDS, SOUND_METRICS, SOUND_MODEL
+from pipeline.paths import (
+    DATASET_DIR,
+    PLOTS_DIR,
+    SOUND_FOLDS,
+    SOUND_METRICS,
+    SOUND_MODEL,
+    SOUND_TRAIN_METRICS,
+)
 
 
 def run_train(args: argparse.Namespace, params: Params) -> int:
@@ -32,16 +40,37 @@ def run_train(args: argparse.Namespace, params: Params) -> int:
         f"{oof['n_clips']} held-out clips; written to {args.folds}"
     )
     print(
-        f"final model (train split): val {metrics['val_accuracy']:.1%} of {metrics['val']['n_clips']}, "
-        f"test {metrics['test_accuracy']:.1%} of {metrics['test']['n_clips']} clips; written to {args.model}"
+        f"final model (train split): val {metrics['val_accuracy']:.1%} of {metrics['val']['n_clips']} "
+        f"clips; written to {args.model} (its test accuracy: `matcha test-sound`)"
     )
     times = ", ".join(f"{name} {seconds:.1f} s" for name, seconds in run.seconds.items())
     print(f"  wall time (log only): {times}")
     return 0
 
 
+def run_test_sound(args: argparse.Namespace, params: Params) -> int:
+    """Score the final model on the test clips; write the sound module's headline."""
+    import json
+
+    from training.final_evaluation import evaluate_final_model
+
+    metrics = evaluate_final_model(Path(args.model), Path(args.dataset), params.audio.sample_rate)
+    write_atomically(Path(args.metrics), json.dumps(metrics, indent=2) + "\n")
+    paper = f"{metrics['paper_test_correct']}/{metrics['paper_test_clips']}"
+    print(
+        f"test accuracy {metrics['test_correct']}/{metrics['test_clips']} = {metrics['test_accuracy']:.2%} "
+        f"(95% CI {metrics['test_ci_low']:.1%}-{metrics['test_ci_high']:.1%}); "
+        f"the paper: {paper} = {metrics['paper_test_accuracy']:.2%}"
+    )
+    for clip in metrics["clips"]:
+        mark = "" if clip["predicted"] == clip["material"] else "   <- wrong"
+        print(f"  {clip['source_path']}: {clip['material']} heard as {clip['predicted']}{mark}")
+    print(f"written to {args.metrics}")
+    return 0
+
+
 def register(sub: argparse._SubParsersAction) -> None:
-    """Add `train` to the `matcha` parser."""
+    """Add `train` and `test-sound` to the `matcha` parser."""
     train = sub.add_parser(
         "train", help="cross-validate and train the impact-sound material classifier (stage train)"
     )
@@ -55,9 +84,24 @@ def register(sub: argparse._SubParsersAction) -> None:
         help=f"out-of-fold checkpoint to write (default: {SOUND_FOLDS})",
     )
     train.add_argument(
-        "--metrics", default=str(SOUND_METRICS), help=f"metrics file (default: {SOUND_METRICS})"
+        "--metrics",
+        default=str(SOUND_TRAIN_METRICS),
+        help=f"metrics file (default: {SOUND_TRAIN_METRICS})",
     )
     train.add_argument(
         "--plots", default=str(PLOTS_DIR), help=f"folder for plot files (default: {PLOTS_DIR})"
     )
     train.set_defaults(handler=run_train)
+
+    test = sub.add_parser(
+        "test-sound",
+        help="score the final sound model on the test clips, the sound module's headline (stage test-sound)",
+    )
+    test.add_argument("--dataset", default=str(DATASET_DIR), help=f"dataset folder (default: {DATASET_DIR})")
+    test.add_argument(
+        "--model", default=str(SOUND_MODEL), help=f"checkpoint to score (default: {SOUND_MODEL})"
+    )
+    test.add_argument(
+        "--metrics", default=str(SOUND_METRICS), help=f"metrics file to write (default: {SOUND_METRICS})"
+    )
+    test.set_defaults(handler=run_test_sound)

@@ -1,6 +1,9 @@
-"""Stage `train`: cross-validate the training recipe on every clip, fit the out-of-fold models over
-the non-test clips, then fit the final model on the train split (+ its augmented copies), monitored
-on val and scored on test."""
+"""Stage `train`: cross-validate the training recipe on the train and val clips, fit the out-of-fold
+models over the same clips, then fit the final model on the train split (+ its augmented copies),
+monitored on val.
+
+The stage never reads a test clip: everything it chooses or reports comes from the train and val
+clips, and the test split is scored by the stage `test-sound` alone (`training.final_test`)."""
 
 from __future__ import annotations
 
@@ -33,7 +36,7 @@ FINAL_MODEL_KEY = 2**31 - 1  # seed key of the final model's members (fold model
 
 @dataclass(frozen=True)
 class TrainResult:
-    """The final model and how it did on the val and test splits."""
+    """The final model and how it did on the val split."""
 
     classifier: SoundClassifier
     metrics: dict[str, Any]
@@ -59,26 +62,23 @@ def final_job(data: ClipSet, features: FeatureConfig, train: TrainParams, seed: 
     )
 
 
-def score_final(
-    data: ClipSet, classes: list[str], fitted: Fitted, shifted: ShiftedClips | None = None
-) -> TrainResult:
-    """The final model's scores on val and test (and, with `shifted`, on the test clips shifted)."""
-    classifier, train_rows, test_rows = fitted.classifier, data.rows("train"), data.rows("test")
-    scores = {
-        name: score(data.materials(rows), predicted_names(classifier, [data.clips[i] for i in rows]), classes)
-        for name, rows in (("val", data.rows("val")), ("test", test_rows))
-    }
+def score_final(data: ClipSet, classes: list[str], fitted: Fitted) -> TrainResult:
+    """The final model's score on val (watched only: nothing is chosen on it)."""
+    classifier, train_rows, val_rows = fitted.classifier, data.rows("train"), data.rows("val")
+    predicted = predicted_names(classifier, [data.clips[i] for i in val_rows])
     counts = pd.Series(data.materials(train_rows)).value_counts()
     metrics = {
-        **scores,
+        "val": score(data.materials(val_rows), predicted, classes),
         "train_clips": {name: int(counts.get(name, 0)) for name in classes},
         "train_examples": len(data.fit_examples(train_rows).labels),
         "gate_db": classifier.gate_db,
     }
-    if shifted is not None:
-        shares = shifted.accuracy(classifier, test_rows, data.materials(test_rows))
-        metrics["test_shift"] = {condition: float(values.mean()) for condition, values in shares.items()}
     return TrainResult(classifier, metrics, pd.DataFrame(fitted.history))
+
+
+def trained_on(manifest: pd.DataFrame) -> pd.DataFrame:
+    """The clips the stage reads: the train and val splits (never a test clip)."""
+    return manifest[manifest["split"] != "test"].reset_index(drop=True)
 
 
 def train_classifier(
@@ -91,6 +91,7 @@ def train_classifier(
     use_augmented: bool = True,
 ) -> TrainResult:
     """The final model alone (no cross-validation), from a manifest and its dataset folder."""
+    manifest = trained_on(manifest)
     classes = class_order(manifest, materials)
     features = FeatureConfig.from_params(sample_rate, train)
     data = load_clip_set(manifest, dataset_dir, classes, features, use_augmented)
@@ -101,8 +102,8 @@ def train_classifier(
 def stage_metrics(
     cv: CrossValidation, out_of_fold: OutOfFold, final: TrainResult, params: Params, classes: list[str]
 ) -> dict[str, Any]:
-    """`metrics/sound.json`: the cross-validated headline and its session-shift twin first, then the
-    out-of-fold models' and the final model's splits."""
+    """`metrics/sound_train.json`: the cross-validated figure and its session-shift twin first, then
+    the out-of-fold models' and the final model's val split (no test clip: `metrics/sound.json`)."""
     summary, shift = cv.summary(classes), cv.shift_summary(classes)
     return {
         "cv_accuracy": summary["accuracy"],
@@ -115,7 +116,6 @@ def stage_metrics(
         "shift": {"versions": params.shift.versions, "conditions": shift},
         "out_of_fold": out_of_fold.summary(classes),
         "val_accuracy": final.metrics["val"]["accuracy"],
-        "test_accuracy": final.metrics["test"]["accuracy"],
         "epochs": params.train.epochs,
         "ensemble": params.train.ensemble,
         **final.metrics,
@@ -168,16 +168,17 @@ def run_training(
     """The whole stage: cross-validate, train the out-of-fold models and the final model, write both
     checkpoints, metrics and plots."""
     manifest = read_manifest(dataset_dir / MANIFEST_FILE)
+    clips = trained_on(manifest)
     train = params.train
     torch.set_num_threads(train.threads)
-    classes = class_order(manifest, list(params.audio.materials))
+    classes = class_order(clips, list(params.audio.materials))
     features = FeatureConfig.from_params(params.audio.sample_rate, train)
     started = time.perf_counter()
-    data = load_clip_set(manifest, dataset_dir, classes, features, use_augmented=True)
+    data = load_clip_set(clips, dataset_dir, classes, features, use_augmented=True)
     shifted = ShiftedClips.of(
         data.clips,
         list(data.manifest["material"]),
-        list(manifest["clip_id"]),
+        list(data.manifest["clip_id"]),
         features.sample_rate,
         params.shift,
         params.seed,
@@ -190,7 +191,7 @@ def run_training(
     trained = time.perf_counter()
     cross_validation = score_folds(data, train, folds, fitted[: len(folds)], shifted)
     out_of_fold = collect_out_of_fold(data, plan, fitted[len(folds) : -1])
-    final = score_final(data, classes, fitted[-1], shifted)
+    final = score_final(data, classes, fitted[-1])
     metrics = stage_metrics(cross_validation, out_of_fold, final, params, classes)
     save_checkpoint(folds_path, build_folds_checkpoint(out_of_fold, train, manifest), FOLDS_FORMAT)
     save_checkpoint(model_path, build_checkpoint(final, train, manifest, metrics))

@@ -1,8 +1,8 @@
-"""Stage `augment`: seeded copies of every labelled clip with the paper's tricks and a few more.
+"""Stage `augment`: seeded copies of every train and val clip with the paper's tricks and a few more.
 
-Every clip is copied so that each cross-validation fold can train on the copies of its own
-training clips; a model only ever sees copies of clips it trains on (the final model: the train
-split's).
+Every train and val clip is copied so that each cross-validation fold can train on the copies of its
+own training clips; a model only ever sees copies of clips it trains on (the final model: the train
+split's). A test clip is neither read nor copied.
 
 Each transform has a probability `p` and ranges in params.yaml (`augment`); they run in the order of
 `TRANSFORMS`, noise last so that its SNR refers to the finished signal. A copy's generator is seeded
@@ -192,15 +192,15 @@ def augment_clip(
 def augment_dataset(
     manifest: pd.DataFrame, dataset_dir: Path, config: AugmentParams, rate: int, seed: int
 ) -> pd.DataFrame:
-    """Write `augment.copies` copies of every clip of the manifest and return the augmented manifest."""
+    """Write `augment.copies` copies of every train and val clip of the manifest (a test clip is
+    never read: nothing trains on it) and return the augmented manifest."""
     copies = config.copies
     out_dir = dataset_dir / AUGMENTED_FOLDER
     shutil.rmtree(out_dir, ignore_errors=True)
     out_dir.mkdir(parents=True)
     rows = []
-    for clip in tqdm(
-        manifest.itertuples(index=False), total=len(manifest), desc="augment: clips", unit="clip"
-    ):
+    trained = manifest[manifest["split"] != "test"]
+    for clip in tqdm(trained.itertuples(index=False), total=len(trained), desc="augment: clips", unit="clip"):
         source = load_decoded(dataset_dir, clip.clip_id)
         for copy in range(copies):
             audio, applied = augment_clip(source, rate, config, copy_rng(seed, clip.clip_id, copy))

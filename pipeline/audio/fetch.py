@@ -24,8 +24,9 @@ from pipeline.params import FetchParams
 
 CACHE_ENV = "MATCHA_AUDIO_CACHE"
 LOCAL_COPY = (
-    "To work offline, set audio.source in params.yaml to a local copy of the clips "
-    "(a folder of <material>/Clip_N.wav files, e.g. the release's Sound/resources/<material>/train)."
+    "To work offline, set audio.source (audio.test_source) in params.yaml to a local copy of the "
+    "clips (a folder of <material>/Clip_N.wav files, e.g. the release's "
+    "Sound/resources/<material>/train (/test))."
 )
 
 
@@ -43,30 +44,33 @@ def cache_root(fetch: FetchParams) -> Path:
     return pooch.os_cache("matcha-pipeline") / "ycb_impact_sounds"
 
 
-def release_folder(release: Release, fetch: FetchParams) -> Path:
-    """The cache folder of one release: one per commit, laid out as `prepare` reads it."""
-    return cache_root(fetch) / release.commit
+def release_folder(release: Release, fetch: FetchParams, test: bool = False) -> Path:
+    """The cache folder of the release's train clips (`<commit>`) or of its test clips
+    (`<commit>-test`), laid out as `prepare` reads them."""
+    return cache_root(fetch) / (f"{release.commit}-test" if test else release.commit)
 
 
-def fetch_release(release: Release, fetch: FetchParams) -> Path:
-    """The cache folder holding every clip of `release`, after downloading the ones it lacks.
+def fetch_release(release: Release, fetch: FetchParams, test: bool = False) -> Path:
+    """The cache folder holding every train clip (with `test`: every test clip) of `release`, after
+    downloading the ones it lacks.
 
     A file there that is not the release's, or a clip whose bytes differ from the manifest, is an
     error naming it (and is left alone); a failed download is an error naming its URL.
     """
-    folder = release_folder(release, fetch)
-    check_no_strangers(folder, release)
-    missing = [clip for clip in release.clips if not is_cached(folder, release, clip)]
+    folder = release_folder(release, fetch, test)
+    clips = release.part(test)
+    check_no_strangers(folder, clips)
+    missing = [clip for clip in clips if not is_cached(folder, release, clip)]
     if missing:
         download(release, missing, folder, fetch)
     return folder
 
 
-def check_no_strangers(folder: Path, release: Release) -> None:
+def check_no_strangers(folder: Path, clips: tuple[ReleaseClip, ...]) -> None:
     """`prepare` reads every file of the folder, so one the manifest does not name is an error."""
     if not folder.is_dir():
         return
-    named = {clip.path for clip in release.clips}
+    named = {clip.path for clip in clips}
     strangers = [path for path in visible_files(folder) if path.relative_to(folder).as_posix() not in named]
     if strangers:
         raise FetchError(

@@ -12,7 +12,8 @@ import soundfile as sf
 MANIFEST_COLUMNS = (
     "clip_id",
     "material",
-    "source_path",
+    "source",  # the parameter naming the clip's folder: audio.source or audio.test_source
+    "source_path",  # below that folder
     "sha256",
     "sample_rate",
     "channels",

@@ -1,5 +1,9 @@
-"""Stage `prepare`: source files -> decoded clips (one per impact in long recordings), a seeded split
-and the clip manifest."""
+"""Stage `prepare`: source files -> decoded clips (one per impact in long recordings), the split and
+the clip manifest.
+
+Under `split.test: release` the clips of `audio.test_source` are the test split and val is drawn
+(seeded, stratified, grouped) from `audio.source`; under `split.test: seeded` val and test are both
+drawn from `audio.source`."""
 
 from __future__ import annotations
 
@@ -30,7 +34,7 @@ from pipeline.audio.reader import (
     write_clip,
 )
 from pipeline.audio.segment import find_impacts
-from pipeline.audio.sources import SourceClip, discover_clips
+from pipeline.audio.sources import SOURCE_KEY, TEST_SOURCE_KEY, SourceClip, SourceFolders, discover_clips
 from pipeline.audio.split import assign_splits
 from pipeline.digests import file_sha256
 from pipeline.params import AudioParams, SplitParams
@@ -108,6 +112,7 @@ def decode_window(
     return decoded, {
         "clip_id": window.clip_id,
         "material": clip.material,
+        "source": clip.origin,
         "source_path": clip.relative,
         "sha256": sha256,
         "sample_rate": info.rate,
@@ -175,8 +180,45 @@ def check_unique_ids(rows: list[dict[str, Any]]) -> None:
             )
 
 
+def check_test_source(sources: SourceFolders, split: SplitParams) -> None:
+    """The test clips' folder is given exactly when the test split is the release's."""
+    if split.test == "release" and sources.test_source is None:
+        raise ValueError(
+            f"split.test is release: prepare needs the folder of the test clips ({TEST_SOURCE_KEY})"
+        )
+    if split.test == "seeded" and sources.test_source is not None:
+        raise ValueError(
+            f"split.test is seeded (the test split is drawn from {SOURCE_KEY}): "
+            f"{TEST_SOURCE_KEY} {sources.test_source} would not be read"
+        )
+
+
+def check_no_shared_recording(rows: list[dict[str, Any]]) -> None:
+    """A test clip byte-identical to a clip trained on is an error naming both files."""
+    trained = {row["sha256"]: row["source_path"] for row in rows if row["source"] == SOURCE_KEY}
+    for row in rows:
+        if row["source"] == TEST_SOURCE_KEY and row["sha256"] in trained:
+            raise ValueError(
+                f"{TEST_SOURCE_KEY} {row['source_path']} holds the same bytes as {SOURCE_KEY} "
+                f"{trained[row['sha256']]}: a test clip must be one the classifier never trained on"
+            )
+
+
+def split_of(manifest: pd.DataFrame, split: SplitParams, seed: int) -> pd.Series:
+    """The split of each clip: the test source's clips are test (release), or val and test are both
+    drawn from the source (seeded)."""
+    if split.test == "seeded":
+        return assign_splits(manifest, split.val_fraction, split.test_fraction, seed)
+    assigned = pd.Series("test", index=manifest.index, dtype=object)
+    trained = manifest["source"] == SOURCE_KEY
+    if trained.all():
+        raise ValueError(f"split.test is release but no clip of {TEST_SOURCE_KEY} could be used")
+    assigned[trained] = assign_splits(manifest[trained], split.val_fraction, 0.0, seed)
+    return assigned
+
+
 def prepare_dataset(
-    source: Path,
+    sources: SourceFolders,
     out_dir: Path,
     audio: AudioParams,
     split: SplitParams,
@@ -184,7 +226,8 @@ def prepare_dataset(
     skip_bad: bool,
     min_clip_seconds: float = 0.0,
 ) -> PrepareResult:
-    """Read every clip under `source`, split them; write manifest, decoded clips and rejects to `out_dir`.
+    """Read every clip under the source folders, split them; write manifest, decoded clips and
+    rejects to `out_dir`.
 
     A clip file shorter than `min_clip_seconds` (the classifier's window: `matcha prepare` passes
     train.clip_seconds) is bad input. Clips cut from a long recording are not checked: the last one
@@ -193,18 +236,23 @@ def prepare_dataset(
     The decoded clips are written as they are decoded, into a temporary folder that replaces
     `out_dir/clips` only once everything succeeded; a failure leaves the previous output untouched.
     """
+    check_test_source(sources, split)
     rejects = Rejects(skip_bad)
-    clips, unknown = discover_clips(source, list(audio.materials))
-    for folder in unknown:
-        rejects.add(ValueError(f"{folder.path}: {folder.reason}"), folder.path.name, "")
+    clips: list[SourceClip] = []
+    for key, folder in sources.named():
+        found, unknown = discover_clips(folder, list(audio.materials), key)
+        clips.extend(found)
+        for stranger in unknown:
+            rejects.add(ValueError(f"{stranger.path}: {stranger.reason}"), stranger.path.name, "")
     with folder_written_atomically(out_dir / CLIPS_FOLDER) as partial:
         rows = decode_sources(clips, audio, rejects, partial, min_clip_seconds)
         if not rows:
-            raise ValueError(f"no usable clips under {source}")
+            raise ValueError(f"no usable clips under {sources.source}")
         check_unique_ids(rows)
+        check_no_shared_recording(rows)
         merge_duplicate_groups(rows)
         manifest = pd.DataFrame(rows)
-        manifest["split"] = assign_splits(manifest, split.val_fraction, split.test_fraction, seed)
+        manifest["split"] = split_of(manifest, split, seed)
         manifest = manifest[list(MANIFEST_COLUMNS)]
     rejected = rejects.frame()
     write_atomically(out_dir / REJECTS_FILE, rejected.to_parquet(index=False))

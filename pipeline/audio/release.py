@@ -1,8 +1,11 @@
-"""The release manifest: the clips fetched when `audio.source` does not exist, pinned by commit.
+"""The release manifest: the clips fetched when `audio.source` or `audio.test_source` does not
+exist, pinned by commit.
 
-`release_clips.yaml` beside this module names, for each clip, its path below the source folder
-(as `prepare` reads it: `glass/Clip_3.wav`), its path in the authors' repository at the pinned
-commit (`Sound/resources/glass/train/Clip_3.wav`), its size and its sha256.
+`release_clips.yaml` beside this module lists the release's train clips (`clips`, what
+`audio.source` holds) and its test clips (`test_clips`, what `audio.test_source` holds). Each
+entry names the clip's path below its folder (as `prepare` reads it: `glass/Clip_3.wav`), its path
+in the authors' repository at the pinned commit (`Sound/resources/glass/train/Clip_3.wav`), its
+size and its sha256.
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ import yaml
 
 RELEASE_MANIFEST = Path(__file__).with_name("release_clips.yaml")
 CLIP_KEYS = ("path", "release", "size", "sha256")
+DOCUMENT_KEYS = ("repository", "commit", "clips", "test_clips")
 COMMIT = re.compile(r"[0-9a-f]{40}")
 SHA256 = re.compile(r"[0-9a-f]{64}")
 
@@ -37,7 +41,12 @@ class Release:
 
     repository: str  # "owner/name" on GitHub
     commit: str
-    clips: tuple[ReleaseClip, ...]
+    clips: tuple[ReleaseClip, ...]  # the train clips (audio.source)
+    test_clips: tuple[ReleaseClip, ...]  # the test clips (audio.test_source)
+
+    def part(self, test: bool) -> tuple[ReleaseClip, ...]:
+        """The test clips, or the train clips."""
+        return self.test_clips if test else self.clips
 
     def url(self, base_url: str, clip: ReleaseClip) -> str:
         """Where `clip` is downloaded from: `<base_url>/<commit>/<path in the release>`."""
@@ -48,20 +57,30 @@ def read_release(path: Path = RELEASE_MANIFEST) -> Release:
     """The release manifest at `path`; a malformed one is a ValueError naming the file and entry."""
     path = Path(path)
     document = yaml.safe_load(path.read_text(encoding="utf-8"))
-    if not isinstance(document, dict) or set(document) != {"repository", "commit", "clips"}:
-        raise ValueError(f"release manifest {path}: expected the keys repository, commit and clips")
+    if not isinstance(document, dict) or set(document) != set(DOCUMENT_KEYS):
+        raise ValueError(f"release manifest {path}: expected the keys {', '.join(DOCUMENT_KEYS)}")
     commit = str(document["commit"])
     if not COMMIT.fullmatch(commit):
         raise ValueError(f"release manifest {path}: commit must be 40 hex digits, got {commit!r}")
-    entries = document["clips"]
+    return Release(
+        repository=str(document["repository"]),
+        commit=commit,
+        clips=_clips(document, "clips", f"release manifest {path}"),
+        test_clips=_clips(document, "test_clips", f"release manifest {path}"),
+    )
+
+
+def _clips(document: dict[str, Any], key: str, where: str) -> tuple[ReleaseClip, ...]:
+    """The entries under `key`: a non-empty list, each path listed once."""
+    entries = document[key]
     if not isinstance(entries, list) or not entries:
-        raise ValueError(f"release manifest {path}: clips must be a non-empty list")
-    clips = tuple(_clip(entry, f"release manifest {path}: clips[{i}]") for i, entry in enumerate(entries))
+        raise ValueError(f"{where}: {key} must be a non-empty list")
+    clips = tuple(_clip(entry, f"{where}: {key}[{i}]") for i, entry in enumerate(entries))
     paths = [clip.path for clip in clips]
     repeated = sorted({p for p in paths if paths.count(p) > 1})
     if repeated:
-        raise ValueError(f"release manifest {path}: {', '.join(repeated)} listed more than once")
-    return Release(repository=str(document["repository"]), commit=commit, clips=clips)
+        raise ValueError(f"{where}: {', '.join(repeated)} listed more than once in {key}")
+    return clips
 
 
 def _clip(entry: Any, where: str) -> ReleaseClip:

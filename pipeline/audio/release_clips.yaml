@@ -1,6 +1,7 @@
 # The clips `matcha source` fetches when audio.source does not exist (datasets/ycb_impact/README.md):
-# the training clips of the Matcha authors' release, github.com/xf-zhao/Matcha-agent at the commit below.
-# path: below the source folder, as `prepare` reads it; release: the path in the repository.
+# the clips of the Matcha authors' release, github.com/xf-zhao/Matcha-agent at the commit below: clips are its
+# train clips (audio.source), test_clips its test clips (audio.test_source, fetched when that folder
+# does not exist). path: below the source folder, as `prepare` reads it; release: the path in the repository.
 # Written by scripts/release_manifest.py from a byte-identical copy; sizes in bytes.
 repository: xf-zhao/Matcha-agent
 commit: 4b198ba531136ef0adeaca3c3ac94b2a732dafd1
@@ -69,3 +70,19 @@ clips:
 - {path: plastic/Clip_11.wav, release: Sound/resources/plastic/train/Clip_11.wav, size: 110192, sha256: 6ea674b5c9d014ad72d546bd9778ed94060803228598e7741c1041718283e017}
 - {path: plastic/Clip_12.wav, release: Sound/resources/plastic/train/Clip_12.wav, size: 110192, sha256: 87a50b47d75d1da1d2ddf76927e8f2ed3f08cb907a46b794bf1aca47d6de96d7}
 - {path: plastic/Clip_13.wav, release: Sound/resources/plastic/train/Clip_13.wav, size: 110192, sha256: c2f02ded99f9a62c0971e4aeab098f08974d47ef4a87d5c09dd9da6bebb2ad22}
+test_clips:
+- {path: ceramic/Clip_1.wav, release: Sound/resources/ceramic/test/Clip_1.wav, size: 77908, sha256: b5ba11a46b7151be6832128ce2e56fb5bfa99d5821b3639882576520dc8d3172}
+- {path: ceramic/Clip_2.wav, release: Sound/resources/ceramic/test/Clip_2.wav, size: 77908, sha256: 724ff56385ac1dea90c88a763ccad9b40e3618e99d2bfdb6712322176c562474}
+- {path: ceramic/Clip_3.wav, release: Sound/resources/ceramic/test/Clip_3.wav, size: 77908, sha256: e9cb8321b148a7c891705b25d175503cd28ddd8663020e798fe84e1bb29e955d}
+- {path: ceramic/Clip_4.wav, release: Sound/resources/ceramic/test/Clip_4.wav, size: 77908, sha256: 700d3aa00ce9cd6b6eae7b4ab5724bce3c42e656711723d9f080b96cef10607a}
+- {path: ceramic/Clip_5.wav, release: Sound/resources/ceramic/test/Clip_5.wav, size: 77908, sha256: c675915c34901420972d749396e229fcaae274387e99ac439bb798dd717a84db}
+- {path: glass/Clip_1.wav, release: Sound/resources/glass/test/Clip_1.wav, size: 85504, sha256: 6e003ea4ac5ee36074674e2e323bc016d41afde8f3bb932fe25ac719bfcd8a75}
+- {path: glass/Clip_2.wav, release: Sound/resources/glass/test/Clip_2.wav, size: 85504, sha256: 19d1d105b95aa40e38109bfaa13ab8b0cbb57cc83a3aab3debf4dc92bbd4b6b0}
+- {path: glass/Clip_3.wav, release: Sound/resources/glass/test/Clip_3.wav, size: 85504, sha256: 592207132e8a54ba48d2ea30b5eae44469a4a636c8be278d4c689b4f6be88f71}
+- {path: glass/Clip_4.wav, release: Sound/resources/glass/test/Clip_4.wav, size: 85504, sha256: 74f48fcf81d47a4cde96c6faa3d8158109b70187caa0473a312f420affc676e6}
+- {path: glass/Clip_5.wav, release: Sound/resources/glass/test/Clip_5.wav, size: 85504, sha256: 623de60a00ec3b8375a3754b576d1139d81d5acb8ba4a0333edb20758e5fc0ce}
+- {path: metal/Clip_8.wav, release: Sound/resources/metal/test/Clip_8.wav, size: 90688, sha256: 99d4401c4471245f34014a8e051231eec191cc699283b481928d84fb1c3c6835}
+- {path: metal/Clip_9.wav, release: Sound/resources/metal/test/Clip_9.wav, size: 275528, sha256: f195d5a955d8a22d461a6766536f8745148e3ed928f967d4ec50a6dc2956dea9}
+- {path: plastic/Clip_1.wav, release: Sound/resources/plastic/test/Clip_1.wav, size: 87404, sha256: 2f0ce40fc675bfbea308f1f67ddfc49c5cc242ceeca1cd79990a5fe80a15ffa9}
+- {path: plastic/Clip_2.wav, release: Sound/resources/plastic/test/Clip_2.wav, size: 87404, sha256: b1d27a2a3eba65140785cebb14e2cf9134c4858b34190ffb6ece13ccdf5b9d7f}
+- {path: plastic/Clip_3.wav, release: Sound/resources/plastic/test/Clip_3.wav, size: 87404, sha256: e148386730b92ebcebd306bcab3ddcae49d046ee9e461d9b5d05ca106cd24627}

@@ -16,22 +16,41 @@ from dataclasses import dataclass
 from pathlib import Path
 
 RELEASE_SPLIT_FOLDERS = frozenset({"train", "test"})
+SOURCE_KEY = "audio.source"  # the parameter naming the folder of the clips trained and validated on
+TEST_SOURCE_KEY = "audio.test_source"  # the parameter naming the folder of the test clips
+# what a clip id and a recording of each folder begin with (a test clip's id never meets a train one)
+ORIGIN_PREFIX = {SOURCE_KEY: "", TEST_SOURCE_KEY: "test-"}
+
+
+@dataclass(frozen=True)
+class SourceFolders:
+    """The folders `prepare` reads: the train clips, and the test clips under `split.test: release`."""
+
+    source: Path
+    test_source: Path | None = None
+
+    def named(self) -> list[tuple[str, Path]]:
+        """(parameter, folder) of each folder read."""
+        pairs = [(SOURCE_KEY, self.source), (TEST_SOURCE_KEY, self.test_source)]
+        return [(key, folder) for key, folder in pairs if folder is not None]
 
 
 @dataclass(frozen=True)
 class SourceClip:
-    """One audio file found under the source folder."""
+    """One audio file found under a source folder."""
 
     path: Path  # absolute
     relative: str  # posix path below the source folder, e.g. "glass/train/Clip_3.wav"
     material: str
     recording: str  # the recording the clip was cut from (see `recording_of`)
+    origin: str = SOURCE_KEY  # the parameter naming its folder (SOURCE_KEY or TEST_SOURCE_KEY)
 
     @property
     def clip_id(self) -> str:
-        """A file-name-safe id unique within the source: 'glass-train-clip_3'."""
+        """A file-name-safe id unique within the dataset: 'glass-train-clip_3' ('test-glass-clip_3'
+        for a clip of audio.test_source)."""
         stem = str(Path(self.relative).with_suffix(""))
-        return re.sub(r"[^a-z0-9_]+", "-", stem.lower()).strip("-")
+        return ORIGIN_PREFIX[self.origin] + re.sub(r"[^a-z0-9_]+", "-", stem.lower()).strip("-")
 
 
 @dataclass(frozen=True)
@@ -69,16 +88,17 @@ def recording_of(material: str, parts: tuple[str, ...]) -> str:
     return f"{material}/{Path(parts[-1]).stem}"
 
 
-def discover_clips(source: Path, materials: list[str]) -> tuple[list[SourceClip], list[UnknownMaterial]]:
-    """Every audio file under `source`, and the top-level folders that are not known materials.
+def discover_clips(
+    source: Path, materials: list[str], origin: str = SOURCE_KEY
+) -> tuple[list[SourceClip], list[UnknownMaterial]]:
+    """Every audio file under `source` (the folder parameter `origin` names), and the top-level
+    folders that are not known materials.
 
     A missing or empty source folder, or a material folder without files, is an error naming it.
     """
     source = Path(source)
     if not source.is_dir():
-        raise FileNotFoundError(
-            f"audio source folder {source} does not exist (set audio.source in params.yaml)"
-        )
+        raise FileNotFoundError(f"audio source folder {source} does not exist (set {origin} in params.yaml)")
     folders = sorted(
         (entry for entry in source.iterdir() if not entry.name.startswith(".")), key=lambda p: p.name
     )
@@ -109,7 +129,8 @@ def discover_clips(source: Path, materials: list[str]) -> tuple[list[SourceClip]
                     path=path.resolve(),
                     relative=path.relative_to(source).as_posix(),
                     material=folder.name,
-                    recording=recording_of(folder.name, parts),
+                    recording=ORIGIN_PREFIX[origin] + recording_of(folder.name, parts),
+                    origin=origin,
                 )
             )
     return clips, unknown

@@ -123,7 +123,12 @@ class Perceiver:
             )
             text = self.rules.sound(obj, clip, prediction, context, rng)
             return Feedback(
-                text=text, modality="sound", evidence=evidence, audio=clip.audio, audio_rate=clip.sample_rate
+                text=text,
+                modality="sound",
+                evidence=evidence,
+                audio=clip.audio,
+                audio_rate=clip.sample_rate,
+                recording=self.models.sounds.recording(obj.object_id, clip),
             )
         if isinstance(readings, TouchReadings):
             thresholds = calibration.haptic_thresholds

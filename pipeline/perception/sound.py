@@ -1,8 +1,10 @@
 """Sound: the recorded impacts a knock can play, and the extended protocol's knock sentences.
 
-The clips come from one pool of the clip manifest's splits: the *test* split for evaluation episodes,
-the other splits for calibration and demonstrations (what was fitted never hears an evaluation
-clip). Which clip a knock plays is the protocol's (`SentenceRules.clip`): under the extended
+The clips come from one pool of the clip manifest's splits: the *test* split for evaluation episodes
+(under `split.test: release` the release's 15 test clips), the other splits for calibration and
+demonstrations (what was fitted never hears an evaluation clip). Every knock names the file it
+played (`ImpactSounds.recording`: the source folder's parameter, the path below it, its sha256 and
+where the played audio starts). Which clip a knock plays is the protocol's (`SentenceRules.clip`): under the extended
 protocol a new clip each knock, scaled by how hard the arm actually hit (impulse relative to the
 calibrated typical impulse of that material). A material without recordings (fibre) gives a
 near-silent, low thud synthesised from the impact.
@@ -18,7 +20,7 @@ import numpy as np
 from pipeline.audio.manifest import MANIFEST_FILE, load_decoded, read_manifest
 from pipeline.audio.reader import impact_level_db
 from pipeline.perception.vocabulary import distinct_sound_sentence, indistinct_sound_sentence
-from pipeline.types import SoundMode
+from pipeline.types import KnockRecording, SoundMode
 
 GAIN_RANGE = (0.25, 4.0)  # a knock is at most 12 dB quieter or louder than a typical one
 THUD_SECONDS = 0.4
@@ -32,6 +34,7 @@ class ImpactClip:
     sample_rate: int
     clip_id: str | None  # the recording it came from (None for a synthesised thud)
     gain: float
+    start_s: float = 0.0  # where in the decoded clip the audio starts (a crop's start)
 
 
 def impact_gain(impulse: float, reference: float) -> float:
@@ -62,6 +65,7 @@ class ImpactSounds:
         self.clip_ids: dict[str, list[str]] = {
             material: sorted(group["clip_id"]) for material, group in pool.groupby("material")
         }
+        self.origins = pool.set_index("clip_id")[["source", "source_path", "sha256", "source_offset_s"]]
         self.sample_rate = int(sample_rate)
         self.thud_level_db = float(thud_level_db)
         self._cache: dict[str, np.ndarray] = {}
@@ -75,6 +79,21 @@ class ImpactSounds:
         if clip_id not in self._cache:
             self._cache[clip_id] = load_decoded(self.dataset_dir, clip_id)
         return self._cache[clip_id]
+
+    def recording(self, object_id: str, clip: ImpactClip) -> KnockRecording:
+        """Which file of which source folder `clip` was played from, and where in it it starts."""
+        if clip.clip_id is None:
+            return KnockRecording(object_id, "", "", "", "", 0.0, clip.gain)
+        origin = self.origins.loc[clip.clip_id]
+        return KnockRecording(
+            object_id=object_id,
+            clip_id=clip.clip_id,
+            source=str(origin["source"]),
+            path=str(origin["source_path"]),
+            sha256=str(origin["sha256"]),
+            crop_start_s=float(origin["source_offset_s"]) + clip.start_s,
+            gain=clip.gain,
+        )
 
     def thud(self, gain: float, rng: np.random.Generator) -> ImpactClip:
         """The knock on a material without recordings: a synthesised thud."""

@@ -240,7 +240,7 @@ class PaperSentences:
         crop = np.zeros(round(CROP_SECONDS * sounds.sample_rate), dtype=np.float32)
         piece = audio[start : start + crop.size]
         crop[: piece.size] = piece
-        return ImpactClip(crop, sounds.sample_rate, clip_id, 1.0)
+        return ImpactClip(crop, sounds.sample_rate, clip_id, 1.0, start / sounds.sample_rate)
 
     def sound(
         self,

@@ -15,7 +15,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from pipeline.types import SkillResult
+from pipeline.types import KnockRecording, SkillResult
 
 _ENCAPSULATION = b"\x00\x01\x00\x00"  # CDR, little-endian
 
@@ -202,6 +202,17 @@ def weight_message(t: float, object_id: str, mass_g: float) -> bytes:
     buffer.header(t, "world")
     buffer.string(object_id)
     buffer.float64(mass_g)
+    return buffer.data()
+
+
+def knock_recording_message(t: float, recording: KnockRecording) -> bytes:
+    """matcha_msgs/msg/KnockRecording: the file a knock played, its sha256 and the crop's start."""
+    buffer = CdrBuffer()
+    buffer.header(t, "")
+    for text in (recording.object_id, recording.clip_id, recording.source, recording.path, recording.sha256):
+        buffer.string(text)
+    buffer.float64(recording.crop_start_s)
+    buffer.float64(recording.gain)
     return buffer.data()
 
 

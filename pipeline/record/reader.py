@@ -38,7 +38,7 @@ from pipeline.types import EpisodeMetadata, EpisodeOutcome, Turn
 _TRUNCATION_ERRORS = (McapError, struct.error, EOFError)
 # what decoding records whose checksums passed can still raise (a file written by something else)
 _DECODING_ERRORS = (McapError, struct.error, EOFError, UnicodeDecodeError, DecodeError, KeyError, ValueError)
-SUMMARY_TOPICS = (t.TOPIC_CHAT, t.TOPIC_LLM)
+SUMMARY_TOPICS = (t.TOPIC_CHAT, t.TOPIC_LLM, t.TOPIC_RECORDING)
 
 
 @dataclass
@@ -57,6 +57,11 @@ class EpisodeRecord:
     def turns(self) -> list[Turn]:
         """The chat transcript from /chat."""
         return [turn_from_log(log, sim_ns) for sim_ns, log in self.messages.get(t.TOPIC_CHAT, [])]
+
+    @property
+    def knock_recordings(self) -> list[tuple[int, Any]]:
+        """(simulation ns, decoded matcha_msgs/msg/KnockRecording) of every knock, from /audio/recording."""
+        return list(self.messages.get(t.TOPIC_RECORDING, []))
 
     @property
     def llm_calls(self) -> list[dict[str, Any]]:

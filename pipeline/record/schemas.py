@@ -54,6 +54,12 @@ ROS2_SCHEMAS: dict[str, str] = {
     "matcha_msgs/msg/Weight": _join(
         "std_msgs/Header header\nstring object_id\nfloat64 mass_g", _HEADER, _TIME
     ),
+    "matcha_msgs/msg/KnockRecording": _join(
+        "std_msgs/Header header\nstring object_id\nstring clip_id\nstring source\nstring path\n"
+        "string sha256\nfloat64 crop_start_s\nfloat64 gain",
+        _HEADER,
+        _TIME,
+    ),
     "matcha_msgs/msg/SkillReadings": _join(
         "std_msgs/Header header\nstring skill\nstring object_id\nbool motion_ok\nstring failure\n"
         "int8 in_container\nfloat64 t_start\nfloat64 t_end\nstring[] name\nfloat64[] value",

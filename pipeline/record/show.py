@@ -82,6 +82,27 @@ def _transcript(record: EpisodeRecord) -> Table:
     return table
 
 
+def _knocks_table(record: EpisodeRecord) -> Table:
+    """Which recording each knock played: the file below its source folder, its sha256, the crop."""
+    knocks = [
+        (sim_ns, knock, knock.path or "(synthesised thud)") for sim_ns, knock in record.knock_recordings
+    ]
+    table = Table(title="knocks: the recordings played", title_justify="left")
+    table.add_column("t (s)", justify="right")
+    table.add_column("object", overflow="fold")
+    table.add_column("source", overflow="fold")
+    # the file is what a reader looks for: never cut or folded
+    table.add_column("file", no_wrap=True, min_width=max(len(_shown(file)) for _, _, file in knocks))
+    table.add_column("sha256", overflow="fold")
+    table.add_column("crop start (s)", justify="right")
+    table.add_column("gain", justify="right")
+    for sim_ns, knock, file in knocks:
+        texts = (knock.object_id, knock.source, file, knock.sha256)
+        numbers = (f"{knock.crop_start_s:.4f}", f"{knock.gain:.2f}")
+        table.add_row(f"{sim_ns / 1e9:.2f}", *map(_shown, texts), *numbers)
+    return table
+
+
 def _outcome_panel(record: EpisodeRecord) -> Panel:
     outcome = record.outcome
     if outcome is None:
@@ -104,6 +125,8 @@ def show_episode(path: Path, console: Console | None = None) -> EpisodeRecord:
     console.print(_key_values("episode", record.metadata.get(t.META_EPISODE, {})))
     console.print(_scene_table(record))
     console.print(_transcript(record))
+    if record.knock_recordings:
+        console.print(_knocks_table(record))
     calls = record.llm_calls
     if calls:
         tokens = sum(call.get("prompt_tokens") or 0 for call in calls)

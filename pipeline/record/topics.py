@@ -2,7 +2,7 @@
 
 Three encodings share one file, each chosen for what Rerun 0.41 shows natively:
 - ROS 2 (`cdr` messages, `ros2msg` schemas, pipeline.record.cdr): joint states, transforms, the
-  URDF, wrench, touch, weight and per-skill readings;
+  URDF, wrench, touch, weight, per-skill readings and the recording each knock played;
 - foxglove protobuf (pipeline.record.foxglove): the chat as `foxglove.Log` (Rerun: TextLog),
   camera frames and the spectrogram as `foxglove.RawImage` (Rerun: Image), the impact audio as
   `foxglove.RawAudio`;
@@ -32,6 +32,7 @@ TOPIC_ROBOT_DESCRIPTION = "/robot_description"
 TOPIC_CAMERA_PREFIX = "/camera/"  # + camera name, e.g. /camera/scene_cam
 TOPIC_AUDIO = "/audio/impact"
 TOPIC_SPECTROGRAM = "/audio/spectrogram"
+TOPIC_RECORDING = "/audio/recording"  # which recorded clip each knock played
 TOPIC_WRENCH = "/wrist/wrench"
 TOPIC_TOUCH = "/fingertip/touch"
 TOPIC_WEIGHT = "/weight"
@@ -47,6 +48,7 @@ TF_STATIC = Topic(TOPIC_TF_STATIC, "tf2_msgs/msg/TFMessage", "cdr")
 ROBOT_DESCRIPTION = Topic(TOPIC_ROBOT_DESCRIPTION, "std_msgs/msg/String", "cdr")
 AUDIO = Topic(TOPIC_AUDIO, "foxglove.RawAudio", "protobuf")
 SPECTROGRAM = Topic(TOPIC_SPECTROGRAM, "foxglove.RawImage", "protobuf")
+RECORDING = Topic(TOPIC_RECORDING, "matcha_msgs/msg/KnockRecording", "cdr")
 WRENCH = Topic(TOPIC_WRENCH, "geometry_msgs/msg/WrenchStamped", "cdr")
 TOUCH = Topic(TOPIC_TOUCH, "matcha_msgs/msg/Touch", "cdr")
 WEIGHT = Topic(TOPIC_WEIGHT, "matcha_msgs/msg/Weight", "cdr")

@@ -230,6 +230,8 @@ class McapRecorder:
             self._write(t.AUDIO, foxglove.raw_audio(audio, rate, t_audio).SerializeToString(), t_audio)
             spectrogram = foxglove.spectrogram_image(audio, t_audio)
             self._write(t.SPECTROGRAM, spectrogram.SerializeToString(), t_audio)
+            if feedback.recording is not None:
+                self._write(t.RECORDING, cdr.knock_recording_message(t_audio, feedback.recording), t_audio)
         self._flush()
 
     def on_end(self, outcome: EpisodeOutcome) -> None:
