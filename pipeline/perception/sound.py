@@ -4,10 +4,10 @@ The clips come from one pool of the clip manifest's splits: the *test* split for
 (under `split.test: release` the release's 15 test clips), the other splits for calibration and
 demonstrations (what was fitted never hears an evaluation clip). Every knock names the file it
 played (`ImpactSounds.recording`: the source folder's parameter, the path below it, its sha256 and
-where the played audio starts). Which clip a knock plays is the protocol's (`SentenceRules.clip`): under the extended
-protocol a new clip each knock, scaled by how hard the arm actually hit (impulse relative to the
-calibrated typical impulse of that material). A material without recordings (fibre) gives a
-near-silent, low thud synthesised from the impact.
+where the played audio starts). Which clip a knock plays is the protocol's (`SentenceRules.clip`):
+under the extended protocol a new clip each knock, scaled by how hard the arm actually hit
+(impulse relative to the calibrated typical impulse of that material). A material without
+recordings (fibre) gives a near-silent, low thud synthesised from the impact.
 """
 
 from __future__ import annotations
