@@ -20,6 +20,7 @@ COMMANDS = {
     "prepare": [],
     "augment": [],
     "train": [],
+    "test-sound": [],
     "calibrate": [],
     "predict": ["clip.wav"],
     "world": ["demo", "--seed", "1"],
@@ -93,6 +94,8 @@ def test_a_typo_in_params_fails_every_command_naming_the_key(
         ("generate", "workers", 1000, "generate.workers must be at most 64 with the local executor"),
         ("finetune", "demo_episodes", 10**12, "finetune.demo_episodes must be at most 100000 per cell"),
         ("split", "test_fraction", 0.9, "split.test_fraction plus val_fraction must leave clips"),
+        ("split", "test", "random", "split.test must be one of release, seeded"),
+        ("audio", "test_source", None, "p.yaml: audio.test_source must name the folder of the test clips"),
         ("augment", "noise", {"p": 0.5, "snr_db": [40, 10]}, "augment.noise.snr_db must be [low, high]"),
         ("train", "channels", [16, "wide"], "train.channels[1] must be an integer"),
         ("agent", "grammar", "yes", "agent.grammar must be true or false"),
@@ -118,6 +121,14 @@ def test_ray_actors_are_not_bounded_by_the_local_worker_limit() -> None:
     doc = document()
     doc["generate"] |= {"executor": "ray", "workers": 1000}  # capped at the cluster's CPUs instead
     assert params_from_mapping(doc).generate.workers == 1000
+
+
+def test_the_seeded_split_needs_no_test_source() -> None:
+    doc = document()
+    doc["audio"]["test_source"], doc["split"]["test"] = None, "seeded"
+    params = params_from_mapping(doc)
+    assert params.audio.test_source is None and params.split.test == "seeded"
+    assert load_params(REPO_PARAMS).split.test == "release"  # the release's split is the default
 
 
 def test_an_unknown_nested_key_names_its_path() -> None:
