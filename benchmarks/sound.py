@@ -1,13 +1,20 @@
 """Benchmark of the sound part: stage wall times, cross-validated and session-shift accuracy,
-predict latency, the old / current / new recipe comparison (nested CV included), ablation.
+predict latency, the old / current / new recipe comparison (nested CV included), ablation, and the
+final model's test clips per split seed.
 
     python -m benchmarks.sound                         # the params.yaml recipe, split seed from params
     python -m benchmarks.sound --compare               # old, current and new recipe side by side
     python -m benchmarks.sound --compare --split-seeds 1 2   # ... with final models of fewer split seeds
     python -m benchmarks.sound --ablation              # what each part of the recipe buys (CV only)
     python -m benchmarks.sound --latency models/sound.pt   # predict latency of a trained model only
+    python -m benchmarks.sound --test-seeds 1 2 3 4 5  # params.yaml's final model per split seed: k of
+                                                       # the test clips, the clips it missed (no CV)
 
 Works in a temporary folder; nothing in the repository is touched. Prints one line per figure.
+
+Scoring the test clips (the release's 15 under `split.test: release`) is a measurement only:
+nothing may be chosen on it — no recipe, epoch count, seed or checkpoint. `--test-seeds` says how
+much the k of 15 of one recipe moves with the split and training seed, nothing more.
 """
 
 from __future__ import annotations
@@ -16,6 +23,7 @@ import argparse
 import copy
 import tempfile
 import time
+from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
 from typing import Any
@@ -35,10 +43,10 @@ from pipeline.paths import DATASET_DIR
 from training.crossval import cross_validate
 from training.data import class_order, load_clip_set
 from training.features import FeatureConfig
-from training.final_evaluation import score_test_split
+from training.final_evaluation import PAPER_TEST_CLIPS, PAPER_TEST_CORRECT, score_test_split
 from training.nested import Candidate, Selection, nested_cross_validate
 from training.predict import SoundClassifier
-from training.recipe import fit_classifiers
+from training.recipe import Fitted, fit_classifiers
 from training.shift import SESSION, ShiftedClips
 from training.train import final_job, run_training, trained_on
 
@@ -188,6 +196,14 @@ def shifted_clips(data: Any, params: Params) -> ShiftedClips:
     )
 
 
+def candidate_of(name: str, params: Params, dataset: Path, manifest: pd.DataFrame) -> Candidate:
+    """Recipe `name` (trained with `params`) on the train and val clips of `dataset` and their copies."""
+    classes = class_order(manifest, list(params.audio.materials))
+    features = FeatureConfig.from_params(params.audio.sample_rate, params.train)
+    data = load_clip_set(trained_on(manifest), dataset, classes, features, use_augmented=True)
+    return Candidate(name, data, features, params.train)
+
+
 def candidates_for(params_path: Path, seed: int, root: Path) -> list[tuple[Candidate, Path, pd.DataFrame]]:
     """Each recipe with its own train and val clips and copies for split seed `seed`, and the dataset
     folder and clip manifest they come from (the test clips: read only to score a final model)."""
@@ -198,11 +214,30 @@ def candidates_for(params_path: Path, seed: int, root: Path) -> list[tuple[Candi
         if key not in datasets:
             datasets[key] = prepared(params, root, f"-{len(datasets)}")
         dataset, manifest = datasets[key]
-        classes = class_order(manifest, list(params.audio.materials))
-        features = FeatureConfig.from_params(params.audio.sample_rate, params.train)
-        data = load_clip_set(trained_on(manifest), dataset, classes, features, use_augmented=True)
-        candidates.append((Candidate(name, data, features, params.train), dataset, manifest))
+        candidates.append((candidate_of(name, params, dataset, manifest), dataset, manifest))
     return candidates
+
+
+@dataclass(frozen=True)
+class FinalModel:
+    """A recipe's final model of one split seed and its score on its dataset's test clips."""
+
+    candidate: Candidate
+    fitted: Fitted
+    tested: dict[str, Any]  # score_test_split: test_correct, test_clips, clips (each clip's answer), ...
+
+
+def final_models(
+    seeded: list[tuple[Candidate, Path, pd.DataFrame]], classes: list[str], seed: int, workers: int
+) -> list[FinalModel]:
+    """Each candidate's final model for split seed `seed` (its train split only: no cross-validation,
+    no out-of-fold model), scored on the test clips of the dataset it came from."""
+    jobs = [final_job(c.data, c.features, c.train, seed) for c, _, _ in seeded]
+    fitted = fit_classifiers(jobs, classes, workers, f"split seed {seed}: final models")
+    return [
+        FinalModel(candidate, result, score_test_split(result.classifier, manifest, dataset))
+        for (candidate, dataset, manifest), result in zip(seeded, fitted, strict=True)
+    ]
 
 
 def percent(figure: dict[str, float]) -> str:
@@ -249,15 +284,12 @@ def run_compare(params_path: Path, params: Params, split_seeds: list[int], root:
         seeded = candidates_for(params_path, seed, root / f"split-{seed}")
         seed_params = recipe_params(params_path, "new", seed)
         held_shift = shifted_clips(seeded[0][0].data, seed_params)
-        jobs = [final_job(c.data, c.features, c.train, seed) for c, _, _ in seeded]
-        fitted = fit_classifiers(jobs, classes, workers, f"split seed {seed}: final models")
-        for (candidate, dataset, manifest), result in zip(seeded, fitted, strict=True):
-            data = candidate.data
+        for final in final_models(seeded, classes, seed, workers):
+            data, tested = final.candidate.data, final.tested
             held = data.rows("val")
-            share = held_shift.accuracy(result.classifier, held, data.materials(held))[SESSION]
-            tested = score_test_split(result.classifier, manifest, dataset)
+            share = held_shift.accuracy(final.fitted.classifier, held, data.materials(held))[SESSION]
             row = (seed, float(share.mean()), len(held), tested["test_accuracy"], tested["test_clips"])
-            rows[candidate.name].append(row)
+            rows[final.candidate.name].append(row)
     print("| recipe | " + " | ".join(f"seed {s}" for s in split_seeds) + " | mean | worst |")
     print("|---|" + "---|" * (len(split_seeds) + 2))
     for name, values in rows.items():
@@ -278,8 +310,8 @@ def run_ablation(params_path: Path, params: Params, root: Path) -> None:
         step = with_changes(params_path, changes, params.seed)
         dataset, manifest = prepared(step, root, f"-{len(rows)}")
         classes = class_order(manifest, list(step.audio.materials))
-        features = FeatureConfig.from_params(step.audio.sample_rate, step.train)
-        data = load_clip_set(trained_on(manifest), dataset, classes, features, use_augmented=True)
+        recipe = candidate_of(label, step, dataset, manifest)
+        data, features = recipe.data, recipe.features
         shifted = shifted_clips(data, step)
         run = measure(partial(cross_validate, data, classes, features, step.train, step.seed, shifted))
         cv = run.value
@@ -290,10 +322,77 @@ def run_ablation(params_path: Path, params: Params, root: Path) -> None:
         print(f"| {label} | {percent(cv)} | {percent(shift)} | {seconds:.0f} s |")
 
 
+@dataclass(frozen=True)
+class SeedScore:
+    """The params.yaml recipe's final model of one split seed on the test clips, and what it cost."""
+
+    seed: int
+    correct: int
+    clips: int
+    missed: list[dict[str, str]]  # each test clip answered wrong: clip_id, material (true), predicted
+    wall_s: float  # prepare + augment + load + fit + score, this seed alone
+    cpu_s: float
+
+
+def score_seed(params_path: Path, seed: int, root: Path) -> SeedScore:
+    """Prepare and augment the clips with split seed `seed`, fit the final model of params.yaml's recipe
+    (one ensemble, nothing else) and score it on the test clips; timed."""
+    params = with_changes(params_path, {}, seed)
+
+    def fit_and_score() -> FinalModel:
+        dataset, manifest = prepared(params, root)
+        candidate = candidate_of("params.yaml", params, dataset, manifest)
+        classes = class_order(candidate.data.manifest, list(params.audio.materials))
+        (final,) = final_models([(candidate, dataset, manifest)], classes, seed, workers=1)
+        return final
+
+    run = measure(fit_and_score)
+    tested = run.value.tested
+    missed = [
+        {key: clip[key] for key in ("clip_id", "material", "predicted")}
+        for clip in tested["clips"]
+        if clip["material"] != clip["predicted"]
+    ]
+    return SeedScore(seed, tested["test_correct"], tested["test_clips"], missed, run.wall_s, run.cpu_s)
+
+
+def score_seeds(params_path: Path, seeds: list[int], root: Path) -> list[SeedScore]:
+    """`score_seed` of each split seed in turn, each printed as it ends (a measurement only)."""
+    torch.set_num_threads(load_params(params_path).train.threads)
+    scores = []
+    for seed in seeds:
+        scored = score_seed(params_path, seed, root)
+        print_seed_score(scored)
+        scores.append(scored)
+    return scores
+
+
+def print_seed_score(scored: SeedScore) -> None:
+    print(
+        f"split seed {scored.seed}: {scored.correct}/{scored.clips} test clips "
+        f"({scored.wall_s:.1f} s wall, {scored.cpu_s:.1f} s CPU: prepare, augment, final model, score)"
+    )
+    for clip in scored.missed:
+        print(f"  missed {clip['clip_id']}: true {clip['material']}, predicted {clip['predicted']}")
+
+
+def seeds_summary(scores: list[SeedScore]) -> str:
+    """One line: the seeds, k per seed, the worst k, the mean accuracy, and the paper's 14/15 beside."""
+    counts = ", ".join(f"{s.correct}/{s.clips}" for s in scores)
+    worst = min(scores, key=lambda s: s.correct / s.clips)
+    mean = np.mean([s.correct / s.clips for s in scores])
+    return (
+        f"split seeds {' '.join(str(s.seed) for s in scores)}: {counts} test clips; "
+        f"min {worst.correct}/{worst.clips}, mean accuracy {mean:.4f} "
+        f"(the paper: {PAPER_TEST_CORRECT}/{PAPER_TEST_CLIPS} = {PAPER_TEST_CORRECT / PAPER_TEST_CLIPS:.4f})"
+    )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--params", type=Path, default=Path("params.yaml"))
-    parser.add_argument("--compare", action="store_true", help="old / current / new recipe table")
+    modes = parser.add_mutually_exclusive_group()
+    modes.add_argument("--compare", action="store_true", help="old / current / new recipe table")
     parser.add_argument(
         "--split-seeds",
         type=int,
@@ -301,9 +400,14 @@ def main() -> None:
         default=[1, 2, 3, 4, 5],
         help="split seeds of --compare's final models",
     )
-    parser.add_argument("--ablation", action="store_true", help="only the ablation table (cross-validation)")
-    parser.add_argument(
-        "--latency", type=Path, metavar="MODEL", help="only time predict with this checkpoint"
+    modes.add_argument("--ablation", action="store_true", help="only the ablation table (cross-validation)")
+    modes.add_argument("--latency", type=Path, metavar="MODEL", help="only time predict with this checkpoint")
+    modes.add_argument(
+        "--test-seeds",
+        type=int,
+        nargs="+",
+        metavar="SEED",
+        help="only params.yaml's final model per split seed, scored on the test clips (no CV)",
     )
     args = parser.parse_args()
     params = load_params(args.params)
@@ -315,6 +419,8 @@ def main() -> None:
             run_compare(args.params, params, args.split_seeds, Path(folder), params.train.workers)
         elif args.ablation:
             run_ablation(args.params, params, Path(folder))
+        elif args.test_seeds:
+            print(seeds_summary(score_seeds(args.params, args.test_seeds, Path(folder))))
         else:
             run_once(params, Path(folder))
 
