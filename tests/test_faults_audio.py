@@ -303,9 +303,11 @@ def test_a_length_beside_a_limit_is_printed_on_its_side_of_it(tmp_path):
     source = write_source(tmp_path / "src")
     sf.write(source / "glass" / "Clip_8.wav", knock("glass", 8, seconds=0.4)[:-1], RATE)  # 0.39998 s
     sf.write(source / "metal" / "Clip_8.wav", np.zeros((5 * RATE + 1, 1), np.float32), RATE)  # 5.00002 s
-    params = project_params()
+    params = seeded_split(project_params())
     audio = dataclasses.replace(params.audio, max_clip_seconds=5.0)
-    result = prepare_dataset(source, tmp_path / "out", audio, params.split, 7, True, min_clip_seconds=0.4)
+    result = prepare_dataset(
+        SourceFolders(source), tmp_path / "out", audio, params.split, 7, True, min_clip_seconds=0.4
+    )
     reasons = result.rejects.set_index("source_path")["reason"]
     # were "(0.400 s) long, shorter than ... 0.4 s" and "5.0 s long (more than ...=5.0)"
     assert "19199 frame(s) (0.39998 s) long, shorter than the classifier's" in reasons["glass/Clip_8.wav"]

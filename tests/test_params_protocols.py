@@ -7,7 +7,7 @@ import pytest
 from pipeline.params import ParamsError, load_params, params_from_mapping
 from pipeline.types import Protocol, SoundMode
 
-BASE = {"seed": 1, "audio": {"source": "clips"}}
+BASE = {"seed": 1, "audio": {"source": "clips", "test_source": "test-clips"}}
 
 
 def test_agents_per_protocol_span_the_settings_in_params_order():

@@ -117,7 +117,7 @@ def test_three_object_scenes_are_those_of_before():
 
 
 def test_world_objects_parameter_is_validated():
-    document = {"seed": 1, "audio": {"source": "clips"}}
+    document = {"seed": 1, "audio": {"source": "clips", "test_source": "test-clips"}}
     assert params_from_mapping(document).world.objects == 3
     assert params_from_mapping({**document, "world": {"objects": 4}}).world.objects == 4
     with pytest.raises(ParamsError, match=r"world\.objects must be 2, 3 or 4"):
