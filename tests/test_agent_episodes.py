@@ -13,6 +13,7 @@ from typing import Any
 
 import pytest
 import yaml
+from helpers_audio import REPO_PARAMS
 
 from pipeline.agent.observers import NullObserver
 from pipeline.episodes.episode import run_episode
@@ -96,10 +97,11 @@ def planner_outcomes(runtime: EpisodeRuntime) -> dict[str, list[EpisodeOutcome]]
 def test_bayes_succeeds_at_least_as_often_as_sound_rule(
     planner_outcomes: dict[str, list[EpisodeOutcome]], protocol: Protocol
 ) -> None:
-    """Under both protocols; with fewer actions too under `extended`, whose calibrated sentences are
-    sharp enough on this small calibration (6 objects per material). Under `paper`, the sparse
-    counts of the assigned phrases make bayes ask for more evidence before it is 95% sure; its
-    action counts at full size are in `python -m benchmarks.agent`."""
+    """Under both protocols, within bayes's budget of exploring actions. Not with fewer actions: the
+    calibration hears the train clips (through the out-of-fold models), the episodes the release's
+    test clips, another recording session, whose sentences are less sharp than calibrated (a
+    two-class sentence the calibration calls weak evidence makes bayes knock again, up to its
+    budget); its action counts at full size are in `python -m benchmarks.agent`."""
     for mode in ("distinct", "indistinct"):
         bayes = planner_outcomes[f"{protocol}-bayes-{mode}"]
         rule = planner_outcomes[f"{protocol}-sound_rule-{mode}"]
@@ -108,9 +110,8 @@ def test_bayes_succeeds_at_least_as_often_as_sound_rule(
         ]
         assert sum(o.success for o in bayes) >= sum(o.success for o in rule)
         assert sum(o.success for o in bayes) >= 0.8 * len(bayes)
-        if protocol is Protocol.EXTENDED:
-            actions = [sum(sum(o.actions.values()) for o in outcomes) for outcomes in (bayes, rule)]
-            assert actions[0] <= actions[1]
+        exploring = [sum(o.actions.values()) - o.actions["pick_up"] for o in bayes]
+        assert max(exploring) <= load_params(REPO_PARAMS).agent.bayes.max_actions
         assert all(o.actions["pick_up"] == 1 and o.end_reason == "picked" for o in bayes)
 
 
