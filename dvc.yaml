@@ -129,14 +129,17 @@ stages:
     cmd: >-
       matcha export demonstrations --out datasets/demonstrations --agent ${finetune.demo_agent}
       --successful-only --val-fraction ${finetune.val_fraction} --prompt ${finetune.prompt}
+      --reword ${finetune.reword_share} --reword-seed ${seed}
     deps:
       - demonstrations    # every sound mode's folder (the demonstrations outs) lies inside it
-      - pipeline/export
+      - pipeline/export   # surface_forms.yaml included
       - pipeline/agent/prompts
     params:
+      - seed
       - finetune.demo_agent
       - finetune.val_fraction
       - finetune.prompt
+      - finetune.reword_share
     outs:
       - datasets/demonstrations
 
@@ -222,7 +225,8 @@ stages:
       - datasets/ycb_impact/clips.parquet
       - datasets/ycb_impact/clips
       - models/agent   # the `finetuned` agent's model; only its own settings' recordings depend on it
-      - pipeline       # pipeline/protocols/paraphrases.tsv included
+      - ${protocols.paraphrased.table}   # the wording (the shipped one lies inside pipeline as well)
+      - pipeline
       - training
     params:
       - agent

@@ -155,6 +155,10 @@ protocols:                   # the rules an episode runs under (docs/protocols.m
     temperature: 0.0
     max_tokens: 32
     explain_max_tokens: 64   # the closing explanation of the agent's choice
+  paraphrased:               # held-out wording: the extended protocol, every sentence reworded by a table
+    table: pipeline/protocols/paraphrases.tsv   # tab-separated original -> paraphrase (never trained on);
+                             # bring your own: it must reword every sentence the extended protocol says
+                             # (checked when the parameters are read, naming the file, line or sentence)
 
 generate:
   agents:                  # which agents run under which protocol (one generate stage per protocol), chosen
@@ -188,6 +192,9 @@ finetune:                  # demonstrations -> export -> LoRA fine-tune of SmolL
                              # slips and their corrections teach recovery (the slips carry no loss)
   demo_crowded_share: 0.25   # share of each cell's scenes that are crowded: as many look-alikes as the scene
                              # allows, up to three (names told apart only by their place phrases)
+  reword_share: 0.75         # share of the extended-protocol demonstrations whose feedback the export re-words
+                             # (pipeline/export/surface_forms.yaml, seeded per episode by `seed`); the rest,
+                             # and every paper-protocol one, keep the recorded wording
   prompt: finetuned          # template whose preamble is the system message (pipeline/agent/prompts/)
   val_fraction: 0.1          # share of the demonstration seeds held out for the validation loss
   lora_rank: 16              # LoRA on every attention and MLP projection ...

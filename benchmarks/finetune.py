@@ -8,6 +8,7 @@ commands < 1 % in every cell, epistemic actions per episode <= bayes + 0.5, medi
 <= 1 s (2 cores, response cache off).
 
     .venv/bin/python -m benchmarks.finetune [--episodes 25] [--protocols paper extended ...] [--threads 1]
+        [--table benchmarks/data/paraphrases_b.tsv]   # the paraphrased cells in another table's wording
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ import argparse
 import statistics
 from dataclasses import dataclass, field, replace
 from itertools import product
+from pathlib import Path
 
 from tqdm import tqdm
 
@@ -23,10 +25,12 @@ from benchmarks.common import CallTimes, measure
 from eval.scores import SettingScore, score_outcomes
 from finetune.demonstrations import demonstration_seeds
 from pipeline.agent.spec import parse_agent_spec
+from pipeline.digests import file_sha256
 from pipeline.episodes.episode import run_episode
 from pipeline.episodes.runtime import EpisodeRuntime
 from pipeline.episodes.spec import EpisodeSpec
-from pipeline.params import Params, load_params
+from pipeline.params import Params, ParamsError, load_params
+from pipeline.protocols import check_protocols
 from pipeline.types import EXPLORING_SKILLS, Protocol
 
 FINETUNED = "finetuned"
@@ -88,6 +92,18 @@ def benchmark_params(params: Params, threads: int, runtime: str, objects: int) -
     )
 
 
+def with_table(params: Params, table: Path | None, source: str) -> Params:
+    """The parameters with `table` as the paraphrase table of the `paraphrased` cells (None: theirs),
+    checked as `matcha` checks it (a table that cannot reword every sentence: ParamsError)."""
+    if table is not None:
+        protocols = params.protocols
+        params = replace(
+            params, protocols=replace(protocols, paraphrased=replace(protocols.paraphrased, table=table))
+        )
+    check_protocols(params.protocols, source)
+    return params
+
+
 def unused_seeds(params: Params, seeds: range) -> None:
     """Refuse seeds a demonstration or the default evaluation uses: the cells measure unseen scenes."""
     generate = params.generate
@@ -119,11 +135,23 @@ def main() -> None:
     parser.add_argument("--objects", type=int, nargs="+", default=[2, 3, 4], help="object counts")
     parser.add_argument("--sound-modes", nargs="+", default=["distinct", "indistinct"])
     parser.add_argument("--no-bayes", action="store_true", help="skip the bayes comparison")
+    parser.add_argument(
+        "--table",
+        type=Path,
+        help="paraphrase table of the paraphrased cells (default: protocols.paraphrased.table), e.g. "
+        "benchmarks/data/paraphrases_b.tsv, written apart from the shipped one and from the training forms",
+    )
     args = parser.parse_args()
-    loaded = load_params(args.params)
+    try:
+        loaded = with_table(load_params(args.params), args.table, args.params)
+    except ParamsError as error:
+        raise SystemExit(f"benchmarks.finetune: {error}") from None
     seeds = range(args.first_seed, args.first_seed + args.episodes)
     unused_seeds(loaded, seeds)
     print(f"seeds {seeds.start}-{seeds.stop - 1} in every cell ({args.runtime}, {args.threads} thread(s))")
+    if Protocol.PARAPHRASED in map(Protocol, args.protocols):
+        table = loaded.protocols.paraphrased.table
+        print(f"paraphrased cells in the wording of {table} (sha256 {file_sha256(table)[:12]}…)")
     runtimes = {  # one a scene size: it loads the models and agents once for every cell of that size
         objects: EpisodeRuntime(benchmark_params(loaded, args.threads, args.runtime, objects), render=False)
         for objects in args.objects

@@ -78,6 +78,7 @@ def run_evaluate(args: argparse.Namespace, params: Params | None) -> int:
     from eval.report import Baselines, bits_rows, render_report, write_metrics
     from eval.scores import failure_confusion, score_settings
     from eval.source import load_episodes, read_sound_accuracy
+    from eval.wording import wording_uses
     from pipeline.atomic import write_atomically
     from pipeline.perception.calibration import Calibration
 
@@ -97,7 +98,13 @@ def run_evaluate(args: argparse.Namespace, params: Params | None) -> int:
     scores = score_settings(episodes, order=_setting_order(params))
     folder = args.agent_folder or (params.agent.hf.model_dir if params else None)
     report = render_report(
-        scores, failure_confusion(episodes), baselines, str(args.source), bits, fine_tuned_description(folder)
+        scores,
+        failure_confusion(episodes),
+        baselines,
+        str(args.source),
+        bits,
+        fine_tuned_description(folder),
+        wording_uses(episodes),
     )
     write_atomically(args.report, report)
     write_metrics(args.metrics, scores, baselines, bits)

@@ -66,11 +66,13 @@ def fine_tuned_training(trained_on: dict[str, Any]) -> str:
     objects = ", ".join(trained_on["objects"])
     rejected = trained_on.get("rejected_lines", 0)
     rejected_note = f"; {rejected} rejected lines, no loss on them" if rejected else ""
+    reworded = trained_on.get("reworded_episodes", 0)
+    reworded_note = f"; the feedback of {reworded} re-worded" if reworded else ""
     return (
         f"on the train split of {trained_on['episodes']} {kind}{'/'.join(trained_on['demonstrators'])}"
         " demonstrations"
         f" (protocols: {protocols}; {objects} objects; sound modes: {', '.join(trained_on['sound_modes'])}"
-        f"{rejected_note})"
+        f"{rejected_note}{reworded_note})"
     )
 
 

@@ -25,6 +25,7 @@ from eval.paper import (
 )
 from eval.scores import SettingScore
 from eval.stats import CHANCE_SUCCESS, SoundAccuracy
+from eval.wording import WordingUse
 from pipeline.agent.prompt import PromptTemplate
 from pipeline.atomic import write_atomically
 from pipeline.params import ProtocolsParams
@@ -298,8 +299,10 @@ def render_report(
     source: str,
     bits: list[BitsRow],
     fine_tuned: str | None = None,
+    wording: list[WordingUse] | None = None,
 ) -> str:
-    """The whole markdown report; `fine_tuned` says how the `finetuned` agent was trained."""
+    """The whole markdown report; `fine_tuned` says how the `finetuned` agent was trained, `wording`
+    which paraphrase tables the held-out-wording episodes were reworded by."""
     incomplete = sum(s.incomplete for s in scores)
     modes = _sound_modes(scores)
     parts = [
@@ -317,6 +320,8 @@ def render_report(
         rules = protocol_rules(protocol, ProtocolsParams())
         parts += [f"## {rules.title}", "", rules.summary, ""]
         parts += [*protocol_table(protocol, scores, baselines, modes, fine_tuned), ""]
+        if protocol == Protocol.PARAPHRASED:
+            parts += [use.sentence() for use in wording or []] + ([""] if wording else [])
         if protocol == Protocol.PAPER:
             parts += [
                 "The paper prints rates, not counts: the counts of its rows are inferred (every k/n with"

@@ -38,8 +38,8 @@ def read_training_set(dataset_dir: Path) -> tuple[dict[str, Any], dict[str, list
 def trained_on(dataset_manifest: dict[str, Any]) -> dict[str, Any]:
     """What a training set holds, for the agent folder's manifest and the report's rows: the
     demonstrators, whether only successful episodes were kept, the episodes (train + val) and their
-    counts per protocol, object count and sound mode, and the rejected lines they hold (from the
-    export's `dataset.json`)."""
+    counts per protocol, object count and sound mode, the rejected lines they hold and the episodes
+    whose feedback was re-worded (from the export's `dataset.json`)."""
     protocols: Counter[str] = Counter()
     agents: Counter[str] = Counter()
     sound_modes: Counter[str] = Counter()
@@ -60,7 +60,19 @@ def trained_on(dataset_manifest: dict[str, Any]) -> dict[str, Any]:
         "objects": dict(sorted(objects.items())),
         "sound_modes": dict(sorted(sound_modes.items())),
         "rejected_lines": sum(split["rejected_turns"] for split in dataset_manifest["splits"].values()),
+        "reworded_episodes": sum(split.get("reworded", 0) for split in dataset_manifest["splits"].values()),
     }
+
+
+def surface_forms(dataset_manifest: dict[str, Any]) -> dict[str, Any] | None:
+    """How many distinct surface forms the training split gave each canonical sentence (the export's
+    `rewording.train_sentences`): the sentences re-worded and the fewest, median and most forms of
+    one; None when the export re-worded nothing."""
+    sentences = dataset_manifest.get("rewording", {}).get("train_sentences", {})
+    if not sentences:
+        return None
+    forms = sorted(counts["forms"] for counts in sentences.values())
+    return {"sentences": len(forms), "min": forms[0], "median": float(np.median(forms)), "max": forms[-1]}
 
 
 def tokenize(tokenizer: Any, conversations: list[list[dict[str, Any]]]) -> list[Example]:

@@ -19,7 +19,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from finetune.data import Example, batches, collate, read_training_set, tokenize, trained_on
+from finetune.data import Example, batches, collate, read_training_set, surface_forms, tokenize, trained_on
 from finetune.gguf_export import merged_tensors, write_merged_gguf
 from pipeline.agent.agent_folder import AGENT_GGUF, AGENT_MANIFEST, agent_manifest, write_manifest
 from pipeline.agent.backends.chat_format import IGNORE
@@ -184,6 +184,7 @@ def run_finetune(
         "val_loss": after["loss"] if after else None,
         "val_token_accuracy": after["token_accuracy"] if after else None,
         "trainable_parameters": sum(p.numel() for p in model.parameters() if p.requires_grad),
+        "surface_forms_per_sentence": surface_forms(manifest),
     }
     write_loss_plot(curve, plots_dir)
     write_atomically(metrics_path, json.dumps(metrics, indent=2) + "\n")

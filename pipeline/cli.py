@@ -47,12 +47,17 @@ def command_params(args: argparse.Namespace):
 
     An explicit --params, or a params.yaml in the working directory, is always read and checked
     (a typo fails every command). Without either, commands that set `needs_params=False`
-    (inspecting recordings, predicting a clip) run with None; the others fail naming the file.
+    (inspecting recordings, predicting a clip) run with None; the others fail naming the file. The
+    paraphrase table the parameters name is checked too (`pipeline.protocols.check_protocols`).
     """
     path = args.params or DEFAULT_PARAMS
     if args.params is None and not path.is_file() and not getattr(args, "needs_params", True):
         return None
-    return load_params(path)
+    params = load_params(path)
+    from pipeline.protocols import check_protocols  # the sentence models: not imported for --help
+
+    check_protocols(params.protocols, str(path))
+    return params
 
 
 def main(argv: list[str] | None = None) -> int:

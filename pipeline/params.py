@@ -564,12 +564,26 @@ class ExtendedProtocolParams:
         _at_least(self.temperature, 0.0, "temperature")
 
 
+SHIPPED_PARAPHRASES = Path("pipeline/protocols/paraphrases.tsv")
+
+
+@dataclass(frozen=True)
+class ParaphrasedProtocolParams:
+    """The held-out wording (`protocols.paraphrased`): the extended protocol, every sentence replaced
+    by its paraphrase from `table` (a tab-separated file, relative to the working directory like
+    every path of params.yaml). That the table paraphrases every sentence the extended protocol says
+    is checked when the parameters are read (`pipeline.protocols.check_protocols`)."""
+
+    table: Path = SHIPPED_PARAPHRASES
+
+
 @dataclass(frozen=True)
 class ProtocolsParams:
     """The settings of each protocol (`protocols`; docs/protocols.md)."""
 
     paper: PaperProtocolParams = field(default_factory=PaperProtocolParams)
     extended: ExtendedProtocolParams = field(default_factory=ExtendedProtocolParams)
+    paraphrased: ParaphrasedProtocolParams = field(default_factory=ParaphrasedProtocolParams)
 
 
 ALL_AGENTS = ("bayes", "sound_rule", "random", "gguf", "gguf+grammar", "finetuned")
@@ -633,6 +647,7 @@ class FinetuneParams:
     demo_knows_sound_mode: bool = False  # the demonstrator plans as the student must: before any knock
     demo_slip_rate: float = 0.15  # agent.bayes.slip_rate of the demonstrator under the extended protocol
     demo_crowded_share: float = 0.25  # of each cell's scenes: crowded ones (up to three look-alikes)
+    reword_share: float = 0.75  # of the extended-protocol demonstrations: feedback re-worded at export
     prompt: str = "finetuned"  # template whose preamble is the system message
     val_fraction: float = 0.1
     lora_rank: int = 16
@@ -651,6 +666,7 @@ class FinetuneParams:
         _at_least(self.demo_first_seed, 0, "demo_first_seed")
         _probability(self.demo_slip_rate, "demo_slip_rate")
         _probability(self.demo_crowded_share, "demo_crowded_share")
+        _probability(self.reword_share, "reword_share")
         _require(len(self.demo_protocols) > 0, "demo_protocols", "must list at least one protocol")
         _require(
             Protocol.PARAPHRASED not in self.demo_protocols,

@@ -397,6 +397,8 @@ class EpisodeMetadata:
     weight_mode: str = ""  # what the weigh sentences were: `adjective`, `numeric` or (paper) `table1`
     sound_words: str | None = None  # the paper protocol's knock adjectives (official | table1)
     clip_pool: str = "evaluation"  # which clips the knocks played (ClipPool)
+    wording_table: str = ""  # `paraphrased`: the paraphrase table its sentences were reworded by ...
+    wording_table_sha256: str = ""  # ... and that file's sha256
     objects: int = 0  # objects on the table
     llm_server: str | None = None  # where an LLM agent's answers came from
     prompt: str = ""  # the few-shot prompt the agent read ("" for planners)

@@ -307,6 +307,9 @@ def test_every_finetuned_row_says_how_its_agent_was_trained(index):
     assert fine_tuned_training({**trained_on, "rejected_lines": 91}) == (
         f"{how[:-1]}; 91 rejected lines, no loss on them)"
     )
+    assert fine_tuned_training({**trained_on, "reworded_episodes": 300}) == (
+        f"{how[:-1]}; the feedback of 300 re-worded)"
+    )
     rows = [
         _row("paper-finetuned-distinct", 1, success=True),
         _row("extended-finetuned-distinct", 1, success=True),

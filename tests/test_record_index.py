@@ -29,12 +29,15 @@ BRIEF_COLUMNS = [
     "weight_mode",
     "sound_words",
     "clip_pool",
+    "wording_table",
+    "wording_table_sha256",
     "prompt_hash",
     "seed",
     "instruction",
     "target",
     "target_material",
     "materials",
+    "feedback_said",
     "success",
     "picked",
     "picked_material",
@@ -100,6 +103,8 @@ def test_index_columns_and_values(episode_dir: Path) -> None:
         ok["target"] == scene.by_id(scene.target_id).name and ok["target_material"] == scene.target_material
     )
     assert list(ok["materials"]) == [o.truth.material for o in scene.objects]
+    assert list(ok["feedback_said"]) == sorted({t.text for t in bayes.turns if t.speaker == "feedback"})
+    assert ok["wording_table"] == ok["wording_table_sha256"] == ""  # not a paraphrased episode
     assert ok["success"] and ok["complete"] and ok["picked"] == outcome.picked
     assert ok["picked_material"] == scene.target_material
     assert _actions(ok) == outcome.actions and ok["rounds"] == outcome.rounds

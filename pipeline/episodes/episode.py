@@ -110,7 +110,8 @@ def episode_metadata(
 
     `llm_server` is where an LLM agent's answers came from (the effective server, after
     OPENAI_BASE_URL); `weight_mode` (and under `paper` `sound_words`) what the protocol's sentences
-    were; `clip_pool` which clips knocks played; `version` is the driver's `code_version()`
+    were; `wording_table` (and its sha256) the paraphrase table of a `paraphrased` episode;
+    `clip_pool` which clips knocks played; `version` is the driver's `code_version()`
     (computed here when not given).
     """
     return EpisodeMetadata(
@@ -125,6 +126,8 @@ def episode_metadata(
         weight_mode=protocol.weight_mode,
         sound_words=protocol.sound_words,
         clip_pool=str(pool),
+        wording_table="" if protocol.wording_table is None else str(protocol.wording_table),
+        wording_table_sha256=protocol.wording_table_sha256,
         objects=len(scene.objects),
         llm_server=agent.llm_server,
         prompt=agent.prompt_text,

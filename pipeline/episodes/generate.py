@@ -34,7 +34,7 @@ from pipeline.executors.base import Executor
 from pipeline.params import Params, as_plain
 from pipeline.paths import DATASET_DIR, PERCEPTION_CALIBRATION, SOUND_FOLDS, SOUND_MODEL
 from pipeline.printable import printable
-from pipeline.types import ClipPool
+from pipeline.types import ClipPool, Protocol
 from pipeline.world.gl import RENDERING_ENVIRONMENT
 
 # what episodes are made from (the generate stage's deps in dvc.yaml list the same): a change
@@ -62,8 +62,8 @@ def input_fingerprint(
     params: Params, setting: str, agent_files: list[Path] | None = None, pool: ClipPool = ClipPool.EVALUATION
 ) -> dict:
     """What a setting's recordings depend on: episode parameters, the sound model of the clip pool,
-    calibration, clip manifest, code and the agent's own model files (`agent_files`: those of a
-    fine-tuned agent)."""
+    calibration, clip manifest, code and the setting's own files (`agent_files`: those of a
+    fine-tuned agent, the paraphrase table of a `paraphrased` setting)."""
     root = Path(__file__).resolve().parents[2]
     inputs = [POOL_MODELS[pool], PERCEPTION_CALIBRATION, DATASET_DIR / "clips.parquet", *(agent_files or [])]
     episode_params = {name: as_plain(params.section(name)) for name in EPISODE_PARAM_SECTIONS}
@@ -153,6 +153,8 @@ def _generate_locked(
     plan: GeneratePlan, params: Params, out_dir: Path, setting: str, executor: Executor | None
 ) -> int:
     agent_files = agent_model_files(plan.specs[0].agent, params.agent) if plan.specs else []
+    if plan.specs and plan.specs[0].protocol is Protocol.PARAPHRASED:  # a changed table: stale wording
+        agent_files.append(params.protocols.paraphrased.table)
     try:
         done, notes = prepare_output(
             out_dir,

@@ -62,7 +62,30 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=DEFAULT_TEMPLATE,
         help=f"prompt template whose preamble is the system message (default: {DEFAULT_TEMPLATE})",
     )
+    export.add_argument(
+        "--reword",
+        type=share,
+        default=0.0,
+        metavar="SHARE",
+        help="re-word the feedback of this share of the extended-protocol episodes, every sentence drawn "
+        "from the surface forms of pipeline/export/surface_forms.yaml, seeded per episode (default 0: "
+        "as recorded; the paper protocol's episodes always keep the official wording)",
+    )
+    export.add_argument(
+        "--reword-seed", type=int, default=0, help="seed of the re-wording's draws (with --reword; 0)"
+    )
     export.set_defaults(handler=run_export, needs_params=False)
+
+
+def share(text: str) -> float:
+    """argparse type: a number in [0, 1]."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a share in [0, 1], got {text!r}") from None
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"expected a share in [0, 1], got {text!r}")
+    return value
 
 
 def run_export(args: argparse.Namespace, params: Params | None) -> int:
@@ -75,6 +98,7 @@ def run_export(args: argparse.Namespace, params: Params | None) -> int:
         split_by_seed,
         write_dataset,
     )
+    from pipeline.export.wording import Rewording, SurfaceForms
     from pipeline.params import ProtocolsParams
     from pipeline.protocols import protocol_rules
 
@@ -88,13 +112,18 @@ def run_export(args: argparse.Namespace, params: Params | None) -> int:
         seed_min=first,
         seed_max=None if last == -1 else last,
     )
+    if args.reword and args.format == "hf":
+        raise ValueError("--reword writes the chat format only: leave out --format hf")
     template = PromptTemplate.load(args.prompt)
     protocols = params.protocols if params is not None else ProtocolsParams()
+    rewording = Rewording(SurfaceForms.load(), args.reword, args.reword_seed) if args.reword else None
 
     def chat_rules(name: str):
         return protocol_rules(name, protocols).chat
 
-    pairs, incomplete = collect_files(episode_files(args.sources), template, selection, chat_rules)
+    pairs, incomplete = collect_files(
+        episode_files(args.sources), template, selection, chat_rules, rewording=rewording
+    )
     if not pairs:
         print(
             f"matcha export: no episode of {', '.join(map(str, args.sources))} passes the filters",
@@ -120,7 +149,7 @@ def run_export(args: argparse.Namespace, params: Params | None) -> int:
             **written,
         )
     else:
-        manifest = write_dataset(args.out, splits, **written)
+        manifest = write_dataset(args.out, splits, rewording=rewording, **written)
     counts = ", ".join(f"{name} {summary['episodes']}" for name, summary in manifest["splits"].items())
     print(
         f"matcha export: {counts} episode(s) into {args.out} ({incomplete} incomplete skipped)",

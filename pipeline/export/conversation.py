@@ -3,9 +3,10 @@
 The messages are those `PromptTemplate.chat` renders for the LLM agents: the template's preamble
 as the system message, every agent line (and the explanation) as an assistant message, the other
 turns as user messages written as the recording's protocol writes them, consecutive ones merged.
-The turn texts are exactly as recorded. An agent line the loop rejected (answered by its `system`
-turn) carries `"weight": 0`, as in OpenAI's fine-tuning format: it stays in the conversation, and a
-fine-tune learns the correction that follows it, not the mistake.
+The turn texts are exactly as recorded, unless a `Rewording` re-words the feedback of an
+extended-protocol episode for training (`pipeline.export.wording`). An agent line the loop rejected
+(answered by its `system` turn) carries `"weight": 0`, as in OpenAI's fine-tuning format: it stays
+in the conversation, and a fine-tune learns the correction that follows it, not the mistake.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from pathlib import Path
 from pipeline.agent.prompt import PromptTemplate
 from pipeline.agent.rules import ASSISTANT_SPEAKERS, ChatRules, chat_turns
 from pipeline.agent.transcript import Transcript
+from pipeline.export.wording import Rewording, Surface
 from pipeline.record import topics as s
 from pipeline.record.reader import EpisodeRecord, read_episode
 
@@ -38,6 +40,11 @@ class Conversation:
     seed: int
     success: bool
     messages: tuple[Message, ...]
+    surfaces: tuple[Surface, ...] = ()  # the feedback's surface forms, where it was re-worded
+
+    @property
+    def reworded(self) -> bool:
+        return bool(self.surfaces)
 
     @property
     def assistant_turns(self) -> int:
@@ -55,17 +62,25 @@ def transcript_of(record: EpisodeRecord) -> Transcript:
 
 
 def read_conversation(
-    path: Path, template: PromptTemplate, chat_rules: Callable[[str], ChatRules]
+    path: Path,
+    template: PromptTemplate,
+    chat_rules: Callable[[str], ChatRules],
+    rewording: Rewording | None = None,
 ) -> Conversation:
     """The conversation of one complete episode file (`chat_rules`: a protocol name's conversation
-    rules); an incomplete or foreign file is an error."""
-    return conversation_of(read_episode(path, topics=(s.TOPIC_CHAT,)), template, chat_rules)
+    rules; `rewording`: how its feedback is re-worded, None: as recorded); an incomplete or foreign
+    file is an error."""
+    return conversation_of(read_episode(path, topics=(s.TOPIC_CHAT,)), template, chat_rules, rewording)
 
 
 def conversation_of(
-    record: EpisodeRecord, template: PromptTemplate, chat_rules: Callable[[str], ChatRules]
+    record: EpisodeRecord,
+    template: PromptTemplate,
+    chat_rules: Callable[[str], ChatRules],
+    rewording: Rewording | None = None,
 ) -> Conversation:
-    """The conversation of a read episode file (its chat topic read); incomplete is an error."""
+    """The conversation of a read episode file (its chat topic read), its feedback re-worded by
+    `rewording` where that chooses the episode; incomplete is an error."""
     path = record.path
     episode, outcome = record.episode, record.outcome
     scene = record.metadata.get(s.META_SCENE, {})
@@ -74,6 +89,9 @@ def conversation_of(
     if record.truncated or outcome is None or not outcome.complete:
         raise ValueError(f"{path}: the episode is incomplete (no complete outcome record)")
     protocol = episode.protocol or DEFAULT_PROTOCOL
+    transcript, surfaces = transcript_of(record), ()
+    if rewording is not None:
+        transcript, surfaces = rewording.transcript(protocol, episode.setting, episode.seed, transcript)
     return Conversation(
         episode_id=episode.episode_id,
         setting=episode.setting,
@@ -83,7 +101,8 @@ def conversation_of(
         objects=len(json.loads(scene.get("names", "[]"))),
         seed=episode.seed,
         success=outcome.success,
-        messages=tuple(conversation_messages(template, chat_rules(protocol), transcript_of(record))),
+        messages=tuple(conversation_messages(template, chat_rules(protocol), transcript)),
+        surfaces=surfaces,
     )
 
 

@@ -26,7 +26,9 @@ from tqdm import tqdm
 from pipeline.agent.prompt import PromptTemplate
 from pipeline.agent.rules import ChatRules
 from pipeline.atomic import write_atomically
+from pipeline.digests import file_sha256
 from pipeline.export.conversation import Conversation, read_conversation
+from pipeline.export.wording import Rewording
 from pipeline.printable import printable
 from pipeline.record.index import recording_files
 from pipeline.record.reader import DamagedRecording
@@ -92,13 +94,15 @@ def collect(
     selection: ExportFilter,
     chat_rules: Callable[[str], ChatRules],
     progress: bool = True,
+    rewording: Rewording | None = None,
 ) -> tuple[list[Conversation], int]:
     """The selected conversations of the complete episodes in `files` (`chat_rules`: the conversation
-    rules of a protocol name), and how many were incomplete.
+    rules of a protocol name; `rewording`: how feedback is re-worded, None: as recorded), and how
+    many were incomplete.
 
     A damaged file (a checksum that does not match) is named on stderr and left out.
     """
-    selected, incomplete = collect_files(files, template, selection, chat_rules, progress)
+    selected, incomplete = collect_files(files, template, selection, chat_rules, progress, rewording)
     return [conversation for _, conversation in selected], incomplete
 
 
@@ -108,6 +112,7 @@ def collect_files(
     selection: ExportFilter,
     chat_rules: Callable[[str], ChatRules],
     progress: bool = True,
+    rewording: Rewording | None = None,
 ) -> tuple[list[tuple[Path, Conversation]], int]:
     """`collect`, each conversation with the file it was read from."""
     selected: list[tuple[Path, Conversation]] = []
@@ -116,7 +121,7 @@ def collect_files(
         if not path.is_file():
             raise FileNotFoundError(f"episode file {path} not found")
         try:
-            conversation = read_conversation(path, template, chat_rules)
+            conversation = read_conversation(path, template, chat_rules, rewording)
         except DamagedRecording as error:
             tqdm.write(printable(f"export: skipped {path}: {error.reason}"), file=sys.stderr)
             continue
@@ -154,10 +159,14 @@ def jsonl_bytes(conversations: list[Conversation]) -> bytes:
 
 def parquet_bytes(conversations: list[Conversation]) -> bytes:
     """The parquet twin: identity, outcome and the messages (as the same JSON) of every episode."""
+    columns = [name for name in Conversation.__dataclass_fields__ if name != "surfaces"]
     rows = [
-        {**asdict(c), "messages": json.dumps(list(c.messages), ensure_ascii=False)} for c in conversations
+        {
+            **{name: getattr(c, name) for name in columns},
+            "messages": json.dumps(list(c.messages), ensure_ascii=False),
+        }
+        for c in conversations
     ]
-    columns = [name for name in Conversation.__dataclass_fields__]
     frame = pd.DataFrame(rows, columns=columns).astype(
         {"objects": "int64", "seed": "int64", "success": "bool"}
     )
@@ -186,6 +195,7 @@ class SplitSummary:
     successful: int
     assistant_turns: int
     rejected_turns: int  # assistant turns the loop rejected: `"weight": 0`, no loss
+    reworded: int = 0  # episodes whose feedback was re-worded (`matcha export --reword`)
     settings: dict[str, int] = field(default_factory=dict)
     seed_range: tuple[int, int] | None = None
     objects: dict[str, int] = field(default_factory=dict)  # episodes per object count
@@ -203,6 +213,7 @@ class SplitSummary:
             successful=sum(c.success for c in conversations),
             assistant_turns=sum(c.assistant_turns for c in conversations),
             rejected_turns=sum(c.rejected_turns for c in conversations),
+            reworded=sum(c.reworded for c in conversations),
             settings=settings,
             seed_range=(min(seeds), max(seeds)) if seeds else None,
             objects=dict(sorted(objects.items())),
@@ -218,8 +229,10 @@ def write_dataset(
     val_fraction: float,
     sources: Sequence[str],
     incomplete: int,
+    rewording: Rewording | None = None,
 ) -> dict:
-    """Write the training set into `out_dir` (each file atomically) and return its manifest.
+    """Write the training set into `out_dir` (each file atomically) and return its manifest;
+    `rewording`: how the feedback of the conversations was re-worded (None: it was not).
 
     `out_dir` must be new, empty or an earlier export (it holds `dataset.json`): nothing else is
     overwritten.
@@ -242,11 +255,31 @@ def write_dataset(
         "incomplete_skipped": incomplete,
         "splits": {name: asdict(SplitSummary.of(splits[name])) for name in SPLITS},
     }
+    if rewording is not None:
+        manifest["rewording"] = rewording_summary(rewording, splits["train"])
     files[MANIFEST] = (json.dumps(manifest, indent=2, sort_keys=True) + "\n").encode()
     files[CARD] = dataset_card(manifest, splits).encode()
     for name, data in files.items():
         write_atomically(out_dir / name, data)
     return manifest
+
+
+def rewording_summary(rewording: Rewording, train: list[Conversation]) -> dict:
+    """What the manifest says of the re-wording: its share, seed and surface-forms file, and for
+    every canonical sentence how often the training conversations re-worded it and in how many
+    distinct forms (numbers left as fields)."""
+    said: dict[str, list[str]] = {}
+    for conversation in train:
+        for surface in conversation.surfaces:
+            said.setdefault(surface.key, []).append(surface.form)
+    return {
+        "share": rewording.share,
+        "seed": rewording.seed,
+        "surface_forms": {"file": rewording.forms.source.name, "sha256": file_sha256(rewording.forms.source)},
+        "train_sentences": {
+            key: {"reworded": len(forms), "forms": len(set(forms))} for key, forms in sorted(said.items())
+        },
+    }
 
 
 def previous_manifest(out_dir: Path) -> dict | None:
@@ -283,12 +316,17 @@ def dataset_card(manifest: dict, splits: dict[str, list[Conversation]]) -> str:
     everything = [c for name in SPLITS for c in splits[name]]
     protocols = sorted({c.protocol for c in everything})
     modes = sorted({c.sound_mode for c in everything})
+    as_recorded = (
+        "as recorded, but for the re-worded feedback (below)"
+        if "rewording" in manifest
+        else ("exactly as recorded")
+    )
     lines = [
         "# Matcha episode conversations",
         "",
         'Chat-format conversations (`{"messages": [...]}` a line) of recorded Matcha episodes, as the',
         "LLM agents see them: the instruction and scene, the commands, the feedback and the closing",
-        "explanation. Written by `matcha export`; the turn texts are exactly as recorded. An assistant",
+        f"explanation. Written by `matcha export`; the turn texts are {as_recorded}. An assistant",
         'turn the loop rejected carries `"weight": 0` (no loss; the correction after it is learnt).',
         "",
         f"- Sources: {', '.join(manifest['sources'])}",
@@ -300,8 +338,9 @@ def dataset_card(manifest: dict, splits: dict[str, list[Conversation]]) -> str:
         f"- Incomplete episodes skipped: {manifest['incomplete_skipped']}",
         f"- Data sha256: {manifest['sha256']}",
         "",
-        "| Split | Setting | Objects | Episodes | Seeds | Successful | Assistant turns | Rejected turns |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| Split | Setting | Objects | Episodes | Seeds | Successful | Assistant turns | Rejected turns |"
+        " Re-worded |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for name in SPLITS:
         for setting, objects in sorted({(c.setting, c.objects) for c in splits[name]}):
@@ -311,6 +350,29 @@ def dataset_card(manifest: dict, splits: dict[str, list[Conversation]]) -> str:
             rate = summary.successful / summary.episodes
             lines.append(
                 f"| {name} | `{setting}` | {objects} | {summary.episodes} | {low}-{high} | "
-                f"{summary.successful} ({rate:.1%}) | {summary.assistant_turns} | {summary.rejected_turns} |"
+                f"{summary.successful} ({rate:.1%}) | {summary.assistant_turns} | {summary.rejected_turns} | "
+                f"{summary.reworded} |"
             )
+    if "rewording" in manifest:
+        lines += rewording_card(manifest["rewording"])
     return "\n".join(lines) + "\n"
+
+
+def rewording_card(rewording: dict) -> list[str]:
+    """The card's section on the re-worded feedback: per canonical sentence, its forms in training."""
+    sentences = rewording["train_sentences"]
+    lines = [
+        "",
+        "## Re-worded feedback",
+        "",
+        f"{rewording['share']:.0%} of the extended-protocol episodes (drawn per episode from seed"
+        f" {rewording['seed']}) have every feedback sentence re-worded from"
+        f" `{rewording['surface_forms']['file']}` (sha256 {rewording['surface_forms']['sha256'][:12]});"
+        " the others, and every paper-protocol episode, keep the recorded wording. In the training split:",
+        "",
+        "| Canonical sentence | Times re-worded | Distinct forms |",
+        "| --- | --- | --- |",
+    ]
+    for key, counts in sentences.items():
+        lines.append(f"| {key} | {counts['reworded']} | {counts['forms']} |")
+    return lines

@@ -36,6 +36,22 @@ _COULD_BE = re.compile(r"could be (?P<material>\w+) with")
 _SOUNDS = re.compile(r"sounds (?P<words>.+?)\.?$")
 
 
+def failure_sentence(skill: Skill, failure: FailureKind | None) -> str:
+    """What the agent hears when `skill`'s motion failed (`failure`: why, as the world knows it)."""
+    if failure is FailureKind.UNREACHABLE:
+        return "The robot cannot reach it."
+    if skill is Skill.PICK_UP:
+        return "The grasp failed."
+    if failure is FailureKind.SLIPPED:
+        return "It slipped out of the grasp."
+    return f"The robot failed to {skill.replace('_', ' ')} it."
+
+
+def pick_sentence(in_container: bool) -> str:
+    """What the agent hears after a pick_up whose motion went through."""
+    return "It is in the container." if in_container else "It is not in the container."
+
+
 class MeasuredSentences:
     """`SentenceRules` of the extended protocol (module docstring)."""
 
@@ -91,18 +107,12 @@ class MeasuredSentences:
         return weight_sentence(readings.mass_g, context.weight_mode, calibration.weight_bands, rng)
 
     def failure(self, result: SkillResult) -> str:
-        if result.failure_kind is FailureKind.UNREACHABLE:
-            return "The robot cannot reach it."
-        if result.skill is Skill.PICK_UP:
-            return "The grasp failed."
-        if result.failure_kind is FailureKind.SLIPPED:
-            return "It slipped out of the grasp."
-        return f"The robot failed to {result.skill.replace('_', ' ')} it."
+        return failure_sentence(result.skill, result.failure_kind)
 
     def pick(self, result: SkillResult) -> str:
         if not result.motion_ok:
             return self.failure(result)
-        return "It is in the container." if result.in_container else "It is not in the container."
+        return pick_sentence(bool(result.in_container))
 
     def exact_tables(self) -> dict[str, dict[str, SentenceTable]]:
         return {}

@@ -11,10 +11,10 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import replace
 
-from pipeline.params import ProtocolsParams
+from pipeline.params import ParamsError, ProtocolsParams
 from pipeline.perception.measured import MeasuredSentences
 from pipeline.protocols.base import ProtocolRules
-from pipeline.protocols.extended import ExtendedChat
+from pipeline.protocols.extended import ExtendedChat, extended_sentences
 from pipeline.protocols.paper import PaperChat, PaperSentences
 from pipeline.protocols.paraphrased import ParaphrasedSentences, Paraphrases
 from pipeline.types import PaperSoundWords, Protocol
@@ -62,6 +62,7 @@ def extended_protocol(params: ProtocolsParams) -> ProtocolRules:
 
 def paraphrased_protocol(params: ProtocolsParams) -> ProtocolRules:
     extended = extended_protocol(params)
+    wording = Paraphrases.load(params.paraphrased.table)
     return replace(
         extended,
         name=Protocol.PARAPHRASED,
@@ -69,12 +70,24 @@ def paraphrased_protocol(params: ProtocolsParams) -> ProtocolRules:
         summary=(
             "Held-out wording: the extended protocol with paraphrased sentences the fine-tuned agent never"
             " saw. Its rules, prompt, readings and seeds are the extended protocol's (`protocols.extended`);"
-            " every feedback sentence is replaced by its paraphrase from"
-            " `pipeline/protocols/paraphrases.tsv`. Planners do not run under it. No target: the figure is"
-            " reported."
+            " every feedback sentence is replaced by its paraphrase from the table of"
+            " `protocols.paraphrased.table` (by default `pipeline/protocols/paraphrases.tsv`). Planners do"
+            " not run under it. No target: the figure is reported."
         ),
-        sentences=ParaphrasedSentences(extended.sentences, Paraphrases.load()),
+        sentences=ParaphrasedSentences(extended.sentences, wording),
+        wording_table=wording.source,
+        wording_table_sha256=wording.sha256,
     )
+
+
+def check_protocols(params: ProtocolsParams, source: str) -> None:
+    """Refuse, before anything runs, a paraphrase table (`protocols.paraphrased.table`) that cannot
+    reword every sentence the extended protocol says: a ParamsError naming `source` (the parameter
+    file), the key, the table and the line or sentence at fault."""
+    try:
+        Paraphrases.load(params.paraphrased.table).check_covers(extended_sentences())
+    except (OSError, ValueError) as error:
+        raise ParamsError(f"{source}: protocols.paraphrased.table: {error}") from None
 
 
 PROTOCOLS: dict[Protocol, Callable[[ProtocolsParams], ProtocolRules]] = {

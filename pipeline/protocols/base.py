@@ -20,7 +20,8 @@ class ProtocolRules:
     """A protocol: its conversation (`chat`), its sentence model (`sentences`) and its prompt.
 
     `weight_mode` and `sound_words` say what the weigh and knock sentences are, as recordings
-    record it (`extended`: the weight mode of params.yaml; `paper`: Table 1 phrases, `table1`).
+    record it (`extended`: the weight mode of params.yaml; `paper`: Table 1 phrases, `table1`);
+    `wording_table` the paraphrase table of the held-out wording.
     """
 
     name: Protocol
@@ -31,6 +32,8 @@ class ProtocolRules:
     prompt_name: str
     weight_mode: str
     sound_words: str | None = None
+    wording_table: Path | None = None  # `paraphrased`: the table its sentences are reworded by ...
+    wording_table_sha256: str = ""  # ... and that file's sha256, as its recordings record them
 
     @cached_property
     def prompt(self) -> PromptTemplate:

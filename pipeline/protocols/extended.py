@@ -9,13 +9,25 @@ ends with the human asking for a one-sentence explanation.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from itertools import product
 
 from pipeline.agent.commands import StrictCommands
 from pipeline.agent.observers import speaker_line
+from pipeline.agent.planners.outcomes import vocabulary_sentences
 from pipeline.agent.rules import ChatLimits, Decoding
 from pipeline.agent.transcript import SPEAKER_PREFIX, Transcript
 from pipeline.params import ExtendedProtocolParams
-from pipeline.types import Protocol, Turn
+from pipeline.perception.measured import failure_sentence, pick_sentence
+from pipeline.types import EXPLORING_SKILLS, FailureKind, Protocol, Skill, Turn
+
+# (skill, description mode) of every sentence form the extended protocol's sentence model writes
+SENTENCE_FORMS = (
+    ("knock_on", "distinct"),
+    ("knock_on", "indistinct"),
+    ("touch", None),
+    ("weigh", "adjective"),
+    ("weigh", "numeric"),
+)
 
 
 class ExtendedChat:
@@ -52,3 +64,14 @@ class ExtendedChat:
     def completion_prompt(self, template_text: str, transcript: Transcript) -> str:
         lines = [self.turn_line(turn) for turn in transcript.turns]
         return template_text.rstrip() + "\n\n" + "\n".join([*lines, SPEAKER_PREFIX["ai"]])
+
+
+def extended_sentences() -> list[str]:
+    """Every sentence the extended protocol can say, in a fixed order: each skill's sentence forms in
+    every mode (numbers as the planners enumerate them: every gram, one pair of percentages), then
+    what it answers every kind of failure and pick."""
+    said = [sentence for skill, mode in SENTENCE_FORMS for sentence in vocabulary_sentences(skill, mode)]
+    skills = [*EXPLORING_SKILLS, Skill.PICK_UP]
+    said += [failure_sentence(skill, kind) for skill, kind in product(skills, FailureKind)]
+    said += [pick_sentence(inside) for inside in (True, False)]
+    return list(dict.fromkeys(said))

@@ -1,8 +1,9 @@
 """The `paraphrased` protocol's sentence model: held-out wording the fine-tuned agent never saw.
 
 The extended protocol's sentence model decides everything (clips, readings, draws); each sentence
-it says is then replaced by its paraphrase from `paraphrases.tsv`, a table written once by hand and
-never used for training. A row's original is a sentence, or a pattern whose `{field}`s stand for
+it says is then replaced by its paraphrase from the table of `protocols.paraphrased.table` (by
+default the shipped `paraphrases.tsv`, written once by hand and never used for training; a user
+brings another). A row's original is a sentence, or a pattern whose `{field}`s stand for
 one word or number each (`It weighs {grams}g.`) and reappear in the paraphrase. A sentence the
 table lacks is an error naming it and the table, never passed through in the original wording.
 
@@ -14,11 +15,13 @@ from __future__ import annotations
 
 import csv
 import re
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from pipeline.digests import file_sha256
 from pipeline.perception.calibration import Calibration
 from pipeline.perception.sentences import CountedTable, DescriptionContext, SentenceRules, SentenceTable
 from pipeline.perception.sound import ImpactClip, ImpactSounds
@@ -26,6 +29,7 @@ from pipeline.types import KnockReadings, SceneObject, SkillResult, TouchReading
 from training.prediction import SoundPrediction
 
 PARAPHRASES = Path(__file__).with_name("paraphrases.tsv")
+COLUMNS = ["original", "paraphrase"]
 _FIELD = re.compile(r"\{(\w+)\}")
 NO_PLANNERS = (
     "planners read sentences in the extended protocol's wording; protocol 'paraphrased' rewords them"
@@ -41,45 +45,104 @@ def _pattern(original: str) -> re.Pattern[str]:
     )
 
 
-class Paraphrases:
-    """The paraphrase table: original sentence (or pattern) → paraphrase."""
+@dataclass(frozen=True)
+class Row:
+    """One row of a paraphrase table: its line in the file, the original and its paraphrase."""
 
-    def __init__(self, rows: Sequence[tuple[str, str]], source: Path) -> None:
+    line: int
+    original: str
+    paraphrase: str
+
+    @property
+    def fields(self) -> list[str]:
+        return sorted(_FIELD.findall(self.original))
+
+
+class Paraphrases:
+    """The paraphrase table: original sentence (or pattern) → paraphrase. A row whose paraphrase does
+    not carry its original's fields, or a second row of the same original, is a ValueError naming the
+    table and the line."""
+
+    def __init__(self, rows: Sequence[Row], source: Path) -> None:
         self.rows = tuple(rows)
         self.source = Path(source)
-        originals = [original for original, _ in self.rows]
-        repeated = sorted({o for o in originals if originals.count(o) > 1})
-        if repeated:
-            raise ValueError(f"{self.source}: more than one paraphrase of {', '.join(map(repr, repeated))}")
-        self.exact: dict[str, str] = {}
-        self.patterns: list[tuple[re.Pattern[str], str]] = []
-        for original, paraphrase in self.rows:
-            fields = sorted(_FIELD.findall(original))
-            if fields != sorted(_FIELD.findall(paraphrase)):
-                raise ValueError(f"{self.source}: {paraphrase!r} must carry the fields of {original!r}")
-            if fields:
-                self.patterns.append((_pattern(original), paraphrase))
+        self.exact: dict[str, Row] = {}
+        self.patterns: list[tuple[re.Pattern[str], Row]] = []
+        first_line: dict[str, int] = {}
+        for row in self.rows:
+            where = f"{self.source} line {row.line}"
+            if row.original in first_line:
+                raise ValueError(
+                    f"{where}: more than one paraphrase of {row.original!r} (line {first_line[row.original]})"
+                )
+            first_line[row.original] = row.line
+            if row.fields != sorted(_FIELD.findall(row.paraphrase)):
+                raise ValueError(f"{where}: {row.paraphrase!r} must carry the fields of {row.original!r}")
+            if row.fields:
+                self.patterns.append((_pattern(row.original), row))
             else:
-                self.exact[original] = paraphrase
+                self.exact[row.original] = row
 
     @classmethod
     def load(cls, path: Path = PARAPHRASES) -> Paraphrases:
-        """The table of a tab-separated file with the columns `original` and `paraphrase`."""
-        with Path(path).open(encoding="utf-8", newline="") as file:
-            reader = csv.DictReader(file, delimiter="\t", quoting=csv.QUOTE_NONE)
-            if reader.fieldnames != ["original", "paraphrase"]:
-                raise ValueError(f"{path}: the columns must be original, paraphrase; got {reader.fieldnames}")
-            return cls([(row["original"], row["paraphrase"]) for row in reader], Path(path))
+        """The table of a tab-separated file with the columns `original` and `paraphrase`; a line
+        with another number of fields, or an empty one, is a ValueError naming the file and line."""
+        path = Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"paraphrase table {path} not found")
+        with path.open(encoding="utf-8", newline="") as file:
+            reader = csv.reader(file, delimiter="\t", quoting=csv.QUOTE_NONE)
+            header = next(reader, None)
+            if header != COLUMNS:
+                raise ValueError(f"{path}: the columns must be original, paraphrase; got {header}")
+            rows = []
+            for fields in reader:
+                where = f"{path} line {reader.line_num}"
+                if len(fields) != len(COLUMNS):
+                    raise ValueError(f"{where}: {len(fields)} tab-separated fields, not 2: {fields!r}")
+                if not all(text.strip() for text in fields):
+                    raise ValueError(f"{where}: an empty original or paraphrase: {fields!r}")
+                rows.append(Row(reader.line_num, *fields))
+        return cls(rows, path)
+
+    @property
+    def sha256(self) -> str:
+        """The sha256 of the table's file."""
+        return file_sha256(self.source)
+
+    def _match(self, sentence: str) -> tuple[Row, dict[str, str] | None]:
+        """The row of `sentence` and, for a pattern, the words its fields stand for."""
+        if sentence in self.exact:
+            return self.exact[sentence], None
+        for pattern, row in self.patterns:
+            match = pattern.fullmatch(sentence)
+            if match:
+                return row, match.groupdict()
+        raise ValueError(f"no paraphrase of {sentence!r} in {self.source}: add a row for it")
+
+    def row_of(self, sentence: str) -> Row:
+        """The row that paraphrases `sentence`; none is a ValueError naming the sentence and the table."""
+        return self._match(sentence)[0]
 
     def paraphrase(self, sentence: str) -> str:
         """The paraphrase of `sentence`; a sentence without one is a ValueError naming the table."""
-        if sentence in self.exact:
-            return self.exact[sentence]
-        for pattern, paraphrase in self.patterns:
-            match = pattern.fullmatch(sentence)
-            if match:
-                return paraphrase.format(**match.groupdict())
-        raise ValueError(f"no paraphrase of {sentence!r} in {self.source}: add a row for it")
+        row, fields = self._match(sentence)
+        return row.paraphrase if fields is None else row.paraphrase.format(**fields)
+
+    def check_covers(self, sentences: Iterable[str]) -> None:
+        """A ValueError naming the table and the first of `sentences` it has no row for."""
+        for sentence in sentences:
+            try:
+                self.row_of(sentence)
+            except ValueError:
+                raise ValueError(
+                    f"{self.source}: no row paraphrases {sentence!r}, a sentence the extended protocol says"
+                ) from None
+
+    def rows_said(self, texts: Iterable[str]) -> set[int]:
+        """The lines of the rows whose paraphrase is one of `texts` (what a table's episodes said)."""
+        reworded = [(_pattern(row.paraphrase), row.line) for row in self.rows]
+        return {line for text in texts for pattern, line in reworded if pattern.fullmatch(text)}
 
 
 class ParaphrasedSentences:

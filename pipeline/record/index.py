@@ -32,12 +32,15 @@ EPISODE_COLUMNS = [
     "weight_mode",
     "sound_words",
     "clip_pool",
+    "wording_table",
+    "wording_table_sha256",
     "prompt_hash",
     "seed",
     "instruction",
     "target",
     "target_material",
     "materials",
+    "feedback_said",
     "success",
     "picked",
     "picked_material",
@@ -139,12 +142,15 @@ def episode_row(record: EpisodeRecord) -> tuple[dict[str, Any], list[dict[str, A
         "weight_mode": episode.weight_mode,
         "sound_words": episode.sound_words or "",
         "clip_pool": episode.clip_pool,
+        "wording_table": episode.wording_table,
+        "wording_table_sha256": episode.wording_table_sha256,
         "prompt_hash": episode.prompt_hash,
         "seed": episode.seed if episode.seed >= 0 else int(scene.get("seed", -1)),
         "instruction": episode.instruction or scene.get("instruction", ""),
         "target": scene.get("target", outcome.target if outcome else ""),
         "target_material": scene.get("target_material", ""),
         "materials": list(materials),
+        "feedback_said": sorted({turn.text for turn in turns if turn.speaker == "feedback"}),
         "picked": picked,
         "picked_material": material_of.get(picked) if picked else None,
         **{f"actions_{skill}": int(actions.get(skill, 0)) for skill in SKILLS},
@@ -252,7 +258,8 @@ def _episodes_frame(rows: list[dict[str, Any]]) -> pd.DataFrame:
     types.update({column: "float64" for column in ["sim_duration_s", "wall_duration_s", "llm_latency_s"]})
     types.update({"success": "bool", "complete": "bool"})
     frame = frame.astype(types)
-    frame["materials"] = frame["materials"].map(list)
+    for column in ("materials", "feedback_said"):
+        frame[column] = frame[column].map(list)
     for column in OPTIONAL_TEXT_COLUMNS:
         frame[column] = frame[column].astype(object).where(frame[column].notna(), None)
     return frame
