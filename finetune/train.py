@@ -184,7 +184,7 @@ def run_finetune(
         "val_loss": after["loss"] if after else None,
         "val_token_accuracy": after["token_accuracy"] if after else None,
         "trainable_parameters": sum(p.numel() for p in model.parameters() if p.requires_grad),
-        "surface_forms_per_sentence": surface_forms(manifest),
+        "surface_forms": surface_forms(manifest),
     }
     write_loss_plot(curve, plots_dir)
     write_atomically(metrics_path, json.dumps(metrics, indent=2) + "\n")

@@ -76,6 +76,7 @@ def test_the_loss_falls_and_everything_is_written(trained: tuple[Path, dict]) ->
     assert adapter["target_modules"] == sorted(adapter["target_modules"])  # not a set's hash order
     written = json.loads((folder / "finetune.json").read_text())
     assert written["steps"] == 24 and not any("seconds" in key or "per_s" in key for key in written)
+    assert written["surface_forms"] is None and trained_on["reworded_episodes"] == 0  # exported as recorded
     assert (folder / "plots" / "finetune_loss.png").stat().st_size > 0
     assert (folder / "plots" / "finetune_loss.csv").read_text().startswith("step,epoch,train_loss")
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import re
 import zlib
-from collections.abc import Iterator, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from itertools import product
 from pathlib import Path
@@ -136,31 +136,28 @@ class SurfaceForms:
                 options[name] = [(filler, filler) for filler in self.fillers[name]]
         return options
 
-    def _surfaces(self, sentence: str) -> Iterator[tuple[str, list[list[tuple[str, str]]], str]]:
+    def _frames(self, sentence: str) -> list[tuple[str, dict[str, list[tuple[str, str]]]]]:
+        """Every frame of `sentence`'s entry with the (text, form) options of its placeholders."""
         entry, values = self._match(sentence)
-        for frame in entry.frames:
-            options = self._options(frame, values)
-            yield frame, list(options.values()), " ".join(options)
+        return [(frame, self._options(frame, values)) for frame in entry.frames]
 
     def forms(self, sentence: str) -> list[str]:
         """Every surface form of `sentence` (for the checks: the forms `draw` chooses among)."""
         texts = []
-        for frame, options, names in self._surfaces(sentence):
-            for choice in product(*options):
-                filled = dict(zip(names.split(), (text for text, _ in choice), strict=True))
+        for frame, options in self._frames(sentence):
+            for choice in product(*options.values()):
+                filled = {name: text for name, (text, _) in zip(options, choice, strict=True)}
                 texts.append(_capitalised(frame.format(**filled)))
         return list(dict.fromkeys(texts))
 
     def draw(self, sentence: str, rng: np.random.Generator) -> Surface:
         """One surface form of `sentence`: a frame, then each of its choices, uniformly."""
-        surfaces = list(self._surfaces(sentence))
-        frame, options, names = surfaces[int(rng.integers(len(surfaces)))]
-        chosen = [option[int(rng.integers(len(option)))] for option in options]
-        texts = dict(zip(names.split(), (text for text, _ in chosen), strict=True))
-        forms = dict(zip(names.split(), (form for _, form in chosen), strict=True))
-        return Surface(
-            self.key(sentence), _capitalised(frame.format(**forms)), _capitalised(frame.format(**texts))
-        )
+        frames = self._frames(sentence)
+        frame, options = frames[int(rng.integers(len(frames)))]
+        chosen = {name: option[int(rng.integers(len(option)))] for name, option in options.items()}
+        text = frame.format(**{name: text for name, (text, _) in chosen.items()})
+        form = frame.format(**{name: form for name, (_, form) in chosen.items()})
+        return Surface(self.key(sentence), _capitalised(form), _capitalised(text))
 
 
 @dataclass(frozen=True)
