@@ -79,6 +79,7 @@ def run_evaluate(args: argparse.Namespace, params: Params | None) -> int:
     from eval.report import Baselines, bits_rows, render_report, write_metrics
     from eval.scores import failure_confusion, score_settings
     from eval.source import load_episodes, read_sound_accuracy
+    from eval.wording import wording_uses
     from pipeline.atomic import write_atomically
     from pipeline.perception.calibration import Calibration
     from pipeline.printable import printable
@@ -107,6 +108,7 @@ def run_evaluate(args: argparse.Namespace, params: Params | None) -> int:
         str(args.source),
         bits,
         fine_tuned_description(folder),
+        wording_uses(episodes),
         duplicates=len(duplicates),
     )
     write_atomically(args.report, report)

@@ -26,6 +26,7 @@ from eval.paper import (
 )
 from eval.scores import SettingScore
 from eval.stats import CHANCE_SUCCESS, SoundAccuracy
+from eval.wording import WordingUse
 from pipeline.agent.prompt import PromptTemplate
 from pipeline.atomic import write_atomically
 from pipeline.params import ProtocolsParams
@@ -334,10 +335,12 @@ def render_report(
     source: str,
     bits: list[BitsRow],
     fine_tuned: str | None = None,
+    wording: list[WordingUse] | None = None,
     duplicates: int = 0,
 ) -> str:
-    """The whole markdown report; `fine_tuned` says how the `finetuned` agent was trained,
-    `duplicates` how many recordings repeated an episode id and were left out."""
+    """The whole markdown report; `fine_tuned` says how the `finetuned` agent was trained, `wording`
+    which paraphrase tables the held-out-wording episodes were reworded by, `duplicates` how many
+    recordings repeated an episode id and were left out."""
     incomplete = sum(s.incomplete for s in scores)
     modes = _sound_modes(scores)
     parts = [
@@ -355,6 +358,8 @@ def render_report(
         rules = protocol_rules(protocol, ProtocolsParams())
         parts += [f"## {rules.title}", "", rules.summary, ""]
         parts += [*protocol_table(protocol, scores, baselines, modes, fine_tuned), ""]
+        if protocol == Protocol.PARAPHRASED:
+            parts += [use.sentence() for use in wording or []] + ([""] if wording else [])
         if protocol == Protocol.PAPER:
             parts += [
                 "The paper prints rates, not counts: the counts of its rows are inferred (every k/n with"
