@@ -1,17 +1,20 @@
 """How often a second knock on an object changes what the agent is told, under each protocol.
 
-    python -m benchmarks.reknock                      # the scenes of the evaluation episodes
+    python -m benchmarks.reknock                      # the 64 train clips (out-of-fold models)
+    python -m benchmarks.reknock --pool evaluation    # the release's test clips (final model)
     python -m benchmarks.reknock --scenes 20 --first-seed 5000
 
 Every object of each scene is knocked twice in the MuJoCo world, as an agent repeating a knock
-would, and both knocks are described as an evaluation episode of that seed describes them: the
-final sound model and the evaluation clips (`models/sound.pt`, the dataset of a `dvc repro`), each
+would, and both knocks are described as an episode of that seed describes them, with each
 protocol's sentence model (`paper`: the object's one clip, a new crop of it each knock; `extended`:
-a new recording each knock). Prints, per protocol and sound mode, the share of second knocks whose
-classifier output (its probabilities), sentence, and heard material (the material the sentence
-names, or whose adjectives it uses) differ from the first knock's: the figure `bayes` rests on when
-it counts a repeated knock as no new evidence (docs/protocols.md). Knocks that failed to reach
-the object are left out.
+a new recording each knock). By default the knocks play the held-out pool (the train clips, each
+through the out-of-fold model that never trained on it, as calibration and demonstrations hear
+them): the figure `bayes` rests on when it counts a repeated knock as no new evidence
+(docs/protocols.md rule 22). `--pool evaluation` plays the test clips through the final model, as
+evaluation episodes do: a measurement only, nothing may be chosen on it. Prints, per protocol and
+sound mode, the share of second knocks whose classifier output (its probabilities), sentence, and
+heard material (the material the sentence names, or whose adjectives it uses) differ from the
+first knock's. Knocks that failed to reach the object are left out.
 Reads the checkout's models; writes nothing.
 """
 
@@ -117,14 +120,25 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--first-seed", type=int, help="seed of the first scene (default: generate.first_seed)"
     )
+    parser.add_argument(
+        "--pool",
+        type=ClipPool,
+        choices=list(ClipPool),
+        default=ClipPool.HELD_OUT,
+        help="clips knocked: held_out (the 64 train clips through the out-of-fold models, what a "
+        "design may rest on) or evaluation (the test clips through the final model: a measurement only)",
+    )
     args = parser.parse_args(argv)
     params = load_params(args.root / "params.yaml")
     first_seed = params.generate.first_seed if args.first_seed is None else args.first_seed
     scenes = params.generate.episodes if args.scenes is None else args.scenes
     knocked = knock_twice(args.root, range(first_seed, first_seed + scenes))
-    models = PerceptionModels.load(args.root, ClipPool.EVALUATION)
+    models = PerceptionModels.load(args.root, args.pool)
     last_seed = first_seed + scenes - 1
-    print(f"{len(knocked)} objects knocked twice in {scenes} scenes (seeds {first_seed}-{last_seed})")
+    print(
+        f"{len(knocked)} objects knocked twice in {scenes} scenes (seeds {first_seed}-{last_seed}), "
+        f"{args.pool} clips"
+    )
     for protocol in PROTOCOLS:
         rules = protocol_rules(protocol, params.protocols)
         for mode in SoundMode:

@@ -3,7 +3,7 @@ models over the same clips, then fit the final model on the train split (+ its a
 monitored on val.
 
 The stage never reads a test clip: everything it chooses or reports comes from the train and val
-clips, and the test split is scored by the stage `test-sound` alone (`training.final_test`)."""
+clips, and the test split is scored by the stage `test-sound` alone (`training.final_evaluation`)."""
 
 from __future__ import annotations
 

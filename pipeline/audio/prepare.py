@@ -259,7 +259,8 @@ def prepare_dataset(
     with folder_written_atomically(out_dir / CLIPS_FOLDER) as partial:
         rows = decode_sources(clips, audio, rejects, partial, min_clip_seconds)
         if not rows:
-            raise ValueError(f"no usable clips under {sources.source}")
+            folders = " or ".join(str(folder) for _, folder in sources.named())
+            raise ValueError(f"no usable clips under {folders}")
         check_unique_ids(rows)
         check_no_shared_recording(rows)
         merge_duplicate_groups(rows)

@@ -6,13 +6,13 @@ feedback sentence updates the posterior with P(sentence | material) of the episo
 calibration's counts in `models/perception.json`, or the protocol's own rules). A repeated action
 counts as new evidence only where the protocol's sentence model says so. Under `paper` touch and
 weight phrases are fixed per object, and a repeated knock classifies another crop of the object's
-one clip: with our classifier (which re-centres on the impact) a second knock on the release's
-test clips changed no heard material in 150 objects (it moved a plastic object's two-class
-percentages in 20, by at most 5.95 points: `benchmarks/reknock.py`, docs/protocols.md rule 22),
-so it is no new evidence about the material. The next command is the skill and object with
-the highest expected information gain about which object is the target (ties go to the first
-object in the scene's list); the planner picks up the most probable target once it is confident
-enough, when nothing more can be learnt, or when its action budget is spent.
+one clip: with our classifier (which re-centres on the impact) a second knock on the train clips
+(through the out-of-fold models) changed the heard material of 1 object in 150 and the sentence of
+3 (`benchmarks/reknock.py`, docs/protocols.md rule 22), so it is no new evidence. The next
+command is the skill and object with the highest expected information gain about which object is
+the target (ties go to the first object in the scene's list); the planner picks up the most
+probable target once it is confident enough, when nothing more can be learnt, or when its action
+budget is spent.
 """
 
 from __future__ import annotations
