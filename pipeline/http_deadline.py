@@ -155,6 +155,16 @@ class DeadlineClient:
             network_backend=_DeadlineBackend(self._deadline), proxy=environment_proxy(base_url)
         )
 
+    def close(self) -> None:
+        """Close the connections to the server."""
+        self._pool.close()
+
+    def __enter__(self) -> DeadlineClient:
+        return self
+
+    def __exit__(self, *_: object) -> None:
+        self.close()
+
     def post_json(self, url: str, body: Any, seconds: float, max_bytes: int) -> BoundedResponse:
         """The server's whole response to the JSON `body`, within `seconds` (see `request`)."""
         headers = {"Content-Type": "application/json"}

@@ -141,10 +141,13 @@ def download(release: Release, clips: list[ReleaseClip], folder: Path, fetch: Fe
         retry_if_failed=fetch.retries,
         allow_updates=False,  # a clip with other bytes is never overwritten (is_cached reports it)
     )
-    client = DeadlineClient(fetch.base_url, {})
     total = sum(clip.size for clip in clips)
     label = f"fetching {len(clips)} clip(s) of {release.repository}@{release.commit[:7]}"
-    with quiet(pooch.get_logger()), tqdm(total=total, desc=label, unit="B", unit_scale=True) as progress:
+    with (
+        DeadlineClient(fetch.base_url, {}) as client,
+        quiet(pooch.get_logger()),
+        tqdm(total=total, desc=label, unit="B", unit_scale=True) as progress,
+    ):
         for clip in clips:
             try:
                 cache.fetch(clip.path, downloader=ClipDownloader(client, clip, fetch.timeout_s))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import functools
 import sys
 from pathlib import Path
 
@@ -118,6 +119,7 @@ def run_export(args: argparse.Namespace, params: Params | None) -> int:
     protocols = params.protocols if params is not None else ProtocolsParams()
     rewording = Rewording(SurfaceForms.load(), args.reword, args.reword_seed) if args.reword else None
 
+    @functools.cache  # one protocol's rules (its paraphrase table read once), not one per file
     def chat_rules(name: str):
         return protocol_rules(name, protocols).chat
 

@@ -14,6 +14,8 @@ this model offers them nothing: `bayes` and `sound_rule` under `paraphrased` are
 from __future__ import annotations
 
 import csv
+import hashlib
+import io
 import re
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
@@ -63,9 +65,10 @@ class Paraphrases:
     not carry its original's fields, or a second row of the same original, is a ValueError naming the
     table and the line."""
 
-    def __init__(self, rows: Sequence[Row], source: Path) -> None:
+    def __init__(self, rows: Sequence[Row], source: Path, sha256: str | None = None) -> None:
         self.rows = tuple(rows)
         self.source = Path(source)
+        self.sha256 = sha256 or file_sha256(self.source)  # of the bytes the rows were read from
         self.exact: dict[str, Row] = {}
         self.patterns: list[tuple[re.Pattern[str], Row]] = []
         first_line: dict[str, int] = {}
@@ -90,7 +93,8 @@ class Paraphrases:
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(f"paraphrase table {path} not found")
-        with path.open(encoding="utf-8", newline="") as file:
+        data = path.read_bytes()
+        with io.StringIO(data.decode("utf-8"), newline="") as file:
             reader = csv.reader(file, delimiter="\t", quoting=csv.QUOTE_NONE)
             header = next(reader, None)
             if header != COLUMNS:
@@ -103,12 +107,7 @@ class Paraphrases:
                 if not all(text.strip() for text in fields):
                     raise ValueError(f"{where}: an empty original or paraphrase: {fields!r}")
                 rows.append(Row(reader.line_num, *fields))
-        return cls(rows, path)
-
-    @property
-    def sha256(self) -> str:
-        """The sha256 of the table's file."""
-        return file_sha256(self.source)
+        return cls(rows, path, hashlib.sha256(data).hexdigest())
 
     def _match(self, sentence: str) -> tuple[Row, dict[str, str] | None]:
         """The row of `sentence` and, for a pattern, the words its fields stand for."""
