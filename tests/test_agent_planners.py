@@ -9,6 +9,7 @@ from pipeline.agent.base import EpisodeContext
 from pipeline.agent.grammar import parse_command
 from pipeline.agent.loop import ActionReport, ChatResult, ChatSession, run_chat
 from pipeline.agent.planners.bayes import COUNT_WORDS, BayesPlanner
+from pipeline.agent.planners.gist import evidence_gist
 from pipeline.agent.planners.outcomes import outcome_table, vocabulary_sentences
 from pipeline.agent.planners.random_planner import RandomPlanner
 from pipeline.agent.planners.slips import slipped_names
@@ -22,7 +23,7 @@ from pipeline.perception.vocabulary import (
 )
 from pipeline.protocols.extended import ExtendedChat
 from pipeline.protocols.paper import PaperSentences, percent, ranked_classes
-from pipeline.types import SoundMode
+from pipeline.types import Protocol, SoundMode
 from training.prediction import SoundPrediction
 
 MATERIALS = ["metal", "glass", "ceramic", "plastic", "fibre"]
@@ -83,7 +84,13 @@ class SimulatedTable:
         return ActionReport("It feels hard.")
 
 
-def play(planner: object, seed: int, objects: int = 3, names: tuple[str, ...] = COLOURS) -> ChatResult:
+def play(
+    planner: object,
+    seed: int,
+    objects: int = 3,
+    names: tuple[str, ...] = COLOURS,
+    protocol: Protocol = Protocol.EXTENDED,
+) -> ChatResult:
     rng = np.random.default_rng(seed)
     target = MATERIALS[seed % 5]
     others = [m for m in MATERIALS if m != target]
@@ -92,7 +99,7 @@ def play(planner: object, seed: int, objects: int = 3, names: tuple[str, ...] = 
     materials.insert(position, target)
     env = SimulatedTable(materials, rng, names)
     names = tuple(env.materials)
-    planner.start(EpisodeContext(seed=seed, sound_mode="distinct"))
+    planner.start(EpisodeContext(seed=seed, sound_mode="distinct", protocol=protocol))
     session = ChatSession(
         ExtendedChat(ExtendedProtocolParams()),
         env,
@@ -217,9 +224,9 @@ def test_bayes_and_sound_rule_handle_two_and_four_objects(objects: int) -> None:
 @pytest.mark.parametrize("objects", [2, 3, 4])
 def test_bayes_breaks_ties_in_scene_order_and_says_what_it_concluded(objects: int) -> None:
     """Equally informative knocks go to the first object not yet heard; before each command the
-    planner names the material it looks for (first line), then the most probable material of the
-    object it observed last and whether that is the target, and counts the objects that may still
-    be the target, in a few tokens."""
+    planner names the material it looks for (first line), then restates the gist of the last
+    sentence, the most probable material of the object it observed last and whether that is the
+    target, and counts the objects that may still be the target, in a few tokens."""
     for seed in range(30):
         result = play(BayesPlanner(TableLikelihood()), seed, objects)
         target = result.transcript.target_material
@@ -228,7 +235,9 @@ def test_bayes_breaks_ties_in_scene_order_and_says_what_it_concluded(objects: in
         assert lines[0].startswith(f"{target}? {COUNT_WORDS[objects]} > robot.")
         assert commands[0].object_name == COLOURS[0]
         for line, before in zip(lines[1:], result.transcript.observations, strict=False):
-            material, verdict, count = line.split(" > ", 1)[0].split(" ")
+            gist, conclusion = line.split(" > ", 1)[0].split(": ")
+            assert gist == evidence_gist(before.feedback) != ""
+            material, verdict, count = conclusion.split(" ")
             assert material in MATERIALS and verdict in ("yes", "no", "maybe")
             assert count in COUNT_WORDS[1 : objects + 1]
             if verdict == "yes":  # sure of the object it observed last: it picks that one
@@ -239,6 +248,23 @@ def test_bayes_breaks_ties_in_scene_order_and_says_what_it_concluded(objects: in
             if verdict == "no" and count != "one":  # a ruled-out object, others still open: it explores
                 assert "pick_up" not in line
         assert commands[-1].skill == "pick_up"
+
+
+@pytest.mark.parametrize("objects", [2, 3, 4])
+def test_bayes_notes_under_the_paper_protocol_keep_to_the_verdict(objects: int) -> None:
+    """The paper protocol's answers get 16 tokens and its longest command takes 13: the note is the
+    verdict on the object observed last and the count only (`no two`, the count alone first), and
+    the lines decide as they do under the extended protocol."""
+    for seed in range(30):
+        paper = play(BayesPlanner(TableLikelihood()), seed, objects, protocol=Protocol.PAPER)
+        extended = play(BayesPlanner(TableLikelihood()), seed, objects)
+        lines = [t.text for t in paper.transcript.turns if t.speaker == "ai"]
+        assert lines[0].startswith(f"{COUNT_WORDS[objects]} > robot.")
+        for line in lines[1:]:
+            verdict, count = line.split(" > ", 1)[0].split(" ")
+            assert verdict in ("yes", "no", "maybe") and count in COUNT_WORDS[1 : objects + 1]
+        commands = [line.split(" > ", 1)[1] for line in lines]
+        assert commands == [t.text.split(" > ", 1)[1] for t in extended.transcript.turns if t.speaker == "ai"]
 
 
 class BothModesLikelihood(TableLikelihood):

@@ -4,6 +4,7 @@ sentence, none of them near a held-out table's wording; paper-protocol episodes 
 from __future__ import annotations
 
 import json
+import re
 from functools import cache
 from pathlib import Path
 
@@ -19,6 +20,7 @@ from pipeline.episodes.episode import run_episode
 from pipeline.episodes.spec import EpisodeSpec
 from pipeline.export.dataset import read_jsonl
 from pipeline.export.wording import SURFACE_FORMS, Rewording, SurfaceForms
+from pipeline.perception.vocabulary import DESCRIPTIONS
 from pipeline.protocols.extended import extended_sentences
 from pipeline.protocols.paraphrased import PARAPHRASES, Paraphrases
 from pipeline.record.writer import McapRecorder
@@ -33,6 +35,15 @@ NEAREST_ALLOWED = 0.3
 # The forms do not depend on the digits but for their length: every sentence, grams at a few sizes
 GRAMS = {f"It weighs {grams}g." for grams in (3, 12, 31, 98, 150, 302)}
 FORMS = SurfaceForms.load()
+# Words any wording may share with a held-out table: function words, which carry no wording of
+# their own (prepositions, pronouns, auxiliaries; the possessive "s" of "robot's").
+FUNCTION_WORDS = frozenset(
+    {"as", "at", "by", "for", "from", "than", "up", "when", "its", "this", "you", "s"}
+    | {"can", "did", "does", "has", "was"}
+)
+# Words a form may share with a held-out table though no canonical sentence spells them: the unit
+# of the canonical numeric sentence, whose "g" of `It weighs {grams}g.` is grams.
+UNIT_WORDS = frozenset({"grams"})
 
 
 def checked_sentences() -> list[str]:
@@ -63,14 +74,14 @@ def test_the_distance_is_levenshtein_over_the_normalised_sentences():
 def test_every_sentence_the_extended_protocol_says_has_many_forms_and_none_is_canonical():
     for sentence in extended_sentences():
         forms = FORMS.forms(sentence)
-        assert len(forms) >= 3 and sentence not in forms, sentence
+        assert len(forms) >= 6 and sentence not in forms, sentence
     weighed = FORMS.forms("It weighs 150g.")
     assert {"It weighs 150 g.", "It weighs 150 grams.", "It weighs 0.15 kg."} <= set(weighed)
     assert "0.15 kg, once weighed." in weighed  # the number first
     assert "Heavy, once weighed." in FORMS.forms("It weighs heavy.")  # the cue first ...
-    assert "Lifted, it feels heavy." in FORMS.forms("It weighs heavy.")  # ... and last
-    assert "Likely made of glass." in FORMS.forms("It is probably made of glass.")  # a hedge
-    assert len(every_form()) > 2500
+    assert "Picked up, it feels heavy." in FORMS.forms("It weighs heavy.")  # ... and last
+    assert "Presumably made of glass." in FORMS.forms("It is probably made of glass.")  # a hedge
+    assert len(every_form()) > 7000
 
 
 @pytest.mark.parametrize("table", HELD_OUT, ids=lambda path: path.name)
@@ -78,6 +89,39 @@ def test_no_form_comes_near_a_sentence_of_a_held_out_table(table: Path):
     wording = Paraphrases.load(table)
     theirs = [wording.paraphrase(sentence) for sentence in checked_sentences()]
     assert nearest(list(every_form()), theirs, NEAREST_ALLOWED) == []
+
+
+def content_words(sentences: list[str] | tuple[str, ...]) -> set[str]:
+    """The lower-cased alphabetic words of `sentences` but the function words."""
+    return {w for s in sentences for w in re.findall(r"[a-z]+", s.lower())} - FUNCTION_WORDS
+
+
+def unseen_words(table: Path) -> set[str]:
+    """The content words of a held-out table's sentences that no canonical sentence has: the
+    wording the agent can only read there."""
+    wording = Paraphrases.load(table)
+    theirs = [wording.paraphrase(sentence) for sentence in checked_sentences()]
+    return content_words(theirs) - content_words(extended_sentences())
+
+
+@pytest.mark.parametrize("table", HELD_OUT, ids=lambda path: path.name)
+def test_no_form_has_a_word_only_a_held_out_table_has(table: Path):
+    assert content_words(every_form()) & (unseen_words(table) - UNIT_WORDS) == set()
+
+
+def test_the_unseen_words_are_the_tables_own_and_not_the_canonical_or_function_words():
+    unseen = set().union(*map(unseen_words, HELD_OUT))
+    assert {"glassy", "thud", "scale", "tap", "icy", "lift", "somewhat", "moderate", "grams"} <= unseen
+    assert not unseen & {"heavy", "knock", "sounds", "weighs", "the", "from", "when"}
+
+
+def test_no_weight_form_names_two_materials_bands():
+    """A form of one material's weight word is none of another material's (fibre's two share)."""
+    band = {word: m for m, words in DESCRIPTIONS.items() for word in words.weight}
+    forms = FORMS.words["weight"]
+    assert set(forms) == set(band)
+    for one, other in ((a, b) for a in forms for b in forms if band[a] != band[b]):
+        assert not set(forms[one]) & set(forms[other]), (one, other)
 
 
 def test_the_check_finds_a_held_out_sentence_or_a_near_one_among_the_forms():

@@ -1,22 +1,29 @@
 # Surface forms of the extended protocol's feedback sentences, for training only
-# (`matcha export --reword`, pipeline/export/wording.py; docs/finetune.md, "Wording diversity").
+# (`matcha export --reword`, pipeline/export/wording.py; docs/finetune.md, "It reads many wordings
+# of one sentence").
 #
 # Each entry of `sentences` is one canonical sentence, or a pattern of them whose {field}s stand for
 # the words or digits that vary (`It weighs {grams}g.`), and the frames it may be written in. A frame's
 # {field} is written as one of the ways `words` or `numbers` list for that field's value; any other
 # {name} is one of `fillers`. Every choice is drawn per sentence, seeded per episode; the first
 # letter of the result is made upper case. A sentence no entry matches is an error naming it.
+# The 61 canonical sentences (numbers as fields) get 6 to 432 forms each, median 98; the checks
+# enumerate 7,610 (the grams at six sizes).
 #
-# None of these forms may come near a sentence of the held-out tables (pipeline/protocols/
-# paraphrases.tsv, benchmarks/data/paraphrases_b.tsv): tests/test_export_wording.py enumerates every
-# form and checks it. The words below were chosen without the tables' distinctive words (glassy,
-# clang, tinkle, thud, chilly, slick, weighty, ...), so that those stay unseen.
+# Held out: tests/test_export_wording.py enumerates every form and checks that none comes near a
+# sentence of the held-out tables (pipeline/protocols/paraphrases.tsv, benchmarks/data/
+# paraphrases_b.tsv), and that none has a word of theirs that no canonical sentence has (glassy,
+# clang, thud, chilly, slick, weighty, tap, scale, lift, somewhat, moderate, likely, surface, ...;
+# function words and the unit "grams" aside): write a synonym that is in neither table. The weight
+# words keep the ordinal bands (metal > glass > ceramic > plastic > fibre): no form of one band is
+# another's, and the comparative ones say which side of average and how far ("slightly above
+# average weight" is glass, "well above" metal; "below average weight" plastic, "far below" fibre).
 
 fillers:
-  hedge: [probably, likely, most probably, apparently, presumably]
+  hedge: [probably, apparently, presumably, seemingly, very probably, quite probably, plausibly]
 
-numbers:                    # digits, written any of these ways ({kg}: the grams in kilograms)
-  grams: ["{value} g", "{value} grams", "{kg} kg"]
+numbers:                    # digits, written any of these ways ({kg}: the grams in kilograms), all exact
+  grams: ["{value} g", "{value} grams", "{value} grammes", "{kg} kg", "{kg} kilograms"]
   first_percent: ["{value}%", "{value} percent", "{value} per cent"]
   second_percent: first_percent   # the same ways as another field
 
@@ -30,89 +37,130 @@ words:                      # each value the canonical sentence has there, writt
   first: material
   second: material
   sound:
-    resonant and echoing: [resonant and echoing, echoing and resonant, booming and echoing]
-    metallic: [metallic, like metal, tinny]
-    ringing: [ringing, bell-like]
-    tinkling: [tinkling, chiming, jingly]
-    tinkling and brittle: [tinkling and brittle, brittle and tinkling, brittle and chiming]
-    clinking and rattling: [clinking and rattling, rattling and clinking, clattering]
-    rattling: [rattling, rattly, clattery]
-    dull: [dull, flat, dead]
-    muffled: [muffled, damped, smothered]
-    muted: [muted, faint, very quiet]
-    silent: [silent, soundless, inaudible]
+    resonant and echoing: [resonant and echoing, echoing and resonant, booming and echoing, resonant, deep and echoing, resounding, sonorous and echoing]
+    metallic: [metallic, distinctly metallic, clearly metallic, tinny, brassy, metallic and hard-edged]
+    ringing: [ringing, pealing, sustained and ringing, ringing and sustained, long and ringing, resonant and ringing]
+    tinkling: [tinkling, jingling, jingly, pinging, high and jingling, bright and tinkling]
+    tinkling and brittle: [tinkling and brittle, brittle and tinkling, brittle and jingling, jingling and brittle, brittle and pinging, "tinkling, brittle"]
+    clinking and rattling: [clinking and rattling, rattling and clinking, "clinking, rattling", clinky and rattly, rattly and clinky, clinking and jangling]
+    rattling: [rattling, rattly, jangly, jangling, loose and rattling, rattling loosely]
+    dull: [dull, dead, toneless, deadened, dull and dead, thick and dull]
+    muffled: [muffled, damped, smothered, stifled, dampened, thick and muffled]
+    muted: [muted, faint, very quiet, quiet, very faint, subdued, hushed]
+    silent: [silent, soundless, inaudible, noiseless, totally silent, completely silent]
   touch:
-    hard and cold: [hard and cold, cold and hard, hard and cool]
-    rigid, cold, and smooth: ["rigid, cold, and smooth", "smooth, cold and rigid", "cold, rigid and smooth"]
-    hard: [hard, solid, unyielding]
-    hard and smooth: [hard and smooth, smooth and hard, solid and smooth]
-    cold and smooth: [cold and smooth, smooth and cold, cool and smooth]
-    tough: [tough, robust, durable]
-    soft: [soft, squishy, yielding]
-    flexible: [flexible, bendy, pliable]
-  weight:
-    heavy: [heavy, very heavy, hefty]
-    a little bit heavy: [a little heavy, slightly heavy, a bit heavy, rather heavy]
-    average weight: [of average weight, of medium weight, average in weight]
-    not too light nor not too heavy: [not too light and not too heavy, midway between light and heavy, in the middle range of weight]
-    light: [light, fairly light, not very heavy]
-    lightweight: [very light, extremely light, featherlight]
-    underweight: [very light, almost weightless, exceptionally light]
+    hard and cold: [hard and cold, cold and hard, solid and cold, cold and solid, rigid and cold, unyielding and cold]
+    rigid, cold, and smooth: ["rigid, cold, and smooth", "smooth, cold and rigid", "cold, rigid and smooth", "rigid, cold and sleek", "solid, cold and smooth", "cold, smooth and rigid"]
+    hard: [hard, solid, unyielding, rigid, inflexible, rock-hard]
+    hard and smooth: [hard and smooth, smooth and hard, solid and smooth, smooth and solid, sleek and hard, hard and sleek]
+    cold and smooth: [cold and smooth, smooth and cold, sleek and cold, cold and sleek, "smooth, cold", "cold, smooth"]
+    tough: [tough, robust, durable, resilient, rugged, hard-wearing]
+    soft: [soft, squishy, yielding, spongy, cushiony, plush, soft and yielding]
+    flexible: [flexible, bendy, pliable, supple, bendable, pliant]
+  weight:                   # each band's forms name that band alone: never a neighbour's
+    heavy: [heavy, very heavy, hefty, really heavy, decidedly heavy, well above average weight, much heavier than average, among the heaviest]
+    a little bit heavy: [a little heavy, slightly heavy, a bit heavy, mildly heavy, heavyish, slightly above average weight, a little heavier than average, "heavier than average, but not very heavy"]
+    average weight: [of average weight, of medium weight, average in weight, medium-weight, of ordinary weight, of typical weight, of normal weight, squarely average in weight]
+    not too light nor not too heavy: [not too light and not too heavy, midway between light and heavy, in the middle range of weight, halfway between light and heavy, "not heavy, not light", of a weight between light and heavy]
+    light: [light, fairly light, a little light, slightly light, light in weight, below average weight, "light, though not very light", lightish]
+    lightweight: [very light, extremely light, featherlight, light as a feather, practically weightless, far below average weight, very light indeed, of very little weight]
+    underweight: [very light, exceptionally light, nearly weightless, practically weightless, featherlight, far below average weight, remarkably light, of very little weight]
 
 sentences:
   - canonical: "It is probably made of {material}."
     frames:
-      - "Sounds like {material}."
       - "The sound suggests {material}."
-      - "It is {hedge} {material}, from the sound."
+      - "It is {hedge} {material}, going by the sound."
       - "{material}, I think."
-      - "My guess from the knock: {material}."
+      - "My guess, going by the knock: {material}."
       - "{hedge} made of {material}."
       - "The material is {hedge} {material}."
-      - "From the knock, this seems to be {material}."
-      - "{material} is the best guess for this one."
+      - "Knocked, this seems to be {material}."
+      - "{material} is the best guess for it."
+      - "The knock says it is {hedge} {material}."
+      - "I would guess {material}, going by the knock."
+      - "Going by its sound, the material is {hedge} {material}."
+      - "The impact sound suggests {material}."
+      - "{material}, {hedge}."
+      - "Knocked, it is {hedge} {material}."
+      - "Its material is {hedge} {material}."
+      - "{hedge}, it is made of {material}."
+      - "A {material} item, {hedge}, by its sound."
+      - "You knocked on {material}, {hedge}."
   - canonical: "It could be {first} with a {first_percent}% chance, or {second} with a {second_percent}% chance."
     frames:
       - "Either {first} ({first_percent}) or {second} ({second_percent})."
       - "{first_percent} {first}, {second_percent} {second}."
       - "Maybe {first} ({first_percent}), maybe {second} ({second_percent})."
-      - "Most likely {first} at {first_percent}, else {second} at {second_percent}."
+      - "Probably {first} at {first_percent}, else {second} at {second_percent}."
       - "Chances: {first} {first_percent}, {second} {second_percent}."
       - "{first} with {first_percent} odds, {second} with {second_percent}."
+      - "The knock is unsure: {first} at {first_percent}, {second} at {second_percent}."
+      - "Two candidates: {first} ({first_percent}) and {second} ({second_percent})."
+      - "There is a {first_percent} chance of {first} and a {second_percent} chance of {second}."
+      - "It might be {second} ({second_percent}), though {first} is more probable ({first_percent})."
+      - "{first}: {first_percent}; {second}: {second_percent}."
+      - "I would say {first} ({first_percent}), or else {second} ({second_percent})."
   - canonical: "There is no obvious impact sound."
     frames:
-      - "Nothing audible on impact."
       - "The knock made no obvious sound."
-      - "There was no noticeable sound from the impact."
-      - "Hardly any impact sound."
+      - "There was no noticeable sound on impact."
       - "No distinct impact noise."
+      - "The impact made no sound worth noting."
+      - "Knocking on it made no obvious sound."
+      - "No impact sound to speak of."
+      - "Impact sound: none to speak of."
+      - "I could not make out any impact sound."
+      - "No noticeable noise on impact."
+      - "The impact was without any obvious sound."
   - canonical: "It sounds {sound}."
     frames:
-      - "A {sound} sound."
       - "{sound}, when knocked."
       - "Knocking on it: {sound}."
       - "{sound}."
       - "Knock: {sound}."
       - "The impact is {sound}."
-      - "When struck it sounds {sound}."
+      - "Knocked, it sounds {sound}."
       - "Knocked, it is {sound}."
+      - "Its sound is {sound}."
+      - "When knocked, it is {sound}."
+      - "The sound of the knock was {sound}."
+      - "You would call the knock {sound}."
+      - "On impact the sound is {sound}."
+      - "I knocked on it and it was {sound}."
+      - "Sound on impact: {sound}."
+      - "{sound}, going by the knock."
   - canonical: "It feels {touch}."
     frames:
       - "To the touch it is {touch}."
-      - "The surface feels {touch}."
       - "Touching it: {touch}."
       - "{touch}."
       - "Touch: {touch}."
       - "{touch} to the touch."
-      - "Pressed, it feels {touch}."
+      - "Touch it and it is {touch}."
+      - "Touched, it feels {touch}."
+      - "When touched, it is {touch}."
+      - "By touch: {touch}."
+      - "You would say it feels {touch}."
+      - "I touched it: {touch}."
+      - "The touch reveals it is {touch}."
+      - "{touch}, going by touch."
+      - "The touch says it is {touch}."
   - canonical: "It weighs {weight}."
     frames:
       - "It is {weight}."
-      - "The weighing says {weight}."
-      - "Weighing it: {weight}."
       - "{weight}."
       - "{weight}, once weighed."
-      - "Lifted, it feels {weight}."
+      - "Picked up, it feels {weight}."
+      - "Weighed, it is {weight}."
+      - "The weigh-in says it is {weight}."
+      - "When weighed, it is {weight}."
+      - "It turns out {weight} when weighed."
+      - "I weighed it: {weight}."
+      - "You will find it {weight}."
+      - "It seems {weight}."
+      - "The weight check: {weight}."
+      - "It proves {weight} once weighed."
   - canonical: "It weighs {grams}g."
     frames:
       - "It weighs {grams}."
@@ -120,21 +168,29 @@ sentences:
       - "{grams}."
       - "Its mass is {grams}."
       - "{grams}, once weighed."
-      - "It comes to {grams}."
+      - "It amounts to {grams}."
       - "Weighed at {grams}."
+      - "The weigh-in shows {grams}."
+      - "Weighed, it is {grams}."
+      - "I weighed it: {grams}."
+      - "It has a mass of {grams}."
+      - "The weight measured {grams}."
+      - "You will find it weighs {grams}."
+      - "{grams} when weighed."
+      - "Mass: {grams}."
   - canonical: "The robot cannot reach it."
-    frames: ["It is out of reach.", "The arm can't get to it.", "Too far away for the robot to reach.", "Unreachable for the robot."]
+    frames: ["It is out of reach.", "Too far for the robot to reach.", "Unreachable for the robot.", "The robot can't get to it.", "It lies beyond the robot's reach.", "Reaching it is not possible for the robot.", "It is too far to reach."]
   - canonical: "The grasp failed."
-    frames: ["The pick did not work.", "Grasping it failed.", "The robot could not grasp it.", "The grip failed."]
+    frames: ["The pick did not work.", "Grasping it failed.", "The robot could not grasp it.", "The grasp was unsuccessful.", "No grasp: the attempt failed.", "Failed to grasp it.", "The attempt to grasp it failed."]
   - canonical: "It slipped out of the grasp."
-    frames: ["It fell out of the robot's hand.", "The object slipped away.", "It was dropped during the grasp."]
+    frames: ["It fell out of the robot's grasp.", "The grasp lost it: it slipped.", "It slipped and fell from the grasp.", "It slipped loose during the grasp.", "The robot's grasp let it slip.", "It slipped free of the grasp."]
   - canonical: "The robot failed to knock on it."
-    frames: ["Knocking on it did not work.", "The knock failed.", "The robot could not knock on it."]
+    frames: ["Knocking on it did not work.", "The knock failed.", "The robot could not knock on it.", "The attempt to knock on it failed.", "The knock was unsuccessful.", "Knocking failed."]
   - canonical: "The robot failed to touch it."
-    frames: ["Touching it did not work.", "The touch failed.", "The robot could not touch it."]
+    frames: ["Touching it did not work.", "The touch failed.", "The robot could not touch it.", "The attempt to touch it failed.", "The touch was unsuccessful.", "Touching failed."]
   - canonical: "The robot failed to weigh it."
-    frames: ["Weighing it did not work.", "The weigh attempt failed.", "The robot could not weigh it."]
+    frames: ["It could not be weighed.", "The weigh attempt failed.", "The robot could not weigh it.", "The attempt to weigh it failed.", "The weigh-in was unsuccessful.", "It was not weighed: the attempt failed."]
   - canonical: "It is in the container."
-    frames: ["It landed in the container.", "The container holds it now.", "Placed in the container."]
+    frames: ["Success: it went in the container.", "The container has it.", "Placed in the container.", "There it is, in the container.", "The robot put it in the container.", "The pick worked: it is in the container."]
   - canonical: "It is not in the container."
-    frames: ["The container is still empty.", "It missed the container.", "Not in the container."]
+    frames: ["The container is still empty.", "It missed the container.", "Not in the container.", "It stayed out of the container.", "The container does not have it.", "It failed to go in the container."]
