@@ -50,7 +50,8 @@ augment:
                           # own background attenuated, then coloured noise (slope per octave) at relative_db
 
 train:
-  clip_seconds: 0.4       # window fed to the model; shorter than every real clip, so no padding cue
+  clip_seconds: 0.4       # window fed to the model; shorter than every real clip, but a late impact
+                          # still pads it with silence (benchmarks.sound_cues: up to 49% of a glass window)
   pre_onset_s: 0.02       # the window starts this long before the loudest 10 ms (the impact)
   n_mels: 64
   n_fft: 1024
