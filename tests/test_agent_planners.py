@@ -251,20 +251,22 @@ def test_bayes_breaks_ties_in_scene_order_and_says_what_it_concluded(objects: in
 
 
 @pytest.mark.parametrize("objects", [2, 3, 4])
-def test_bayes_notes_under_the_paper_protocol_keep_to_the_verdict(objects: int) -> None:
-    """The paper protocol's answers get 16 tokens and its longest command takes 13: the note is the
-    verdict on the object observed last and the count only (`no two`, the count alone first), and
-    the lines decide as they do under the extended protocol."""
+def test_bayes_notes_under_the_paper_protocol_leave_out_the_gist(objects: int) -> None:
+    """The paper protocol's answers get 16 tokens: its notes are the conclusion alone (`plastic no
+    two`), the extended protocol's the same conclusion after the sentence's gist, and the lines
+    decide alike."""
     for seed in range(30):
         paper = play(BayesPlanner(TableLikelihood()), seed, objects, protocol=Protocol.PAPER)
         extended = play(BayesPlanner(TableLikelihood()), seed, objects)
-        lines = [t.text for t in paper.transcript.turns if t.speaker == "ai"]
-        assert lines[0].startswith(f"{COUNT_WORDS[objects]} > robot.")
-        for line in lines[1:]:
-            verdict, count = line.split(" > ", 1)[0].split(" ")
-            assert verdict in ("yes", "no", "maybe") and count in COUNT_WORDS[1 : objects + 1]
-        commands = [line.split(" > ", 1)[1] for line in lines]
-        assert commands == [t.text.split(" > ", 1)[1] for t in extended.transcript.turns if t.speaker == "ai"]
+        paper_lines, extended_lines = (
+            [t.text for t in episode.transcript.turns if t.speaker == "ai"] for episode in (paper, extended)
+        )
+        assert paper_lines[0] == extended_lines[0]
+        assert paper_lines[0].startswith(f"{paper.transcript.target_material}? {COUNT_WORDS[objects]} > ")
+        for line, gisted in zip(paper_lines[1:], extended_lines[1:], strict=True):
+            material, verdict, count = line.split(" > ", 1)[0].split(" ")
+            assert material in MATERIALS and verdict in ("yes", "no", "maybe") and count in COUNT_WORDS
+            assert gisted.endswith(f": {line}")
 
 
 class BothModesLikelihood(TableLikelihood):

@@ -237,26 +237,24 @@ class BayesPlanner(Planner):
     def note(
         self, transcript: Transcript, explored: list[Observation], post: np.ndarray, configs: np.ndarray
     ) -> str:
-        """What the planner concluded, said before its command in a few tokens. Under the extended
-        protocol: before any observation the material it looks for (`glass? three`), afterwards the
-        gist of the last observation's sentence (`pipeline.agent.planners.gist`), the most probable
-        material of the object observed and whether that object is the target (`light: plastic no
-        two`, `glass maybe three`, `a little bit heavy: glass yes one`). Under `paper`, whose answers
-        get 16 tokens and whose longest command takes 13, only the verdict (`no two`, `three`
-        before any observation). The closing word counts the objects that may still be the target."""
+        """What the planner concluded, said before its command in a few tokens: before any
+        observation the material it looks for (`glass? three`), afterwards the most probable
+        material of the object observed last and whether that object is the target (`plastic no
+        two`, `glass maybe three`, `glass yes one`); the closing word counts the objects that may
+        still be the target. Under the extended protocol the conclusion follows the gist of the last
+        observation's sentence (`pipeline.agent.planners.gist`: `light: plastic no two`, `a little
+        bit heavy: glass yes one`); the paper protocol's answers get 16 tokens, which leave no room
+        for it."""
         candidates = COUNT_WORDS[int((self.target_probability > 1 - self.confidence).sum())]
-        short = self.context.protocol == Protocol.PAPER
         if not explored:
-            return candidates if short else f"{transcript.target_material}? {candidates}"
+            return f"{transcript.target_material}? {candidates}"
         last = explored[-1]
         obj = transcript.names.index(last.command.object_name)
+        material = np.bincount(configs[:, obj], weights=post, minlength=len(self.materials))
         p = self.target_probability[obj]
         verdict = "yes" if p >= self.confidence else "no" if p <= 1 - self.confidence else "maybe"
-        if short:
-            return f"{verdict} {candidates}"
-        material = np.bincount(configs[:, obj], weights=post, minlength=len(self.materials))
         conclusion = f"{self.materials[int(np.argmax(material))]} {verdict} {candidates}"
-        gist = evidence_gist(last.feedback)
+        gist = "" if self.context.protocol == Protocol.PAPER else evidence_gist(last.feedback)
         return f"{gist}: {conclusion}" if gist else conclusion
 
     def explain(self, transcript: Transcript) -> str:
