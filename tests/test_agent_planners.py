@@ -22,7 +22,7 @@ from pipeline.perception.vocabulary import (
     indistinct_sound_sentence,
 )
 from pipeline.protocols.extended import ExtendedChat
-from pipeline.protocols.paper import PaperSentences, percent, ranked_classes
+from pipeline.protocols.paper import PaperChat, PaperSentences, percent, ranked_classes
 from pipeline.types import Protocol, SoundMode
 from training.prediction import SoundPrediction
 
@@ -101,7 +101,7 @@ def play(
     names = tuple(env.materials)
     planner.start(EpisodeContext(seed=seed, sound_mode="distinct", protocol=protocol))
     session = ChatSession(
-        ExtendedChat(ExtendedProtocolParams()),
+        PaperChat() if protocol == Protocol.PAPER else ExtendedChat(ExtendedProtocolParams()),
         env,
         instruction=f"pick up the {target} block",
         names=names,
@@ -251,22 +251,23 @@ def test_bayes_breaks_ties_in_scene_order_and_says_what_it_concluded(objects: in
 
 
 @pytest.mark.parametrize("objects", [2, 3, 4])
-def test_bayes_notes_under_the_paper_protocol_leave_out_the_gist(objects: int) -> None:
-    """The paper protocol's answers get 16 tokens: its notes are the conclusion alone (`plastic no
-    two`), the extended protocol's the same conclusion after the sentence's gist, and the lines
-    decide alike."""
+def test_bayes_lines_under_the_paper_protocol_leave_out_the_gist_and_the_arrow(objects: int) -> None:
+    """The paper protocol's answers get 16 tokens: its notes are the conclusion alone and run into
+    the command (`plastic no two robot.weigh(…)`), the extended protocol's give the same conclusion
+    after the sentence's gist and before a `>`, and the lines decide alike."""
     for seed in range(30):
         paper = play(BayesPlanner(TableLikelihood()), seed, objects, protocol=Protocol.PAPER)
         extended = play(BayesPlanner(TableLikelihood()), seed, objects)
         paper_lines, extended_lines = (
             [t.text for t in episode.transcript.turns if t.speaker == "ai"] for episode in (paper, extended)
         )
-        assert paper_lines[0] == extended_lines[0]
-        assert paper_lines[0].startswith(f"{paper.transcript.target_material}? {COUNT_WORDS[objects]} > ")
+        assert paper_lines[0].replace(" robot.", " > robot.", 1) == extended_lines[0]
+        assert paper_lines[0].startswith(f"{paper.transcript.target_material}? {COUNT_WORDS[objects]} robot.")
         for line, gisted in zip(paper_lines[1:], extended_lines[1:], strict=True):
-            material, verdict, count = line.split(" > ", 1)[0].split(" ")
+            assert ">" not in line
+            material, verdict, count = line.split(" robot.", 1)[0].split(" ")
             assert material in MATERIALS and verdict in ("yes", "no", "maybe") and count in COUNT_WORDS
-            assert gisted.endswith(f": {line}")
+            assert gisted.endswith(f": {line.replace(' robot.', ' > robot.', 1)}")
 
 
 class BothModesLikelihood(TableLikelihood):

@@ -30,7 +30,11 @@ class Planner:
         return options[int(self.rng.integers(len(options)))]
 
     @staticmethod
-    def say(skill: str, object_name: str, note: str = "") -> str:
-        """The command line, after a short `note` if there is one (`glass? three > robot.…`)."""
+    def say(skill: str, object_name: str, note: str = "", arrow: bool = True) -> str:
+        """The command line, after a short `note` if there is one (`glass? three > robot.…`). Without
+        `arrow` the note runs into the command (`glass? three robot.…`), one token shorter: the paper
+        protocol reads a command from its ` robot.` on, while the strict grammar ends a note at `>`."""
         command = Command(skill, object_name).text
-        return f"{note} {command}" if note else command
+        if not note:
+            return command
+        return f"{note} {command if arrow else command.removeprefix('> ')}"

@@ -228,11 +228,14 @@ class BayesPlanner(Planner):
         """The command on object `obj`. With `slip_rate`, where the scene allows a slip
         (`pipeline.agent.planners.slips`), it names that object wrongly with this probability, at
         most once an episode (the strict rules' `max_invalid` never ends a demonstration); the
-        line after the rejected slip is the same command, named rightly."""
+        line after the rejected slip is the same command, named rightly. Under `paper` the note runs
+        into the command without the `>`, so that the longest conclusion and a look-alike's pick fit
+        the protocol's 16-token answers (`ceramic no one robot.pick_up(yellow block on the right)`)."""
         slips = slipped_names(names[obj], names) if self.slip_rate and not self._slipped else []
         slipping = bool(slips) and self.rng.random() < self.slip_rate
         self._slipped = self._slipped or slipping
-        return self.say(skill, self.choose(slips) if slipping else names[obj], note)
+        named = self.choose(slips) if slipping else names[obj]
+        return self.say(skill, named, note, arrow=self.context.protocol != Protocol.PAPER)
 
     def note(
         self, transcript: Transcript, explored: list[Observation], post: np.ndarray, configs: np.ndarray
@@ -244,7 +247,7 @@ class BayesPlanner(Planner):
         still be the target. Under the extended protocol the conclusion follows the gist of the last
         observation's sentence (`pipeline.agent.planners.gist`: `light: plastic no two`, `a little
         bit heavy: glass yes one`); the paper protocol's answers get 16 tokens, which leave no room
-        for it."""
+        for it (`line`)."""
         candidates = COUNT_WORDS[int((self.target_probability > 1 - self.confidence).sum())]
         if not explored:
             return f"{transcript.target_material}? {candidates}"
