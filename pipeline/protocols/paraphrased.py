@@ -109,6 +109,12 @@ class Paraphrases:
                 rows.append(Row(reader.line_num, *fields))
         return cls(rows, path, hashlib.sha256(data).hexdigest())
 
+    def inverted(self) -> Paraphrases:
+        """The table read backwards (paraphrase → original), to trace a reworded sentence back; two
+        rows of the same paraphrase are a ValueError naming the table and the lines."""
+        backwards = [Row(row.line, row.paraphrase, row.original) for row in self.rows]
+        return Paraphrases(backwards, self.source, self.sha256)
+
     def _match(self, sentence: str) -> tuple[Row, dict[str, str] | None]:
         """The row of `sentence` and, for a pattern, the words its fields stand for."""
         if sentence in self.exact:

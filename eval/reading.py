@@ -1,0 +1,137 @@
+"""What the agent read: the gist its notes give of each feedback sentence, against the gist of the
+sentence it stands for.
+
+Under the extended protocol `bayes`, and an agent fine-tuned on it, write before each command the
+gist of the last sentence in canonical words (`pipeline.agent.planners.gist`: `light: plastic no
+two > robot.…`). In a `paraphrased` episode that sentence was a table's paraphrase of a canonical
+one, so the note shows whether the agent read wording it never saw, apart from what it then
+decided. A reading is right when its gist is the canonical sentence's, or names the same materials
+(fibre's `lightweight` and `underweight`).
+
+    .venv/bin/python -m eval.reading [--index index]   # per sentence: read right / read
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections import Counter
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from pathlib import Path
+
+import pandas as pd
+
+from pipeline.agent.planners.gist import evidence_gist
+from pipeline.digests import file_sha256
+from pipeline.perception.vocabulary import DESCRIPTIONS
+from pipeline.protocols.paraphrased import Paraphrases
+from pipeline.types import Protocol
+
+NOTE_END = ">"  # a note ends at the command's '>' (pipeline.agent.grammar)
+GIST_END = ":"  # and its gist at the first ':'
+
+
+@dataclass(frozen=True)
+class Reading:
+    """One feedback sentence and the gist the agent's next line gave of it."""
+
+    said: str  # the sentence as the agent read it
+    meant: str  # the gist of the canonical sentence it stands for
+    read: str  # the gist of the agent's note ("": its line gave none)
+
+    @property
+    def right(self) -> bool:
+        named = gist_materials(self.meant)
+        return self.read == self.meant or (bool(named) and gist_materials(self.read) == named)
+
+
+def gist_materials(gist: str) -> frozenset[str]:
+    """The materials whose Table 1 words include `gist` (none for a number or another gist)."""
+    return frozenset(
+        material
+        for material, words in DESCRIPTIONS.items()
+        if gist in (*words.sound, *words.haptics, *words.weight)
+    )
+
+
+def note_gist(line: str) -> str:
+    """The gist an agent line's note gives ("" for a line without one)."""
+    note, arrow, _ = line.partition(NOTE_END)
+    gist, colon, _ = note.partition(GIST_END)
+    return gist.strip() if arrow and colon else ""
+
+
+def episode_readings(turns: Iterable[tuple[str, str]], canonical: Callable[[str], str]) -> list[Reading]:
+    """The readings of one episode's `(speaker, text)` turns, in order: each feedback sentence with a
+    gist, and the agent line that follows it. `canonical` gives the sentence a feedback stands for."""
+    readings = []
+    previous: tuple[str, str] | None = None
+    for speaker, text in turns:
+        if previous is not None and previous[0] == "feedback" and speaker == "ai":
+            meant = evidence_gist(canonical(previous[1]))
+            if meant:
+                readings.append(Reading(previous[1], meant, note_gist(text)))
+        previous = (speaker, text)
+    return readings
+
+
+def canonical_of(episode: pd.Series) -> Callable[[str], str] | None:
+    """How to turn the feedback of a recorded `episode` back into the canonical wording: the identity
+    under the extended protocol, its paraphrase table read backwards under `paraphrased` (None when
+    that file has changed or gone since, or the protocol is another)."""
+    if episode["protocol"] == str(Protocol.EXTENDED):
+        return lambda sentence: sentence
+    table = Path(str(episode.get("wording_table") or ""))
+    if episode["protocol"] != str(Protocol.PARAPHRASED) or not table.is_file():
+        return None
+    if file_sha256(table) != episode["wording_table_sha256"]:
+        return None
+    return Paraphrases.load(table).inverted().paraphrase
+
+
+def setting_readings(episodes: pd.DataFrame, turns: pd.DataFrame) -> dict[str, list[Reading]]:
+    """Every setting's readings (settings whose wording cannot be traced back are left out)."""
+    found: dict[str, list[Reading]] = {}
+    by_episode = {episode_id: group for episode_id, group in turns.groupby("episode_id", sort=False)}
+    for _, episode in episodes.iterrows():
+        canonical = canonical_of(episode)
+        group = by_episode.get(episode["episode_id"])
+        if canonical is None or group is None:
+            continue
+        ordered = group.sort_values(["round", "sim_time"], kind="stable")
+        readings = episode_readings(zip(ordered["speaker"], ordered["text"], strict=True), canonical)
+        found.setdefault(episode["setting"], []).extend(readings)
+    return {setting: readings for setting, readings in found.items() if readings}
+
+
+def reading_rows(readings: list[Reading]) -> list[str]:
+    """A markdown table: per sentence said, how often it was read right, and the wrong gists."""
+    rows = ["| sentence read | stands for | read right | wrong readings |", "|---|---|---|---|"]
+    by_said: dict[str, list[Reading]] = {}
+    for reading in readings:
+        by_said.setdefault(reading.said, []).append(reading)
+    for said, group in sorted(by_said.items()):
+        wrong = Counter(r.read or "(no gist)" for r in group if not r.right)
+        shown = ", ".join(f"`{gist}` {count}" for gist, count in wrong.most_common())
+        right = sum(r.right for r in group)
+        rows.append(f"| {said} | `{group[0].meant}` | {right}/{len(group)} | {shown or '—'} |")
+    return rows
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--index", type=Path, default=Path("index"), help="the `matcha index` tables' folder")
+    args = parser.parse_args()
+    episodes = pd.read_parquet(args.index / "episodes.parquet")
+    turns = pd.read_parquet(args.index / "turns.parquet")
+    found = setting_readings(episodes, turns)
+    if not found:
+        raise SystemExit(f"{args.index}: no extended or paraphrased episode with gist notes")
+    for setting, readings in sorted(found.items()):
+        right = sum(r.right for r in readings)
+        print(f"\n{setting}: {right} of {len(readings)} sentences read right\n")
+        print("\n".join(reading_rows(readings)))
+
+
+if __name__ == "__main__":
+    main()
