@@ -15,7 +15,6 @@ from test_export import pipeline_root, recorded  # noqa: F401  (fixtures: real r
 
 from finetune.train import run_finetune
 from pipeline.agent.agent_folder import AGENT_MANIFEST, NotAnAgentFolder, Serving, serving
-from pipeline.agent.grammar import parse_command
 from pipeline.agent.spec import build_agent, parse_agent_spec
 from pipeline.agent.transcript import Transcript
 from pipeline.cli import main
@@ -100,8 +99,8 @@ def test_the_saved_agent_reloads_and_answers_an_executable_command_for_an_unseen
         )
         assert agent.template.name == "finetuned"  # the template it was trained with, not agent.prompt
         answers[runtime] = agent.next(transcript)
-        command = parse_command(answers[runtime], UNSEEN).command
-        assert command is not None and command.object_name in UNSEEN, answers
+        resolution = PAPER.chat.commands(seed=0).resolve(answers[runtime], UNSEEN, invalid_so_far=0)
+        assert not resolution.invalid and resolution.command.object_name in UNSEEN, answers
     assert answers["llama_cpp"] == answers["transformers"]  # the merged GGUF is the same model
 
 
