@@ -75,33 +75,42 @@ def episode_readings(turns: Iterable[tuple[str, str]], canonical: Callable[[str]
     return readings
 
 
-def canonical_of(episode: pd.Series) -> Callable[[str], str] | None:
+TablesRead = dict[tuple[str, str], Paraphrases | None]  # (path, sha256) → the table read backwards
+
+
+def canonical_of(episode: pd.Series, tables: TablesRead) -> Callable[[str], str] | None:
     """How to turn the feedback of a recorded `episode` back into the canonical wording: the identity
     under the extended protocol, its paraphrase table read backwards under `paraphrased` (None when
-    that file has changed or gone since, or the protocol is another)."""
+    that file has gone or no longer has the bytes the episode was reworded by, or the protocol is
+    another). `tables` keeps each table read once."""
     if episode["protocol"] == str(Protocol.EXTENDED):
         return lambda sentence: sentence
-    table = Path(str(episode.get("wording_table") or ""))
-    if episode["protocol"] != str(Protocol.PARAPHRASED) or not table.is_file():
+    if episode["protocol"] != str(Protocol.PARAPHRASED):
         return None
-    if file_sha256(table) != episode["wording_table_sha256"]:
-        return None
-    return Paraphrases.load(table).inverted().paraphrase
+    key = (str(episode.get("wording_table") or ""), str(episode["wording_table_sha256"]))
+    if key not in tables:
+        path = Path(key[0])
+        same = bool(key[0]) and path.is_file() and file_sha256(path) == key[1]
+        tables[key] = Paraphrases.load(path).inverted() if same else None
+    backwards = tables[key]
+    return None if backwards is None else backwards.paraphrase
 
 
 def setting_readings(episodes: pd.DataFrame, turns: pd.DataFrame) -> dict[str, list[Reading]]:
-    """Every setting's readings (settings whose wording cannot be traced back are left out)."""
+    """Every setting's readings: the settings whose agent writes gists (not a planner without notes)
+    and whose wording can be traced back."""
     found: dict[str, list[Reading]] = {}
+    tables: TablesRead = {}
     by_episode = {episode_id: group for episode_id, group in turns.groupby("episode_id", sort=False)}
     for _, episode in episodes.iterrows():
-        canonical = canonical_of(episode)
+        canonical = canonical_of(episode, tables)
         group = by_episode.get(episode["episode_id"])
         if canonical is None or group is None:
             continue
         ordered = group.sort_values(["round", "sim_time"], kind="stable")
         readings = episode_readings(zip(ordered["speaker"], ordered["text"], strict=True), canonical)
         found.setdefault(episode["setting"], []).extend(readings)
-    return {setting: readings for setting, readings in found.items() if readings}
+    return {setting: readings for setting, readings in found.items() if any(r.read for r in readings)}
 
 
 def reading_rows(readings: list[Reading]) -> list[str]:
@@ -122,8 +131,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--index", type=Path, default=Path("index"), help="the `matcha index` tables' folder")
     args = parser.parse_args()
-    episodes = pd.read_parquet(args.index / "episodes.parquet")
-    turns = pd.read_parquet(args.index / "turns.parquet")
+    tables = [args.index / "episodes.parquet", args.index / "turns.parquet"]
+    for table in tables:
+        if not table.is_file():
+            raise SystemExit(f"{table} not found: `matcha index` writes it (stage index)")
+    episodes, turns = map(pd.read_parquet, tables)
     found = setting_readings(episodes, turns)
     if not found:
         raise SystemExit(f"{args.index}: no extended or paraphrased episode with gist notes")

@@ -96,3 +96,9 @@ def test_recorded_episodes_are_traced_back_through_the_table_they_name(tmp_path:
 
     table.write_text(table.read_text() + "\n", encoding="utf-8")  # changed since: not traced
     assert setting_readings(*episode_tables(table, file_sha256(PARAPHRASES))) == {}
+
+
+def test_a_setting_whose_agent_writes_no_gist_is_left_out(tmp_path: Path):
+    episodes, turns = episode_tables(PARAPHRASES, file_sha256(PARAPHRASES))
+    turns["text"] = turns["text"].str.replace(r"^[^>]*> ", "> ", regex=True)  # commands without notes
+    assert setting_readings(episodes, turns) == {}
