@@ -215,6 +215,8 @@ finetune:                  # demonstrations -> export -> LoRA fine-tune of SmolL
   warmup_steps: 10
   weight_decay: 0.0
   threads: 2                 # torch threads while training
+  precision: bfloat16        # matrix products while training: bfloat16 (autocast; about half the time on a CPU
+                             # with AVX512-BF16 or AMX, e.g. AMD Zen 4) | float32 (older CPUs, where bfloat16 is slow)
 
 ray:
   address: null            # null starts a local Ray; "auto" or ray://host:port joins a cluster

@@ -47,32 +47,38 @@ class FinetuneResult:
 
 
 def assistant_loss(
-    model: Any, batch: dict[str, torch.Tensor]
+    model: Any, batch: dict[str, torch.Tensor], precision: str = "float32"
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """Summed cross-entropy over the assistant tokens, correct greedy predictions and their count.
 
     The output layer runs only where a token is scored (a third of the positions), not everywhere.
+    With `precision` "bfloat16" the matrix products run in bfloat16 (autocast; the weights, their
+    gradients and the loss stay float32).
     """
     causal = model.get_base_model()
-    hidden = causal.model(
-        input_ids=batch["input_ids"], attention_mask=batch["attention_mask"]
-    ).last_hidden_state
     labels = batch["labels"][:, 1:]
     scored = labels != IGNORE
-    logits = causal.lm_head(hidden[:, :-1][scored])
+    with torch.autocast("cpu", dtype=torch.bfloat16, enabled=precision == "bfloat16"):
+        hidden = causal.model(
+            input_ids=batch["input_ids"], attention_mask=batch["attention_mask"]
+        ).last_hidden_state
+        logits = causal.lm_head(hidden[:, :-1][scored]).float()
     targets = labels[scored]
     loss = torch.nn.functional.cross_entropy(logits, targets, reduction="sum")
     return loss, (logits.argmax(-1) == targets).sum(), scored.sum()
 
 
-def evaluate(model: Any, examples: list[Example], batch_size: int, pad_id: int) -> dict[str, float]:
+def evaluate(
+    model: Any, examples: list[Example], batch_size: int, pad_id: int, precision: str = "float32"
+) -> dict[str, float]:
     """Mean loss and token accuracy over the assistant tokens of `examples` (teacher forcing)."""
     total_loss = correct = counted = 0.0
     model.eval()
     by_length = sorted(examples, key=lambda example: len(example.ids))  # batches of like lengths pad less
     with torch.no_grad():
         for start in range(0, len(by_length), batch_size):
-            loss, right, count = assistant_loss(model, collate(by_length[start : start + batch_size], pad_id))
+            batch = collate(by_length[start : start + batch_size], pad_id)
+            loss, right, count = assistant_loss(model, batch, precision)
             total_loss, correct, counted = (
                 total_loss + float(loss),
                 correct + float(right),
@@ -115,7 +121,7 @@ def train_adapter(
                 for group in optimiser.param_groups:
                     group["lr"] = learning_rate_at(step, total_steps, params)
                 batch = collate(batch_examples, pad_id)
-                summed, _, count = assistant_loss(model, batch)
+                summed, _, count = assistant_loss(model, batch, params.precision)
                 loss = summed / count
                 loss.backward()
                 optimiser.step()
@@ -164,7 +170,7 @@ def run_finetune(
     train_started = time.perf_counter()
     curve = train_adapter(model, train, params, seed, pad_id)
     train_seconds = time.perf_counter() - train_started
-    after = evaluate(model, val, params.batch_size, pad_id) if val else None
+    after = evaluate(model, val, params.batch_size, pad_id, params.precision) if val else None
     written = agent_manifest(
         base_path,
         prompt=manifest["prompt"],

@@ -33,6 +33,7 @@ DEFAULT_PARAMS = Path("params.yaml")
 # one run of a setting: its plan is held in memory and each episode is a file in one folder
 # (more: run again with a later first seed)
 MAX_EPISODES = 100_000
+FINETUNE_PRECISIONS = ("bfloat16", "float32")  # finetune.precision: of the matrix products while training
 # local worker processes, each with its own world and models (Ray's actors are capped by the cluster)
 MAX_LOCAL_WORKERS = 64
 QUOTED_KEY_CHARACTERS = 60
@@ -696,6 +697,7 @@ class FinetuneParams:
     warmup_steps: int = 10
     weight_decay: float = 0.0
     threads: int = 2
+    precision: str = "bfloat16"  # of the matrix products while training: bfloat16 | float32
 
     def __post_init__(self) -> None:
         for name in ("demo_episodes", "lora_rank", "lora_layers", "epochs", "batch_size", "threads"):
@@ -718,6 +720,11 @@ class FinetuneParams:
             f"must list object counts among 2, 3, 4, got {list(self.demo_objects)}",
         )
         _at_least(self.warmup_steps, 0, "warmup_steps")
+        _require(
+            self.precision in FINETUNE_PRECISIONS,
+            "precision",
+            f"must be one of {', '.join(FINETUNE_PRECISIONS)}, got {self.precision!r}",
+        )
         _at_least(self.weight_decay, 0.0, "weight_decay")
         _positive(self.learning_rate, "learning_rate")
         _positive(self.lora_alpha, "lora_alpha")

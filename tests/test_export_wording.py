@@ -118,10 +118,19 @@ def test_the_unseen_words_are_the_tables_own_and_not_the_canonical_or_function_w
 def test_no_weight_form_names_two_materials_bands():
     """A form of one material's weight word is none of another material's (fibre's two share)."""
     band = {word: m for m, words in DESCRIPTIONS.items() for word in words.weight}
-    forms = FORMS.words["weight"]
-    assert set(forms) == set(band)
-    for one, other in ((a, b) for a in forms for b in forms if band[a] != band[b]):
-        assert not set(forms[one]) & set(forms[other]), (one, other)
+    assert set(FORMS.words["weight"]) == set(band)
+    written = {word: set(FORMS.forms(f"It weighs {word}.")) for word in band}
+    for one, other in ((a, b) for a in band for b in band if band[a] != band[b]):
+        assert not written[one] & written[other], (one, other)
+
+
+def test_a_value_s_own_sentences_are_forms_of_that_value_alone():
+    """`value_frames`: whole sentences that carry a band without its canonical word."""
+    assert "It is leaden." in FORMS.forms("It weighs heavy.")
+    assert "It is leaden." not in FORMS.forms("It weighs a little bit heavy.")
+    assert "A featherweight." in FORMS.forms("It weighs underweight.")  # fibre's two bands share theirs
+    assert "It yields to a squeeze." in FORMS.forms("It feels soft.")
+    assert "It yields to a squeeze." not in FORMS.forms("It feels flexible.")
 
 
 def test_the_check_finds_a_held_out_sentence_or_a_near_one_among_the_forms():
@@ -191,6 +200,19 @@ def test_a_malformed_surface_forms_file_is_named(tmp_path: Path):
         'words: {size: {big: [big]}}\nsentences:\n  - canonical: "It is {size}."\n    frames: ["{hue}."]\n'
     )
     with pytest.raises(ValueError, match=r"frame '\{hue\}\.' of 'It is \{size\}\.': unknown \['hue'\]"):
+        SurfaceForms.load(path)
+    entry = (
+        'words: {size: {big: [big]}}\nsentences:\n  - canonical: "It is {size}."\n    frames: ["{size}."]\n'
+    )
+    path.write_text(entry + '    value_frames: {size: {small: ["Tiny."]}}\n')
+    with pytest.raises(
+        ValueError, match=r"value_frames\.size of 'It is \{size\}\.': no such value \['small'\]"
+    ):
+        SurfaceForms.load(path)
+    path.write_text(entry + '    value_frames: {hue: {red: ["Red."]}}\n')
+    with pytest.raises(
+        ValueError, match=r"value_frames of 'It is \{size\}\.': 'hue' is none of its word fields"
+    ):
         SurfaceForms.load(path)
 
 

@@ -207,3 +207,23 @@ def test_hf_refuses_a_pickled_adapter_without_advising_an_unsafe_load(tmp_path: 
     message = str(caught.value)
     assert message.startswith(f"{folder / 'adapter_model.bin'}: a pickled adapter is not loaded")
     assert "never unpickled" in message and "weights_only" not in message
+
+
+def test_bfloat16_products_give_the_float32_loss_to_within_a_percent() -> None:
+    """`finetune.precision: bfloat16` changes the arithmetic (autocast), not what is optimised."""
+    import torch
+    from peft import LoraConfig, get_peft_model
+
+    from finetune.data import Example
+    from finetune.train import LORA_TARGETS, assistant_loss, collate
+    from pipeline.agent.backends.hf_model import load_base
+
+    base, tokenizer = load_base()
+    model = get_peft_model(base, LoraConfig(r=4, target_modules=list(LORA_TARGETS), task_type="CAUSAL_LM"))
+    ids = tokenizer("Human: pick up the glass block.\nAI: robot.weigh(blue block)\n")["input_ids"]
+    batch = collate([Example(ids, ids)], pad_id=0)
+    with torch.no_grad():
+        exact, _, count = assistant_loss(model, batch, "float32")
+        fast, _, _ = assistant_loss(model, batch, "bfloat16")
+    assert int(count) == len(ids) - 1
+    assert float(fast) != float(exact) and abs(float(fast) - float(exact)) < 0.01 * float(exact)

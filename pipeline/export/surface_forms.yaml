@@ -6,9 +6,11 @@
 # the words or digits that vary (`It weighs {grams}g.`), and the frames it may be written in. A frame's
 # {field} is written as one of the ways `words` or `numbers` list for that field's value; any other
 # {name} is one of `fillers`. Every choice is drawn per sentence, seeded per episode; the first
-# letter of the result is made upper case. A sentence no entry matches is an error naming it.
-# The 61 canonical sentences (numbers as fields) get 6 to 432 forms each, median 98; the checks
-# enumerate 7,610 (the grams at six sizes).
+# letter of the result is made upper case. An entry's `value_frames` add whole sentences for one
+# value of a field (`It is leaden.` for heavy alone), drawn like its other frames: they carry the
+# value without its canonical word, so that reading cannot be copying that word. A sentence no
+# entry matches is an error naming it. The 61 canonical sentences (numbers as fields) get 6 to 432
+# forms each, median 100; the checks enumerate 7,696 (the grams at six sizes).
 #
 # Held out: tests/test_export_wording.py enumerates every form and checks that none comes near a
 # sentence of the held-out tables (pipeline/protocols/paraphrases.tsv, benchmarks/data/
@@ -146,6 +148,16 @@ sentences:
       - "The touch reveals it is {touch}."
       - "{touch}, going by touch."
       - "The touch says it is {touch}."
+    value_frames:           # whole sentences that carry one value, mostly without its canonical word
+      touch:
+        hard and cold: ["It is rock-solid and has a chill to it.", "Unyielding, with a chill.", "A chilled, solid thing."]
+        rigid, cold, and smooth: ["It is sleek, chilled and unyielding.", "Unyielding, chilled and sleek to the touch."]
+        hard: ["It does not yield in the least.", "Solid as stone to the touch.", "It is rock-solid."]
+        hard and smooth: ["Solid and sleek to the touch.", "It is unyielding and sleek."]
+        cold and smooth: ["It is chilled and sleek.", "Sleek, with a chill to it."]
+        tough: ["Rugged to the touch.", "It withstands a squeeze.", "It seems robust and hard-wearing."]
+        soft: ["It yields to a squeeze.", "It dents when squeezed.", "Squishy to the touch."]
+        flexible: ["It bows when squeezed.", "It warps when squeezed.", "Pliable to the touch."]
   - canonical: "It weighs {weight}."
     frames:
       - "It is {weight}."
@@ -161,6 +173,15 @@ sentences:
       - "It seems {weight}."
       - "The weight check: {weight}."
       - "It proves {weight} once weighed."
+    value_frames:           # whole sentences that carry one band, mostly without its canonical word
+      weight:
+        heavy: ["It is a burden to carry.", "Carrying it is a strain for the robot.", "A dense and massive load.", "It is leaden.", "It has plenty of heft.", "It drags the robot's wrist down.", "Raising it strains the motors.", "Quite a load: it is ponderous.", "It is as dense as lead.", "A big load for the robot to raise.", "Its mass is large."]
+        a little bit heavy: ["It has some heft to it.", "A load a shade above the norm.", "Carrying it is a mild strain.", "Its mass is a touch above the usual.", "It pulls down a bit more than usual.", "A modest load, above the usual.", "Its heft is a notch over the norm.", "Raising it asks a bit more of the motors than usual.", "Mildly hefty, no more.", "Its mass is slightly above the typical."]
+        average weight: ["Its heft is ordinary.", "An unremarkable load.", "Its mass is in the usual range.", "A typical load, no more and no less.", "Its heft is standard.", "An everyday load for the robot.", "Its mass is unremarkable.", "No surprise in its heft.", "A medium load.", "Its mass is in the normal range."]
+        not too light nor not too heavy: ["Its heft sits between the extremes.", "A load in the centre of the range.", "Not a burden, not a featherweight.", "Halfway along the range of loads.", "Its mass is in the centre of the range.", "No extreme: a medium load.", "Its heft is in the middle of the range."]
+        light: ["Carrying it is no strain.", "A small load for the robot.", "It has little heft.", "It goes up without strain.", "Not much of a load.", "Its mass is low.", "The robot raises it with ease.", "A modest load, below the usual.", "Its heft is a notch below the norm.", "It puts little strain on the motors."]
+        lightweight: &fibre_weight ["It is weightless, or near enough.", "Scarcely any mass.", "It is as airy as a feather.", "The robot scarcely notices the load.", "A featherweight.", "Its mass is negligible.", "There is scarcely any heft to it.", "It puts no strain on the motors whatever.", "The load is a mere wisp.", "Its heft is close to zero."]
+        underweight: *fibre_weight
   - canonical: "It weighs {grams}g."
     frames:
       - "It weighs {grams}."

@@ -44,6 +44,9 @@ class Entry:
     canonical: str
     pattern: re.Pattern[str]
     frames: tuple[str, ...]
+    value_frames: Mapping[
+        str, Mapping[str, tuple[str, ...]]
+    ]  # field -> its value -> frames for that value only
 
 
 def _kilograms(grams: str) -> str:
@@ -80,7 +83,25 @@ class SurfaceForms:
         unknown = [f for f in fields if f not in self.numbers and f not in self.words]
         if unknown:
             raise ValueError(f"{self.source}: {canonical!r}: no numbers or words for {unknown}")
-        for frame in item["frames"]:
+        value_frames = {
+            field: {value: tuple(frames) for value, frames in by_value.items()}
+            for field, by_value in (item.get("value_frames") or {}).items()
+        }
+        for field, by_value in value_frames.items():
+            if field not in fields or field not in self.words:
+                raise ValueError(
+                    f"{self.source}: value_frames of {canonical!r}: {field!r} is none of its word fields"
+                )
+            unknown_values = sorted(set(by_value) - set(self.words[field]))
+            if unknown_values:
+                raise ValueError(
+                    f"{self.source}: value_frames.{field} of {canonical!r}: no such value {unknown_values}"
+                )
+        every_frame = [
+            *item["frames"],
+            *(f for by_value in value_frames.values() for fs in by_value.values() for f in fs),
+        ]
+        for frame in every_frame:
             stray = set(_PLACEHOLDER.findall(frame)) - set(fields) - set(self.fillers)
             if stray:
                 raise ValueError(f"{self.source}: frame {frame!r} of {canonical!r}: unknown {sorted(stray)}")
@@ -88,7 +109,7 @@ class SurfaceForms:
         regex = "".join(
             re.escape(part) if i % 2 == 0 else self._field_regex(part) for i, part in enumerate(parts)
         )
-        return Entry(canonical, re.compile(regex), tuple(item["frames"]))
+        return Entry(canonical, re.compile(regex), tuple(item["frames"]), value_frames)
 
     def _field_regex(self, field: str) -> str:
         if field in self.numbers:
@@ -139,7 +160,12 @@ class SurfaceForms:
     def _frames(self, sentence: str) -> list[tuple[str, dict[str, list[tuple[str, str]]]]]:
         """Every frame of `sentence`'s entry with the (text, form) options of its placeholders."""
         entry, values = self._match(sentence)
-        return [(frame, self._options(frame, values)) for frame in entry.frames]
+        own = [
+            frame
+            for field, by_value in entry.value_frames.items()
+            for frame in by_value.get(values[field], ())
+        ]
+        return [(frame, self._options(frame, values)) for frame in (*entry.frames, *own)]
 
     def forms(self, sentence: str) -> list[str]:
         """Every surface form of `sentence` (for the checks: the forms `draw` chooses among)."""
