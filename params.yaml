@@ -215,8 +215,8 @@ finetune:                  # demonstrations -> export -> LoRA fine-tune of SmolL
   warmup_steps: 10
   weight_decay: 0.0
   threads: 2                 # torch threads while training
-  precision: bfloat16        # matrix products while training: bfloat16 (autocast; about half the time on a CPU
-                             # with AVX512-BF16 or AMX, e.g. AMD Zen 4) | float32 (older CPUs, where bfloat16 is slow)
+  precision: bfloat16        # matrix products while training: bfloat16 (autocast; 1.7x the float32 rate on a CPU
+                             # with AVX512-BF16) | float32 (CPUs without: python -m benchmarks.finetune_precision)
 
 ray:
   address: null            # null starts a local Ray; "auto" or ray://host:port joins a cluster

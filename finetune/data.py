@@ -91,6 +91,11 @@ def batches(examples: list[Example], batch_size: int, rng: np.random.Generator) 
     return [result[k] for k in rng.permutation(len(result))]
 
 
+def padding_id(tokenizer: Any) -> int:
+    """The token id batches are padded with: the tokenizer's pad token, else its end of text."""
+    return int(tokenizer.pad_token_id if tokenizer.pad_token_id is not None else tokenizer.eos_token_id)
+
+
 def collate(batch: list[Example], pad_id: int) -> dict[str, torch.Tensor]:
     """Right-padded input ids, attention mask and labels of one batch."""
     length = max(len(example.ids) for example in batch)

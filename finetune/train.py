@@ -19,7 +19,16 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from finetune.data import Example, batches, collate, read_training_set, surface_forms, tokenize, trained_on
+from finetune.data import (
+    Example,
+    batches,
+    collate,
+    padding_id,
+    read_training_set,
+    surface_forms,
+    tokenize,
+    trained_on,
+)
 from finetune.gguf_export import merged_tensors, write_merged_gguf
 from pipeline.agent.agent_folder import AGENT_GGUF, AGENT_MANIFEST, agent_manifest, write_manifest
 from pipeline.agent.backends.chat_format import IGNORE
@@ -138,12 +147,26 @@ def train_adapter(
     return curve
 
 
+def with_adapter(model: Any, params: FinetuneParams) -> Any:
+    """`model` with fresh LoRA weights on `LORA_TARGETS` of its top `params.lora_layers` layers
+    (their initialisation draws from torch's generator: seed it first)."""
+    from peft import LoraConfig, get_peft_model
+
+    config = LoraConfig(
+        r=params.lora_rank,
+        lora_alpha=params.lora_alpha,
+        lora_dropout=0.0,
+        target_modules=list(LORA_TARGETS),
+        layers_to_transform=adapted_layers(model.config.num_hidden_layers, params.lora_layers),
+        task_type="CAUSAL_LM",
+    )
+    return get_peft_model(model, config)
+
+
 def run_finetune(
     dataset_dir: Path, out_dir: Path, metrics_path: Path, plots_dir: Path, params: FinetuneParams, seed: int
 ) -> FinetuneResult:
     """Fine-tune on the export in `dataset_dir`; write the agent folder, metrics and the loss plot."""
-    from peft import LoraConfig, get_peft_model
-
     from finetune.plots import write_loss_plot
 
     if out_dir.exists() and not (out_dir / AGENT_MANIFEST).is_file():
@@ -156,16 +179,8 @@ def run_finetune(
     model, tokenizer = load_base(base_path, base)
     load_seconds = time.perf_counter() - started
     torch.manual_seed(seed)  # after the load, whose module construction draws from torch's generator
-    pad_id = int(tokenizer.pad_token_id if tokenizer.pad_token_id is not None else tokenizer.eos_token_id)
-    config = LoraConfig(
-        r=params.lora_rank,
-        lora_alpha=params.lora_alpha,
-        lora_dropout=0.0,
-        target_modules=list(LORA_TARGETS),
-        layers_to_transform=adapted_layers(model.config.num_hidden_layers, params.lora_layers),
-        task_type="CAUSAL_LM",
-    )
-    model = get_peft_model(model, config)
+    pad_id = padding_id(tokenizer)
+    model = with_adapter(model, params)
     train, val = tokenize(tokenizer, splits["train"]), tokenize(tokenizer, splits["val"])
     train_started = time.perf_counter()
     curve = train_adapter(model, train, params, seed, pad_id)

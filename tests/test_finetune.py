@@ -212,14 +212,14 @@ def test_hf_refuses_a_pickled_adapter_without_advising_an_unsafe_load(tmp_path: 
 def test_bfloat16_products_give_the_float32_loss_to_within_a_percent() -> None:
     """`finetune.precision: bfloat16` changes the arithmetic (autocast), not what is optimised."""
     import torch
-    from peft import LoraConfig, get_peft_model
 
     from finetune.data import Example
-    from finetune.train import LORA_TARGETS, assistant_loss, collate
+    from finetune.train import assistant_loss, collate, with_adapter
     from pipeline.agent.backends.hf_model import load_base
+    from pipeline.params import FinetuneParams
 
     base, tokenizer = load_base()
-    model = get_peft_model(base, LoraConfig(r=4, target_modules=list(LORA_TARGETS), task_type="CAUSAL_LM"))
+    model = with_adapter(base, FinetuneParams(lora_rank=4))
     ids = tokenizer("Human: pick up the glass block.\nAI: robot.weigh(blue block)\n")["input_ids"]
     batch = collate([Example(ids, ids)], pad_id=0)
     with torch.no_grad():
