@@ -5,7 +5,8 @@ objects} on seeds no demonstration and no default evaluation uses (refused other
 `bayes` planner on the same seeds for comparison. The `paraphrased` cells (held-out wording) have
 no target and no bayes row. Targets, under `paper` and `extended`: success >= 95 % and invalid
 commands < 1 % in every cell, epistemic actions per episode <= bayes + 0.5, median agent turn
-<= 1 s (2 cores, response cache off).
+<= 1 s (2 cores, response cache off). Each cell's line ends with the seeds it failed (replay one with
+`matcha episode --agent finetuned --protocol ... --seed ...`).
 
     .venv/bin/python -m benchmarks.finetune [--episodes 25] [--protocols paper extended ...] [--threads 1]
         [--table benchmarks/data/paraphrases_b.tsv]   # the paraphrased cells in another table's wording
@@ -45,6 +46,7 @@ class Tally:
     score: SettingScore
     command_latencies: list[float] = field(default_factory=list)
     all_latencies: list[float] = field(default_factory=list)
+    failed_seeds: list[int] = field(default_factory=list)  # complete episodes that picked the wrong object
 
     @property
     def epistemic(self) -> float:
@@ -64,6 +66,8 @@ class Tally:
                 f", median turn {statistics.median(self.all_latencies):.2f} s "
                 f"(commands {statistics.median(self.command_latencies):.2f} s)"
             )
+        if self.failed_seeds:
+            text += f"; failed: seed {', '.join(map(str, self.failed_seeds))}"
         return text
 
 
@@ -80,7 +84,12 @@ def run_range(runtime: EpisodeRuntime, agent: str, mode: str, seeds: range, prot
         if not outcome.complete and all(o.complete for o in outcomes[:-1]):
             print(f"  {agent}-{mode} seed {seed}: {outcome.error}")
     score = score_outcomes(f"{protocol}-{agent}-{mode}", str(protocol), agent, mode, outcomes)
-    return Tally(score, command_latencies, all_latencies)
+    failed = [
+        seed
+        for seed, outcome in zip(seeds, outcomes, strict=True)
+        if outcome.complete and not outcome.success
+    ]
+    return Tally(score, command_latencies, all_latencies, failed)
 
 
 def benchmark_params(params: Params, threads: int, runtime: str, objects: int) -> Params:
