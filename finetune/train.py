@@ -56,7 +56,7 @@ class FinetuneResult:
 
 
 def assistant_loss(
-    model: Any, batch: dict[str, torch.Tensor], precision: str = "float32"
+    model: Any, batch: dict[str, torch.Tensor], precision: str
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """Summed cross-entropy over the assistant tokens, correct greedy predictions and their count.
 
@@ -78,7 +78,7 @@ def assistant_loss(
 
 
 def evaluate(
-    model: Any, examples: list[Example], batch_size: int, pad_id: int, precision: str = "float32"
+    model: Any, examples: list[Example], batch_size: int, pad_id: int, precision: str
 ) -> dict[str, float]:
     """Mean loss and token accuracy over the assistant tokens of `examples` (teacher forcing)."""
     total_loss = correct = counted = 0.0
