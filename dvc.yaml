@@ -146,7 +146,7 @@ stages:
     cmd: >-
       matcha export demonstrations --out datasets/demonstrations --agent ${finetune.demo_agent}
       --successful-only --val-fraction ${finetune.val_fraction} --prompt ${finetune.prompt}
-      --reword ${finetune.reword_share} --reword-seed ${seed}
+      --reword ${finetune.reword_share} --reword-seed ${seed} --drills ${finetune.reading_drills}
     deps:
       - demonstrations    # every sound mode's folder (the demonstrations outs) lies inside it
       - pipeline/export   # surface_forms.yaml included
@@ -157,6 +157,7 @@ stages:
       - finetune.val_fraction
       - finetune.prompt
       - finetune.reword_share
+      - finetune.reading_drills
     outs:
       - datasets/demonstrations
 

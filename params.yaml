@@ -204,6 +204,10 @@ finetune:                  # demonstrations -> export -> LoRA fine-tune of SmolL
   reword_share: 0.75         # share of the extended-protocol demonstrations whose feedback the export re-words
                              # (pipeline/export/surface_forms.yaml, seeded per episode by `seed`); the rest,
                              # and every paper-protocol one, keep the recorded wording
+  reading_drills: 0          # reading drills per extended-protocol training episode (pipeline/export/drills.py):
+                             # the episode once more, every feedback sentence re-worded by a draw of its own,
+                             # cut after one of its lines that follow a reading; 1 adds 47% training tokens
+                             # (~545 s fine-tune) and was not kept: docs/finetune.md, "tried, not kept"
   prompt: finetuned          # template whose preamble is the system message (pipeline/agent/prompts/)
   val_fraction: 0.1          # share of the demonstration seeds held out for the validation loss
   lora_rank: 16              # LoRA on every attention and MLP projection ...

@@ -38,8 +38,8 @@ def read_training_set(dataset_dir: Path) -> tuple[dict[str, Any], dict[str, list
 def trained_on(dataset_manifest: dict[str, Any]) -> dict[str, Any]:
     """What a training set holds, for the agent folder's manifest and the report's rows: the
     demonstrators, whether only successful episodes were kept, the episodes (train + val) and their
-    counts per protocol, object count and sound mode, the rejected lines they hold and the episodes
-    whose feedback was re-worded (from the export's `dataset.json`)."""
+    counts per protocol, object count and sound mode, the rejected lines they hold, the episodes
+    whose feedback was re-worded and the reading drills (from the export's `dataset.json`)."""
     protocols: Counter[str] = Counter()
     agents: Counter[str] = Counter()
     sound_modes: Counter[str] = Counter()
@@ -61,6 +61,7 @@ def trained_on(dataset_manifest: dict[str, Any]) -> dict[str, Any]:
         "sound_modes": dict(sorted(sound_modes.items())),
         "rejected_lines": sum(split["rejected_turns"] for split in dataset_manifest["splits"].values()),
         "reworded_episodes": sum(split.get("reworded", 0) for split in dataset_manifest["splits"].values()),
+        "reading_drills": sum(split.get("drills", 0) for split in dataset_manifest["splits"].values()),
     }
 
 

@@ -686,6 +686,7 @@ class FinetuneParams:
     demo_slip_rate: float = 0.15  # agent.bayes.slip_rate of the demonstrator under the extended protocol
     demo_crowded_share: float = 0.25  # of each cell's scenes: crowded ones (up to three look-alikes)
     reword_share: float = 0.75  # of the extended-protocol demonstrations: feedback re-worded at export
+    reading_drills: int = 0  # per extended-protocol training episode: re-worded anew, cut after a reading
     prompt: str = "finetuned"  # template whose preamble is the system message
     val_fraction: float = 0.1
     lora_rank: int = 16
@@ -707,6 +708,7 @@ class FinetuneParams:
         _probability(self.demo_slip_rate, "demo_slip_rate")
         _probability(self.demo_crowded_share, "demo_crowded_share")
         _probability(self.reword_share, "reword_share")
+        _at_least(self.reading_drills, 0, "reading_drills")
         _require(len(self.demo_protocols) > 0, "demo_protocols", "must list at least one protocol")
         _require(
             Protocol.PARAPHRASED not in self.demo_protocols,

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from pipeline.agent.base import EpisodeContext
-from pipeline.agent.grammar import parse_command
+from pipeline.agent.grammar import Command, parse_command
 from pipeline.agent.loop import ActionReport, ChatResult, ChatSession, run_chat
 from pipeline.agent.planners.bayes import COUNT_WORDS, BayesPlanner
 from pipeline.agent.planners.gist import evidence_gist
@@ -14,6 +14,7 @@ from pipeline.agent.planners.outcomes import outcome_table, vocabulary_sentences
 from pipeline.agent.planners.random_planner import RandomPlanner
 from pipeline.agent.planners.slips import slipped_names
 from pipeline.agent.planners.sound_rule import SoundRulePlanner
+from pipeline.agent.transcript import Observation, Transcript
 from pipeline.params import ExtendedProtocolParams
 from pipeline.perception.measured import MeasuredSentences
 from pipeline.perception.vocabulary import (
@@ -200,6 +201,25 @@ def test_bayes_weighs_first_and_picks_when_confident() -> None:
     assert result.success and result.end_reason == "picked"
     assert planner.target_probability.max() >= 0.95
     assert "probability" in result.explanation
+
+
+def test_bayes_picks_the_most_probable_object_once_every_action_is_taken() -> None:
+    class NothingRepeats(TableLikelihood):
+        repeatable = frozenset()
+
+    planner = BayesPlanner(NothingRepeats())
+    planner.start(EpisodeContext(seed=1, sound_mode="distinct", protocol=Protocol.EXTENDED))
+    names = ("red block", "blue block")
+    transcript = Transcript('"pick up the plastic block"', names)
+    heard = {"knock_on": "It is probably made of fibre.", "weigh": "It weighs light."}
+    transcript.observations += [
+        Observation(Command(skill, name), sentence) for name in names for skill, sentence in heard.items()
+    ]
+    # both objects read alike (plastic and fibre weigh alike here), every informative action is taken
+    line = planner.next(transcript)
+    assert line.endswith("robot.pick_up(red block)") and planner.explain(transcript).endswith(
+        "(nothing more to learn)."
+    )
 
 
 def test_bayes_refuses_likelihoods_that_tell_nothing() -> None:

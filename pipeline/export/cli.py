@@ -7,6 +7,7 @@ import functools
 import sys
 from pathlib import Path
 
+from pipeline.episodes.cli import non_negative
 from pipeline.params import Params
 from pipeline.types import SoundMode
 
@@ -73,7 +74,19 @@ def register(sub: argparse._SubParsersAction) -> None:
         "as recorded; the paper protocol's episodes always keep the official wording)",
     )
     export.add_argument(
-        "--reword-seed", type=int, default=0, help="seed of the re-wording's draws (with --reword; 0)"
+        "--reword-seed",
+        type=int,
+        default=0,
+        help="seed of the re-wording's draws (with --reword or --drills; 0)",
+    )
+    export.add_argument(
+        "--drills",
+        type=non_negative,
+        default=0,
+        metavar="N",
+        help="reading drills per extended-protocol training episode: the episode once more with every "
+        "feedback sentence re-worded by a draw of its own, cut after one of its lines that follow a reading "
+        "(pipeline/export/drills.py; default 0)",
     )
     export.set_defaults(handler=run_export, needs_params=False)
 
@@ -113,11 +126,15 @@ def run_export(args: argparse.Namespace, params: Params | None) -> int:
         seed_min=first,
         seed_max=None if last == -1 else last,
     )
-    if args.reword and args.format == "hf":
-        raise ValueError("--reword writes the chat format only: leave out --format hf")
+    if (args.reword or args.drills) and args.format == "hf":
+        raise ValueError("--reword and --drills write the chat format only: leave out --format hf")
     template = PromptTemplate.load(args.prompt)
     protocols = params.protocols if params is not None else ProtocolsParams()
-    rewording = Rewording(SurfaceForms.load(), args.reword, args.reword_seed) if args.reword else None
+    rewording = (
+        Rewording(SurfaceForms.load(), args.reword, args.reword_seed, args.drills)
+        if args.reword or args.drills
+        else None
+    )
 
     @functools.cache  # one protocol's rules (its paraphrase table read once), not one per file
     def chat_rules(name: str):

@@ -19,11 +19,11 @@ from pathlib import Path
 from pipeline.agent.prompt import PromptTemplate
 from pipeline.agent.rules import ASSISTANT_SPEAKERS, ChatRules, chat_turns
 from pipeline.agent.transcript import Transcript
+from pipeline.export.drills import Drill, Message, reading_drills
 from pipeline.export.wording import Rewording, Surface
 from pipeline.record import topics as s
 from pipeline.record.reader import EpisodeRecord, read_episode
 
-Message = dict[str, str | int]
 DEFAULT_PROTOCOL = "extended"  # recordings made before the paper protocol existed
 
 
@@ -50,6 +50,7 @@ class Conversation:
     success: bool
     messages: tuple[Message, ...]
     surfaces: tuple[Surface, ...] = ()  # the feedback's surface forms, where it was re-worded
+    drills: tuple[Drill, ...] = ()  # its reading drills (`pipeline.export.drills`), for training only
 
     @property
     def reworded(self) -> bool:
@@ -89,7 +90,8 @@ def conversation_of(
     rewording: Rewording | None = None,
 ) -> Conversation:
     """The conversation of a read episode file (its chat topic read), its feedback re-worded by
-    `rewording` where that chooses the episode: an IncompleteEpisode when the episode did not
+    `rewording` where that chooses the episode, with the reading drills it asks for: an
+    IncompleteEpisode when the episode did not
     complete (`EpisodeRecord.complete`), a ValueError when it is no episode file."""
     path = record.path
     episode, outcome = record.episode, record.outcome
@@ -99,9 +101,19 @@ def conversation_of(
     if episode is None or outcome is None or not record.complete:
         raise IncompleteEpisode(path)
     protocol = episode.protocol or DEFAULT_PROTOCOL
-    transcript, surfaces = transcript_of(record), ()
+    rules = chat_rules(protocol)
+    recorded = transcript_of(record)
+    transcript, surfaces, drills = recorded, (), ()
     if rewording is not None:
-        transcript, surfaces = rewording.transcript(protocol, episode.setting, episode.seed, transcript)
+        transcript, surfaces = rewording.transcript(protocol, episode.setting, episode.seed, recorded)
+        drills = reading_drills(
+            rewording,
+            protocol,
+            episode.setting,
+            episode.seed,
+            recorded,
+            lambda reworded: conversation_messages(template, rules, reworded),
+        )
     return Conversation(
         episode_id=episode.episode_id,
         setting=episode.setting,
@@ -111,8 +123,9 @@ def conversation_of(
         objects=len(json.loads(scene.get("names", "[]"))),
         seed=episode.seed,
         success=outcome.success,
-        messages=tuple(conversation_messages(template, chat_rules(protocol), transcript)),
+        messages=tuple(conversation_messages(template, rules, transcript)),
         surfaces=surfaces,
+        drills=drills,
     )
 
 

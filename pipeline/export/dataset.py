@@ -36,6 +36,7 @@ from pipeline.record.reader import DamagedRecording
 MANIFEST = "dataset.json"
 CHAT_FORMAT = "chat-jsonl"
 SPLITS = ("train", "val")
+DRILLED_SPLITS = ("train",)  # the splits that hold the reading drills: validation scores episodes only
 CARD = "README.md"
 
 
@@ -149,24 +150,40 @@ def split_by_seed(conversations: list[Conversation], val_fraction: float) -> dic
     }
 
 
-def jsonl_bytes(conversations: list[Conversation]) -> bytes:
-    """Chat-format JSON Lines: one `{"messages": [...]}` object a line."""
-    lines = [json.dumps({"messages": list(c.messages)}, ensure_ascii=False) for c in conversations]
+def with_drills(conversations: list[Conversation], drills: bool) -> list[tuple[Conversation, int, tuple]]:
+    """(conversation, drill index, messages) of every line a split writes: each episode (drill 0),
+    and after it its reading drills where `drills`."""
+    lines = []
+    for c in conversations:
+        lines.append((c, 0, c.messages))
+        lines += [(c, drill.index, drill.messages) for drill in (c.drills if drills else ())]
+    return lines
+
+
+def jsonl_bytes(conversations: list[Conversation], drills: bool = False) -> bytes:
+    """Chat-format JSON Lines: one `{"messages": [...]}` object a line (each episode, then its
+    reading drills where `drills`)."""
+    lines = [
+        json.dumps({"messages": list(messages)}, ensure_ascii=False)
+        for _, _, messages in with_drills(conversations, drills)
+    ]
     return "".join(line + "\n" for line in lines).encode("utf-8")
 
 
-def parquet_bytes(conversations: list[Conversation]) -> bytes:
-    """The parquet twin: identity, outcome and the messages (as the same JSON) of every episode."""
-    columns = [name for name in Conversation.__dataclass_fields__ if name != "surfaces"]
+def parquet_bytes(conversations: list[Conversation], drills: bool = False) -> bytes:
+    """The parquet twin: identity, outcome and the messages (as the same JSON) of every line, with
+    its `drill` (0: the episode itself)."""
+    columns = [name for name in Conversation.__dataclass_fields__ if name not in ("surfaces", "drills")]
     rows = [
         {
             **{name: getattr(c, name) for name in columns},
-            "messages": json.dumps(list(c.messages), ensure_ascii=False),
+            "drill": index,
+            "messages": json.dumps(list(messages), ensure_ascii=False),
         }
-        for c in conversations
+        for c, index, messages in with_drills(conversations, drills)
     ]
-    frame = pd.DataFrame(rows, columns=columns).astype(
-        {"objects": "int64", "seed": "int64", "success": "bool"}
+    frame = pd.DataFrame(rows, columns=[*columns, "drill"]).astype(
+        {"objects": "int64", "seed": "int64", "success": "bool", "drill": "int64"}
     )
     buffer = io.BytesIO()
     frame.to_parquet(buffer, index=False)
@@ -194,12 +211,13 @@ class SplitSummary:
     assistant_turns: int
     rejected_turns: int  # assistant turns the loop rejected: `"weight": 0`, no loss
     reworded: int = 0  # episodes whose feedback was re-worded (`matcha export --reword`)
+    drills: int = 0  # reading drills written after the episodes (`matcha export --drills`; train only)
     settings: dict[str, int] = field(default_factory=dict)
     seed_range: tuple[int, int] | None = None
     objects: dict[str, int] = field(default_factory=dict)  # episodes per object count
 
     @classmethod
-    def of(cls, conversations: list[Conversation]) -> SplitSummary:
+    def of(cls, conversations: list[Conversation], drills: bool = False) -> SplitSummary:
         settings: dict[str, int] = {}
         objects: dict[str, int] = {}
         for c in conversations:
@@ -212,6 +230,7 @@ class SplitSummary:
             assistant_turns=sum(c.assistant_turns for c in conversations),
             rejected_turns=sum(c.rejected_turns for c in conversations),
             reworded=sum(c.reworded for c in conversations),
+            drills=sum(len(c.drills) for c in conversations) if drills else 0,
             settings=settings,
             seed_range=(min(seeds), max(seeds)) if seeds else None,
             objects=dict(sorted(objects.items())),
@@ -238,8 +257,8 @@ def write_dataset(
     check_output_folder(out_dir, CHAT_FORMAT)
     files: dict[str, bytes] = {}
     for name in SPLITS:
-        files[f"{name}.jsonl"] = jsonl_bytes(splits[name])
-        files[f"{name}.parquet"] = parquet_bytes(splits[name])
+        files[f"{name}.jsonl"] = jsonl_bytes(splits[name], drills=name in DRILLED_SPLITS)
+        files[f"{name}.parquet"] = parquet_bytes(splits[name], drills=name in DRILLED_SPLITS)
     data_hash = hashlib.sha256()
     for name in sorted(files):
         data_hash.update(name.encode() + b"\0" + hashlib.sha256(files[name]).digest())
@@ -251,7 +270,9 @@ def write_dataset(
         "filter": asdict(selection),
         "val_fraction": val_fraction,
         "incomplete_skipped": incomplete,
-        "splits": {name: asdict(SplitSummary.of(splits[name])) for name in SPLITS},
+        "splits": {
+            name: asdict(SplitSummary.of(splits[name], drills=name in DRILLED_SPLITS)) for name in SPLITS
+        },
     }
     if rewording is not None:
         manifest["rewording"] = rewording_summary(rewording, splits["train"])
@@ -263,16 +284,18 @@ def write_dataset(
 
 
 def rewording_summary(rewording: Rewording, train: list[Conversation]) -> dict:
-    """What the manifest says of the re-wording: its share, seed and surface-forms file, and for
-    every canonical sentence how often the training conversations re-worded it and in how many
-    distinct forms (numbers left as fields)."""
+    """What the manifest says of the re-wording: its share, seed, drills per episode and
+    surface-forms file, and for every canonical sentence how often the training conversations and
+    their drills re-worded it and in how many distinct forms (numbers left as fields)."""
     said: dict[str, list[str]] = {}
     for conversation in train:
-        for surface in conversation.surfaces:
+        drilled = [surface for drill in conversation.drills for surface in drill.surfaces]
+        for surface in [*conversation.surfaces, *drilled]:
             said.setdefault(surface.key, []).append(surface.form)
     return {
         "share": rewording.share,
         "seed": rewording.seed,
+        "drills": rewording.drills,
         "surface_forms": {"file": rewording.forms.source.name, "sha256": file_sha256(rewording.forms.source)},
         "train_sentences": {
             key: {"reworded": len(forms), "forms": len(set(forms))} for key, forms in sorted(said.items())
@@ -337,19 +360,19 @@ def dataset_card(manifest: dict, splits: dict[str, list[Conversation]]) -> str:
         f"- Data sha256: {manifest['sha256']}",
         "",
         "| Split | Setting | Objects | Episodes | Seeds | Successful | Assistant turns | Rejected turns |"
-        " Re-worded |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        " Re-worded | Reading drills |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for name in SPLITS:
         for setting, objects in sorted({(c.setting, c.objects) for c in splits[name]}):
             rows = [c for c in splits[name] if (c.setting, c.objects) == (setting, objects)]
-            summary = SplitSummary.of(rows)
+            summary = SplitSummary.of(rows, drills=name in DRILLED_SPLITS)
             low, high = summary.seed_range or (0, 0)
             rate = summary.successful / summary.episodes
             lines.append(
                 f"| {name} | `{setting}` | {objects} | {summary.episodes} | {low}-{high} | "
                 f"{summary.successful} ({rate:.1%}) | {summary.assistant_turns} | {summary.rejected_turns} | "
-                f"{summary.reworded} |"
+                f"{summary.reworded} | {summary.drills} |"
             )
     if "rewording" in manifest:
         lines += rewording_card(manifest["rewording"])
@@ -366,7 +389,10 @@ def rewording_card(rewording: dict) -> list[str]:
         f"{rewording['share']:.0%} of the extended-protocol episodes (drawn per episode from seed"
         f" {rewording['seed']}) have every feedback sentence re-worded from"
         f" `{rewording['surface_forms']['file']}` (sha256 {rewording['surface_forms']['sha256'][:12]});"
-        " the others, and every paper-protocol episode, keep the recorded wording. In the training split:",
+        " the others, and every paper-protocol episode, keep the recorded wording."
+        f" Each extended-protocol training episode also gives {rewording.get('drills', 0)} reading"
+        " drill(s): the episode re-worded by a draw of its own, cut after one of its lines that follow"
+        " a reading (`pipeline/export/drills.py`). In the training split, drills included:",
         "",
         "| Canonical sentence | Times re-worded | Distinct forms |",
         "| --- | --- | --- |",

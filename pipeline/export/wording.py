@@ -188,15 +188,20 @@ class SurfaceForms:
 
 @dataclass(frozen=True)
 class Rewording:
-    """Which episodes are re-worded (`share` of the extended-protocol ones) and how, from `seed`."""
+    """Which episodes are re-worded (`share` of the extended-protocol ones) and how, from `seed`;
+    `drills`: how many reading drills each extended-protocol episode also gives
+    (`pipeline.export.drills`)."""
 
     forms: SurfaceForms
     share: float
     seed: int
+    drills: int = 0
 
-    def rng(self, setting: str, episode_seed: int) -> np.random.Generator:
-        """The generator of one episode's draws (the same for the same setting and seed)."""
-        return np.random.default_rng([self.seed, int(episode_seed), zlib.crc32(setting.encode())])
+    def rng(self, setting: str, episode_seed: int, drill: int = 0) -> np.random.Generator:
+        """The generator of one episode's draws (the same for the same setting and seed), or of its
+        `drill`-th reading drill's (from 1)."""
+        key = [self.seed, int(episode_seed), zlib.crc32(setting.encode())]
+        return np.random.default_rng([*key, drill] if drill else key)
 
     def transcript(
         self, protocol: str, setting: str, episode_seed: int, transcript: Transcript
@@ -206,6 +211,12 @@ class Rewording:
         rng = self.rng(setting, episode_seed)
         if protocol not in REWORDED_PROTOCOLS or rng.random() >= self.share:
             return transcript, ()
+        return self.reworded(transcript, rng)
+
+    def reworded(
+        self, transcript: Transcript, rng: np.random.Generator
+    ) -> tuple[Transcript, tuple[Surface, ...]]:
+        """`transcript` with every feedback sentence drawn from its forms by `rng`, and those forms."""
         turns, surfaces = [], []
         for turn in transcript.turns:
             if turn.speaker == "feedback":

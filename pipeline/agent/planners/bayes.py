@@ -218,7 +218,7 @@ class BayesPlanner(Planner):
             if skill in self.likelihood.repeatable or (skill, names[i]) not in done
         ]
         gains = np.array([self.expected_gain(post, configs, targets, skill, obj) for skill, obj in options])
-        if gains.max() < self.min_gain:
+        if not len(gains) or gains.max() < self.min_gain:  # every action taken, or none tells more
             self._picked_reason = "nothing more to learn"
             return self.line("pick_up", best, note, names)
         skill, obj = options[first_best(gains)]
