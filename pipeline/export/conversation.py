@@ -4,7 +4,8 @@ The messages are those `PromptTemplate.chat` renders for the LLM agents: the tem
 as the system message, every agent line (and the explanation) as an assistant message, the other
 turns as user messages written as the recording's protocol writes them, consecutive ones merged.
 The turn texts are exactly as recorded, unless a `Rewording` re-words the feedback of an
-extended-protocol episode for training (`pipeline.export.wording`). An agent line the loop rejected
+extended-protocol episode for training (`pipeline.export.wording`), which may also give it reading
+drills (`pipeline.export.drills`). An agent line the loop rejected
 (answered by its `system` turn) carries `"weight": 0`, as in OpenAI's fine-tuning format: it stays
 in the conversation, and a fine-tune learns the correction that follows it, not the mistake.
 """
@@ -91,8 +92,8 @@ def conversation_of(
 ) -> Conversation:
     """The conversation of a read episode file (its chat topic read), its feedback re-worded by
     `rewording` where that chooses the episode, with the reading drills it asks for: an
-    IncompleteEpisode when the episode did not
-    complete (`EpisodeRecord.complete`), a ValueError when it is no episode file."""
+    IncompleteEpisode when the episode did not complete (`EpisodeRecord.complete`), a ValueError
+    when it is no episode file."""
     path = record.path
     episode, outcome = record.episode, record.outcome
     scene = record.metadata.get(s.META_SCENE, {})
