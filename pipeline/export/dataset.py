@@ -16,7 +16,7 @@ import json
 import math
 import sys
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -150,27 +150,27 @@ def split_by_seed(conversations: list[Conversation], val_fraction: float) -> dic
     }
 
 
-def with_drills(conversations: list[Conversation], drills: bool) -> list[tuple[Conversation, int, tuple]]:
+def with_drills(conversations: list[Conversation]) -> list[tuple[Conversation, int, tuple]]:
     """(conversation, drill index, messages) of every line a split writes: each episode (drill 0),
-    and after it its reading drills where `drills`."""
+    and after it its reading drills."""
     lines = []
     for c in conversations:
         lines.append((c, 0, c.messages))
-        lines += [(c, drill.index, drill.messages) for drill in (c.drills if drills else ())]
+        lines += [(c, drill.index, drill.messages) for drill in c.drills]
     return lines
 
 
-def jsonl_bytes(conversations: list[Conversation], drills: bool = False) -> bytes:
+def jsonl_bytes(conversations: list[Conversation]) -> bytes:
     """Chat-format JSON Lines: one `{"messages": [...]}` object a line (each episode, then its
-    reading drills where `drills`)."""
+    reading drills)."""
     lines = [
         json.dumps({"messages": list(messages)}, ensure_ascii=False)
-        for _, _, messages in with_drills(conversations, drills)
+        for _, _, messages in with_drills(conversations)
     ]
     return "".join(line + "\n" for line in lines).encode("utf-8")
 
 
-def parquet_bytes(conversations: list[Conversation], drills: bool = False) -> bytes:
+def parquet_bytes(conversations: list[Conversation]) -> bytes:
     """The parquet twin: identity, outcome and the messages (as the same JSON) of every line, with
     its `drill` (0: the episode itself)."""
     columns = [name for name in Conversation.__dataclass_fields__ if name not in ("surfaces", "drills")]
@@ -180,7 +180,7 @@ def parquet_bytes(conversations: list[Conversation], drills: bool = False) -> by
             "drill": index,
             "messages": json.dumps(list(messages), ensure_ascii=False),
         }
-        for c, index, messages in with_drills(conversations, drills)
+        for c, index, messages in with_drills(conversations)
     ]
     frame = pd.DataFrame(rows, columns=[*columns, "drill"]).astype(
         {"objects": "int64", "seed": "int64", "success": "bool", "drill": "int64"}
@@ -217,7 +217,7 @@ class SplitSummary:
     objects: dict[str, int] = field(default_factory=dict)  # episodes per object count
 
     @classmethod
-    def of(cls, conversations: list[Conversation], drills: bool = False) -> SplitSummary:
+    def of(cls, conversations: list[Conversation]) -> SplitSummary:
         settings: dict[str, int] = {}
         objects: dict[str, int] = {}
         for c in conversations:
@@ -230,7 +230,7 @@ class SplitSummary:
             assistant_turns=sum(c.assistant_turns for c in conversations),
             rejected_turns=sum(c.rejected_turns for c in conversations),
             reworded=sum(c.reworded for c in conversations),
-            drills=sum(len(c.drills) for c in conversations) if drills else 0,
+            drills=sum(len(c.drills) for c in conversations),
             settings=settings,
             seed_range=(min(seeds), max(seeds)) if seeds else None,
             objects=dict(sorted(objects.items())),
@@ -255,10 +255,14 @@ def write_dataset(
     overwritten.
     """
     check_output_folder(out_dir, CHAT_FORMAT)
+    splits = {
+        name: conversations if name in DRILLED_SPLITS else [replace(c, drills=()) for c in conversations]
+        for name, conversations in splits.items()
+    }
     files: dict[str, bytes] = {}
     for name in SPLITS:
-        files[f"{name}.jsonl"] = jsonl_bytes(splits[name], drills=name in DRILLED_SPLITS)
-        files[f"{name}.parquet"] = parquet_bytes(splits[name], drills=name in DRILLED_SPLITS)
+        files[f"{name}.jsonl"] = jsonl_bytes(splits[name])
+        files[f"{name}.parquet"] = parquet_bytes(splits[name])
     data_hash = hashlib.sha256()
     for name in sorted(files):
         data_hash.update(name.encode() + b"\0" + hashlib.sha256(files[name]).digest())
@@ -270,9 +274,7 @@ def write_dataset(
         "filter": asdict(selection),
         "val_fraction": val_fraction,
         "incomplete_skipped": incomplete,
-        "splits": {
-            name: asdict(SplitSummary.of(splits[name], drills=name in DRILLED_SPLITS)) for name in SPLITS
-        },
+        "splits": {name: asdict(SplitSummary.of(splits[name])) for name in SPLITS},
     }
     if rewording is not None:
         manifest["rewording"] = rewording_summary(rewording, splits["train"])
@@ -366,7 +368,7 @@ def dataset_card(manifest: dict, splits: dict[str, list[Conversation]]) -> str:
     for name in SPLITS:
         for setting, objects in sorted({(c.setting, c.objects) for c in splits[name]}):
             rows = [c for c in splits[name] if (c.setting, c.objects) == (setting, objects)]
-            summary = SplitSummary.of(rows, drills=name in DRILLED_SPLITS)
+            summary = SplitSummary.of(rows)
             low, high = summary.seed_range or (0, 0)
             rate = summary.successful / summary.episodes
             lines.append(
