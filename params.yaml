@@ -206,8 +206,8 @@ finetune:                  # demonstrations -> export -> LoRA fine-tune of SmolL
                              # and every paper-protocol one, keep the recorded wording
   reading_drills: 0          # reading drills per extended-protocol training episode (pipeline/export/drills.py):
                              # the episode once more, every feedback sentence re-worded by a draw of its own,
-                             # cut after one of its lines that follow a reading; 1 adds 47% training tokens
-                             # (~545 s fine-tune) and was not kept: docs/finetune.md, "tried, not kept"
+                             # cut after one of its lines that answer a reading in words (not grams); 1 adds
+                             # 23% training tokens (~465 s fine-tune) and was not kept: docs/finetune.md
   prompt: finetuned          # template whose preamble is the system message (pipeline/agent/prompts/)
   val_fraction: 0.1          # share of the demonstration seeds held out for the validation loss
   lora_rank: 16              # LoRA on every attention and MLP projection ...

@@ -21,14 +21,10 @@ from pathlib import Path
 
 import pandas as pd
 
-from pipeline.agent.planners.gist import evidence_gist
+from pipeline.agent.planners.gist import evidence_gist, gist_materials, note_gist
 from pipeline.digests import file_sha256
-from pipeline.perception.vocabulary import DESCRIPTIONS
 from pipeline.protocols.paraphrased import Paraphrases
 from pipeline.types import Protocol
-
-NOTE_END = ">"  # a note ends at the command's '>' (pipeline.agent.grammar)
-GIST_END = ":"  # and its gist at the first ':'
 
 
 @dataclass(frozen=True)
@@ -43,22 +39,6 @@ class Reading:
     def right(self) -> bool:
         named = gist_materials(self.meant)
         return self.read == self.meant or (bool(named) and gist_materials(self.read) == named)
-
-
-def gist_materials(gist: str) -> frozenset[str]:
-    """The materials whose Table 1 words include `gist` (none for a number or another gist)."""
-    return frozenset(
-        material
-        for material, words in DESCRIPTIONS.items()
-        if gist in (*words.sound, *words.haptics, *words.weight)
-    )
-
-
-def note_gist(line: str) -> str:
-    """The gist an agent line's note gives ("" for a line without one)."""
-    note, arrow, _ = line.partition(NOTE_END)
-    gist, colon, _ = note.partition(GIST_END)
-    return gist.strip() if arrow and colon else ""
 
 
 def episode_readings(turns: Iterable[tuple[str, str]], canonical: Callable[[str], str]) -> list[Reading]:

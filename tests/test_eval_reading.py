@@ -8,7 +8,8 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from eval.reading import Reading, episode_readings, note_gist, reading_rows, setting_readings
+from eval.reading import Reading, episode_readings, reading_rows, setting_readings
+from pipeline.agent.planners.gist import note_gist
 from pipeline.digests import file_sha256
 from pipeline.protocols.extended import extended_sentences
 from pipeline.protocols.paraphrased import PARAPHRASES, Paraphrases, Row

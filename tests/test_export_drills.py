@@ -10,9 +10,10 @@ import pandas as pd
 from test_export_wording import FORMS, feedback_of, recorded  # noqa: F401 (`recorded`: a fixture)
 
 from finetune.data import trained_on
+from pipeline.agent.transcript import Transcript
 from pipeline.cli import main
 from pipeline.export.dataset import read_jsonl
-from pipeline.export.drills import drill_cuts, unscored_opening
+from pipeline.export.drills import drill_cuts, read_in_words, unscored_opening
 
 MESSAGES = [
     {"role": "system", "content": "You are a robot."},
@@ -27,9 +28,29 @@ MESSAGES = [
 ]
 
 
-def test_a_drill_ends_after_a_reading_never_on_the_first_line_a_rejected_one_or_the_explanation():
-    assert drill_cuts(MESSAGES) == [4, 6]
-    assert drill_cuts(MESSAGES[:3]) == []
+def test_a_drill_ends_on_a_line_answering_a_reading_in_words_never_a_number_a_rejection_or_the_explanation():
+    transcript = Transcript("pick up the plastic block", ("red block", "blue block", "green block"))
+    for speaker, text in [
+        ("human", "scene"),
+        ("ai", "glass? two > robot.weigh(red blok)"),
+        ("system", "Invalid command."),
+        ("ai", "glass? two > robot.weigh(red block)"),
+        ("feedback", "It weighs light."),
+        ("ai", "light: plastic no one > robot.weigh(blue block)"),
+        ("feedback", "It weighs 30g."),
+        ("ai", "30g: plastic no one > robot.touch(green block)"),
+        ("feedback", "The robot failed to touch it."),
+        ("ai", "plastic no one > robot.pick_up(green block)"),
+        ("feedback", "It is in the container."),
+        ("human", "Explain."),
+        ("ai", "After 2 observation(s) ..."),
+    ]:
+        transcript.add(1, speaker, text, 0.0)
+    in_words = read_in_words(transcript)
+    assert in_words == [False, False, True, False, False, False]
+    assert drill_cuts(MESSAGES, [False, False, True, False]) == [6]  # the line after "It weighs light."
+    assert drill_cuts(MESSAGES, [False, True, True, False]) == [4, 6]
+    assert drill_cuts(MESSAGES, [True, False, False, False]) == []  # a rejected line is never a cut
 
 
 def test_a_drill_scores_every_line_after_a_reading_not_the_opening_one_nor_a_rejected_one():

@@ -85,8 +85,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=0,
         metavar="N",
         help="reading drills per extended-protocol training episode: the episode once more with every "
-        "feedback sentence re-worded by a draw of its own, cut after one of its lines that follow a reading "
-        "(pipeline/export/drills.py; default 0)",
+        "feedback sentence re-worded by a draw of its own, cut after one of its lines that answer a reading "
+        "in words, not a weight in grams (pipeline/export/drills.py; default 0)",
     )
     export.set_defaults(handler=run_export, needs_params=False)
 

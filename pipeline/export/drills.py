@@ -2,13 +2,14 @@
 
 Each of an extended-protocol episode's `Rewording.drills` drills is the episode once more with every
 feedback sentence drawn anew from the surface forms (a seeded draw of its own), cut after one of its
-assistant lines that follow a reading (drawn too): the conversation up to a sentence and the line
-that restates it and acts. Every line after a reading carries a loss; the opening line, which
-follows the scene alone, gets `"weight": 0` as a rejected line does: scored twice, the extended
-protocol's first choice outweighed the paper protocol's (a ceramic target touched first under the
-paper rules, where a touch cannot tell it). Nothing after the cut (the rest of the episode, the
-explanation) is repeated, so a drill costs about half an episode's tokens. Drills go to the
-training split only (`matcha export --drills`), never to validation.
+assistant lines that answer a reading in words (drawn too): the conversation up to a sentence and
+the line that restates it and acts. A weight in grams is no cut: every form keeps its digits. Every
+line after a reading carries a loss; the opening line, which follows the scene alone, gets
+`"weight": 0` as a rejected line does: scored twice, the extended protocol's first choice
+outweighed the paper protocol's (a ceramic target touched first under the paper rules, where a
+touch cannot tell it). Nothing after the cut (the rest of the episode, the explanation) is
+repeated, so a drill costs about half an episode's tokens. Drills go to the training split only
+(`matcha export --drills`), never to validation.
 """
 
 from __future__ import annotations
@@ -16,6 +17,8 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
+from pipeline.agent.planners.gist import evidence_gist
+from pipeline.agent.rules import ASSISTANT_SPEAKERS
 from pipeline.agent.transcript import Transcript
 from pipeline.export.wording import REWORDED_PROTOCOLS, Rewording, Surface
 
@@ -31,11 +34,27 @@ class Drill:
     surfaces: tuple[Surface, ...]
 
 
-def drill_cuts(messages: Sequence[Message]) -> list[int]:
-    """The assistant messages a drill may end on: every one after a reading (not the first, which
-    follows the scene alone), before the closing explanation, and not a rejected line."""
+def read_in_words(transcript: Transcript) -> list[bool]:
+    """For every assistant turn in order, whether it answers a reading in words: a feedback sentence
+    with a gist (`pipeline.agent.planners.gist`) but no digits. A weight in grams is read by its
+    digits, which every form keeps; a failed skill, the container or a rejection says no gist."""
+    turns = transcript.turns
+    return [
+        index > 0
+        and turns[index - 1].speaker == "feedback"
+        and bool(gist := evidence_gist(turns[index - 1].text))
+        and not any(character.isdigit() for character in gist)
+        for index, turn in enumerate(turns)
+        if turn.speaker in ASSISTANT_SPEAKERS
+    ]
+
+
+def drill_cuts(messages: Sequence[Message], in_words: Sequence[bool]) -> list[int]:
+    """The assistant messages a drill may end on: those that answer a reading in words (`in_words`,
+    one per assistant turn of the transcript, the last assistant messages), not a rejected line."""
     assistant = [i for i, message in enumerate(messages) if message["role"] == "assistant"]
-    return [i for i in assistant[1:-1] if messages[i].get("weight") != 0]
+    answered = zip(assistant[len(assistant) - len(in_words) :], in_words, strict=True)
+    return [i for i, reads in answered if reads and messages[i].get("weight") != 0]
 
 
 def unscored_opening(messages: Sequence[Message]) -> tuple[Message, ...]:
@@ -76,7 +95,7 @@ def reading_drills(
         rng = rewording.rng(setting, episode_seed, drill=index)
         reworded, surfaces = rewording.reworded(transcript, rng)
         messages = to_messages(reworded)
-        cuts = drill_cuts(messages)
+        cuts = drill_cuts(messages, read_in_words(transcript))
         if not cuts:
             continue
         kept = unscored_opening(messages[: cuts[int(rng.integers(len(cuts)))] + 1])

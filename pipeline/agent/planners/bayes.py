@@ -23,7 +23,7 @@ import numpy as np
 
 from pipeline.agent.base import EpisodeContext
 from pipeline.agent.planners.base import Planner
-from pipeline.agent.planners.gist import evidence_gist
+from pipeline.agent.planners.gist import GIST_END, evidence_gist
 from pipeline.agent.planners.outcomes import (
     Likelihood,
     OutcomeTable,
@@ -258,7 +258,7 @@ class BayesPlanner(Planner):
         verdict = "yes" if p >= self.confidence else "no" if p <= 1 - self.confidence else "maybe"
         conclusion = f"{self.materials[int(np.argmax(material))]} {verdict} {candidates}"
         gist = "" if self.context.protocol == Protocol.PAPER else evidence_gist(last.feedback)
-        return f"{gist}: {conclusion}" if gist else conclusion
+        return f"{gist}{GIST_END} {conclusion}" if gist else conclusion
 
     def explain(self, transcript: Transcript) -> str:
         if not len(self.target_probability):

@@ -11,6 +11,11 @@ from __future__ import annotations
 
 import re
 
+from pipeline.perception.vocabulary import DESCRIPTIONS
+
+NOTE_END = ">"  # a note ends at the command's '>' (pipeline.agent.grammar)
+GIST_END = ":"  # and its gist at the first ':'
+
 # (pattern, gist template) in order; the first match wins
 _GISTS: tuple[tuple[re.Pattern[str], str], ...] = tuple(
     (re.compile(pattern), template)
@@ -32,3 +37,19 @@ def evidence_gist(sentence: str) -> str:
         if match:
             return template.format(**match.groupdict())
     return ""
+
+
+def gist_materials(gist: str) -> frozenset[str]:
+    """The materials whose Table 1 words include `gist` (none for a number or another gist)."""
+    return frozenset(
+        material
+        for material, words in DESCRIPTIONS.items()
+        if gist in (*words.sound, *words.haptics, *words.weight)
+    )
+
+
+def note_gist(line: str) -> str:
+    """The gist an agent line's note gives ("" for a line without one)."""
+    note, arrow, _ = line.partition(NOTE_END)
+    gist, colon, _ = note.partition(GIST_END)
+    return gist.strip() if arrow and colon else ""
