@@ -21,6 +21,7 @@ import argparse
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import torch
 from tqdm import tqdm
@@ -72,7 +73,7 @@ def held_out_items(sentences: Sequence[str], table: Paraphrases) -> list[Item]:
     return [Item(table.paraphrase(s), materials_named(s)) for s in sentences]
 
 
-def mean_states(model, tokenizer, texts: Sequence[str], label: str) -> torch.Tensor:
+def mean_states(model: Any, tokenizer: Any, texts: Sequence[str], label: str) -> torch.Tensor:
     """(texts, layers + 1, width): each text's hidden states averaged over its tokens, per layer
     (the embeddings first, the last layer's after the model's final norm, as transformers gives them)."""
     tokenizer.padding_side = "right"
@@ -139,7 +140,10 @@ def main(argv: Sequence[str] | None = None) -> None:
         from pipeline.agent.backends.hf_model import load_base
 
         model, tokenizer = load_base()
-    torch.manual_seed(0)
+    layer_count = model.config.num_hidden_layers
+    outside = [layer for layer in args.layers or () if not 0 <= layer <= layer_count]
+    if outside:
+        parser.error(f"--layers {outside}: the model's states are layers 0 (embeddings) to {layer_count}")
     forms, tables = SurfaceForms.load(), [Paraphrases.load(path) for path in args.table]
     print(f"states of {args.agent or 'the base model'}; held out: {', '.join(map(str, args.table))}")
     for kind, sentences in probed_sentences().items():
@@ -147,7 +151,7 @@ def main(argv: Sequence[str] | None = None) -> None:
         tests = [held_out_items(sentences, table) for table in tables]
         train_states = mean_states(model, tokenizer, [i.text for i in train], kind)
         test_states = [mean_states(model, tokenizer, [i.text for i in t], kind) for t in tests]
-        layers = args.layers or range(0, train_states.shape[1], 3)
+        layers = args.layers or range(0, layer_count + 1, 3)
         print(f"{kind} ...: {len(sentences)} sentences, {len(train)} training forms")
         for layer in layers:
             probe = fit_probe(train_states[:, layer], [i.label for i in train])

@@ -3,6 +3,7 @@ states are what they say."""
 
 from __future__ import annotations
 
+import pytest
 import torch
 
 from benchmarks.reading_probe import (
@@ -105,3 +106,11 @@ def test_the_base_models_middle_layer_reads_the_held_out_moderate_weight_as_cera
     read = dict(zip([item.text for item in held_out], probe.predict(states[len(train) :, 12]), strict=True))
     assert read["Its weight is moderate."] == "ceramic"
     assert sum(read[item.text] == item.label for item in held_out) >= 5  # of the 7 weight sentences
+
+
+def test_a_layer_the_model_does_not_have_is_refused_by_name(capsys):
+    from benchmarks.reading_probe import main
+
+    with pytest.raises(SystemExit):
+        main(["--layers", "12", "31"])
+    assert "--layers [31]: the model's states are layers 0 (embeddings) to 30" in capsys.readouterr().err
