@@ -204,10 +204,10 @@ finetune:                  # demonstrations -> export -> LoRA fine-tune of SmolL
   reword_share: 0.75         # share of the extended-protocol demonstrations whose feedback the export re-words
                              # (pipeline/export/surface_forms.yaml, seeded per episode by `seed`); the rest,
                              # and every paper-protocol one, keep the recorded wording
-  reading_drills: 0          # reading drills per extended-protocol training episode (pipeline/export/drills.py):
+  reading_drills: 2          # reading drills per extended-protocol training episode (pipeline/export/drills.py):
                              # the episode once more, every feedback sentence re-worded by a draw of its own,
-                             # cut after one of its lines that answer a reading in words (not grams); 1 adds
-                             # 23% training tokens (~465 s fine-tune) and was not kept: docs/finetune.md
+                             # cut after one of its lines that answer a reading in words (not grams); 2 add
+                             # 45% training tokens (~480 s fine-tune at 560 tokens/s): docs/finetune.md
   prompt: finetuned          # template whose preamble is the system message (pipeline/agent/prompts/)
   val_fraction: 0.1          # share of the demonstration seeds held out for the validation loss
   lora_rank: 16              # LoRA on every attention and MLP projection ...
@@ -218,6 +218,8 @@ finetune:                  # demonstrations -> export -> LoRA fine-tune of SmolL
   learning_rate: 0.004
   warmup_steps: 10
   weight_decay: 0.0
+  embedding_noise: 5.0       # NEFTune alpha: uniform noise within 5/sqrt(L*d) on the input embeddings while
+                             # training (L tokens of the batch, d=576), none at inference; 0 turns it off
   threads: 2                 # torch threads while training
   precision: bfloat16        # matrix products while training: bfloat16 (autocast; 1.7x the float32 rate on a CPU
                              # with AVX512-BF16) | float32 (CPUs without: python -m benchmarks.finetune_precision)

@@ -686,7 +686,7 @@ class FinetuneParams:
     demo_slip_rate: float = 0.15  # agent.bayes.slip_rate of the demonstrator under the extended protocol
     demo_crowded_share: float = 0.25  # of each cell's scenes: crowded ones (up to three look-alikes)
     reword_share: float = 0.75  # of the extended-protocol demonstrations: feedback re-worded at export
-    reading_drills: int = 0  # per extended-protocol training episode: re-worded anew, cut after a reading
+    reading_drills: int = 2  # per extended-protocol training episode: re-worded anew, cut after a reading
     prompt: str = "finetuned"  # template whose preamble is the system message
     val_fraction: float = 0.1
     lora_rank: int = 16
@@ -697,6 +697,7 @@ class FinetuneParams:
     learning_rate: float = 0.004
     warmup_steps: int = 10
     weight_decay: float = 0.0
+    embedding_noise: float = 5.0  # NEFTune alpha: noise on the input embeddings while training (0: none)
     threads: int = 2
     precision: str = "bfloat16"  # of the matrix products while training: bfloat16 | float32
 
@@ -728,6 +729,7 @@ class FinetuneParams:
             f"must be one of {', '.join(FINETUNE_PRECISIONS)}, got {self.precision!r}",
         )
         _at_least(self.weight_decay, 0.0, "weight_decay")
+        _at_least(self.embedding_noise, 0.0, "embedding_noise")
         _positive(self.learning_rate, "learning_rate")
         _positive(self.lora_alpha, "lora_alpha")
         _require(

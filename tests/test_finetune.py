@@ -227,3 +227,37 @@ def test_bfloat16_products_give_the_float32_loss_to_within_a_percent() -> None:
         fast, _, _ = assistant_loss(model, batch, "bfloat16")
     assert int(count) == len(ids) - 1
     assert float(fast) != float(exact) and abs(float(fast) - float(exact)) < 0.01 * float(exact)
+
+
+def test_embedding_noise_is_bounded_drawn_while_training_only_and_removed_after_training() -> None:
+    """`finetune.embedding_noise` (NEFTune): uniform noise within alpha/sqrt(L·d) on the input
+    embeddings while the model trains, none in evaluation, and no hook left once training ends."""
+    import math
+
+    import torch
+    from transformers import LlamaConfig, LlamaForCausalLM
+
+    from finetune.data import Example
+    from finetune.train import noisy_embeddings, train_adapter, with_adapter
+
+    config = LlamaConfig(
+        vocab_size=32, hidden_size=16, intermediate_size=32, num_hidden_layers=2,
+        num_attention_heads=2, num_key_value_heads=2,
+    )  # fmt: skip
+    torch.manual_seed(0)
+    model = with_adapter(LlamaForCausalLM(config), FinetuneParams(lora_rank=2, lora_layers=1))
+    embed = model.get_base_model().model.embed_tokens
+    ids = torch.arange(10).unsqueeze(0)
+    with torch.no_grad():
+        clean = embed(ids)
+        assert noisy_embeddings(model, 0.0) is None
+        handle = noisy_embeddings(model, 5.0)
+        model.train()
+        shift = (embed(ids) - clean).abs()
+        assert 0 < float(shift.max()) <= 5.0 / math.sqrt(10 * 16)
+        model.eval()
+        assert torch.equal(embed(ids), clean)
+        handle.remove()
+    example = Example(list(range(10)), list(range(10)))
+    train_adapter(model, [example], FinetuneParams(embedding_noise=5.0, warmup_steps=1), seed=0, pad_id=0)
+    assert not embed._forward_hooks

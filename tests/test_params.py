@@ -104,6 +104,7 @@ def test_a_typo_in_params_fails_every_command_naming_the_key(
         ("finetune", "demo_crowded_share", 2, "finetune.demo_crowded_share must be a probability in [0, 1]"),
         ("finetune", "precision", "float16", "finetune.precision must be one of bfloat16, float32"),
         ("finetune", "reading_drills", -1, "finetune.reading_drills must be at least 0"),
+        ("finetune", "embedding_noise", -1, "finetune.embedding_noise must be at least 0.0"),
         ("audio", "fetch", {"base_url": "ftp://example.org"}, "audio.fetch.base_url must be an http://"),
         ("audio", "fetch", {"retries": -1}, "audio.fetch.retries must be at least 0"),
         ("audio", "fetch", {"cache": 3}, "audio.fetch.cache must be a path"),

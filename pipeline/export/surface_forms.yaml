@@ -10,7 +10,7 @@
 # value of a field (`It is leaden.` for heavy alone), drawn like its other frames: they carry the
 # value without its canonical word, so that reading cannot be copying that word. A sentence no
 # entry matches is an error naming it. The 61 canonical sentences (numbers as fields) get 6 to 432
-# forms each, median 100; the checks enumerate 7,696 (the grams at six sizes).
+# forms each, median 105; the checks enumerate 7,796 (the grams at six sizes).
 #
 # Held out: tests/test_export_wording.py enumerates every form and checks that none comes near a
 # sentence of the held-out tables (pipeline/protocols/paraphrases.tsv, benchmarks/data/
@@ -56,14 +56,14 @@ words:                      # each value the canonical sentence has there, writt
     hard: [hard, solid, unyielding, rigid, inflexible, rock-hard]
     hard and smooth: [hard and smooth, smooth and hard, solid and smooth, smooth and solid, sleek and hard, hard and sleek]
     cold and smooth: [cold and smooth, smooth and cold, sleek and cold, cold and sleek, "smooth, cold", "cold, smooth"]
-    tough: [tough, robust, durable, resilient, rugged, hard-wearing]
+    tough: [tough, robust, durable, resilient, rugged, stout]
     soft: [soft, squishy, yielding, spongy, cushiony, plush, soft and yielding]
     flexible: [flexible, bendy, pliable, supple, bendable, pliant]
   weight:                   # each band's forms name that band alone: never a neighbour's
     heavy: [heavy, very heavy, hefty, really heavy, decidedly heavy, well above average weight, much heavier than average, among the heaviest]
     a little bit heavy: [a little heavy, slightly heavy, a bit heavy, mildly heavy, heavyish, slightly above average weight, a little heavier than average, "heavier than average, but not very heavy"]
-    average weight: [of average weight, of medium weight, average in weight, medium-weight, of ordinary weight, of typical weight, of normal weight, squarely average in weight]
-    not too light nor not too heavy: [not too light and not too heavy, midway between light and heavy, in the middle range of weight, halfway between light and heavy, "not heavy, not light", of a weight between light and heavy]
+    average weight: [of average weight, of medium weight, average in weight, medium-weight, of ordinary weight, of typical weight, of normal weight, squarely average in weight, of intermediate weight, of regular weight, of everyday weight]
+    not too light nor not too heavy: [not too light and not too heavy, midway between light and heavy, in the middle range of weight, halfway between light and heavy, "not heavy, not light", of a weight between light and heavy, not light and not heavy either]
     light: [light, fairly light, a little light, slightly light, light in weight, below average weight, "light, though not very light", lightish]
     lightweight: [very light, extremely light, featherlight, light as a feather, practically weightless, far below average weight, very light indeed, of very little weight]
     underweight: [very light, exceptionally light, nearly weightless, practically weightless, featherlight, far below average weight, remarkably light, of very little weight]
@@ -155,7 +155,7 @@ sentences:
         hard: ["It does not yield in the least.", "Solid as stone to the touch.", "It is rock-solid."]
         hard and smooth: ["Solid and sleek to the touch.", "It is unyielding and sleek."]
         cold and smooth: ["It is chilled and sleek.", "Sleek, with a chill to it."]
-        tough: ["Rugged to the touch.", "It withstands a squeeze.", "It seems robust and hard-wearing."]
+        tough: ["Rugged to the touch.", "It withstands a squeeze.", "It seems robust and durable."]
         soft: ["It yields to a squeeze.", "It dents when squeezed.", "Squishy to the touch."]
         flexible: ["It bows when squeezed.", "It warps when squeezed.", "Pliable to the touch."]
   - canonical: "It weighs {weight}."
@@ -175,12 +175,12 @@ sentences:
       - "It proves {weight} once weighed."
     value_frames:           # whole sentences that carry one band, mostly without its canonical word
       weight:
-        heavy: ["It is a burden to carry.", "Carrying it is a strain for the robot.", "A dense and massive load.", "It is leaden.", "It has plenty of heft.", "It drags the robot's wrist down.", "Raising it strains the motors.", "Quite a load: it is ponderous.", "It is as dense as lead.", "A big load for the robot to raise.", "Its mass is large."]
-        a little bit heavy: ["It has some heft to it.", "A load a shade above the norm.", "Carrying it is a mild strain.", "Its mass is a touch above the usual.", "It pulls down a bit more than usual.", "A modest load, above the usual.", "Its heft is a notch over the norm.", "Raising it asks a bit more of the motors than usual.", "Mildly hefty, no more.", "Its mass is slightly above the typical."]
-        average weight: ["Its heft is ordinary.", "An unremarkable load.", "Its mass is in the usual range.", "A typical load, no more and no less.", "Its heft is standard.", "An everyday load for the robot.", "Its mass is unremarkable.", "No surprise in its heft.", "A medium load.", "Its mass is in the normal range."]
-        not too light nor not too heavy: ["Its heft sits between the extremes.", "A load in the centre of the range.", "Not a burden, not a featherweight.", "Halfway along the range of loads.", "Its mass is in the centre of the range.", "No extreme: a medium load.", "Its heft is in the middle of the range."]
-        light: ["Carrying it is no strain.", "A small load for the robot.", "It has little heft.", "It goes up without strain.", "Not much of a load.", "Its mass is low.", "The robot raises it with ease.", "A modest load, below the usual.", "Its heft is a notch below the norm.", "It puts little strain on the motors."]
-        lightweight: &fibre_weight ["It is weightless, or near enough.", "Scarcely any mass.", "It is as airy as a feather.", "The robot scarcely notices the load.", "A featherweight.", "Its mass is negligible.", "There is scarcely any heft to it.", "It puts no strain on the motors whatever.", "The load is a mere wisp.", "Its heft is close to zero."]
+        heavy: ["It is a burden to carry.", "It is massive for its size.", "The robot hauls it up with great strain.", "A dense, ponderous block.", "Its heft is enormous.", "The load is tremendous for the robot.", "It is a brick of a load.", "Carrying it is a strain for the robot.", "A dense and massive load.", "It is leaden.", "It has plenty of heft.", "It drags the robot's wrist down.", "Raising it strains the motors.", "Quite a load: it is ponderous.", "It is as dense as lead.", "A big load for the robot to raise.", "Its mass is large."]
+        a little bit heavy: ["It has some heft to it.", "A shade heftier than the usual load.", "Just over the typical heft.", "A little more heft than the typical load.", "It is a trace heavier than the norm.", "Above the centre of the range, though not by much.", "Slightly hefty.", "A load a shade above the norm.", "Carrying it is a mild strain.", "Its mass is a touch above the usual.", "It pulls down a bit more than usual.", "A load a little over the usual.", "Its heft is a notch over the norm.", "Raising it asks a bit more of the motors than usual.", "Mildly hefty, no more.", "Its mass is slightly above the typical."]
+        average weight: ["Its heft is ordinary.", "Its heft is middle-of-the-road.", "A run-of-the-mill load.", "Its mass is unexceptional.", "The usual amount of heft.", "A standard-issue load.", "An intermediate load.", "Its heft is par for a block.", "A so-so load.", "Its mass is regular.", "An unremarkable load.", "Its mass is in the usual range.", "A typical load, no more and no less.", "Its heft is standard.", "An everyday load for the robot.", "Its mass is unremarkable.", "No surprise in its heft.", "A medium load.", "Its mass is in the normal range."]
+        not too light nor not too heavy: ["Its heft sits between the extremes.", "Not a feather, not a brick.", "Its heft is in between.", "Between featherweight and leaden.", "Not light, and not heavy either.", "Its mass sits in the centre, far from either extreme.", "An in-between load.", "Its heft is intermediate.", "A load in the centre of the range.", "Not a burden, not a featherweight.", "Halfway along the range of loads.", "Its mass is in the centre of the range.", "No extreme: a medium load.", "Its heft is in the middle of the range."]
+        light: ["Carrying it is no strain.", "A smallish load.", "Its mass is below the norm, though not far below.", "It has low heft, but more than a feather.", "Raising it is a small job for the motors.", "Its mass is a bit below the typical.", "It puts a small strain on the motors.", "A small load for the robot.", "It has little heft.", "It goes up without strain.", "Not much of a load.", "Its mass is low.", "The robot raises it with ease.", "A slight load, below the usual.", "Its heft is a notch below the norm.", "It puts little strain on the motors."]
+        lightweight: &fibre_weight ["It is weightless, or near enough.", "Practically massless.", "Scarcely heavier than a feather.", "A wisp of a load.", "Its mass is tiny.", "Its heft is trifling.", "Its mass is minuscule.", "For its size, it has scarcely any mass.", "Scarcely any mass.", "It is as airy as a feather.", "The robot scarcely notices the load.", "A featherweight.", "Its mass is negligible.", "There is scarcely any heft to it.", "It puts no strain on the motors whatever.", "The load is a mere wisp.", "Its heft is close to zero."]
         underweight: *fibre_weight
   - canonical: "It weighs {grams}g."
     frames:
