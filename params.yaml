@@ -218,8 +218,9 @@ finetune:                  # demonstrations -> export -> LoRA fine-tune of SmolL
   learning_rate: 0.004
   warmup_steps: 10
   weight_decay: 0.0
-  embedding_noise: 5.0       # NEFTune alpha: uniform noise within 5/sqrt(L*d) on the input embeddings while
-                             # training (L tokens of the batch, d=576), none at inference; 0 turns it off
+  embedding_noise: 0.0       # NEFTune alpha: uniform noise within alpha/sqrt(L*d) on the input embeddings while
+                             # training (L tokens of the batch, d=576), none at inference; 0: none. 5 misread the
+                             # paper protocol's grams ("It weighs 100g." as glass): docs/finetune.md
   threads: 2                 # torch threads while training
   precision: bfloat16        # matrix products while training: bfloat16 (autocast; 1.7x the float32 rate on a CPU
                              # with AVX512-BF16) | float32 (CPUs without: python -m benchmarks.finetune_precision)

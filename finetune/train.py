@@ -11,6 +11,8 @@ import json
 import math
 import sys
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -110,12 +112,14 @@ def learning_rate_at(step: int, total: int, params: FinetuneParams) -> float:
     return params.learning_rate * 0.5 * (1.0 + math.cos(math.pi * progress))
 
 
-def noisy_embeddings(model: Any, alpha: float) -> Any:
-    """NEFTune (Jain et al., 2023): while `model` trains, uniform noise in ±alpha/sqrt(L·d) on every
-    input embedding (L the batch's padded length, d the embedding width), drawn from torch's
-    generator; the hook's handle (None for alpha 0)."""
+@contextmanager
+def noisy_embeddings(model: Any, alpha: float) -> Iterator[None]:
+    """NEFTune (Jain et al., 2023): inside the block, while `model` trains, uniform noise in
+    ±alpha/sqrt(L·d) on every input embedding (L the batch's padded length, d the embedding width),
+    drawn from torch's generator; none for alpha 0, and none once the block ends, however it ends."""
     if alpha <= 0:
-        return None
+        yield
+        return
 
     def add_noise(module: Any, inputs: Any, output: torch.Tensor) -> torch.Tensor:
         if not module.training:
@@ -123,14 +127,17 @@ def noisy_embeddings(model: Any, alpha: float) -> Any:
         scale = alpha / math.sqrt(output.shape[1] * output.shape[2])
         return output + torch.empty_like(output).uniform_(-scale, scale)
 
-    return model.get_base_model().model.embed_tokens.register_forward_hook(add_noise)
+    handle = model.get_base_model().model.embed_tokens.register_forward_hook(add_noise)
+    try:
+        yield
+    finally:
+        handle.remove()
 
 
 def train_adapter(
     model: Any, train: list[Example], params: FinetuneParams, seed: int, pad_id: int
 ) -> list[dict[str, float]]:
     """Optimise the LoRA weights of `model` in place; returns the loss curve (one row per step)."""
-    noise = noisy_embeddings(model, params.embedding_noise)
     rng = np.random.default_rng(seed)
     plan = [batches(train, params.batch_size, rng) for _ in range(params.epochs)]
     total_steps = sum(len(epoch) for epoch in plan)
@@ -140,7 +147,10 @@ def train_adapter(
     tokens = 0
     started = time.perf_counter()
     model.train()
-    with tqdm(total=total_steps, desc="finetune", unit="step", dynamic_ncols=True, file=sys.stderr) as bar:
+    with (
+        noisy_embeddings(model, params.embedding_noise),
+        tqdm(total=total_steps, desc="finetune", unit="step", dynamic_ncols=True, file=sys.stderr) as bar,
+    ):
         for epoch, epoch_batches in enumerate(plan, start=1):
             for batch_examples in epoch_batches:
                 step = len(curve)
@@ -161,8 +171,6 @@ def train_adapter(
                     epoch=epoch, loss=f"{curve[-1]['train_loss']:.3f}", tok_s=f"{rate:.0f}", refresh=False
                 )
                 bar.update(1)
-    if noise is not None:
-        noise.remove()
     return curve
 
 

@@ -697,7 +697,7 @@ class FinetuneParams:
     learning_rate: float = 0.004
     warmup_steps: int = 10
     weight_decay: float = 0.0
-    embedding_noise: float = 5.0  # NEFTune alpha: noise on the input embeddings while training (0: none)
+    embedding_noise: float = 0.0  # NEFTune alpha: noise on the input embeddings while training (0: none)
     threads: int = 2
     precision: str = "bfloat16"  # of the matrix products while training: bfloat16 | float32
 

@@ -98,6 +98,10 @@ def test_the_export_writes_drills_after_their_episodes_in_training_only(recorded
     assert frame["drill"].tolist() == [0, 1, 2, 0, 1, 2, 0, 0]
     assert [json.loads(m) for m in frame["messages"]] == train
     card = (tmp_path / "drilled" / "README.md").read_text()
-    assert "Reading drills |" in card and "also gives 2 reading drill(s)" in card
+    assert (
+        "Reading drills |" in card
+        and "also gives up to 2 reading drill(s)" in card
+        and "a weight in grams is no cut" in card
+    )
     again, _, _ = export(recorded, tmp_path / "again", *arguments)
     assert again == train  # seeded

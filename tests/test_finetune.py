@@ -250,14 +250,18 @@ def test_embedding_noise_is_bounded_drawn_while_training_only_and_removed_after_
     ids = torch.arange(10).unsqueeze(0)
     with torch.no_grad():
         clean = embed(ids)
-        assert noisy_embeddings(model, 0.0) is None
-        handle = noisy_embeddings(model, 5.0)
         model.train()
-        shift = (embed(ids) - clean).abs()
-        assert 0 < float(shift.max()) <= 5.0 / math.sqrt(10 * 16)
-        model.eval()
-        assert torch.equal(embed(ids), clean)
-        handle.remove()
+        with noisy_embeddings(model, 0.0):
+            assert torch.equal(embed(ids), clean)
+        with noisy_embeddings(model, 5.0):
+            shift = (embed(ids) - clean).abs()
+            assert 0 < float(shift.max()) <= 5.0 / math.sqrt(10 * 16)
+            model.eval()
+            assert torch.equal(embed(ids), clean)
+        model.train()
+        with pytest.raises(RuntimeError, match="interrupted"), noisy_embeddings(model, 5.0):
+            raise RuntimeError("interrupted")
+        assert not embed._forward_hooks and torch.equal(embed(ids), clean)
     example = Example(list(range(10)), list(range(10)))
     train_adapter(model, [example], FinetuneParams(embedding_noise=5.0, warmup_steps=1), seed=0, pad_id=0)
     assert not embed._forward_hooks

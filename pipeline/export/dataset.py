@@ -392,9 +392,10 @@ def rewording_card(rewording: dict) -> list[str]:
         f" {rewording['seed']}) have every feedback sentence re-worded from"
         f" `{rewording['surface_forms']['file']}` (sha256 {rewording['surface_forms']['sha256'][:12]});"
         " the others, and every paper-protocol episode, keep the recorded wording."
-        f" Each extended-protocol training episode also gives {rewording.get('drills', 0)} reading"
-        " drill(s): the episode re-worded by a draw of its own, cut after one of its lines that follow"
-        " a reading (`pipeline/export/drills.py`). In the training split, drills included:",
+        f" Each extended-protocol training episode also gives up to {rewording.get('drills', 0)} reading"
+        " drill(s): the episode re-worded by a draw of its own, cut after one of its lines that answer"
+        " a reading in words (a weight in grams is no cut), its opening line unscored"
+        " (`pipeline/export/drills.py`). In the training split, drills included:",
         "",
         "| Canonical sentence | Times re-worded | Distinct forms |",
         "| --- | --- | --- |",
