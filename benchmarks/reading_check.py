@@ -115,16 +115,15 @@ def opening_contexts(
     return found
 
 
+def reading_of(probe: Probe, line: str) -> str:
+    """What `line` read: the paper note's first word, or the note's gist ("" for none)."""
+    return (line.split(maxsplit=1) or [""])[0] if probe.paper else note_gist(line)
+
+
 def read_right(probe: Probe, line: str) -> bool:
     """Whether the agent's `line` after `probe`'s sentence read it as it stands."""
-    if probe.paper:
-        return line.split(maxsplit=1)[:1] == [probe.meant]
-    return Reading(probe.said, probe.meant, note_gist(line)).right
-
-
-def reading_of(probe: Probe, line: str) -> str:
-    """What `line` read: the paper note's first word, or the note's gist."""
-    return (line.split(maxsplit=1) or [""])[0] if probe.paper else note_gist(line)
+    read = reading_of(probe, line)
+    return read == probe.meant if probe.paper else Reading(probe.said, probe.meant, read).right
 
 
 def next_line(backend: GGUFChatBackend, context: Context, sentence: str) -> str:
