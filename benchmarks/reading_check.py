@@ -13,8 +13,8 @@ through the `finetuned` agent's llama.cpp backend, as in an episode:
 - the paper protocol's own weight and touch sentences (Table 1's words and numbers) that name one
   material, in its contexts: read right when the note, which under the paper rules is the
   conclusion (`ceramic no two robot.…`), starts with that material.
-The benchmark's episodes take minutes per agent; this takes about 40 s, so variants of a fine-tune
-can be compared on what they read before their episodes are run. Nothing is written.
+The benchmark's episodes take minutes per cell; this takes about two minutes an agent, so variants
+of a fine-tune can be compared on what they read before their episodes are run. Nothing is written.
 """
 
 from __future__ import annotations
@@ -158,8 +158,12 @@ def main(argv: list[str] | None = None) -> int:
     total: Counter[str] = Counter()
     wrong: dict[tuple[str, str], Counter[str]] = {}
     unread: list[Probe] = []
+    openings = {
+        (paper, skill): opening_contexts(conversations, paper, skill, args.contexts)
+        for paper, skill in {(probe.paper, probe.skill) for probe in probes}
+    }
     for probe in tqdm(probes, desc="reading check", unit="sentence"):
-        contexts = opening_contexts(conversations, probe.paper, probe.skill, args.contexts)
+        contexts = openings[(probe.paper, probe.skill)]
         if not contexts:
             unread.append(probe)
         for context in contexts:
