@@ -9,7 +9,7 @@ commands < 1 % in every cell, epistemic actions per episode <= bayes + 0.5, medi
 `matcha episode --agent finetuned --protocol ... --seed ...`).
 
     .venv/bin/python -m benchmarks.finetune [--episodes 25] [--protocols paper extended ...] [--threads 1]
-        [--table benchmarks/data/paraphrases_b.tsv]   # the paraphrased cells in another table's wording
+        [--table benchmarks/data/paraphrases_b.tsv]   # the paraphrased cells in another's wording (or _c)
 """
 
 from __future__ import annotations
@@ -148,7 +148,7 @@ def main() -> None:
         "--table",
         type=Path,
         help="paraphrase table of the paraphrased cells (default: protocols.paraphrased.table), e.g. "
-        "benchmarks/data/paraphrases_b.tsv, written apart from the shipped one and from the training forms",
+        "benchmarks/data/paraphrases_b.tsv or _c.tsv, written apart from the shipped one and the forms",
     )
     args = parser.parse_args()
     try:

@@ -1,6 +1,6 @@
 """What the agent reads from one sentence, in a minute: its next note in fixed opening contexts.
 
-    python -m benchmarks.reading_check                                 # models/agent; both held-out tables
+    python -m benchmarks.reading_check                                 # models/agent; the three tables
     python -m benchmarks.reading_check --agent DIR --contexts 10 --table my_table.tsv
 
 Each sentence is put after the opening command of fixed validation conversations of the export
@@ -37,7 +37,7 @@ from pipeline.protocols.paper import ACTION_TOKENS
 from pipeline.protocols.paraphrased import PARAPHRASES, Paraphrases
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
-TABLES = (PARAPHRASES, REPO_ROOT / "benchmarks" / "data" / "paraphrases_b.tsv")
+TABLES = (PARAPHRASES, *(REPO_ROOT / "benchmarks" / "data" / f"paraphrases_{k}.tsv" for k in "bc"))
 SKILL_OF = {"It weighs": "weigh", "It feels": "touch"}  # any other sentence follows a knock
 Message = dict[str, str]
 
@@ -140,7 +140,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--contexts", type=int, default=10, help="contexts per sentence (default 10)")
     parser.add_argument(
-        "--table", type=Path, action="append", help="paraphrase table (default: both held-out ones)"
+        "--table", type=Path, action="append", help="paraphrase table (default: the three held-out ones)"
     )
     parser.add_argument("--threads", type=int, default=2)
     args = parser.parse_args(argv)

@@ -28,6 +28,15 @@ from pipeline.types import Protocol, SoundMode
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 HELD_OUT = (PARAPHRASES, REPO_ROOT / "benchmarks" / "data" / "paraphrases_b.tsv")
+# A third table, written after the forms by an author who saw neither them nor the other tables:
+# near none of the forms, but sharing words with them as any author's wording would. These are the
+# words the forms had when it came; no form may take another word of its own.
+THIRD = REPO_ROOT / "benchmarks" / "data" / "paraphrases_c.tsv"
+SHARED_WITH_THIRD = frozenset(
+    "above attempt best beyond block but cushiony damped down durable extremely faint featherlight get"  # noqa: SIM905
+    " going guess hefty high knocking loose make mass material middle my noise quiet range road seems"
+    " sleek smothered suggests though typical unyielding very work".split()
+)
 # Never this near: at most 3 character edits per 10 (normalised: lower case, punctuation as spaces).
 # A held-out sentence with one word of four or five swapped, or a frame of it with another short
 # adjective ("The knock sounds flat." beside "The knock sounds glassy.", 0.17), falls below it.
@@ -84,7 +93,7 @@ def test_every_sentence_the_extended_protocol_says_has_many_forms_and_none_is_ca
     assert len(every_form()) > 7000
 
 
-@pytest.mark.parametrize("table", HELD_OUT, ids=lambda path: path.name)
+@pytest.mark.parametrize("table", (*HELD_OUT, THIRD), ids=lambda path: path.name)
 def test_no_form_comes_near_a_sentence_of_a_held_out_table(table: Path):
     wording = Paraphrases.load(table)
     theirs = [wording.paraphrase(sentence) for sentence in checked_sentences()]
@@ -107,6 +116,11 @@ def unseen_words(table: Path) -> set[str]:
 @pytest.mark.parametrize("table", HELD_OUT, ids=lambda path: path.name)
 def test_no_form_has_a_word_only_a_held_out_table_has(table: Path):
     assert content_words(every_form()) & (unseen_words(table) - UNIT_WORDS) == set()
+
+
+def test_the_forms_take_no_word_of_the_third_table_they_did_not_have_when_it_came():
+    assert content_words(every_form()) & (unseen_words(THIRD) - UNIT_WORDS) <= SHARED_WITH_THIRD
+    assert {"clang", "chilly", "weighty", "scale"} <= unseen_words(THIRD) - content_words(every_form())
 
 
 def test_the_unseen_words_are_the_tables_own_and_not_the_canonical_or_function_words():
