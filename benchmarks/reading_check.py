@@ -37,7 +37,8 @@ from pipeline.protocols.paper import ACTION_TOKENS
 from pipeline.protocols.paraphrased import PARAPHRASES, Paraphrases
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
-TABLES = (PARAPHRASES, *(REPO_ROOT / "benchmarks" / "data" / f"paraphrases_{k}.tsv" for k in "bc"))
+DATA = REPO_ROOT / "benchmarks" / "data"
+TABLES = (PARAPHRASES, DATA / "paraphrases_b.tsv", DATA / "paraphrases_c.tsv")
 SKILL_OF = {"It weighs": "weigh", "It feels": "touch"}  # any other sentence follows a knock
 Message = dict[str, str]
 
